@@ -1,0 +1,38 @@
+# The two commands of the README: `make demo` and `make test`. Each creates the virtual
+# environment (and installs the Debian packages the tests need, when root) if missing.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test lint unit vm bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[sim,test]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/morca demo --scenario fig13 --out out/fig13
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+
+unit: $(STAMP)
+	$(BIN)/pytest -m "not socketcan"
+
+# The socketcan part of the suite on a real kernel vcan0: natively where the kernel has
+# vcan, otherwise inside a qemu VM (scripts/vcan-vm explains when and why it skips).
+vm: $(STAMP)
+	scripts/vcan-vm $(BIN)/pytest -m socketcan
+
+test: lint unit vm
+
+bench: $(STAMP)
+	scripts/bench --out bench.json
+
+clean:
+	rm -rf $(VENV) build *.egg-info .mypy_cache .ruff_cache .pytest_cache .vm

@@ -1,0 +1,1 @@
+"""Benchmarks run by ``scripts/bench``; one module per area, each with ``run()``."""

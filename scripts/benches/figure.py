@@ -1,0 +1,34 @@
+"""One measured figure of the benchmark report."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Figure:
+    """A value with its unit; ``baseline`` is a reference measured in the same run."""
+
+    name: str
+    value: float
+    unit: str
+    target: str = ""
+    baseline: float | None = None
+    baseline_name: str = ""
+
+    @property
+    def ratio(self) -> float | None:
+        """``baseline / value`` (how many times faster than the baseline), if any."""
+        if self.baseline is None or self.value == 0:
+            return None
+        return self.baseline / self.value
+
+    def as_json(self) -> dict[str, float | str | None]:
+        return {
+            "value": self.value,
+            "unit": self.unit,
+            "target": self.target,
+            "baseline": self.baseline,
+            "baseline_name": self.baseline_name,
+            "ratio": self.ratio,
+        }

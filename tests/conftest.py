@@ -1,0 +1,34 @@
+"""Suite-wide fixtures: every test must leave no thread behind (a leaked bus notifier,
+zenoh session or plant loop would otherwise hide in later tests)."""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Iterator
+
+import pytest
+
+# Threads owned by libraries for the life of the process, not by a test.
+_PROCESS_THREADS = ("pyo3", "zenoh", "tokio", "rx-", "tx-", "acc-", "net-", "app-")
+
+
+def _test_threads() -> set[threading.Thread]:
+    return {
+        t
+        for t in threading.enumerate()
+        if t is not threading.main_thread() and not t.name.startswith(_PROCESS_THREADS)
+    }
+
+
+@pytest.fixture(autouse=True)
+def no_leaked_threads() -> Iterator[None]:
+    before = _test_threads()
+    yield
+    deadline = time.monotonic() + 5.0
+    leaked = _test_threads() - before
+    while leaked and time.monotonic() < deadline:
+        for t in leaked:
+            t.join(timeout=0.1)
+        leaked = {t for t in leaked if t.is_alive()}
+    assert not leaked, f"test leaked threads: {sorted(t.name for t in leaked)}"
