@@ -12,6 +12,15 @@ from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True, slots=True)
+class Pose2D:
+    """Planar pose in the world frame: position (m) and heading (rad, CCW from world x)."""
+
+    x_m: float
+    y_m: float
+    heading_rad: float
+
+
+@dataclass(frozen=True, slots=True)
 class WheelSample:
     """One wheel drive's answer to a SYNC.
 
