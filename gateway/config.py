@@ -1,0 +1,284 @@
+"""The configuration of ``morca pilot``: one TOML file plus command-line overrides.
+
+Every key is declared once, in the dataclasses below, with its type, default, allowed
+range and a one-line description; ``docs/configuration.md`` and
+``scripts/morca.example.toml`` list the same keys. Loading validates the whole file and
+reports every problem as one line naming the key (unknown keys, wrong types, values out
+of range, missing files), so a rover team sees the mistake before the rover moves.
+
+Overrides use the same dotted names as the errors: ``--set can.channel=vcan0``; the value
+is read as a TOML value when it parses as one (``cycle.rate_hz=20``), else as a string.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import stat
+import tomllib
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+
+class ConfigError(Exception):
+    """The configuration is invalid; ``problems`` holds one line per problem."""
+
+    def __init__(self, problems: Sequence[str]) -> None:
+        super().__init__("\n".join(problems))
+        self.problems = list(problems)
+
+
+def _key(
+    default: Any,
+    doc: str,
+    *,
+    min_value: float | None = None,
+    max_value: float | None = None,
+    choices: Sequence[str] = (),
+) -> Any:
+    """Declare a configuration key with its default and constraints."""
+    meta = {"doc": doc, "min": min_value, "max": max_value, "choices": tuple(choices)}
+    if isinstance(default, types.MappingProxyType):
+        return field(default_factory=lambda: default, metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class RoverSection:
+    id: str = _key("rocky7", "rover id: Zenoh keys live under rover/<id>/")
+
+
+@dataclass(frozen=True)
+class CanSection:
+    interface: str = _key(
+        "socketcan",
+        "python-can interface",
+        choices=("socketcan", "virtual", "udp_multicast"),
+    )
+    channel: str = _key("can0", "python-can channel (can0, vcan0, a multicast group, a name)")
+    bitrate: int = _key(1_000_000, "CAN bit rate in bit/s", min_value=10_000, max_value=1_000_000)
+    dbc: str = _key("", "path of the DBC file; empty means the packaged dbc/rocky7.dbc")
+    options: Mapping[str, Any] = _key(
+        types.MappingProxyType({}), "extra keyword options passed to python-can's Bus"
+    )
+
+
+@dataclass(frozen=True)
+class CycleSection:
+    clock: str = _key(
+        "wall", "cycle clock: wall (the rover) or lockstep (HIL)", choices=("wall", "lockstep")
+    )
+    rate_hz: float = _key(50.0, "SYNC rate", min_value=10.0, max_value=100.0)
+    answer_timeout_s: float = _key(
+        0.008, "how long to wait for the answers to a SYNC", min_value=0.0005, max_value=0.1
+    )
+    silent_cycles: int = _key(
+        3, "a node that misses this many SYNCs in a row is silent", min_value=1, max_value=50
+    )
+    perception_latency_cycles: int = _key(
+        2,
+        "lockstep: a stereo frame taken at SYNC k is applied at cycle k + this",
+        min_value=0,
+        max_value=500,
+    )
+
+
+@dataclass(frozen=True)
+class ZenohSection:
+    mode: str = _key("peer", "zenoh session mode", choices=("peer", "client"))
+    listen: tuple[str, ...] = _key(("tcp/127.0.0.1:7447",), "endpoints to listen on (peer mode)")
+    connect: tuple[str, ...] = _key((), "endpoints to connect to (a router in client mode)")
+    telemetry_rate_hz: float = _key(
+        10.0, "rate of the telemetry/* publications", min_value=0.1, max_value=100.0
+    )
+
+
+@dataclass(frozen=True)
+class MavlinkSection:
+    address: str = _key("udpin:127.0.0.1:14550", "pymavlink connection string of the vehicle")
+    system_id: int = _key(1, "MAVLink system id of the rover", min_value=1, max_value=255)
+    component_id: int = _key(1, "MAVLink component id", min_value=1, max_value=255)
+    signing: str = _key(
+        "required", "signing policy", choices=("off", "unsigned-telemetry", "required")
+    )
+    key_file: str = _key("/etc/morca/mavlink.key", "signing key file (mode 0600 or stricter)")
+
+
+@dataclass(frozen=True)
+class StateSection:
+    dir: str = _key("/var/lib/morca", "directory for persistent state (signing timestamp)")
+
+
+@dataclass(frozen=True)
+class ServiceConfig:
+    """The whole ``morca pilot`` configuration."""
+
+    rover: RoverSection = field(default_factory=RoverSection)
+    can: CanSection = field(default_factory=CanSection)
+    cycle: CycleSection = field(default_factory=CycleSection)
+    zenoh: ZenohSection = field(default_factory=ZenohSection)
+    mavlink: MavlinkSection = field(default_factory=MavlinkSection)
+    state: StateSection = field(default_factory=StateSection)
+
+
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        return "array of strings"
+    if origin in (dict, Mapping):
+        return "table"
+    return {str: "string", int: "integer", float: "number", bool: "boolean"}.get(tp, str(tp))
+
+
+def _check_value(name: str, tp: Any, meta: Mapping[str, Any], value: Any) -> list[str]:
+    """Problems with ``value`` for key ``name`` of declared type ``tp`` (empty if fine)."""
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            return [f"{name}: expected an array of strings, got {value!r}"]
+        return []
+    if origin in (dict, Mapping):
+        return [] if isinstance(value, dict) else [f"{name}: expected a table, got {value!r}"]
+    ok = (
+        isinstance(value, tp) and not (tp is int and isinstance(value, bool))
+        if tp is not float
+        else isinstance(value, int | float) and not isinstance(value, bool)
+    )
+    if not ok:
+        return [f"{name}: expected {_type_name(tp)}, got {value!r}"]
+    problems = []
+    if meta["choices"] and value not in meta["choices"]:
+        problems.append(f"{name}: {value!r} is not one of {', '.join(meta['choices'])}")
+    if meta["min"] is not None and value < meta["min"]:
+        problems.append(f"{name}: {value!r} is below the minimum {meta['min']}")
+    if meta["max"] is not None and value > meta["max"]:
+        problems.append(f"{name}: {value!r} is above the maximum {meta['max']}")
+    return problems
+
+
+def _frozen(tp: Any, value: Any) -> Any:
+    """The validated ``value`` in the immutable form the dataclass declares."""
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        return tuple(value)
+    if origin in (dict, Mapping):
+        return types.MappingProxyType(dict(value))
+    return float(value) if tp is float else value
+
+
+def _unknown(name: str, known: Sequence[str]) -> str:
+    close = difflib.get_close_matches(name.rsplit(".", 1)[-1], known, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    return f"{name}: unknown key{hint}"
+
+
+def _build(cls: type[Any], data: Mapping[str, Any], prefix: str, problems: list[str]) -> Any:
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    values: dict[str, Any] = {}
+    for key, value in data.items():
+        name = f"{prefix}{key}"
+        if key not in fields:
+            problems.append(_unknown(name, list(fields)))
+            continue
+        tp = hints[key]
+        if dataclasses.is_dataclass(tp):
+            if not isinstance(value, dict):
+                problems.append(f"{name}: expected a table [{name}], got {value!r}")
+                continue
+            values[key] = _build(typing.cast(type[Any], tp), value, f"{name}.", problems)
+            continue
+        found = _check_value(name, tp, fields[key].metadata, value)
+        problems.extend(found)
+        if not found:
+            values[key] = _frozen(tp, value)
+    return cls(**values)
+
+
+def _apply_override(data: dict[str, Any], override: str, problems: list[str]) -> None:
+    key, sep, raw = override.partition("=")
+    if not sep or not key.strip():
+        problems.append(f"--set {override!r}: expected KEY=VALUE, e.g. can.channel=vcan0")
+        return
+    try:
+        value: Any = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw
+    *parents, leaf = key.strip().split(".")
+    node = data
+    for part in parents:
+        child = node.setdefault(part, {})
+        if not isinstance(child, dict):
+            problems.append(f"--set {key}: {part} is not a table")
+            return
+        node = child
+    node[leaf] = value
+
+
+def _check_files(config: ServiceConfig, problems: list[str]) -> None:
+    if config.can.dbc and not Path(config.can.dbc).is_file():
+        problems.append(f"can.dbc: cannot read DBC file {config.can.dbc!r}")
+    if config.mavlink.signing != "off":
+        key = Path(config.mavlink.key_file)
+        if not key.is_file():
+            problems.append(
+                f"mavlink.key_file: signing is {config.mavlink.signing!r} but the key file "
+                f"{str(key)!r} does not exist"
+            )
+        elif key.stat().st_mode & (stat.S_IRWXG | stat.S_IRWXO):
+            problems.append(
+                f"mavlink.key_file: {str(key)!r} has mode {stat.S_IMODE(key.stat().st_mode):04o};"
+                " it must not be readable by group or others (chmod 600)"
+            )
+
+
+def load_config(
+    path: Path | None, *, overrides: Sequence[str] = (), check_files: bool = True
+) -> ServiceConfig:
+    """Read, override and validate; raise ``ConfigError`` listing every problem."""
+    problems: list[str] = []
+    data: dict[str, Any] = {}
+    if path is not None:
+        try:
+            data = tomllib.loads(path.read_text())
+        except OSError as exc:
+            raise ConfigError([f"{path}: cannot read: {exc.strerror}"]) from exc
+        except UnicodeDecodeError as exc:
+            raise ConfigError([f"{path}: not UTF-8 text ({exc.reason})"]) from exc
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError([f"{path}: not valid TOML: {exc}"]) from exc
+    for override in overrides:
+        _apply_override(data, override, problems)
+    config = _build(ServiceConfig, data, "", problems)
+    if not problems and check_files:
+        _check_files(config, problems)
+    if problems:
+        raise ConfigError(problems)
+    return typing.cast(ServiceConfig, config)
+
+
+def describe() -> list[tuple[str, str, str, str]]:
+    """(key, type, default, description) of every key, for the docs and ``--help``."""
+    rows: list[tuple[str, str, str, str]] = []
+
+    def walk(cls: type[Any], prefix: str) -> None:
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            tp = hints[f.name]
+            if dataclasses.is_dataclass(tp):
+                walk(typing.cast(type[Any], tp), f"{prefix}{f.name}.")
+                continue
+            default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
+            if isinstance(default, types.MappingProxyType):
+                default = dict(default)
+            rows.append((f"{prefix}{f.name}", _type_name(tp), repr(default), f.metadata["doc"]))
+
+    walk(ServiceConfig, "")
+    return rows
+
+
+__all__ = ["ConfigError", "ServiceConfig", "describe", "load_config"]

@@ -1,0 +1,95 @@
+"""Configuration errors name the key; good files and overrides give the typed config."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from gateway.config import ConfigError, describe, load_config
+
+EXAMPLE = Path(__file__).resolve().parents[2] / "scripts" / "morca.example.toml"
+
+
+def problems_of(tmp_path: Path, text: str, *overrides: str) -> list[str]:
+    path = tmp_path / "pilot.toml"
+    path.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_config(path, overrides=overrides)
+    return info.value.problems
+
+
+def test_defaults_without_a_file_use_signing_so_need_a_key() -> None:
+    with pytest.raises(ConfigError, match=r"mavlink\.key_file: signing is 'required'"):
+        load_config(None)
+
+
+def test_overrides_set_typed_values() -> None:
+    config = load_config(
+        None, overrides=['mavlink.signing="off"', "cycle.rate_hz=20", "can.channel=vcan0"]
+    )
+    assert config.cycle.rate_hz == 20.0
+    assert isinstance(config.cycle.rate_hz, float)
+    assert config.can.channel == "vcan0"
+    assert config.mavlink.signing == "off"
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        ("[can]\nbitrat = 5\n", "can.bitrat: unknown key (did you mean 'bitrate'?)"),
+        ("[cann]\n", "cann: unknown key (did you mean 'can'?)"),
+        ("[can]\nchannel = 3\n", "can.channel: expected string, got 3"),
+        ("[cycle]\nrate_hz = 200\n", "cycle.rate_hz: 200 is above the maximum 100.0"),
+        ("[cycle]\nrate_hz = true\n", "cycle.rate_hz: expected number, got True"),
+        ("[cycle]\nclock = 'fast'\n", "cycle.clock: 'fast' is not one of wall, lockstep"),
+        ("[zenoh]\nlisten = 'tcp/x'\n", "zenoh.listen: expected an array of strings, got 'tcp/x'"),
+        ("can = 1\n", "can: expected a table [can], got 1"),
+    ],
+)
+def test_each_problem_is_one_line_naming_the_key(tmp_path: Path, text: str, expected: str) -> None:
+    assert expected in problems_of(tmp_path, text + "[mavlink]\nsigning = 'off'\n")
+
+
+def test_every_problem_is_reported_at_once(tmp_path: Path) -> None:
+    found = problems_of(tmp_path, "[can]\nbitrat = 5\n[cycle]\nrate_hz = 1\n")
+    assert len(found) == 2
+
+
+def test_broken_toml_and_unreadable_files(tmp_path: Path) -> None:
+    assert "not valid TOML" in problems_of(tmp_path, "[can\n")[0]
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_config(tmp_path / "missing.toml")
+    binary = tmp_path / "bin.toml"
+    binary.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(ConfigError, match="not UTF-8"):
+        load_config(binary)
+
+
+def test_missing_dbc_and_key_files(tmp_path: Path) -> None:
+    found = problems_of(tmp_path, f"[can]\ndbc = '{tmp_path}/nope.dbc'\n")
+    assert any(p.startswith("can.dbc: cannot read DBC file") for p in found)
+    found = problems_of(tmp_path, f"[mavlink]\nkey_file = '{tmp_path}/nokey'\n")
+    assert any(p.startswith("mavlink.key_file:") and "does not exist" in p for p in found)
+
+
+def test_key_file_readable_by_others_is_refused(tmp_path: Path) -> None:
+    key = tmp_path / "key"
+    key.write_bytes(b"k" * 32)
+    key.chmod(0o644)
+    found = problems_of(tmp_path, f"[mavlink]\nkey_file = '{key}'\n")
+    assert any("mode 0644" in p and "chmod 600" in p for p in found)
+    key.chmod(0o600)
+    assert load_config(tmp_path / "pilot.toml").mavlink.key_file == str(key)
+
+
+def test_bad_override_syntax(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="expected KEY=VALUE"):
+        load_config(None, overrides=["can.channel"])
+
+
+def test_the_example_file_documents_every_key() -> None:
+    text = EXAMPLE.read_text()
+    for key, _type, _default, _doc in describe():
+        assert key.rsplit(".", 1)[-1] in text, f"{key} missing from {EXAMPLE.name}"
+    load_config(EXAMPLE, overrides=['mavlink.signing="off"'])
