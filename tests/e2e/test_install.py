@@ -1,0 +1,124 @@
+"""scripts/install lays out a deployment into a destination root, and the systemd unit it
+installs passes ``systemd-analyze verify`` (DESIGN §10)."""
+
+from __future__ import annotations
+
+import shutil
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+UNIT = "morca-pilot.service"
+
+
+@pytest.fixture(scope="module")
+def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    dest = tmp_path_factory.mktemp("root")
+    subprocess.run(
+        [
+            str(ROOT / "scripts" / "install"),
+            "--root",
+            str(dest),
+            "--no-deps",
+            "--python",
+            sys.executable,
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    return dest
+
+
+def mode(path: Path) -> int:
+    return stat.S_IMODE(path.stat().st_mode)
+
+
+def test_layout_and_modes(installed: Path) -> None:
+    assert (installed / "opt/morca/venv/bin/morca").is_file()
+    assert (installed / f"etc/systemd/system/{UNIT}").is_file()
+    assert mode(installed / "etc/morca/mavlink.key") == 0o600
+    assert mode(installed / "etc/morca/pilot.toml") == 0o640
+    assert mode(installed / "var/lib/morca") == 0o750
+    key = (installed / "etc/morca/mavlink.key").read_text().strip()
+    assert len(bytes.fromhex(key)) == 32
+
+
+def test_reinstall_keeps_the_operators_files(installed: Path) -> None:
+    config = installed / "etc/morca/pilot.toml"
+    key = installed / "etc/morca/mavlink.key"
+    config.write_text("[rover]\nid = 'rocky8'\n")
+    before = key.read_bytes()
+    subprocess.run(
+        [
+            str(ROOT / "scripts" / "install"),
+            "--root",
+            str(installed),
+            "--no-deps",
+            "--python",
+            sys.executable,
+        ],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    assert config.read_text() == "[rover]\nid = 'rocky8'\n"
+    assert key.read_bytes() == before
+
+
+def test_the_wheel_finds_its_dbc_outside_the_checkout(installed: Path, tmp_path: Path) -> None:
+    python = installed / "opt/morca/venv/bin/python"
+    out = subprocess.run(
+        [str(python), "-c", "import dbc; p = dbc.rocky7_path(); print(p, p.is_file())"],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=60,
+    ).stdout.split()
+    assert out[1] == "True"
+    assert str(installed) in out[0]
+
+
+@pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed")
+def test_unit_verifies_and_is_hardened(installed: Path) -> None:
+    # verify --root resolves the targets the unit names inside the root: give it the host's.
+    shutil.copytree(
+        "/usr/lib/systemd/system",
+        installed / "usr/lib/systemd/system",
+        dirs_exist_ok=True,
+        symlinks=True,
+    )
+    verify = subprocess.run(
+        ["systemd-analyze", "verify", f"--root={installed}", UNIT],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert verify.returncode == 0, verify.stderr
+    assert verify.stderr.strip() == "", verify.stderr
+    unit = (installed / f"etc/systemd/system/{UNIT}").read_text()
+    for line in (
+        "Type=notify",
+        "WatchdogSec=",
+        "Restart=on-failure",
+        "User=morca",
+        "NoNewPrivileges=yes",
+        "ProtectSystem=strict",
+    ):
+        assert line in unit
+    security = subprocess.run(
+        ["systemd-analyze", "security", "--offline=true", f"--root={installed}", UNIT],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    score = float(security.stdout.rsplit("exposure level for", 1)[1].split(":")[1].split()[0])
+    assert score <= 2.0, security.stdout[-400:]
