@@ -1,0 +1,132 @@
+"""The pilot's Zenoh side (DESIGN §5): one session, JSON telemetry, the stereo subscription
+and the ``status`` queryable, all under ``rover/<rover_id>/``.
+
+Default: peer mode on explicit ``tcp/127.0.0.1`` endpoints with multicast scouting off, so
+nothing leaves the machine unless configured; ``mode = "client"`` with ``connect`` set to a
+zenoh router puts a fleet and its ground segment on one zenoh infrastructure.
+
+Telemetry is published with congestion control DROP (a slow subscriber must never stall
+the control cycle; the next sample supersedes a dropped one); events use BLOCK with
+reliable delivery, because an event is not repeated.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import zenoh
+
+from gateway.config import ZenohSection
+
+JsonObject = Mapping[str, Any]
+TELEMETRY_TOPICS = ("pose", "wheels", "imu", "state", "elevation")
+
+
+def session_config(section: ZenohSection) -> zenoh.Config:
+    """A zenoh configuration from the ``[zenoh]`` section: explicit endpoints, no scouting."""
+    conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(section.mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("listen/endpoints", json.dumps(list(section.listen)))
+    conf.insert_json5("connect/endpoints", json.dumps(list(section.connect)))
+    return conf
+
+
+def rover_key(rover_id: str, suffix: str) -> str:
+    """``rover/<rover_id>/<suffix>``; rejects ids that would break the key expression."""
+    if not rover_id or any(c in rover_id for c in "/*$?#"):
+        raise ValueError(f"rover id {rover_id!r} cannot be used in a zenoh key")
+    return f"rover/{rover_id}/{suffix}"
+
+
+class ZenohLink:
+    """Publishers, subscribers and the status queryable of one rover on one session."""
+
+    def __init__(self, session: zenoh.Session, rover_id: str) -> None:
+        self._session = session
+        self._rover_id = rover_id
+        self._publishers: dict[str, zenoh.Publisher] = {}
+        self._subscribers: list[zenoh.Subscriber[None]] = []
+        self._queryables: list[zenoh.Queryable[None]] = []
+        self.published = 0
+
+    @classmethod
+    def open(cls, section: ZenohSection, rover_id: str) -> ZenohLink:
+        return cls(zenoh.open(session_config(section)), rover_id)
+
+    def key(self, suffix: str) -> str:
+        return rover_key(self._rover_id, suffix)
+
+    def _publisher(self, suffix: str) -> zenoh.Publisher:
+        publisher = self._publishers.get(suffix)
+        if publisher is None:
+            reliable = suffix == "events"
+            publisher = self._session.declare_publisher(
+                self.key(suffix),
+                encoding=zenoh.Encoding.APPLICATION_JSON,
+                congestion_control=(
+                    zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP
+                ),
+                reliability=zenoh.Reliability.RELIABLE if reliable else None,
+            )
+            self._publishers[suffix] = publisher
+        return publisher
+
+    def publish_json(self, suffix: str, message: JsonObject) -> None:
+        """Publish ``message`` as JSON on ``rover/<id>/<suffix>``."""
+        self._publisher(suffix).put(json.dumps(message, separators=(",", ":")))
+        self.published += 1
+
+    def publish_bytes(self, suffix: str, payload: bytes) -> None:
+        """Publish a binary payload (the plant's stereo frames) with BLOCK congestion."""
+        publisher = self._publishers.get(suffix)
+        if publisher is None:
+            publisher = self._session.declare_publisher(
+                self.key(suffix), congestion_control=zenoh.CongestionControl.BLOCK
+            )
+            self._publishers[suffix] = publisher
+        publisher.put(payload)
+        self.published += 1
+
+    def subscribe(self, suffix: str, on_payload: Callable[[bytes], None]) -> None:
+        """Call ``on_payload(bytes)`` for every sample on ``rover/<id>/<suffix>``.
+
+        The callback runs on a zenoh thread: it must only hand the payload over (a queue),
+        never block.
+        """
+
+        def handler(sample: zenoh.Sample) -> None:
+            on_payload(sample.payload.to_bytes())
+
+        self._subscribers.append(self._session.declare_subscriber(self.key(suffix), handler))
+
+    def declare_status(self, provider: Callable[[], JsonObject]) -> None:
+        """Answer queries on ``rover/<id>/status`` with ``provider()`` as JSON."""
+        key = self.key("status")
+
+        def handler(query: zenoh.Query) -> None:
+            query.reply(key, json.dumps(provider()), encoding=zenoh.Encoding.APPLICATION_JSON)
+
+        self._queryables.append(self._session.declare_queryable(key, handler))
+
+    def close(self) -> None:
+        """Undeclare everything and close the session (idempotent)."""
+        for subscriber in self._subscribers:
+            subscriber.undeclare()
+        self._subscribers.clear()
+        for queryable in self._queryables:
+            queryable.undeclare()
+        self._queryables.clear()
+        for publisher in self._publishers.values():
+            publisher.undeclare()
+        self._publishers.clear()
+        if not self._session.is_closed():
+            self._session.close()
+
+    def __enter__(self) -> ZenohLink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
