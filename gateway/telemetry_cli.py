@@ -1,0 +1,187 @@
+"""``morca telemetry``: watch a rover's live telemetry in the terminal, or record it.
+
+It subscribes to ``rover/<id>/telemetry/*`` and ``rover/<id>/events`` (schemas in
+``docs/telemetry.md``). On a terminal it redraws a summary (pose, state, the 3×3 obstacle
+grid, the latest events); with ``--record FILE`` it appends one JSON line per message
+(``{"key", "received_s", "message"}``), losing none: a malformed payload is recorded as
+``{"error": ...}`` with its raw text rather than dropped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import queue
+import sys
+import time
+from collections import deque
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any, TextIO
+
+import zenoh
+
+from gateway.config import ZenohSection
+from gateway.zenoh_link import TELEMETRY_TOPICS, rover_key, session_config
+
+GRID_ROWS = (("FL", "FF", "FR"), ("ML", "MF", "MR"), ("CL", "CF", "CR"))
+
+
+def parse_payload(payload: bytes) -> dict[str, Any]:
+    """The JSON object in ``payload``, or ``{"error", "raw"}`` when it is not one."""
+    try:
+        message = json.loads(payload)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return {"error": f"not JSON: {exc}", "raw": payload.decode("utf-8", "replace")[:200]}
+    if not isinstance(message, dict):
+        return {"error": "not a JSON object", "raw": payload.decode("utf-8", "replace")[:200]}
+    return message
+
+
+def _num(message: Mapping[str, Any], key: str, fmt: str = "{:8.3f}") -> str:
+    value = message.get(key)
+    return fmt.format(value) if isinstance(value, int | float) else "       -"
+
+
+def render(latest: Mapping[str, Mapping[str, Any]], events: list[Mapping[str, Any]]) -> str:
+    """The terminal view of the latest message per topic and the recent events."""
+    pose = latest.get("pose", {})
+    state = latest.get("state", {})
+    occupancy = latest.get("elevation", {}).get("occupancy", {})
+    lines = [
+        f"pose     x {_num(pose, 'x_m')} m  y {_num(pose, 'y_m')} m  "
+        f"heading {_num(pose, 'heading_rad')} rad",
+        f"state    mode {state.get('mode', '-')}  armed {state.get('armed', '-')}  "
+        f"fsm {state.get('fsm_state', '-')}  command {state.get('command', '-')}",
+        "grid     (far row on top; # occupied, . free, ? no data)",
+    ]
+    for row in GRID_ROWS:
+        cells = []
+        for label in row:
+            value = occupancy.get(label)
+            cells.append(f"{label}:{'?' if value is None else '#' if value else '.'}")
+        lines.append("         " + "  ".join(cells))
+    lines.append("events")
+    for event in events[-5:]:
+        lines.append(f"  [{event.get('severity_name', '?')}] {event.get('message', event)}")
+    return "\n".join(lines)
+
+
+class Watcher:
+    """Collects messages handed over from zenoh threads; the main thread does the I/O."""
+
+    def __init__(self, rover_id: str) -> None:
+        self.rover_id = rover_id
+        self.inbox: queue.Queue[tuple[str, bytes]] = queue.Queue()
+
+    def handler(self, suffix: str) -> Callable[[zenoh.Sample], None]:
+        def on_sample(sample: zenoh.Sample) -> None:
+            self.inbox.put((suffix, sample.payload.to_bytes()))
+
+        return on_sample
+
+
+def watch(
+    session: zenoh.Session,
+    rover_id: str,
+    *,
+    out: TextIO,
+    record: Path | None,
+    count: int | None,
+    duration_s: float | None,
+) -> int:
+    """Run until ``count`` messages, ``duration_s`` seconds or Ctrl-C; return messages seen."""
+    watcher = Watcher(rover_id)
+    suffixes = [f"telemetry/{t}" for t in TELEMETRY_TOPICS] + ["events"]
+    subscribers = [
+        session.declare_subscriber(rover_key(rover_id, s), watcher.handler(s)) for s in suffixes
+    ]
+    latest: dict[str, dict[str, Any]] = {}
+    events: deque[dict[str, Any]] = deque(maxlen=50)
+    seen = 0
+    deadline = None if duration_s is None else time.monotonic() + duration_s
+    interactive = record is None and out.isatty()
+    sink = record.open("a") if record is not None else None
+    last_draw = 0.0
+    try:
+        while (count is None or seen < count) and (deadline is None or time.monotonic() < deadline):
+            try:
+                suffix, payload = watcher.inbox.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            seen += 1
+            message = parse_payload(payload)
+            if suffix == "events":
+                events.append(message)
+            else:
+                latest[suffix.removeprefix("telemetry/")] = message
+            if sink is not None:
+                line = {
+                    "key": rover_key(rover_id, suffix),
+                    "received_s": time.time(),
+                    "message": message,
+                }
+                sink.write(json.dumps(line) + "\n")
+                sink.flush()
+            elif interactive and time.monotonic() - last_draw > 0.2:
+                out.write("\x1b[H\x1b[2J" + render(latest, list(events)) + "\n")
+                out.flush()
+                last_draw = time.monotonic()
+            elif not interactive:
+                out.write(f"{suffix} {json.dumps(message)}\n")
+    except KeyboardInterrupt:
+        pass
+    finally:
+        for subscriber in subscribers:
+            subscriber.undeclare()
+        if sink is not None:
+            sink.close()
+    return seen
+
+
+def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    """Show a rover's live telemetry (pose, state, 3×3 grid, events) or record it."""
+    parser.add_argument("--rover", default="rocky7", help="rover id (default: rocky7)")
+    parser.add_argument(
+        "--mode",
+        choices=("peer", "client"),
+        default="peer",
+        help="zenoh mode; client to go through a zenoh router",
+    )
+    parser.add_argument(
+        "--connect",
+        action="append",
+        default=None,
+        metavar="ENDPOINT",
+        help="zenoh endpoint of the pilot or router (default tcp/127.0.0.1:7447)",
+    )
+    parser.add_argument(
+        "--record", type=Path, metavar="FILE", help="append every message as a JSON line to FILE"
+    )
+    parser.add_argument("--count", type=int, help="stop after this many messages")
+    parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+
+    def run(args: argparse.Namespace) -> int:
+        endpoints = tuple(args.connect or ["tcp/127.0.0.1:7447"])
+        section = ZenohSection(mode=args.mode, listen=(), connect=endpoints)
+        try:
+            rover_key(args.rover, "events")
+        except ValueError as exc:
+            print(f"morca telemetry: {exc}", file=sys.stderr)
+            return 2
+        session = zenoh.open(session_config(section))
+        try:
+            seen = watch(
+                session,
+                args.rover,
+                out=sys.stdout,
+                record=args.record,
+                count=args.count,
+                duration_s=args.duration,
+            )
+        finally:
+            session.close()
+        print(f"morca telemetry: {seen} messages", file=sys.stderr)
+        return 0
+
+    return run
