@@ -8,6 +8,7 @@ STAMP  := $(VENV)/.installed
 .PHONY: demo test lint unit vm bench clean
 
 $(STAMP): pyproject.toml
+	scripts/debian-packages
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[sim,test]'
