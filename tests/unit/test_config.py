@@ -93,3 +93,9 @@ def test_the_example_file_documents_every_key() -> None:
     for key, _type, _default, _doc in describe():
         assert key.rsplit(".", 1)[-1] in text, f"{key} missing from {EXAMPLE.name}"
     load_config(EXAMPLE, overrides=['mavlink.signing="off"'])
+
+
+def test_the_configuration_page_lists_every_key() -> None:
+    page = (EXAMPLE.parents[1] / "docs" / "configuration.md").read_text()
+    for key, _type, _default, _doc in describe():
+        assert f"`{key}`" in page, f"{key} missing from docs/configuration.md"
