@@ -9,15 +9,14 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from drivers.protocol import NmtCommand, NmtState, WheelMode
 from vcan_sim.ecus.drive_models import (
     ENCODER_MODULUS,
     CommandWatchdog,
     Encoder,
-    MotorConstants,
     ThermalModel,
     VelocityEstimator,
     VelocityLoop,
-    WheelMode,
 )
 from vcan_sim.ecus.imu_models import (
     GyroModel,
@@ -27,7 +26,7 @@ from vcan_sim.ecus.imu_models import (
     specific_force_at_rest,
     tilt_from_specific_force,
 )
-from vcan_sim.ecus.nmt import HeartbeatTimer, NmtCommand, NmtState, NmtStateMachine, diagram
+from vcan_sim.ecus.nmt import HeartbeatTimer, NmtStateMachine, diagram
 
 # --- velocity loop -------------------------------------------------------------------------
 
@@ -102,31 +101,16 @@ def test_velocity_estimate_from_ticks_per_period() -> None:
     assert measured == pytest.approx(1.5, abs=enc.rad_per_tick / 0.02)
 
 
-# --- current and temperature ---------------------------------------------------------------
-
-MOTOR = MotorConstants(
-    torque_constant_nm_a=0.02,
-    gear_ratio=100.0,
-    efficiency=0.7,
-    winding_resistance_ohm=3.0,
-    no_load_current_a=0.05,
-)
+# --- temperature -------------------------------------------------------------------------
 
 
 def thermal() -> ThermalModel:
     return ThermalModel(
         ambient_c=20.0,
         thermal_resistance_k_w=8.0,
-        heat_capacity_j_k=3.0,
+        time_constant_s=24.0,
         winding_resistance_ohm=3.0,
     )
-
-
-def test_current_follows_torque_through_the_gearbox() -> None:
-    assert MOTOR.current_a(1.4, 0.0) == pytest.approx(1.0)
-    assert MOTOR.current_a(-1.4, 0.0) == pytest.approx(-1.0)
-    assert MOTOR.current_a(0.0, 2.0) == pytest.approx(0.05)
-    assert MOTOR.wheel_torque_for_current_nm(1.0) == pytest.approx(1.4)
 
 
 def test_thermal_model_settles_at_the_steady_state_and_cools_back() -> None:

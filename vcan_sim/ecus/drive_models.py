@@ -13,20 +13,13 @@ and gearing).
 
 from __future__ import annotations
 
-import enum
 import math
 from dataclasses import dataclass
 
+from drivers.protocol import WheelMode
+
 ENCODER_MODULUS = 1 << 32
 """The encoder position counter is 32 bits wide and wraps (DBC WHEEL_STATUS position)."""
-
-
-class WheelMode(enum.IntEnum):
-    """Mode of a WHEEL_CMD (DBC value table WheelMode)."""
-
-    IDLE = 0
-    VELOCITY = 1
-    HOLD = 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,43 +127,11 @@ class VelocityEstimator:
         return Encoder.delta_ticks(ticks, last) * self._rad_per_tick / dt_s
 
 
-@dataclass(frozen=True, slots=True)
-class MotorConstants:
-    """Electrical constants of a wheel motor and its gearbox.
-
-    ``torque_constant_nm_a`` is at the motor shaft; ``gear_ratio`` motor turns per wheel
-    turn; ``efficiency`` of the gearbox (wheel torque = motor torque × ratio × efficiency).
-    """
-
-    torque_constant_nm_a: float
-    gear_ratio: float
-    efficiency: float
-    winding_resistance_ohm: float
-    no_load_current_a: float
-
-    def current_a(self, wheel_torque_nm: float, wheel_velocity_rad_s: float) -> float:
-        """Motor current for a wheel torque, signed like the torque.
-
-        The friction (no-load) current opposes motion and adds to the torque-producing
-        current; at standstill only the torque term remains.
-        """
-        torque_current_a = wheel_torque_nm / (
-            self.torque_constant_nm_a * self.gear_ratio * self.efficiency
-        )
-        friction_a = math.copysign(self.no_load_current_a, wheel_velocity_rad_s)
-        if abs(wheel_velocity_rad_s) < 1e-3:
-            friction_a = 0.0
-        return torque_current_a + friction_a
-
-    def wheel_torque_for_current_nm(self, current_a: float) -> float:
-        """The wheel torque that ``current_a`` produces (for the current limit)."""
-        return current_a * self.torque_constant_nm_a * self.gear_ratio * self.efficiency
-
-
 class ThermalModel:
     """First-order winding temperature: heated by I²R, cooled to ambient through R_th.
 
-    ``C dT/dt = I² R + P_extra − (T − T_amb) / R_th``, integrated exactly over each step
+    ``C dT/dt = I² R + P_extra − (T − T_amb) / R_th`` with the time constant
+    ``τ = R_th · C``, integrated exactly over each step
     (the solution of a linear ODE with constant input), so any ``dt_s`` is stable.
     ``extra_heat_w`` is heat from elsewhere (a failing bearing, the overheating fault).
     """
@@ -180,14 +141,14 @@ class ThermalModel:
         *,
         ambient_c: float,
         thermal_resistance_k_w: float,
-        heat_capacity_j_k: float,
+        time_constant_s: float,
         winding_resistance_ohm: float,
     ) -> None:
-        if thermal_resistance_k_w <= 0 or heat_capacity_j_k <= 0:
-            raise ValueError("thermal resistance and heat capacity must be positive")
+        if thermal_resistance_k_w <= 0 or time_constant_s <= 0:
+            raise ValueError("thermal resistance and time constant must be positive")
         self._ambient_c = ambient_c
         self._r_th_k_w = thermal_resistance_k_w
-        self._tau_s = thermal_resistance_k_w * heat_capacity_j_k
+        self._tau_s = time_constant_s
         self._r_ohm = winding_resistance_ohm
         self.temperature_c = ambient_c
         self.extra_heat_w = 0.0

@@ -10,35 +10,15 @@ BOOT, every target a state), and ``diagram()`` renders it.
 - OPERATIONAL: answers SYNC and acts on commands; ENABLE_DRIVES powers the drive here only.
 - STOPPED: sends nothing but heartbeats; listens to NMT only.
 Leaving OPERATIONAL disables the drive. RESET_NODE goes back to BOOT from anywhere.
+``NmtState.FAULT`` is not a state of this machine: a node reports it in its heartbeat
+while a drive fault is latched.
 """
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Mapping
 
-
-class NmtState(enum.IntEnum):
-    """Node state as a heartbeat reports it (DBC value table NmtState)."""
-
-    BOOT = 0
-    STOPPED = 4
-    OPERATIONAL = 5
-    PRE_OPERATIONAL = 127
-    FAULT = 255
-    """Reported in the heartbeat while a drive fault is latched; not a state of its own."""
-
-
-class NmtCommand(enum.IntEnum):
-    """NMT frame command (DBC value table NmtCommand)."""
-
-    START = 1
-    STOP = 2
-    ENABLE_DRIVES = 16
-    DISABLE_DRIVES = 17
-    ENTER_PRE_OPERATIONAL = 128
-    RESET_NODE = 129
-
+from drivers.protocol import NmtCommand, NmtState
 
 BOOT_COMPLETE = "boot_complete"
 """The internal event that ends BOOT at the node's first tick."""

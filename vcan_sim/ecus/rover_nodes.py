@@ -1,0 +1,84 @@
+"""The nine nodes of the Rocky 7 bus, built from the plant's parameters, in node-id order."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from drivers.codec import Codec
+from drivers.protocol import IMU_NODE, STEER_NODES, WHEEL_NODES
+from vcan_sim.ecus.imu import Imu, InertialTruth
+from vcan_sim.ecus.node import EcuNode
+from vcan_sim.ecus.steering_drive import SteerActuator, SteeringDrive
+from vcan_sim.ecus.wheel_drive import WheelActuator, WheelDrive
+from vcan_sim.params import RoverParams
+
+
+class RoverHardware(WheelActuator, SteerActuator, InertialTruth, Protocol):
+    """Everything the electronics touch in the physics model."""
+
+
+@dataclass(frozen=True, slots=True)
+class RoverNodes:
+    """Six wheel drives (LF LM LR RF RM RR), two steering drives (LF RF) and the IMU."""
+
+    wheels: tuple[WheelDrive, ...]
+    steering: tuple[SteeringDrive, ...]
+    imu: Imu
+
+    def __iter__(self) -> Iterator[EcuNode]:
+        """All nodes in node-id order (1..9)."""
+        yield from self.wheels
+        yield from self.steering
+        yield self.imu
+
+    def by_name(self, name: str) -> EcuNode:
+        """The node called ``name`` (``WD_LF`` … ``IMU``); KeyError if none."""
+        for node in self:
+            if node.name == name:
+                return node
+        raise KeyError(name)
+
+
+def build_nodes(
+    *,
+    codec: Codec,
+    hardware: RoverHardware,
+    params: RoverParams,
+    imu_rng: np.random.Generator,
+    encoder_offsets_ticks: Sequence[int] = (0, 0, 0, 0, 0, 0),
+) -> RoverNodes:
+    """The emulated electronics of one rover on ``hardware``.
+
+    ``encoder_offsets_ticks`` are the six counters at wheel angle 0 (incremental encoders
+    power up at 0; tests move them next to the 2^32 wrap).
+    """
+    if len(encoder_offsets_ticks) != len(WHEEL_NODES):
+        raise ValueError(f"need {len(WHEEL_NODES)} encoder offsets")
+    wheels = tuple(
+        WheelDrive(
+            name,
+            index=i,
+            codec=codec,
+            actuator=hardware,
+            params=params.wheel_drive,
+            encoder_offset_ticks=encoder_offsets_ticks[i],
+        )
+        for i, name in enumerate(WHEEL_NODES)
+    )
+    steering = tuple(
+        SteeringDrive(
+            name,
+            index=i,
+            codec=codec,
+            actuator=hardware,
+            params=params.steer_drive,
+            steer_limit_rad=params.geometry.steer_limit_rad,
+        )
+        for i, name in enumerate(STEER_NODES)
+    )
+    imu = Imu(IMU_NODE, codec=codec, truth=hardware, params=params.imu, rng=imu_rng)
+    return RoverNodes(wheels=wheels, steering=steering, imu=imu)
