@@ -1,0 +1,52 @@
+"""The MAVLink 2 link of ``morca pilot``: the rover as a vehicle to ground stations.
+
+``MavlinkVehicle`` is the endpoint (one UDP socket, driven by ``poll(now_s)``);
+``VehicleModel`` is what it needs from the rest of the service. ``docs/mavlink.md``
+describes the surface as a ground station sees it.
+"""
+
+from gateway.mavlink.model import (
+    ACCEPTED,
+    Border,
+    BorderSide,
+    Climb,
+    Follow,
+    MissionState,
+    Mode,
+    MoveTo,
+    Outcome,
+    ParamSpec,
+    PlannerCommand,
+    Reach,
+    Result,
+    Telemetry,
+    VehicleModel,
+)
+from gateway.mavlink.signing import SigningError, SigningPolicy
+from gateway.mavlink.transport import AddressError
+from gateway.mavlink.vehicle import EMITTED_EVENTS, LinkSettings, LinkStats, MavlinkVehicle
+
+__all__ = [
+    "ACCEPTED",
+    "EMITTED_EVENTS",
+    "AddressError",
+    "Border",
+    "BorderSide",
+    "Climb",
+    "Follow",
+    "LinkSettings",
+    "LinkStats",
+    "MavlinkVehicle",
+    "MissionState",
+    "Mode",
+    "MoveTo",
+    "Outcome",
+    "ParamSpec",
+    "PlannerCommand",
+    "Reach",
+    "Result",
+    "SigningError",
+    "SigningPolicy",
+    "Telemetry",
+    "VehicleModel",
+]

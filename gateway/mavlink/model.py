@@ -1,0 +1,251 @@
+"""The boundary between the MAVLink endpoint and the rest of ``morca pilot``.
+
+The endpoint (``MavlinkVehicle``) speaks MAVLink; everything it asks of the rover goes
+through the ``VehicleModel`` protocol below, which the service runtime implements on top
+of the pilot. Values here are in the world frame of ``pilot.geometry`` (x forward at the
+start, y left, z up, heading counter-clockwise from world x, radians) and SI units; the
+MAVLink frames and degrees exist only inside ``gateway/mavlink``.
+
+The endpoint never decides whether the rover may do something: it decodes, validates the
+wire values, asks the model, and reports the model's ``Outcome`` on the wire.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+from pilot.types import Pose2D
+
+
+class Mode(enum.Enum):
+    """Driving modes offered to ground stations.
+
+    HOLD: stopped, commands refused by the pilot except mode changes; AUTO: run the
+    mission; GUIDED: drive to the target set by SET_POSITION_TARGET_LOCAL_NED.
+    """
+
+    HOLD = "HOLD"
+    AUTO = "AUTO"
+    GUIDED = "GUIDED"
+
+
+class Result(enum.IntEnum):
+    """What the model answers to a request; numbers follow MAVLink MAV_RESULT."""
+
+    ACCEPTED = 0
+    TEMPORARILY_REJECTED = 1
+    DENIED = 2
+    FAILED = 4
+
+
+@dataclass(frozen=True, slots=True)
+class Outcome:
+    """The model's answer: a result and, when not accepted, a reason for the operator."""
+
+    result: Result
+    reason: str = ""
+
+    @property
+    def accepted(self) -> bool:
+        return self.result is Result.ACCEPTED
+
+
+ACCEPTED = Outcome(Result.ACCEPTED)
+
+
+class MissionState(enum.IntEnum):
+    """Progress of the mission; numbers follow MAVLink MISSION_STATE."""
+
+    NO_MISSION = 1
+    NOT_STARTED = 2
+    ACTIVE = 3
+    PAUSED = 4
+    COMPLETE = 5
+
+
+class BorderSide(enum.IntEnum):
+    """Which side of the rover the landmark stays on while bordering it."""
+
+    LEFT = -1
+    RIGHT = 1
+
+
+@dataclass(frozen=True, slots=True)
+class MoveTo:
+    """Planner command MOVE_TO: drive to the waypoint (x_m, y_m), world frame.
+
+    ``acceptance_radius_m`` None means the pilot's own goal tolerance.
+    """
+
+    x_m: float
+    y_m: float
+    acceptance_radius_m: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Follow:
+    """Planner command FOLLOW: drive along a direction for ``distance_m``.
+
+    ``heading_rad`` is in the world frame, counter-clockwise from world x; the cardinal
+    directions of the paper are the four compass bearings (north = world +x).
+    """
+
+    heading_rad: float
+    distance_m: float
+
+
+@dataclass(frozen=True, slots=True)
+class Border:
+    """Planner command BORDER: go round landmark ``landmark_id`` at (x_m, y_m), world
+    frame, keeping it on ``side`` at ``clearance_m`` (None: the pilot's default)."""
+
+    landmark_id: int
+    x_m: float
+    y_m: float
+    side: BorderSide
+    clearance_m: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Reach:
+    """Planner command REACH: drive up to landmark ``landmark_id`` at (x_m, y_m), world
+    frame, stopping ``stop_distance_m`` short of it (None: the pilot's default)."""
+
+    landmark_id: int
+    x_m: float
+    y_m: float
+    stop_distance_m: float | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Climb:
+    """Planner command CLIMB: climb the slope that rises along ``heading_rad`` (world
+    frame, CCW from x) for ``distance_m``; ``max_slope_rad`` None: the pilot's limit."""
+
+    heading_rad: float
+    distance_m: float
+    max_slope_rad: float | None = None
+
+
+PlannerCommand = MoveTo | Follow | Border | Reach | Climb
+
+
+@dataclass(frozen=True, slots=True)
+class ParamSpec:
+    """A tunable the model exposes through the PARAM protocol.
+
+    ``name`` is the MAVLink param id: at most 16 characters of ``A-Z 0-9 _``. Values
+    are floats in SI units (``unit`` names them for the operator); the endpoint refuses
+    values outside [``min_value``, ``max_value``] before asking the model.
+    """
+
+    name: str
+    default: float
+    min_value: float
+    max_value: float
+    unit: str = ""
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not 1 <= len(self.name) <= 16:
+            raise ValueError(f"param name {self.name!r}: 1 to 16 characters, not {len(self.name)}")
+        if not all(c.isascii() and (c.isupper() or c.isdigit() or c == "_") for c in self.name):
+            raise ValueError(f"param name {self.name!r}: only A-Z, 0-9 and _ are allowed")
+        values = (self.default, self.min_value, self.max_value)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError(f"param {self.name}: default and limits must be finite")
+        if not self.min_value <= self.default <= self.max_value:
+            raise ValueError(
+                f"param {self.name}: default {self.default} outside "
+                f"[{self.min_value}, {self.max_value}]"
+            )
+
+
+@dataclass(frozen=True, slots=True)
+class Telemetry:
+    """One snapshot of the rover for the MAVLink streams.
+
+    Frames: ``pose`` and ``velocity_*`` in the world frame; ``roll_rad`` positive right
+    side down, ``pitch_rad`` positive nose down and ``rate_*`` about the body axes x
+    forward, y left, z up (the conventions of ``pilot.types.ImuSample``).
+    ``bearing_to_goal_rad`` is the world-frame direction from the rover to the current
+    goal (CCW from world x); ``desired_heading_rad`` the heading the pilot steers to.
+    ``load`` is the fraction of the control cycle in use (0..1); None when unknown.
+    """
+
+    mode: Mode
+    armed: bool
+    pose: Pose2D
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    rate_x_rad_s: float = 0.0
+    rate_y_rad_s: float = 0.0
+    rate_z_rad_s: float = 0.0
+    velocity_x_m_s: float = 0.0
+    velocity_y_m_s: float = 0.0
+    mission_index: int | None = None
+    mission_state: MissionState = MissionState.NO_MISSION
+    distance_to_goal_m: float | None = None
+    bearing_to_goal_rad: float | None = None
+    desired_heading_rad: float | None = None
+    cross_track_error_m: float = 0.0
+    healthy: bool = True
+    battery_voltage_v: float | None = None
+    load: float | None = None
+
+
+class VehicleModel(Protocol):
+    """What the MAVLink endpoint needs from the rover; the service runtime implements it.
+
+    Every call comes from the thread that calls ``MavlinkVehicle.poll`` and must return
+    promptly (no blocking I/O). Requests answer with an ``Outcome``; an accepted request
+    has taken effect when the call returns (the next ``telemetry()`` shows it).
+    """
+
+    def telemetry(self) -> Telemetry:
+        """The current state for the streams (mode and armed state included)."""
+        ...
+
+    def arm(self, armed: bool) -> Outcome:
+        """Arm (energise the drives) or disarm."""
+        ...
+
+    def set_mode(self, mode: Mode) -> Outcome:
+        """Switch driving mode."""
+        ...
+
+    def load_mission(self, commands: Sequence[PlannerCommand]) -> Outcome:
+        """Replace the whole mission (an empty sequence clears it)."""
+        ...
+
+    def start_mission(self, first_index: int) -> Outcome:
+        """Start (or restart) the loaded mission at ``first_index`` in AUTO."""
+        ...
+
+    def set_current_index(self, index: int) -> Outcome:
+        """Make mission item ``index`` the current one."""
+        ...
+
+    def set_speed(self, speed_m_s: float | None) -> Outcome:
+        """Set the cruise speed; None restores the configured default."""
+        ...
+
+    def set_guided_target(self, x_m: float, y_m: float) -> Outcome:
+        """Drive to (x_m, y_m), world frame, in GUIDED."""
+        ...
+
+    def parameters(self) -> Sequence[ParamSpec]:
+        """The tunables, in a fixed order (read once, when the endpoint starts)."""
+        ...
+
+    def get_param(self, name: str) -> float:
+        """The live value of tunable ``name`` (one of ``parameters()``)."""
+        ...
+
+    def set_param(self, name: str, value: float) -> Outcome:
+        """Change tunable ``name``; the value is already range-checked."""
+        ...

@@ -1,0 +1,230 @@
+"""The periodic messages: their schedule and how each is built from a ``Telemetry``.
+
+Rates come from configuration (``DEFAULT_RATES_HZ`` otherwise) and change at run time
+through MAV_CMD_SET_MESSAGE_INTERVAL. A stream's next send time advances by its
+interval, but never falls behind ``now`` (a late poll sends once, not a burst). The
+achievable rate is bounded by how often the runtime calls ``MavlinkVehicle.poll``.
+
+Frames and signs: see ``gateway.mavlink.frames`` (world x = north, yaw = -heading).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from gateway.mavlink.frames import heading_to_bearing_deg, heading_to_yaw, world_to_ned
+from gateway.mavlink.model import MissionState, Mode, Telemetry
+
+STREAM_IDS: dict[str, int] = {
+    "HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
+    "SYS_STATUS": mavlink.MAVLINK_MSG_ID_SYS_STATUS,
+    "ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
+    "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+    "NAV_CONTROLLER_OUTPUT": mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
+    "MISSION_CURRENT": mavlink.MAVLINK_MSG_ID_MISSION_CURRENT,
+}
+DEFAULT_RATES_HZ: dict[str, float] = {
+    "HEARTBEAT": 1.0,
+    "SYS_STATUS": 1.0,
+    "ATTITUDE": 10.0,
+    "LOCAL_POSITION_NED": 5.0,
+    "NAV_CONTROLLER_OUTPUT": 2.0,
+    "MISSION_CURRENT": 1.0,
+}
+
+CUSTOM_MODE: dict[Mode, int] = {Mode.HOLD: 4, Mode.AUTO: 10, Mode.GUIDED: 15}
+"""HEARTBEAT custom_mode numbers: ArduPilot Rover's, so MAVProxy's mode names work."""
+MODE_BY_CUSTOM: dict[int, Mode] = {number: mode for mode, number in CUSTOM_MODE.items()}
+
+_SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink.MAV_SYS_STATUS_AHRS
+)
+
+
+class StreamSchedule:
+    """When each streamed message is next due; intervals in seconds, None = off."""
+
+    def __init__(self, rates_hz: Mapping[str, float], *, min_interval_s: float) -> None:
+        unknown = set(rates_hz) - set(STREAM_IDS)
+        if unknown:
+            raise ValueError(
+                f"unknown MAVLink stream(s) {sorted(unknown)}; streams are {sorted(STREAM_IDS)}"
+            )
+        self.min_interval_s = min_interval_s
+        self._default: dict[int, float | None] = {}
+        for name, msg_id in STREAM_IDS.items():
+            rate = rates_hz.get(name, DEFAULT_RATES_HZ[name])
+            if not (math.isfinite(rate) and rate >= 0.0):
+                raise ValueError(f"MAVLink stream {name}: rate {rate} Hz must be >= 0")
+            if rate > 0.0 and 1.0 / rate < min_interval_s:
+                raise ValueError(
+                    f"MAVLink stream {name}: {rate} Hz is above {1.0 / min_interval_s:g} Hz"
+                )
+            self._default[msg_id] = 1.0 / rate if rate > 0.0 else None
+        self._interval = dict(self._default)
+        self._next_s: dict[int, float] = {}
+
+    def interval_s(self, msg_id: int) -> float | None:
+        return self._interval.get(msg_id)
+
+    def is_stream(self, msg_id: int) -> bool:
+        return msg_id in self._interval
+
+    def set_interval(self, msg_id: int, interval_us: float) -> bool:
+        """Apply a SET_MESSAGE_INTERVAL request: -1 off, 0 default, else microseconds.
+
+        Returns False (and changes nothing) for a message that is not streamed, for the
+        heartbeat being switched off, or for an interval below ``min_interval_s``.
+        """
+        if msg_id not in self._interval or not math.isfinite(interval_us):
+            return False
+        if interval_us == -1:
+            if msg_id == mavlink.MAVLINK_MSG_ID_HEARTBEAT:
+                return False
+            self._interval[msg_id] = None
+        elif interval_us == 0:
+            self._interval[msg_id] = self._default[msg_id]
+        elif interval_us * 1e-6 >= self.min_interval_s:
+            self._interval[msg_id] = interval_us * 1e-6
+        else:
+            return False
+        self._next_s.pop(msg_id, None)
+        return True
+
+    def due(self, now_s: float) -> list[int]:
+        """The streams to send now; their next times move on."""
+        due = []
+        for msg_id, interval in self._interval.items():
+            if interval is None:
+                continue
+            next_s = self._next_s.get(msg_id, now_s)
+            if now_s >= next_s:
+                due.append(msg_id)
+                self._next_s[msg_id] = max(next_s + interval, now_s)
+        return due
+
+
+@dataclass(frozen=True, slots=True)
+class LinkStatus:
+    """What the streams report about the link itself."""
+
+    time_boot_ms: int
+    mission_count: int
+    comm_errors: int
+
+
+def build(msg_id: int, tel: Telemetry, link: LinkStatus) -> Any:
+    """The pymavlink message ``msg_id`` (one of ``STREAM_IDS``) for this snapshot."""
+    return _BUILDERS[msg_id](tel, link)
+
+
+def heartbeat(tel: Telemetry, _link: LinkStatus | None = None) -> Any:
+    base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if tel.armed:
+        base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    if tel.mode in (Mode.AUTO, Mode.GUIDED):
+        base_mode |= mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
+    if tel.mode is Mode.AUTO:
+        base_mode |= mavlink.MAV_MODE_FLAG_AUTO_ENABLED
+    if not tel.healthy:
+        state = mavlink.MAV_STATE_CRITICAL
+    else:
+        state = mavlink.MAV_STATE_ACTIVE if tel.armed else mavlink.MAV_STATE_STANDBY
+    return mavlink.MAVLink_heartbeat_message(
+        mavlink.MAV_TYPE_GROUND_ROVER,
+        mavlink.MAV_AUTOPILOT_GENERIC,
+        base_mode,
+        CUSTOM_MODE[tel.mode],
+        state,
+        3,
+    )
+
+
+def _sys_status(tel: Telemetry, link: LinkStatus) -> Any:
+    health = _SENSORS if tel.healthy else 0
+    load = 0 if tel.load is None else round(min(max(tel.load, 0.0), 1.0) * 1000)
+    voltage_mv = (
+        65535 if tel.battery_voltage_v is None else min(65534, round(tel.battery_voltage_v * 1e3))
+    )
+    return mavlink.MAVLink_sys_status_message(
+        _SENSORS,
+        _SENSORS,
+        health,
+        load,
+        voltage_mv,
+        -1,
+        -1,
+        0,
+        min(link.comm_errors, 65535),
+        0,
+        0,
+        0,
+        0,
+    )
+
+
+def _attitude(tel: Telemetry, link: LinkStatus) -> Any:
+    return mavlink.MAVLink_attitude_message(
+        link.time_boot_ms,
+        tel.roll_rad,
+        -tel.pitch_rad,
+        heading_to_yaw(tel.pose.heading_rad),
+        tel.rate_x_rad_s,
+        -tel.rate_y_rad_s,
+        -tel.rate_z_rad_s,
+    )
+
+
+def _local_position_ned(tel: Telemetry, link: LinkStatus) -> Any:
+    north, east = world_to_ned(tel.pose.x_m, tel.pose.y_m)
+    v_north, v_east = world_to_ned(tel.velocity_x_m_s, tel.velocity_y_m_s)
+    return mavlink.MAVLink_local_position_ned_message(
+        link.time_boot_ms, north, east, 0.0, v_north, v_east, 0.0
+    )
+
+
+def _bearing_int(heading_rad: float | None, fallback_rad: float) -> int:
+    bearing = heading_to_bearing_deg(fallback_rad if heading_rad is None else heading_rad)
+    return round(bearing) % 360
+
+
+def _nav_controller_output(tel: Telemetry, _link: LinkStatus) -> Any:
+    heading = tel.pose.heading_rad
+    distance = tel.distance_to_goal_m
+    return mavlink.MAVLink_nav_controller_output_message(
+        0.0,
+        0.0,
+        _bearing_int(tel.desired_heading_rad, heading),
+        _bearing_int(tel.bearing_to_goal_rad, heading),
+        0 if distance is None else min(65535, max(0, round(distance))),
+        0.0,
+        0.0,
+        tel.cross_track_error_m,
+    )
+
+
+def mission_current(tel: Telemetry, link: LinkStatus) -> Any:
+    total = link.mission_count if link.mission_count else 65535
+    state = tel.mission_state if link.mission_count else MissionState.NO_MISSION
+    mission_mode = 1 if tel.mode is Mode.AUTO else 2
+    return mavlink.MAVLink_mission_current_message(
+        tel.mission_index or 0, total, int(state), mission_mode
+    )
+
+
+_BUILDERS: dict[int, Callable[[Telemetry, LinkStatus], Any]] = {
+    mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: _sys_status,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: _attitude,
+    mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: _local_position_ned,
+    mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: _nav_controller_output,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: mission_current,
+}

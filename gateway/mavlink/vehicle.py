@@ -1,0 +1,511 @@
+"""``MavlinkVehicle``: the rover as a MAVLink 2 vehicle on one UDP socket.
+
+The service loop drives it: ``poll(now_s)`` reads what has arrived (non-blocking),
+answers it, re-sends timed-out mission requests, sends the streams that are due and the
+pending STATUSTEXTs, and persists the signing state when due. There is no thread.
+``now_s`` is the runtime's monotonic clock; signing timestamps use ``wall_clock_s``.
+
+Receive path, per packet: parse (garbage, bad CRC and truncated packets are counted and
+dropped) -> ignore our own echoes -> signature check (``gateway.mavlink.signing``) ->
+ignore messages addressed to another system or component (counted) -> a message that
+could move the rover without a good signature (when signing is on) is refused: COMMAND_ACK
+DENIED, MISSION_ACK DENIED, PARAM_VALUE unchanged, and a STATUSTEXT to the sender and to
+the operators -> under the ``required`` policy any other unsigned message is dropped ->
+the handlers (missions, params, commands). Nothing raised in a handler escapes ``poll``:
+it is logged, counted, and the packet is dropped.
+
+Identity: HEARTBEAT type MAV_TYPE_GROUND_ROVER, autopilot MAV_AUTOPILOT_GENERIC, custom
+modes numbered as ArduPilot Rover's (HOLD 4, AUTO 10, GUIDED 15), which is what
+pymavlink's and MAVProxy's mode tables use for a ground rover.
+"""
+
+from __future__ import annotations
+
+import collections
+import logging
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from gateway.mavlink import streams
+from gateway.mavlink.commands import READ_ONLY_COMMANDS, CommandService
+from gateway.mavlink.missions import MissionService
+from gateway.mavlink.model import VehicleModel
+from gateway.mavlink.params import ParamService, param_name
+from gateway.mavlink.signing import Signing, SigningError, SigningPolicy, Verdict, load_key
+from gateway.mavlink.transport import Address, Peer, UdpAddress, UdpLink
+from pilot.types import Event, Severity
+
+log = logging.getLogger(__name__)
+
+EMITTED_EVENTS: dict[str, tuple[Severity, str]] = {
+    "auth_refused": (Severity.WARNING, "a command that could move the rover was not signed"),
+    "command_refused": (Severity.WARNING, "a command was refused (invalid, or by the model)"),
+    "mission_loaded": (Severity.INFO, "an uploaded mission was accepted"),
+    "mission_rejected": (Severity.WARNING, "an upload failed; the mission is unchanged"),
+    "mission_upload_busy": (Severity.WARNING, "a second ground station tried to upload"),
+    "mission_upload_cancelled": (Severity.NOTICE, "the ground station cancelled an upload"),
+    "mission_upload_timeout": (Severity.WARNING, "an upload gave up after its retries"),
+    "param_set": (Severity.INFO, "a parameter changed"),
+    "param_rejected": (Severity.WARNING, "a parameter change was refused"),
+    "signing_state_error": (Severity.ERROR, "the signing state file cannot be written"),
+    "handler_error": (Severity.ERROR, "a message could not be handled (a bug: see the log)"),
+}
+"""Events the endpoint emits (kind -> severity, meaning); ``drain_events`` gives them
+to the runtime as ``Event(kind="mavlink.<kind>")`` and each is sent as a STATUSTEXT."""
+
+_GUARDED_TYPES = frozenset(
+    {
+        "MISSION_COUNT",
+        "MISSION_ITEM",
+        "MISSION_ITEM_INT",
+        "MISSION_CLEAR_ALL",
+        "MISSION_SET_CURRENT",
+        "SET_MODE",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "PARAM_SET",
+    }
+)
+_MISSION_TYPES = frozenset(
+    {
+        "MISSION_COUNT",
+        "MISSION_ITEM",
+        "MISSION_ITEM_INT",
+        "MISSION_REQUEST_LIST",
+        "MISSION_REQUEST",
+        "MISSION_REQUEST_INT",
+        "MISSION_CLEAR_ALL",
+        "MISSION_ACK",
+    }
+)
+_PARAM_TYPES = frozenset({"PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"})
+_COMMAND_TYPES = frozenset(
+    {
+        "COMMAND_LONG",
+        "COMMAND_INT",
+        "SET_MODE",
+        "SET_POSITION_TARGET_LOCAL_NED",
+        "MISSION_SET_CURRENT",
+    }
+)
+_STATUSTEXT_LEN = 50
+_NOTE_REPEAT_S = 1.0
+_URGENT_SAVE_GAP_S = 1.0
+
+
+@dataclass(frozen=True)
+class LinkSettings:
+    """Configuration of the endpoint (the runtime fills it from the service config).
+
+    ``key_file`` and ``state_file`` are needed unless ``signing`` is OFF. Stream rates
+    are per message name (``streams.STREAM_IDS``); missing names keep their defaults.
+    ``max_distance_m`` bounds every position in missions and guided targets.
+    """
+
+    address: str = "udpin:127.0.0.1:14550"
+    system_id: int = 1
+    component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
+    signing: SigningPolicy = SigningPolicy.REQUIRED
+    key_file: Path | None = None
+    state_file: Path | None = None
+    link_id: int = 0
+    stream_rates_hz: Mapping[str, float] = field(default_factory=dict)
+    min_interval_s: float = 0.02
+    peer_timeout_s: float = 10.0
+    mission_max_items: int = 500
+    mission_timeout_s: float = 1.5
+    mission_max_retries: int = 5
+    max_distance_m: float = 1000.0
+    state_save_interval_s: float = 10.0
+    max_datagrams_per_poll: int = 64
+    statustext_per_poll: int = 8
+    statustext_queue: int = 64
+
+
+@dataclass
+class LinkStats:
+    """Counters of the endpoint, for telemetry and tests."""
+
+    received: int = 0
+    sent: int = 0
+    bad_packets: int = 0
+    unknown_messages: int = 0
+    not_for_us: int = 0
+    unsigned: int = 0
+    bad_signature: int = 0
+    replayed: int = 0
+    refused_unauthenticated: int = 0
+    dropped_unauthenticated: int = 0
+    handler_errors: int = 0
+    encode_errors: int = 0
+    statustext_dropped: int = 0
+    notes_suppressed: int = 0
+
+
+class _Sink:
+    """The encoder's file: keeps the bytes of the message just encoded."""
+
+    def __init__(self) -> None:
+        self.data = b""
+
+    def write(self, data: bytes | bytearray) -> None:
+        self.data = bytes(data)
+
+
+@dataclass(frozen=True)
+class _Text:
+    severity: Severity
+    text: str
+    also_to: Address | None
+
+
+class MavlinkVehicle:
+    """The MAVLink vehicle endpoint over a ``VehicleModel`` (see the module docstring)."""
+
+    def __init__(
+        self,
+        model: VehicleModel,
+        settings: LinkSettings,
+        *,
+        wall_clock_s: Callable[[], float] = time.time,
+    ) -> None:
+        self._model = model
+        self._settings = settings
+        self._policy = settings.signing
+        self._signing: Signing | None = None
+        if self._policy is not SigningPolicy.OFF:
+            if settings.key_file is None or settings.state_file is None:
+                raise SigningError(
+                    f"signing is {self._policy.value!r}: a key file and a state file are needed"
+                )
+            self._signing = Signing(
+                load_key(settings.key_file),
+                state_path=settings.state_file,
+                link_id=settings.link_id,
+                wall_clock_s=wall_clock_s,
+            )
+        self._schedule = streams.StreamSchedule(
+            settings.stream_rates_hz, min_interval_s=settings.min_interval_s
+        )
+        self._sink = _Sink()
+        self._encoder = mavlink.MAVLink(self._sink, settings.system_id, settings.component_id)
+        if self._signing is not None:
+            self._signing.attach(self._encoder)
+        self.stats = LinkStats()
+        self._texts: collections.deque[_Text] = collections.deque()
+        self._events: collections.deque[Event] = collections.deque(maxlen=256)
+        self._note_times: dict[tuple[str, str], float] = {}
+        self._statustext_id = 0
+        self._now_s: float | None = None
+        self._boot_s: float | None = None
+        self._save_due_s: float | None = None
+        self._last_save_s = float("-inf")
+        self._closed = False
+        self.missions = MissionService(
+            model,
+            self,
+            max_items=settings.mission_max_items,
+            timeout_s=settings.mission_timeout_s,
+            max_retries=settings.mission_max_retries,
+            max_distance_m=settings.max_distance_m,
+        )
+        self.params = ParamService(model, self)
+        self._commands = CommandService(
+            model,
+            self,
+            schedule=self._schedule,
+            mission_count=lambda: len(self.missions.items),
+            send_now=self._send_stream_now,
+            max_distance_m=settings.max_distance_m,
+        )
+        self._link = UdpLink(
+            UdpAddress.parse(settings.address), peer_timeout_s=settings.peer_timeout_s
+        )
+
+    # -- the interface to the runtime -------------------------------------------------
+
+    @property
+    def local_address(self) -> Address:
+        """The bound UDP address (useful with port 0)."""
+        return self._link.local_address
+
+    @property
+    def signing_timestamp(self) -> int | None:
+        """The current signing timestamp (10 µs ticks since 2015), None when off."""
+        return None if self._signing is None else self._signing.timestamp
+
+    def fileno(self) -> int:
+        """The socket, for a runtime that waits with select/poll between cycles."""
+        return self._link.fileno()
+
+    def poll(self, now_s: float) -> None:
+        """Process everything that arrived and send what is due; never blocks."""
+        if self._closed:
+            raise RuntimeError("MavlinkVehicle.poll after close")
+        self._now_s = now_s
+        if self._boot_s is None:
+            self._boot_s = now_s
+            self._save_due_s = now_s + self._settings.state_save_interval_s
+        if self._signing is not None:
+            self._signing.advance()
+        for _ in range(self._settings.max_datagrams_per_poll):
+            datagram = self._link.receive()
+            if datagram is None:
+                break
+            self._on_datagram(*datagram, now_s)
+        self.missions.tick(now_s)
+        self._link.expire(now_s)
+        self._send_streams(now_s)
+        self._flush_texts()
+        self._save_if_due(now_s)
+
+    def report_event(self, event: Event) -> None:
+        """Send a pilot event to the operators as a STATUSTEXT (from the next poll)."""
+        self._queue_text(_Text(event.severity, f"{event.kind}: {event.message}", None))
+
+    def report_item_reached(self, index: int) -> None:
+        """Tell the ground stations that mission item ``index`` was reached."""
+        self.broadcast(mavlink.MAVLink_mission_item_reached_message(index))
+
+    def drain_events(self) -> list[Event]:
+        """The endpoint's own events since the last call (see ``EMITTED_EVENTS``)."""
+        events = list(self._events)
+        self._events.clear()
+        return events
+
+    def close(self) -> None:
+        """Persist the signing state and close the socket (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            if self._signing is not None:
+                self._signing.advance()
+                self._signing.save()
+        finally:
+            self._link.close()
+
+    def __enter__(self) -> MavlinkVehicle:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- Outbox (used by the protocol handlers) ---------------------------------------
+
+    def reply(self, msg: Any, peer: Peer) -> None:
+        self._send(msg, [peer.address])
+
+    def broadcast(self, msg: Any) -> None:
+        self._send(msg, self._link.destinations())
+
+    def note(
+        self, severity: Severity, kind: str, text: str, *, also_to: Peer | None = None
+    ) -> None:
+        if kind not in EMITTED_EVENTS:
+            raise ValueError(f"undeclared MAVLink event kind {kind!r}")
+        now_s = self._now_s or 0.0
+        last = self._note_times.get((kind, text))
+        if last is not None and now_s - last < _NOTE_REPEAT_S:
+            self.stats.notes_suppressed += 1
+            return
+        self._note_times[(kind, text)] = now_s
+        if len(self._note_times) > 256:
+            self._note_times = {k: t for k, t in self._note_times.items() if now_s - t < 1.0}
+        self._events.append(Event(f"mavlink.{kind}", severity, now_s, text))
+        self._queue_text(_Text(severity, text, also_to.address if also_to else None))
+
+    # -- receive path -----------------------------------------------------------------
+
+    def _on_datagram(self, data: bytes, sender: Address, now_s: float) -> None:
+        parser = mavlink.MAVLink(None)
+        parser.robust_parsing = True
+        try:
+            messages = parser.parse_buffer(data) or []
+        except Exception:  # pymavlink raises more than MAVError on some garbage
+            self.stats.bad_packets += 1
+            return
+        if parser.buf_len() > 0:
+            self.stats.bad_packets += 1  # a truncated packet at the end of the datagram
+        for msg in messages:
+            kind = msg.get_type()
+            if kind == "BAD_DATA":
+                self.stats.bad_packets += 1
+            elif kind.startswith("UNKNOWN_"):
+                self.stats.unknown_messages += 1
+            else:
+                self.stats.received += 1
+                try:
+                    self._on_message(msg, kind, sender, now_s)
+                except Exception:
+                    self.stats.handler_errors += 1
+                    log.exception("MAVLink %s from %s: handler failed", kind, sender)
+                    self.note(Severity.ERROR, "handler_error", f"{kind}: internal error")
+
+    def _on_message(self, msg: Any, kind: str, sender: Address, now_s: float) -> None:
+        settings = self._settings
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if src == (settings.system_id, settings.component_id):
+            return
+        verdict = Verdict.GOOD
+        if self._signing is not None:
+            verdict = self._signing.check(msg.get_msgbuf(), *src)
+            self._count(verdict)
+        if not self._addressed_to_us(msg):
+            self.stats.not_for_us += 1
+            return
+        trusted = self._policy is SigningPolicy.OFF or verdict is Verdict.GOOD
+        peer = Peer(src[0], src[1], sender)
+        if trusted or self._policy is SigningPolicy.UNSIGNED_TELEMETRY:
+            self._link.remember(sender, now_s)
+        guarded = kind in _GUARDED_TYPES or (
+            kind in ("COMMAND_LONG", "COMMAND_INT") and msg.command not in READ_ONLY_COMMANDS
+        )
+        if not trusted:
+            if guarded:
+                self._refuse(msg, kind, peer, verdict)
+                return
+            if self._policy is SigningPolicy.REQUIRED:
+                self.stats.dropped_unauthenticated += 1
+                return
+        if kind in _MISSION_TYPES:
+            self.missions.handle(msg, peer, now_s)
+        elif kind in _PARAM_TYPES:
+            self.params.handle(msg, peer)
+        elif kind in _COMMAND_TYPES:
+            self._commands.handle(msg, peer)
+        if guarded and self._signing is not None:
+            self._save_soon(now_s)
+
+    def _count(self, verdict: Verdict) -> None:
+        if verdict is Verdict.UNSIGNED:
+            self.stats.unsigned += 1
+        elif verdict is Verdict.BAD_SIGNATURE:
+            self.stats.bad_signature += 1
+        elif verdict is Verdict.REPLAYED:
+            self.stats.replayed += 1
+
+    def _addressed_to_us(self, msg: Any) -> bool:
+        system = getattr(msg, "target_system", 0)
+        component = getattr(msg, "target_component", 0)
+        return system in (0, self._settings.system_id) and component in (
+            0,
+            self._settings.component_id,
+        )
+
+    def _refuse(self, msg: Any, kind: str, peer: Peer, verdict: Verdict) -> None:
+        self.stats.refused_unauthenticated += 1
+        if kind in ("COMMAND_LONG", "COMMAND_INT"):
+            self._commands.ack(peer, int(msg.command), mavlink.MAV_RESULT_DENIED)
+        elif kind in ("MISSION_COUNT", "MISSION_ITEM", "MISSION_ITEM_INT", "MISSION_CLEAR_ALL"):
+            ack = mavlink.MAVLink_mission_ack_message(
+                peer.system, peer.component, mavlink.MAV_MISSION_DENIED, msg.mission_type
+            )
+            self.reply(ack, peer)
+        elif kind == "PARAM_SET":
+            self.params.echo(param_name(msg.param_id), peer)
+        self.note(
+            Severity.WARNING,
+            "auth_refused",
+            f"{kind} from {peer.system}/{peer.component} refused: {verdict.value}",
+            also_to=peer,
+        )
+
+    # -- send path --------------------------------------------------------------------
+
+    def _send(self, msg: Any, destinations: list[Address]) -> None:
+        if not destinations:
+            return
+        try:
+            self._encoder.send(msg)
+        except Exception:
+            self.stats.encode_errors += 1
+            log.exception("MAVLink %s: cannot encode", msg.get_type())
+            return
+        for address in destinations:
+            self._link.send(self._sink.data, address)
+        self.stats.sent += 1
+
+    def _link_status(self, now_s: float) -> streams.LinkStatus:
+        boot_s = self._boot_s if self._boot_s is not None else now_s
+        return streams.LinkStatus(
+            time_boot_ms=int((now_s - boot_s) * 1000) % 2**32,
+            mission_count=len(self.missions.items),
+            comm_errors=self.stats.bad_packets + self.stats.bad_signature,
+        )
+
+    def _build(self, msg_id: int, tel: Any, now_s: float) -> Any:
+        try:
+            return streams.build(msg_id, tel, self._link_status(now_s))
+        except (ValueError, OverflowError, TypeError):
+            self.stats.encode_errors += 1
+            log.exception("MAVLink stream %d: bad telemetry", msg_id)
+            return None
+
+    def _send_streams(self, now_s: float) -> None:
+        due = self._schedule.due(now_s)
+        destinations = self._link.destinations()
+        if not due or not destinations:
+            return
+        tel = self._model.telemetry()
+        for msg_id in due:
+            msg = self._build(msg_id, tel, now_s)
+            if msg is not None:
+                self._send(msg, destinations)
+
+    def _send_stream_now(self, msg_id: int, peer: Peer | None) -> bool:
+        if not self._schedule.is_stream(msg_id):
+            return False
+        now_s = self._now_s or 0.0
+        msg = self._build(msg_id, self._model.telemetry(), now_s)
+        if msg is not None:
+            self._send(msg, [peer.address] if peer else self._link.destinations())
+        return True
+
+    def _queue_text(self, text: _Text) -> None:
+        if len(self._texts) >= self._settings.statustext_queue:
+            self._texts.popleft()
+            self.stats.statustext_dropped += 1
+        self._texts.append(text)
+
+    def _flush_texts(self) -> None:
+        for _ in range(min(len(self._texts), self._settings.statustext_per_poll)):
+            item = self._texts.popleft()
+            destinations = self._link.destinations()
+            if item.also_to is not None and item.also_to not in destinations:
+                destinations.append(item.also_to)
+            for msg in self._statustext(item.severity, item.text):
+                self._send(msg, destinations)
+
+    def _statustext(self, severity: Severity, text: str) -> list[Any]:
+        data = text.encode("ascii", errors="replace")
+        if len(data) <= _STATUSTEXT_LEN:
+            return [mavlink.MAVLink_statustext_message(int(severity), data, 0, 0)]
+        self._statustext_id = self._statustext_id % 65535 + 1
+        chunks = [data[i : i + _STATUSTEXT_LEN] for i in range(0, len(data), _STATUSTEXT_LEN)]
+        if len(chunks[-1]) == _STATUSTEXT_LEN:
+            chunks.append(b"")  # the receiver needs a NUL to know the text ended
+        return [
+            mavlink.MAVLink_statustext_message(int(severity), chunk, self._statustext_id, seq)
+            for seq, chunk in enumerate(chunks)
+        ]
+
+    # -- signing state ----------------------------------------------------------------
+
+    def _save_soon(self, now_s: float) -> None:
+        soon = max(now_s, self._last_save_s + _URGENT_SAVE_GAP_S)
+        self._save_due_s = soon if self._save_due_s is None else min(self._save_due_s, soon)
+
+    def _save_if_due(self, now_s: float) -> None:
+        if self._signing is None or self._save_due_s is None or now_s < self._save_due_s:
+            return
+        self._save_due_s = now_s + self._settings.state_save_interval_s
+        self._last_save_s = now_s
+        try:
+            self._signing.save()
+        except SigningError as exc:
+            self.note(Severity.ERROR, "signing_state_error", str(exc))
