@@ -1,0 +1,210 @@
+"""Obstacle detection and the avoidance expert system of the paper (§5), on a plain 3×3 grid.
+
+The grid (paper Fig. 9) lies in front of the rover, 1.5 m long × 1 m wide; a cell label is
+row then column: row C (close), M (medium), F (far); column L (left), F (front),
+R (right)::
+
+    FL FF FR      far
+    ML MF MR      medium
+    CL CF CR      close       (the rover is below this row)
+
+The three ordered rules, and how this module reads them (``docs/piloting.md`` §4 gives
+the reasons):
+
+1. *If the obstacle is very close then back up a bit.* "Very close" is an input flag (the
+   pilot sets it when the elevation map's nearest obstacle is within
+   ``AvoidanceParams.very_close_m``). It only counts when an obstacle is detected.
+2. *Otherwise search for the first free cell, scanning right to left and bottom to top.*
+   Bottom is the close row (the rover's end of the map), so the scan order is
+   CR CF CL, MR MF ML, FR FF FL. All nine cells are candidates; an occupied cell — the
+   obstacle's own — is never free, so it is never selected.
+3. *If there are no free cells, select MR.*
+
+The selected cell then gives a two-turn manoeuvre that shifts the rover sideways onto the
+lateral line of the *hypothetical cell beside the selected one*, away from the obstacle,
+and ends facing the original heading: first an arc toward that side, then an arc back.
+The side is right for a right-column cell and left for the front and left columns (a
+front cell is only selected when the cell on its right is occupied, by the scan order), so
+the shift is −2/3, +1/3 or +2/3 of the grid width for columns R, F, L.
+
+Obstacle detection: an obstacle is detected when at least one of the nine cells is
+occupied.
+
+>>> d = decide(occupancy_from_bits(0b000_010_000), very_close=False)  # MF occupied
+>>> d.rule, d.cell, d.side, round(d.lateral_shift_m, 3)
+(2, 'CR', -1, -0.667)
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from pilot.commands import ArcTurn, Backup, QueuedCommand
+from pilot.forward import wrap_angle_rad
+
+ROWS: tuple[str, ...] = ("C", "M", "F")
+"""Rows from close to far (bottom to top of the map)."""
+COLUMNS: tuple[str, ...] = ("L", "F", "R")
+"""Columns from left to right."""
+CELLS: tuple[str, ...] = tuple(r + c for r in ROWS for c in COLUMNS)
+"""The nine labels, row-major from the close row: CL CF CR ML MF MR FL FF FR."""
+SCAN_ORDER: tuple[str, ...] = tuple(r + c for r in ROWS for c in reversed(COLUMNS))
+"""Rule 2's order: right to left within a row, rows bottom (close) to top (far)."""
+DEFAULT_CELL = "MR"
+"""Rule 3's cell when none is free."""
+
+_COLUMN_LATERAL = {"L": 1.0, "F": 0.0, "R": -1.0}
+"""Column centre in cell widths, + to the left (body frame y)."""
+
+
+class Action(enum.Enum):
+    """What the expert system decided."""
+
+    BACKUP = "backup"
+    TWO_TURN = "two_turn"
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """The outcome of the three rules.
+
+    ``cell`` is the selected cell (None for a backup); ``side`` is +1 (left) or −1
+    (right), the side the manoeuvre moves to (0 for a backup); ``lateral_shift_m`` the
+    signed sideways shift of the two-turn manoeuvre, + to the left (0 for a backup).
+    """
+
+    rule: int
+    action: Action
+    cell: str | None
+    side: int
+    lateral_shift_m: float
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class AvoidanceParams:
+    """Tunables of the avoidance manoeuvres (m, m/s, rad).
+
+    - ``very_close_m``: nearest obstacle distance (as the elevation map measures it, along
+      body x from the grid's near edge, the rover's front) at or under which rule 1 fires.
+    - ``backup_m``: how far rule 1 backs up ("a bit": Fig. 13 shows 0.4 m).
+    - ``turn_radius_m``: radius of both arcs of the two-turn manoeuvre.
+    - ``grid_width_m``: width of the 3×3 grid (the cells are a third of it).
+    - ``speed_fraction``: manoeuvre speed as a fraction of the cruise speed (1: continuous
+      driving, no slowdown).
+    """
+
+    very_close_m: float = 0.30
+    backup_m: float = 0.40
+    turn_radius_m: float = 0.50
+    grid_width_m: float = 1.0
+    speed_fraction: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.very_close_m < 0 or self.backup_m <= 0 or self.grid_width_m <= 0:
+            raise ValueError(f"avoidance: distances must be positive: {self}")
+        if not 0 < self.speed_fraction <= 1:
+            raise ValueError(f"avoidance: speed_fraction must be in (0, 1]: {self}")
+        # The largest shift is two cell widths; two arcs of radius r shift at most 2 r.
+        if self.turn_radius_m < self.grid_width_m / 3.0:
+            raise ValueError(
+                "avoidance: turn_radius_m must be at least grid_width_m / 3 "
+                f"so that two arcs can shift two cells sideways: {self}"
+            )
+
+
+def check_occupancy(occupancy: Mapping[str, bool]) -> None:
+    """Raise ``ValueError`` unless ``occupancy`` has exactly the nine labels."""
+    keys = set(occupancy)
+    if keys != set(CELLS):
+        missing = sorted(set(CELLS) - keys)
+        extra = sorted(keys - set(CELLS))
+        raise ValueError(f"occupancy needs the cells {CELLS}: missing {missing}, unknown {extra}")
+
+
+def occupancy_from_bits(bits: int) -> dict[str, bool]:
+    """Occupancy from a 9-bit pattern; bit i (LSB = 0) is ``CELLS[i]``."""
+    if not 0 <= bits < 512:
+        raise ValueError(f"an occupancy pattern has 9 bits, got {bits}")
+    return {cell: bool(bits >> i & 1) for i, cell in enumerate(CELLS)}
+
+
+def obstacle_detected(occupancy: Mapping[str, bool]) -> bool:
+    """Obstacle detection: at least one occupied cell."""
+    check_occupancy(occupancy)
+    return any(occupancy[c] for c in CELLS)
+
+
+def decide(
+    occupancy: Mapping[str, bool], *, very_close: bool, grid_width_m: float = 1.0
+) -> Decision | None:
+    """The expert system: None when no obstacle is detected, else the first rule that holds."""
+    if not obstacle_detected(occupancy):
+        return None
+    if very_close:
+        return Decision(rule=1, action=Action.BACKUP, cell=None, side=0, lateral_shift_m=0.0)
+    free = [c for c in SCAN_ORDER if not occupancy[c]]
+    rule, cell = (2, free[0]) if free else (3, DEFAULT_CELL)
+    column = cell[1]
+    side = -1 if column == "R" else 1
+    shift_cells = _COLUMN_LATERAL[column] + side
+    return Decision(
+        rule=rule,
+        action=Action.TWO_TURN,
+        cell=cell,
+        side=side,
+        lateral_shift_m=shift_cells * grid_width_m / 3.0,
+    )
+
+
+def turn_angle_rad(lateral_shift_m: float, turn_radius_m: float) -> float:
+    """Heading change of each arc so that two opposite arcs shift ``|lateral_shift_m|``.
+
+    Two arcs of radius r turning by a and back shift the rover by 2 r (1 − cos a)
+    sideways, so a = acos(1 − |d| / (2 r)); capped at π/2 (the shift is then 2 r).
+    """
+    ratio = min(abs(lateral_shift_m) / (2.0 * turn_radius_m), 1.0)
+    return math.acos(1.0 - ratio)
+
+
+def manoeuvre(
+    decision: Decision,
+    *,
+    heading_rad: float,
+    cruise_speed_m_s: float,
+    params: AvoidanceParams,
+) -> list[QueuedCommand]:
+    """The directives of a decision, to insert in front of the current command.
+
+    Rule 1: one ``Backup`` of ``params.backup_m``. Rules 2 and 3: two ``ArcTurn``s of
+    radius ``params.turn_radius_m`` — toward ``decision.side`` by ``turn_angle_rad``, then
+    back to ``heading_rad`` (the heading at the decision, world frame) — which shift the
+    rover ``decision.lateral_shift_m`` sideways.
+    """
+    if decision.action is Action.BACKUP:
+        return [
+            Backup(
+                distance_m=params.backup_m,
+                speed_fraction=params.speed_fraction,
+                cruise_speed_m_s=cruise_speed_m_s,
+            )
+        ]
+    angle = turn_angle_rad(decision.lateral_shift_m, params.turn_radius_m)
+    curvature = decision.side / params.turn_radius_m
+    common = {"speed_fraction": params.speed_fraction, "cruise_speed_m_s": cruise_speed_m_s}
+    return [
+        ArcTurn(
+            target_heading_rad=wrap_angle_rad(heading_rad + decision.side * angle),
+            curvature_1_m=curvature,
+            turn_rad=angle,
+            **common,
+        ),
+        ArcTurn(
+            target_heading_rad=wrap_angle_rad(heading_rad),
+            curvature_1_m=-curvature,
+            turn_rad=angle,
+            **common,
+        ),
+    ]

@@ -1,0 +1,698 @@
+"""Planner commands and recovery directives: what the command queue holds.
+
+Every queued item follows ArduPilot's mission-item pattern: ``start(ctx)`` once when it
+reaches the front of the queue, then each cycle ``verify(ctx)`` says RUNNING, DONE or
+FAILED and ``motion(ctx)`` gives this cycle's body motion (speed along body x, curvature
+positive to the left). The public methods guard (started once, timeout); subclasses
+write only the ``_start`` / ``_verify`` / ``_motion`` hooks.
+
+Planner commands (paper §2, from the path planner) are frozen *specs* — ``MoveTo``,
+``Follow``, ``Border``, ``Reach``, ``Climb`` — that the mission keeps; ``build`` turns a
+spec into a fresh runtime command using the forward controllers. Recovery directives
+(``Backup``, ``ArcTurn``, ``WaitCool``) are made by the reasoning and inserted in front
+of the current command.
+
+Frames: poses, goals and landmarks are in the world frame (m, heading rad CCW from world
+x). Cardinal directions take the world frame as east-north-up (ENU, REP 103): E is +x,
+N is +y.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import ClassVar
+
+from pilot.forward import (
+    BorderParams,
+    BorderRock,
+    FollowLine,
+    GoToVector,
+    GoToWaypoint,
+    Side,
+    TrackingParams,
+    VectorParams,
+    WaypointParams,
+    reference_point_m,
+    wrap_angle_rad,
+)
+from pilot.geometry import ROCKY7, RoverGeometry
+from pilot.motion import BodyMotion
+from pilot.types import Pose2D
+
+# --- context and status ----------------------------------------------------------------
+
+
+class Status(enum.Enum):
+    """What ``verify`` concluded this cycle."""
+
+    RUNNING = "running"
+    DONE = "done"
+    FAILED = "failed"
+
+
+class CommandKind(enum.Enum):
+    """The kind of a queued item; it names the FSM state that executes it."""
+
+    PLANNER = "command"
+    AVOIDANCE = "avoidance"
+    RECOVERY = "recovery"
+    COOLING = "cooling"
+
+    @property
+    def dispatch_trigger(self) -> str:
+        """The FSM trigger that starts an item of this kind (see ``pilot.fsm``)."""
+        return f"dispatch_{self.value}"
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CommandContext:
+    """What a command sees each cycle.
+
+    ``odometer_m`` is the path length driven since the pilot started (forward and
+    backward both count, from the estimator); ``pitch_rad`` positive nose down.
+    """
+
+    now_s: float
+    pose: Pose2D
+    odometer_m: float
+    roll_rad: float
+    pitch_rad: float
+    cruise_speed_m_s: float
+    motors_hot: bool
+
+
+# --- forward controllers ----------------------------------------------------------------
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ForwardTuning:
+    """The tunables the planner commands build their fuzzy controllers with.
+
+    The controllers steer the body *reference point* (``pilot.forward.reference_point_m``,
+    on the line of centres of rotation), so goals and progress are measured there too.
+    ``front_x_m`` is the body x of the rover's front edge (REACH's stand-off is measured
+    from it; Rocky 7 is 60 cm long). The controllers' own speeds are replaced by the
+    pilot's cruise speed each cycle (their curvature does not depend on speed).
+    """
+
+    waypoint: WaypointParams = field(default_factory=WaypointParams)
+    vector: VectorParams = field(default_factory=VectorParams)
+    tracking: TrackingParams = field(default_factory=TrackingParams)
+    border: BorderParams = field(default_factory=BorderParams)
+    geometry: RoverGeometry = ROCKY7
+    front_x_m: float = 0.30
+
+    def reference_xy(self, pose: Pose2D) -> tuple[float, float]:
+        """World position of the reference point of the rover at ``pose``."""
+        return reference_point_m(pose, self.geometry)
+
+
+def _at_speed(motion: BodyMotion, speed_m_s: float) -> BodyMotion:
+    return BodyMotion(speed_m_s, motion.curvature_1_m)
+
+
+# --- the queued-item base ----------------------------------------------------------------
+
+
+class QueuedCommand(abc.ABC):
+    """One item of the command queue (a planner command or a recovery directive)."""
+
+    kind: ClassVar[CommandKind]
+
+    def __init__(self, *, seq: int | None = None, timeout_s: float | None = None) -> None:
+        if timeout_s is not None and timeout_s <= 0:
+            raise ValueError(f"{type(self).__name__}: timeout_s must be > 0, got {timeout_s}")
+        self.seq = seq
+        """Mission item number (planner commands from a mission), else None."""
+        self.timeout_s = timeout_s
+        self.started_s: float | None = None
+        self.start_pose: Pose2D | None = None
+        self.start_odometer_m = 0.0
+        self.failure = ""
+        """Why ``verify`` said FAILED (empty otherwise)."""
+
+    @property
+    def started(self) -> bool:
+        return self.started_s is not None
+
+    @property
+    def goal_xy(self) -> tuple[float, float] | None:
+        """The point this command drives to (world frame), for the passed-goal monitor."""
+        return None
+
+    def avoids_obstacles(self, ctx: CommandContext) -> bool:
+        """Whether obstacle avoidance may interrupt this command now (default: yes)."""
+        return True
+
+    @abc.abstractmethod
+    def describe(self) -> str:
+        """A short operator-facing text, e.g. ``MOVE_TO (1.00, 1.00) m``."""
+
+    def start(self, ctx: CommandContext) -> None:
+        """Begin the command; a second call (resume after a hold) changes nothing."""
+        if self.started:
+            return
+        self.started_s = ctx.now_s
+        self.start_pose = ctx.pose
+        self.start_odometer_m = ctx.odometer_m
+        self._start(ctx)
+
+    def verify(self, ctx: CommandContext) -> Status:
+        """DONE, FAILED (reason in ``failure``) or RUNNING; only after ``start``."""
+        if self.started_s is None:
+            raise RuntimeError(f"verify before start: {self.describe()}")
+        if self.timeout_s is not None and ctx.now_s - self.started_s > self.timeout_s:
+            self.failure = f"timeout after {self.timeout_s:.1f} s"
+            return Status.FAILED
+        return self._verify(ctx)
+
+    def motion(self, ctx: CommandContext) -> BodyMotion:
+        """This cycle's body motion; only after ``start``."""
+        if self.started_s is None:
+            raise RuntimeError(f"motion before start: {self.describe()}")
+        return self._motion(ctx)
+
+    def _start(self, ctx: CommandContext) -> None:  # noqa: B027 - an optional hook
+        """Hook: extra start work (nothing by default)."""
+
+    @abc.abstractmethod
+    def _verify(self, ctx: CommandContext) -> Status: ...
+
+    @abc.abstractmethod
+    def _motion(self, ctx: CommandContext) -> BodyMotion: ...
+
+    def __repr__(self) -> str:
+        return f"<{self.describe()}>"
+
+
+# --- planner command specs -----------------------------------------------------------------
+
+
+class Cardinal(enum.Enum):
+    """Cardinal and intercardinal directions; value = world heading in rad (ENU: E = 0)."""
+
+    E = 0.0
+    NE = math.pi / 4
+    N = math.pi / 2
+    NW = 3 * math.pi / 4
+    W = math.pi
+    SW = -3 * math.pi / 4
+    S = -math.pi / 2
+    SE = -math.pi / 4
+
+
+@dataclass(frozen=True, slots=True)
+class Landmark:
+    """A landmark as a circle in the world frame (a rock): centre and radius (m)."""
+
+    x_m: float
+    y_m: float
+    radius_m: float
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        _finite(self, self.x_m, self.y_m, self.radius_m)
+        if self.radius_m < 0:
+            raise ValueError(f"landmark radius must be >= 0: {self}")
+
+
+@dataclass(frozen=True, slots=True)
+class MoveTo:
+    """MOVE_TO waypoint: go to (x, y) with "go to a waypoint"; done within ``tolerance_m``."""
+
+    x_m: float
+    y_m: float
+    tolerance_m: float = 0.10
+    seq: int | None = None
+    timeout_s: float | None = None
+
+    def __post_init__(self) -> None:
+        _timeout(self, self.timeout_s)
+        _finite(self, self.x_m, self.y_m, self.tolerance_m)
+        _positive(self, tolerance_m=self.tolerance_m)
+
+
+@dataclass(frozen=True, slots=True)
+class Follow:
+    """FOLLOW cardinal direction: follow the line from the start point along ``direction``.
+
+    Uses "follow a Cartesian line"; done after ``distance_m`` of progress along it.
+    """
+
+    direction: Cardinal
+    distance_m: float
+    seq: int | None = None
+    timeout_s: float | None = None
+
+    def __post_init__(self) -> None:
+        _timeout(self, self.timeout_s)
+        _finite(self, self.distance_m)
+        _positive(self, distance_m=self.distance_m)
+
+
+@dataclass(frozen=True, slots=True)
+class Border:
+    """BORDER landmark: go around it at ``clearance_m`` with "border a rock".
+
+    The landmark is kept on ``side``; done after sweeping ``sweep_rad`` around its centre.
+    Obstacle avoidance is suppressed while bordering (the landmark itself fills the grid).
+    """
+
+    landmark: Landmark
+    clearance_m: float = 0.50
+    side: Side = Side.LEFT
+    sweep_rad: float = math.pi
+    seq: int | None = None
+    timeout_s: float | None = None
+
+    def __post_init__(self) -> None:
+        _timeout(self, self.timeout_s)
+        _finite(self, self.clearance_m, self.sweep_rad)
+        _positive(self, clearance_m=self.clearance_m, sweep_rad=self.sweep_rad)
+
+
+@dataclass(frozen=True, slots=True)
+class Reach:
+    """REACH landmark: stop ``standoff_m`` from its edge, facing it ("go to a vector").
+
+    The approach line is fixed at start (from the rover to the landmark's centre).
+    Obstacle avoidance is suppressed within ``no_avoid_range_m`` of the landmark's edge,
+    where the landmark itself is in the grid.
+    """
+
+    landmark: Landmark
+    standoff_m: float = 0.30
+    tolerance_m: float = 0.10
+    no_avoid_range_m: float = 1.8
+    seq: int | None = None
+    timeout_s: float | None = None
+
+    def __post_init__(self) -> None:
+        _timeout(self, self.timeout_s)
+        _finite(self, self.standoff_m, self.tolerance_m, self.no_avoid_range_m)
+        _positive(self, tolerance_m=self.tolerance_m)
+        if self.standoff_m < 0:
+            raise ValueError(f"standoff_m must be >= 0: {self}")
+
+
+@dataclass(frozen=True, slots=True)
+class Climb:
+    """CLIMB slope: drive up along ``heading_rad`` (world) at ``speed_fraction`` of cruise.
+
+    Uses "follow a Cartesian line" from the start point. Done after ``distance_m`` along
+    it, or at the crest: once the pitch magnitude has exceeded ``slope_detect_rad`` and
+    then fallen under ``level_rad``.
+    """
+
+    heading_rad: float
+    distance_m: float
+    speed_fraction: float = 0.5
+    slope_detect_rad: float = math.radians(5.0)
+    level_rad: float = math.radians(2.0)
+    seq: int | None = None
+    timeout_s: float | None = None
+
+    def __post_init__(self) -> None:
+        _timeout(self, self.timeout_s)
+        _finite(self, self.heading_rad, self.distance_m, self.speed_fraction)
+        _positive(self, distance_m=self.distance_m, speed_fraction=self.speed_fraction)
+        if not 0 < self.level_rad < self.slope_detect_rad:
+            raise ValueError(f"need 0 < level_rad < slope_detect_rad: {self}")
+        if self.speed_fraction > 1:
+            raise ValueError(f"speed_fraction must be <= 1: {self}")
+
+
+PlannerCommand = MoveTo | Follow | Border | Reach | Climb
+"""A planner command spec, as a mission holds it."""
+
+
+def _finite(spec: object, *values: float) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{type(spec).__name__}: values must be finite: {spec}")
+
+
+def _timeout(spec: object, timeout_s: float | None) -> None:
+    if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s > 0):
+        raise ValueError(f"{type(spec).__name__}: timeout_s must be > 0, got {timeout_s}")
+
+
+def _positive(spec: object, **values: float) -> None:
+    for name, value in values.items():
+        if value <= 0:
+            raise ValueError(f"{type(spec).__name__}: {name} must be > 0, got {value}")
+
+
+# --- planner commands at run time ---------------------------------------------------------
+
+
+class _Planner(QueuedCommand):
+    kind = CommandKind.PLANNER
+
+    def __init__(self, tuning: ForwardTuning, *, seq: int | None, timeout_s: float | None) -> None:
+        super().__init__(seq=seq, timeout_s=timeout_s)
+        self.tuning = tuning
+
+
+class MoveToCommand(_Planner):
+    """MOVE_TO at run time: "go to a waypoint" until the reference point is within
+    ``tolerance_m`` of the goal (the passed-goal monitor may also complete it)."""
+
+    def __init__(self, spec: MoveTo, tuning: ForwardTuning) -> None:
+        super().__init__(tuning, seq=spec.seq, timeout_s=spec.timeout_s)
+        self.spec = spec
+        self.controller = GoToWaypoint(
+            x_m=spec.x_m, y_m=spec.y_m, params=tuning.waypoint, geometry=tuning.geometry
+        )
+
+    @property
+    def goal_xy(self) -> tuple[float, float]:
+        return (self.spec.x_m, self.spec.y_m)
+
+    def describe(self) -> str:
+        return f"MOVE_TO ({self.spec.x_m:.2f}, {self.spec.y_m:.2f}) m"
+
+    def _verify(self, ctx: CommandContext) -> Status:
+        px, py = self.tuning.reference_xy(ctx.pose)
+        dist = math.hypot(self.spec.x_m - px, self.spec.y_m - py)
+        return Status.DONE if dist <= self.spec.tolerance_m else Status.RUNNING
+
+    def _motion(self, ctx: CommandContext) -> BodyMotion:
+        return _at_speed(self.controller.command(ctx.pose), ctx.cruise_speed_m_s)
+
+
+class _AlongLine(_Planner):
+    """Shared by FOLLOW and CLIMB: "follow a line" from the start point along a heading."""
+
+    def __init__(
+        self,
+        tuning: ForwardTuning,
+        *,
+        heading_rad: float,
+        distance_m: float,
+        seq: int | None,
+        timeout_s: float | None,
+    ) -> None:
+        super().__init__(tuning, seq=seq, timeout_s=timeout_s)
+        self.heading_rad = heading_rad
+        self.distance_m = distance_m
+        self.origin_xy = (0.0, 0.0)
+        self.controller: FollowLine | None = None
+
+    def _start(self, ctx: CommandContext) -> None:
+        self.origin_xy = self.tuning.reference_xy(ctx.pose)
+        self.controller = FollowLine(
+            x_m=self.origin_xy[0],
+            y_m=self.origin_xy[1],
+            direction_rad=self.heading_rad,
+            params=self.tuning.tracking,
+            geometry=self.tuning.geometry,
+        )
+
+    def progress_m(self, pose: Pose2D) -> float:
+        """Distance of the reference point along the line from the start point."""
+        px, py = self.tuning.reference_xy(pose)
+        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        return (px - self.origin_xy[0]) * c + (py - self.origin_xy[1]) * s
+
+    def _line_motion(self, ctx: CommandContext, speed_m_s: float) -> BodyMotion:
+        assert self.controller is not None  # built by _start
+        return _at_speed(self.controller.command(ctx.pose), speed_m_s)
+
+
+class FollowCommand(_AlongLine):
+    """FOLLOW at run time: done after ``distance_m`` of progress along the line."""
+
+    def __init__(self, spec: Follow, tuning: ForwardTuning) -> None:
+        super().__init__(
+            tuning,
+            heading_rad=spec.direction.value,
+            distance_m=spec.distance_m,
+            seq=spec.seq,
+            timeout_s=spec.timeout_s,
+        )
+        self.spec = spec
+
+    def describe(self) -> str:
+        return f"FOLLOW {self.spec.direction.name} {self.spec.distance_m:.1f} m"
+
+    def _verify(self, ctx: CommandContext) -> Status:
+        return Status.DONE if self.progress_m(ctx.pose) >= self.distance_m else Status.RUNNING
+
+    def _motion(self, ctx: CommandContext) -> BodyMotion:
+        return self._line_motion(ctx, ctx.cruise_speed_m_s)
+
+
+class ClimbCommand(_AlongLine):
+    """CLIMB at run time: done at the crest or after ``distance_m`` along the line."""
+
+    def __init__(self, spec: Climb, tuning: ForwardTuning) -> None:
+        super().__init__(
+            tuning,
+            heading_rad=spec.heading_rad,
+            distance_m=spec.distance_m,
+            seq=spec.seq,
+            timeout_s=spec.timeout_s,
+        )
+        self.spec = spec
+        self.on_slope = False
+
+    def describe(self) -> str:
+        return f"CLIMB {math.degrees(self.heading_rad):.0f} deg {self.distance_m:.1f} m"
+
+    def _verify(self, ctx: CommandContext) -> Status:
+        if abs(ctx.pitch_rad) > self.spec.slope_detect_rad:
+            self.on_slope = True
+        if self.on_slope and abs(ctx.pitch_rad) < self.spec.level_rad:
+            return Status.DONE
+        return Status.DONE if self.progress_m(ctx.pose) >= self.distance_m else Status.RUNNING
+
+    def _motion(self, ctx: CommandContext) -> BodyMotion:
+        return self._line_motion(ctx, ctx.cruise_speed_m_s * self.spec.speed_fraction)
+
+
+class BorderCommand(_Planner):
+    """BORDER at run time: "border a rock" until ``sweep_rad`` has been swept around it."""
+
+    def __init__(self, spec: Border, tuning: ForwardTuning) -> None:
+        super().__init__(tuning, seq=spec.seq, timeout_s=spec.timeout_s)
+        self.spec = spec
+        lm = spec.landmark
+        self.controller = BorderRock(
+            x_m=lm.x_m,
+            y_m=lm.y_m,
+            radius_m=lm.radius_m,
+            side=spec.side,
+            params=dataclasses.replace(tuning.border, clearance_m=spec.clearance_m),
+            geometry=tuning.geometry,
+        )
+        self.swept_rad = 0.0
+        self._last_angle = 0.0
+
+    def describe(self) -> str:
+        lm = self.spec.landmark
+        side = self.spec.side.name.lower()
+        return f"BORDER {lm.name or 'landmark'} ({lm.x_m:.2f}, {lm.y_m:.2f}) m on the {side}"
+
+    def avoids_obstacles(self, ctx: CommandContext) -> bool:
+        return False
+
+    def _angle(self, pose: Pose2D) -> float:
+        lm = self.spec.landmark
+        px, py = self.tuning.reference_xy(pose)
+        return math.atan2(py - lm.y_m, px - lm.x_m)
+
+    def _start(self, ctx: CommandContext) -> None:
+        self._last_angle = self._angle(ctx.pose)
+
+    def _verify(self, ctx: CommandContext) -> Status:
+        angle = self._angle(ctx.pose)
+        # Keeping the landmark on the left means going counter-clockwise around it.
+        self.swept_rad += wrap_angle_rad(angle - self._last_angle) * self.spec.side.value
+        self._last_angle = angle
+        return Status.DONE if self.swept_rad >= self.spec.sweep_rad else Status.RUNNING
+
+    def _motion(self, ctx: CommandContext) -> BodyMotion:
+        return _at_speed(self.controller.command(ctx.pose), ctx.cruise_speed_m_s)
+
+
+class ReachCommand(_Planner):
+    """REACH at run time: "go to a vector" to the stand-off point, facing the landmark."""
+
+    def __init__(self, spec: Reach, tuning: ForwardTuning) -> None:
+        super().__init__(tuning, seq=spec.seq, timeout_s=spec.timeout_s)
+        self.spec = spec
+        self._goal_xy = (spec.landmark.x_m, spec.landmark.y_m)
+        self.controller: GoToVector | None = None
+
+    @property
+    def goal_xy(self) -> tuple[float, float]:
+        return self._goal_xy
+
+    def describe(self) -> str:
+        lm = self.spec.landmark
+        return f"REACH {lm.name or 'landmark'} ({lm.x_m:.2f}, {lm.y_m:.2f}) m"
+
+    def front_range_m(self, pose: Pose2D) -> float:
+        """Distance from the rover's front edge (on its axis) to the landmark's edge."""
+        lm = self.spec.landmark
+        c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+        fx = pose.x_m + self.tuning.front_x_m * c
+        fy = pose.y_m + self.tuning.front_x_m * s
+        return math.hypot(lm.x_m - fx, lm.y_m - fy) - lm.radius_m
+
+    def avoids_obstacles(self, ctx: CommandContext) -> bool:
+        return self.front_range_m(ctx.pose) > self.spec.no_avoid_range_m
+
+    def _start(self, ctx: CommandContext) -> None:
+        lm = self.spec.landmark
+        px, py = self.tuning.reference_xy(ctx.pose)
+        heading = math.atan2(lm.y_m - py, lm.x_m - px)
+        # The reference point stops (front - pivot) behind the front edge.
+        back = (
+            lm.radius_m
+            + self.spec.standoff_m
+            + self.tuning.front_x_m
+            - self.tuning.geometry.pivot_x_m
+        )
+        self._goal_xy = (lm.x_m - back * math.cos(heading), lm.y_m - back * math.sin(heading))
+        self.controller = GoToVector(
+            x_m=self._goal_xy[0],
+            y_m=self._goal_xy[1],
+            direction_rad=heading,
+            params=self.tuning.vector,
+            geometry=self.tuning.geometry,
+        )
+
+    def _verify(self, ctx: CommandContext) -> Status:
+        near = self.front_range_m(ctx.pose) <= self.spec.standoff_m + self.spec.tolerance_m
+        return Status.DONE if near else Status.RUNNING
+
+    def _motion(self, ctx: CommandContext) -> BodyMotion:
+        assert self.controller is not None  # built by _start
+        return _at_speed(self.controller.command(ctx.pose), ctx.cruise_speed_m_s)
+
+
+def build(spec: PlannerCommand, tuning: ForwardTuning) -> QueuedCommand:
+    """A fresh runtime command for a planner command spec."""
+    if isinstance(spec, MoveTo):
+        return MoveToCommand(spec, tuning)
+    if isinstance(spec, Follow):
+        return FollowCommand(spec, tuning)
+    if isinstance(spec, Border):
+        return BorderCommand(spec, tuning)
+    if isinstance(spec, Reach):
+        return ReachCommand(spec, tuning)
+    return ClimbCommand(spec, tuning)
+
+
+# --- recovery directives ----------------------------------------------------------------
+
+
+def _directive_timeout_s(path_m: float, speed_m_s: float) -> float:
+    """Three times the nominal duration plus 5 s: a directive that takes longer is stuck."""
+    return 3.0 * path_m / max(speed_m_s, 1e-3) + 5.0
+
+
+class Backup(QueuedCommand):
+    """Drive straight backwards ``distance_m`` at ``speed_fraction`` of cruise (rule 1).
+
+    Done when the estimated position is ``distance_m`` from where it started.
+    """
+
+    kind = CommandKind.AVOIDANCE
+
+    def __init__(
+        self, *, distance_m: float, speed_fraction: float, cruise_speed_m_s: float
+    ) -> None:
+        _positive(self, distance_m=distance_m, speed_fraction=speed_fraction)
+        super().__init__(
+            timeout_s=_directive_timeout_s(distance_m, speed_fraction * cruise_speed_m_s)
+        )
+        self.distance_m = distance_m
+        self.speed_fraction = speed_fraction
+
+    def describe(self) -> str:
+        return f"BACKUP {self.distance_m:.2f} m"
+
+    def _verify(self, ctx: CommandContext) -> Status:
+        assert self.start_pose is not None
+        moved = math.hypot(ctx.pose.x_m - self.start_pose.x_m, ctx.pose.y_m - self.start_pose.y_m)
+        return Status.DONE if moved >= self.distance_m else Status.RUNNING
+
+    def _motion(self, ctx: CommandContext) -> BodyMotion:
+        return BodyMotion(-ctx.cruise_speed_m_s * self.speed_fraction, 0.0)
+
+
+class BackDown(Backup):
+    """The large-tilt recovery: the same straight backward drive, as a RECOVERY item."""
+
+    kind = CommandKind.RECOVERY
+
+    def describe(self) -> str:
+        return f"BACK_DOWN {self.distance_m:.2f} m"
+
+
+class ArcTurn(QueuedCommand):
+    """Drive forward on an arc of ``curvature_1_m`` (+ left) until the heading reaches
+    ``target_heading_rad`` (world); one of the two turns of the avoidance manoeuvre."""
+
+    kind = CommandKind.AVOIDANCE
+
+    def __init__(
+        self,
+        *,
+        target_heading_rad: float,
+        curvature_1_m: float,
+        speed_fraction: float,
+        cruise_speed_m_s: float,
+        turn_rad: float,
+    ) -> None:
+        if curvature_1_m == 0:
+            raise ValueError("ArcTurn: curvature must not be 0")
+        _positive(self, speed_fraction=speed_fraction)
+        super().__init__(
+            timeout_s=_directive_timeout_s(
+                abs(turn_rad / curvature_1_m), speed_fraction * cruise_speed_m_s
+            )
+        )
+        self.target_heading_rad = target_heading_rad
+        self.curvature_1_m = curvature_1_m
+        self.speed_fraction = speed_fraction
+
+    def describe(self) -> str:
+        side = "left" if self.curvature_1_m > 0 else "right"
+        return f"TURN {side} to {math.degrees(self.target_heading_rad):.0f} deg"
+
+    def remaining_rad(self, pose: Pose2D) -> float:
+        """Heading still to turn in the arc's direction (≤ 0 once reached or passed)."""
+        error = wrap_angle_rad(self.target_heading_rad - pose.heading_rad)
+        return error if self.curvature_1_m > 0 else -error
+
+    def _verify(self, ctx: CommandContext) -> Status:
+        return Status.DONE if self.remaining_rad(ctx.pose) <= 0.0 else Status.RUNNING
+
+    def _motion(self, ctx: CommandContext) -> BodyMotion:
+        return BodyMotion(ctx.cruise_speed_m_s * self.speed_fraction, self.curvature_1_m)
+
+
+class WaitCool(QueuedCommand):
+    """Hold zero speed (drives enabled) until the motors have cooled; fails after
+    ``timeout_s`` (the pilot then holds the mission for the operator)."""
+
+    kind = CommandKind.COOLING
+
+    def __init__(self, *, timeout_s: float = 900.0) -> None:
+        super().__init__(timeout_s=timeout_s)
+
+    def describe(self) -> str:
+        return "WAIT_COOL"
+
+    def _verify(self, ctx: CommandContext) -> Status:
+        return Status.RUNNING if ctx.motors_hot else Status.DONE
+
+    def _motion(self, ctx: CommandContext) -> BodyMotion:
+        return BodyMotion(0.0, 0.0)

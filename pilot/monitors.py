@@ -1,0 +1,295 @@
+"""Non-nominal monitors: discrepancies between actual and allowable states (paper §2, §5).
+
+Each monitor is a small object updated once per cycle with that cycle's data; it returns
+the events it raises *on a change of condition* (edge-triggered, with hysteresis where a
+value is noisy), declares them in ``EMITS``, and reports its state in ``telemetry()``.
+The recovery each event leads to is applied by the reaction FSM (``pilot.fsm``,
+``pilot.piloting``) and is listed with each monitor below and in ``docs/piloting.md``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import ClassVar
+
+from pilot import events
+from pilot.events import EventSpec, EventValue
+from pilot.types import Event, ImuSample, NodeHealth, Pose2D, Samples, SteerSample, WheelSample
+
+
+class TiltMonitor:
+    """Large tilt: |roll| or |pitch| above ``limit_rad``.
+
+    Raises ``large_tilt`` when the tilt goes over ``limit_rad`` and ``tilt_cleared`` when
+    both come back under ``clear_rad`` (hysteresis). An IMU sample that is missing or
+    invalid changes nothing (a silent IMU is the node monitor's business).
+
+    Recovery: stop and back down (``back_down_m`` straight backwards, inserted in front of
+    the current command); a second large tilt on the same planner command holds the
+    mission for the operator.
+    """
+
+    EMITS: ClassVar[tuple[EventSpec, ...]] = (events.LARGE_TILT, events.TILT_CLEARED)
+
+    def __init__(
+        self, *, limit_rad: float = math.radians(25.0), clear_rad: float = math.radians(20.0)
+    ) -> None:
+        if not 0 < clear_rad <= limit_rad < math.pi / 2:
+            raise ValueError(
+                "tilt monitor: need 0 < clear_rad <= limit_rad < pi/2, "
+                f"got {clear_rad}, {limit_rad}"
+            )
+        self.limit_rad = limit_rad
+        self.clear_rad = clear_rad
+        self.tilted = False
+        self.roll_rad = 0.0
+        self.pitch_rad = 0.0
+
+    def update(self, now_s: float, imu: ImuSample | None) -> list[Event]:
+        if imu is None or not imu.valid:
+            return []
+        self.roll_rad, self.pitch_rad = imu.roll_rad, imu.pitch_rad
+        tilt = max(abs(imu.roll_rad), abs(imu.pitch_rad))
+        if not self.tilted and tilt > self.limit_rad:
+            self.tilted = True
+            return [
+                events.LARGE_TILT.make(
+                    now_s,
+                    f"large tilt: roll {math.degrees(imu.roll_rad):.1f} deg, "
+                    f"pitch {math.degrees(imu.pitch_rad):.1f} deg",
+                    roll_rad=imu.roll_rad,
+                    pitch_rad=imu.pitch_rad,
+                )
+            ]
+        if self.tilted and tilt < self.clear_rad:
+            self.tilted = False
+            return [events.TILT_CLEARED.make(now_s, "tilt back under the limit")]
+        return []
+
+    def telemetry(self) -> dict[str, EventValue]:
+        return {"tilted": self.tilted, "roll_rad": self.roll_rad, "pitch_rad": self.pitch_rad}
+
+
+class OverTemperatureMonitor:
+    """Motor over-temperature: a wheel's winding temperature above ``hot_c`` (°C).
+
+    Raises ``motor_overtemp`` when the first wheel goes over ``hot_c`` and
+    ``motor_cooled`` once every wheel with a known temperature is at or under
+    ``resume_c``. Wheels without a diagnostics frame yet (temperature None) are ignored.
+
+    Recovery: pause — a WAIT_COOL directive inserted in front of the current command holds
+    zero speed with the drives enabled (no current, so the windings cool; the rover holds
+    on a slope) until ``motor_cooled``; then the command resumes.
+    """
+
+    EMITS: ClassVar[tuple[EventSpec, ...]] = (events.MOTOR_OVERTEMP, events.MOTOR_COOLED)
+
+    def __init__(self, *, hot_c: float = 70.0, resume_c: float = 55.0) -> None:
+        if not resume_c < hot_c:
+            raise ValueError(f"temperature monitor: need resume_c < hot_c, got {resume_c}, {hot_c}")
+        self.hot_c = hot_c
+        self.resume_c = resume_c
+        self.hot = False
+        self.max_temperature_c: float | None = None
+
+    def update(
+        self, now_s: float, wheels: Sequence[WheelSample], *, names: Sequence[str]
+    ) -> list[Event]:
+        known = [
+            (n, w.temperature_c)
+            for n, w in zip(names, wheels, strict=True)
+            if w.temperature_c is not None
+        ]
+        if not known:
+            return []
+        name, hottest = max(known, key=lambda pair: pair[1])
+        self.max_temperature_c = hottest
+        if not self.hot and hottest > self.hot_c:
+            self.hot = True
+            return [
+                events.MOTOR_OVERTEMP.make(
+                    now_s,
+                    f"wheel {name} motor at {hottest:.0f} C (limit {self.hot_c:.0f} C): pausing",
+                    wheel=name,
+                    temperature_c=hottest,
+                )
+            ]
+        if self.hot and hottest <= self.resume_c:
+            self.hot = False
+            return [
+                events.MOTOR_COOLED.make(
+                    now_s, f"motors cooled to {hottest:.0f} C: resuming", temperature_c=hottest
+                )
+            ]
+        return []
+
+    def telemetry(self) -> dict[str, EventValue]:
+        out: dict[str, EventValue] = {"hot": self.hot}
+        if self.max_temperature_c is not None:
+            out["max_temperature_c"] = self.max_temperature_c
+        return out
+
+
+class PassedGoalMonitor:
+    """The paper's *final condition*: the goal has been passed.
+
+    Armed while the current goal (world frame) lies ahead of the rover (|bearing| < 90°);
+    raises ``passed_goal`` when an armed goal comes abeam or behind it (|bearing| ≥ 90°)
+    within ``radius_m`` — the rover went by the goal without reaching the command's
+    arrival tolerance. ``enabled=False`` deactivates it, as in the paper's Fig. 11
+    experiment: the fuzzy controller then turns the rover back to the overpassed goal.
+
+    Recovery: the goal command is completed (deleted from the command queue as done) and
+    the next command is dispatched.
+    """
+
+    EMITS: ClassVar[tuple[EventSpec, ...]] = (events.PASSED_GOAL,)
+
+    def __init__(self, *, radius_m: float = 0.30, enabled: bool = True) -> None:
+        if radius_m <= 0:
+            raise ValueError(f"passed-goal monitor: radius_m must be > 0, got {radius_m}")
+        self.radius_m = radius_m
+        self.enabled = enabled
+        self._goal: tuple[float, float] | None = None
+        self._armed = False
+
+    def update(
+        self, now_s: float, pose: Pose2D, goal_xy: tuple[float, float] | None
+    ) -> list[Event]:
+        if goal_xy != self._goal:
+            self._goal = goal_xy
+            self._armed = False
+        if goal_xy is None or not self.enabled:
+            return []
+        dx, dy = goal_xy[0] - pose.x_m, goal_xy[1] - pose.y_m
+        bearing = math.atan2(dy, dx) - pose.heading_rad
+        ahead = math.cos(bearing) > 0.0
+        if ahead:
+            self._armed = True
+            return []
+        if self._armed and math.hypot(dx, dy) <= self.radius_m:
+            self._armed = False
+            return [
+                events.PASSED_GOAL.make(
+                    now_s,
+                    f"goal ({goal_xy[0]:.2f}, {goal_xy[1]:.2f}) m passed at "
+                    f"{math.hypot(dx, dy):.2f} m",
+                    goal_x_m=goal_xy[0],
+                    goal_y_m=goal_xy[1],
+                    distance_m=math.hypot(dx, dy),
+                )
+            ]
+        return []
+
+    def telemetry(self) -> dict[str, EventValue]:
+        return {"enabled": self.enabled, "armed": self._armed}
+
+
+class NodeMonitor:
+    """Silent or faulty CAN nodes, as concluded by the drivers (``Samples.node_health``).
+
+    Raises ``node_silent`` or ``node_fault`` when a node enters that condition (the fault
+    text from ``Samples.node_faults`` in the message) and ``node_recovered`` when it is OK
+    again.
+
+    Recovery: safe stop — drives disabled, ``Setpoints.stop()`` every cycle, mission kept;
+    nothing resumes until an operator disarms and re-arms, and arming is refused while a
+    node is still silent or faulty.
+    """
+
+    EMITS: ClassVar[tuple[EventSpec, ...]] = (
+        events.NODE_SILENT,
+        events.NODE_FAULT,
+        events.NODE_RECOVERED,
+    )
+
+    def __init__(self) -> None:
+        self._health: dict[str, NodeHealth] = {}
+
+    @property
+    def unhealthy(self) -> tuple[str, ...]:
+        """Names of the nodes currently silent or faulty, sorted."""
+        return tuple(sorted(n for n, h in self._health.items() if h is not NodeHealth.OK))
+
+    def update(self, now_s: float, samples: Samples) -> list[Event]:
+        out: list[Event] = []
+        for name in sorted(samples.node_health):
+            health = samples.node_health[name]
+            before = self._health.get(name, NodeHealth.OK)
+            self._health[name] = health
+            if health is before:
+                continue
+            fault = samples.node_faults.get(name, "")
+            if health is NodeHealth.SILENT:
+                out.append(events.NODE_SILENT.make(now_s, f"node {name} silent", node=name))
+            elif health is NodeHealth.FAULT:
+                text = f"node {name} fault" + (f": {fault}" if fault else "")
+                out.append(events.NODE_FAULT.make(now_s, text, node=name, fault=fault))
+            else:
+                out.append(events.NODE_RECOVERED.make(now_s, f"node {name} OK again", node=name))
+        return out
+
+    def telemetry(self) -> dict[str, EventValue]:
+        return {"unhealthy": ",".join(self.unhealthy)}
+
+
+class SteeringJamMonitor:
+    """Jammed steering: a steering drive away from its command for too long.
+
+    A steering drive whose measured angle stays more than ``tolerance_rad`` from the
+    angle commanded on the previous cycle for longer than ``timeout_s`` (the drive's
+    slew time is well under it) raises ``steering_jam``, once per episode; a missing or
+    invalid sample, or drives disabled, resets the timer.
+
+    Recovery: safe stop, as for a faulty node (the rover cannot steer where it must).
+    """
+
+    EMITS: ClassVar[tuple[EventSpec, ...]] = (events.STEERING_JAM,)
+
+    def __init__(
+        self, *, tolerance_rad: float = math.radians(10.0), timeout_s: float = 1.0
+    ) -> None:
+        if tolerance_rad <= 0 or timeout_s <= 0:
+            raise ValueError("steering monitor: tolerance_rad and timeout_s must be > 0")
+        self.tolerance_rad = tolerance_rad
+        self.timeout_s = timeout_s
+        self._since_s: dict[int, float] = {}
+        self._jammed: set[int] = set()
+
+    def update(
+        self,
+        now_s: float,
+        *,
+        commanded_rad: Sequence[float],
+        steers: Sequence[SteerSample],
+        drive_enabled: bool,
+        names: Sequence[str],
+    ) -> list[Event]:
+        out: list[Event] = []
+        for i, (cmd, sample) in enumerate(zip(commanded_rad, steers, strict=False)):
+            off = (
+                sample.valid and drive_enabled and abs(sample.angle_rad - cmd) > self.tolerance_rad
+            )
+            if not off:
+                self._since_s.pop(i, None)
+                self._jammed.discard(i)
+                continue
+            since = self._since_s.setdefault(i, now_s)
+            if now_s - since > self.timeout_s and i not in self._jammed:
+                self._jammed.add(i)
+                name = names[i] if i < len(names) else str(i)
+                out.append(
+                    events.STEERING_JAM.make(
+                        now_s,
+                        f"steering {name} at {math.degrees(sample.angle_rad):.1f} deg, "
+                        f"commanded {math.degrees(cmd):.1f} deg",
+                        steer=name,
+                        angle_rad=sample.angle_rad,
+                        commanded_rad=cmd,
+                    )
+                )
+        return out
+
+    def telemetry(self) -> dict[str, EventValue]:
+        return {"jammed": len(self._jammed)}

@@ -1,0 +1,174 @@
+"""Each monitor raises its declared events on a change of condition, with hysteresis."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from pilot import events
+from pilot.monitors import (
+    NodeMonitor,
+    OverTemperatureMonitor,
+    PassedGoalMonitor,
+    SteeringJamMonitor,
+    TiltMonitor,
+)
+from pilot.types import (
+    Event,
+    ImuSample,
+    NodeHealth,
+    Pose2D,
+    Samples,
+    Severity,
+    SteerSample,
+    WheelSample,
+)
+
+NAMES = ("LF", "LM", "LR", "RF", "RM", "RR")
+
+
+def kinds(raised: list[Event]) -> list[str]:
+    return [e.kind for e in raised]
+
+
+def imu(roll_deg: float, pitch_deg: float, *, valid: bool = True) -> ImuSample:
+    return ImuSample(0.0, 0.0, 0.0, math.radians(roll_deg), math.radians(pitch_deg), valid=valid)
+
+
+def test_every_monitor_declares_what_it_emits() -> None:
+    declared = [
+        (TiltMonitor.EMITS, {"large_tilt", "tilt_cleared"}),
+        (OverTemperatureMonitor.EMITS, {"motor_overtemp", "motor_cooled"}),
+        (PassedGoalMonitor.EMITS, {"passed_goal"}),
+        (NodeMonitor.EMITS, {"node_silent", "node_fault", "node_recovered"}),
+        (SteeringJamMonitor.EMITS, {"steering_jam"}),
+    ]
+    for emits, expected in declared:
+        assert {spec.kind for spec in emits} == expected
+    assert events.LARGE_TILT.severity is Severity.CRITICAL
+    assert events.LARGE_TILT.non_nominal
+    assert not events.TILT_CLEARED.non_nominal
+
+
+def test_tilt_raises_once_and_clears_with_hysteresis() -> None:
+    m = TiltMonitor(limit_rad=math.radians(25), clear_rad=math.radians(20))
+    assert m.update(0.0, imu(10, -24)) == []
+    (e,) = m.update(0.1, imu(0, -26))
+    assert e.kind == "large_tilt"
+    assert e.data["pitch_rad"] == pytest.approx(math.radians(-26))
+    assert m.update(0.2, imu(0, -30)) == []  # still tilted: no repeat
+    assert m.update(0.3, imu(0, -22)) == []  # in the hysteresis band
+    assert kinds(m.update(0.4, imu(0, -19))) == ["tilt_cleared"]
+    assert kinds(m.update(0.5, imu(-27, 0))) == ["large_tilt"]  # roll counts too
+    assert m.telemetry()["tilted"] is True
+
+
+def test_tilt_ignores_missing_or_invalid_imu() -> None:
+    m = TiltMonitor()
+    assert m.update(0.0, None) == []
+    assert m.update(0.1, imu(80, 0, valid=False)) == []
+    assert not m.tilted
+    with pytest.raises(ValueError, match="clear_rad"):
+        TiltMonitor(limit_rad=0.2, clear_rad=0.3)
+
+
+def wheels(temps: list[float | None]) -> tuple[WheelSample, ...]:
+    return tuple(WheelSample(0.0, 0.0, temperature_c=t) for t in temps)
+
+
+def test_overtemperature_pauses_until_every_motor_cooled() -> None:
+    m = OverTemperatureMonitor(hot_c=70, resume_c=55)
+    assert m.update(0.0, wheels([None] * 6), names=NAMES) == []  # no diagnostics yet
+    assert m.update(1.0, wheels([40, 69, 40, 40, 40, None]), names=NAMES) == []
+    (e,) = m.update(2.0, wheels([40, 71, 40, 40, 40, None]), names=NAMES)
+    assert e.kind == "motor_overtemp"
+    assert e.data["wheel"] == "LM"
+    assert m.hot
+    assert m.update(3.0, wheels([40, 60, 40, 40, 40, None]), names=NAMES) == []
+    assert kinds(m.update(4.0, wheels([40, 55, 40, 40, 40, None]), names=NAMES)) == ["motor_cooled"]
+    assert not m.hot
+
+
+def test_passed_goal_fires_once_when_an_armed_goal_falls_behind() -> None:
+    m = PassedGoalMonitor(radius_m=0.3)
+    goal = (1.0, 0.0)
+    assert m.update(0.0, Pose2D(0.0, 0.1, 0.0), goal) == []  # ahead: armed
+    assert m.update(1.0, Pose2D(0.9, 0.1, 0.0), goal) == []
+    (e,) = m.update(2.0, Pose2D(1.1, 0.1, 0.0), goal)
+    assert e.kind == "passed_goal"
+    assert e.data["distance_m"] == pytest.approx(math.hypot(0.1, 0.1))
+    assert m.update(3.0, Pose2D(1.2, 0.1, 0.0), goal) == []  # once
+
+
+def test_passed_goal_needs_the_goal_ahead_first_and_within_the_radius() -> None:
+    m = PassedGoalMonitor(radius_m=0.3)
+    goal = (1.0, 0.0)
+    # Starting with the goal behind does not count as passing it.
+    assert m.update(0.0, Pose2D(1.1, 0.0, 0.0), goal) == []
+    # Passing it wide (1 m abeam) is not the final condition either.
+    m2 = PassedGoalMonitor(radius_m=0.3)
+    m2.update(0.0, Pose2D(0.0, 1.0, 0.0), goal)
+    assert m2.update(1.0, Pose2D(1.1, 1.0, 0.0), goal) == []
+    # A new goal re-arms.
+    assert m.update(1.0, Pose2D(1.1, 0.0, 0.0), (2.0, 0.0)) == []
+    assert kinds(m.update(2.0, Pose2D(2.1, 0.0, 0.0), (2.0, 0.0))) == ["passed_goal"]
+
+
+def test_passed_goal_can_be_deactivated() -> None:
+    m = PassedGoalMonitor(enabled=False)
+    m.update(0.0, Pose2D(0.0, 0.0, 0.0), (1.0, 0.0))
+    assert m.update(1.0, Pose2D(1.1, 0.0, 0.0), (1.0, 0.0)) == []
+
+
+def samples(health: dict[str, NodeHealth], faults: dict[str, str] | None = None) -> Samples:
+    return Samples(
+        cycle=0,
+        wheels=wheels([None] * 6),
+        steers=(SteerSample(0.0), SteerSample(0.0)),
+        imu=None,
+        node_health=health,
+        node_faults=faults or {},
+    )
+
+
+def test_node_monitor_reports_transitions() -> None:
+    m = NodeMonitor()
+    assert m.update(0.0, samples({"wheel_LF": NodeHealth.OK, "imu": NodeHealth.OK})) == []
+    (e,) = m.update(0.1, samples({"wheel_LF": NodeHealth.SILENT, "imu": NodeHealth.OK}))
+    assert (e.kind, e.data["node"], e.severity) == ("node_silent", "wheel_LF", Severity.CRITICAL)
+    assert m.update(0.2, samples({"wheel_LF": NodeHealth.SILENT})) == []
+    (f,) = m.update(
+        0.3,
+        samples(
+            {"wheel_LF": NodeHealth.SILENT, "imu": NodeHealth.FAULT},
+            {"imu": "over-temperature"},
+        ),
+    )
+    assert f.kind == "node_fault"
+    assert "over-temperature" in f.message
+    assert list(m.unhealthy) == ["imu", "wheel_LF"]
+    (g,) = m.update(0.4, samples({"wheel_LF": NodeHealth.OK, "imu": NodeHealth.FAULT}))
+    assert g.kind == "node_recovered"
+    assert m.unhealthy == ("imu",)
+
+
+def test_steering_jam_after_the_timeout_once() -> None:
+    m = SteeringJamMonitor(tolerance_rad=math.radians(10), timeout_s=1.0)
+    cmd = (0.3, 0.3)
+    jammed = (SteerSample(0.0), SteerSample(0.3))
+
+    def upd(t: float, steers: tuple[SteerSample, SteerSample], enabled: bool = True) -> list[Event]:
+        return m.update(
+            t, commanded_rad=cmd, steers=steers, drive_enabled=enabled, names=("LF", "RF")
+        )
+
+    assert upd(0.0, jammed) == []
+    assert upd(0.9, jammed) == []
+    (e,) = upd(1.1, jammed)
+    assert e.kind == "steering_jam"
+    assert e.data["steer"] == "LF"
+    assert upd(2.0, jammed) == []  # once per episode
+    assert upd(2.1, jammed, enabled=False) == []  # disabled drives reset the timer
+    assert upd(2.2, jammed) == []
+    assert kinds(upd(3.3, jammed)) == ["steering_jam"]
