@@ -1,0 +1,150 @@
+"""CAN side of one 50 Hz cycle on python-can's ``virtual`` bus.
+
+Measured: the pilot-side work of one cycle through ``drivers.rover_bus.RoverBus``:
+send SYNC, receive and assemble the answers to it, build and send the 8 commands (with
+the SYNC, the 9 command frames of the cycle). The worst cycle, one every 10th SYNC, has
+16 answers (6 WHEEL_STATUS, 2 STEER_STATUS, IMU_RATE, IMU_TILT, 6 WHEEL_DIAG); the other
+cycles have 10. The node side (the fake nodes of ``tests.contract.responder``) encodes and
+queues its answers before the timed part, so only pilot-side work is timed.
+
+Baseline, in the same run: raw cantools ``decode_message`` of the same answer frames and
+``encode_message`` of the same 9 command frames, without bus, E2E check or assembly.
+"""
+
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import can
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benches.figure import Figure  # noqa: E402
+from drivers.bus_config import BusConfig, open_bus  # noqa: E402
+from drivers.bus_stats import nominal_load  # noqa: E402
+from drivers.codec import Codec  # noqa: E402
+from drivers.protocol import diag_due  # noqa: E402
+from drivers.rover_bus import RoverBus  # noqa: E402
+from pilot.types import Setpoints  # noqa: E402
+from tests.contract.responder import Responder, ResponderSpec  # noqa: E402
+
+CYCLES = 4000
+WARMUP = 200
+TARGET = "median <= 0.5 ms"
+
+
+def _percentile(values: list[float], fraction: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(fraction * len(ordered)))]
+
+
+def _measure(codec: Codec) -> tuple[list[float], list[float], list[float]]:
+    """(worst-cycle ms, other-cycle ms, cantools baseline of the worst cycle, ms)."""
+    channel = f"bench-{uuid.uuid4().hex[:8]}"
+    pilot_bus = open_bus(BusConfig("virtual", channel))
+    node_bus = open_bus(BusConfig("virtual", channel))
+    database = codec.database
+    setpoints = Setpoints((1.0, 1.0, 1.0, 1.2, 1.2, 1.2), (0.05, 0.04), drive_enabled=True)
+    worst: list[float] = []
+    other: list[float] = []
+    baseline: list[float] = []
+    try:
+        rover = RoverBus(pilot_bus, codec=codec)
+        rover.configure()
+        rover.activate()
+        nodes = Responder(ResponderSpec(start_operational=True, heartbeat_every_syncs=10**9), codec)
+        while (msg := node_bus.recv(timeout=0.0)) is not None:  # NMT ENABLE_DRIVES
+            nodes.handle(msg)
+        for cycle in range(CYCLES):
+            k = rover.sync.last + 1 if rover.sync.last is not None else 0
+            answers = nodes.handle(codec.encode("SYNC", {}, sequence=k))
+            for msg in answers:
+                node_bus.send(msg)
+            start = time.perf_counter_ns()
+            sent_k = rover.send_sync()
+            samples = rover.collect(sent_k, timeout_s=0.1)
+            rover.send_setpoints(setpoints)
+            elapsed_ms = (time.perf_counter_ns() - start) / 1e6
+            commands = []
+            while (msg := node_bus.recv(timeout=0.0)) is not None:
+                commands.append(msg)
+            if sent_k != k or not samples.wheels[0].valid or len(commands) != 9:
+                raise RuntimeError(f"cycle {cycle}: the benchmark lost frames")
+            if cycle < WARMUP:
+                continue
+            if diag_due(k):
+                if len(answers) != 16:
+                    raise RuntimeError(f"cycle {cycle}: {len(answers)} answers, expected 16")
+                worst.append(elapsed_ms)
+                baseline.append(_cantools_cycle_ms(database, answers, commands))
+            else:
+                other.append(elapsed_ms)
+        if rover.statistics().rejected:
+            raise RuntimeError("frames were rejected during the benchmark")
+    finally:
+        node_bus.shutdown()
+        pilot_bus.shutdown()
+    return worst, other, baseline
+
+
+def _cantools_cycle_ms(
+    database: Any, answers: list[can.Message], commands: list[can.Message]
+) -> float:
+    decode = database.decode_message
+    encode = database.encode_message
+    decoded = [decode(m.arbitration_id, m.data, decode_choices=False) for m in commands]
+    ids = [m.arbitration_id for m in commands]
+    start = time.perf_counter_ns()
+    for msg in answers:
+        decode(msg.arbitration_id, msg.data, decode_choices=False)
+    for frame_id, values in zip(ids, decoded, strict=True):
+        encode(frame_id, values)
+    return (time.perf_counter_ns() - start) / 1e6
+
+
+def run() -> list[Figure]:
+    codec = Codec.load()
+    worst, other, baseline = _measure(codec)
+    base = statistics.median(baseline)
+    return [
+        Figure(
+            "can_cycle_ms_median",
+            statistics.median(worst),
+            "ms",
+            target=TARGET + " (16 answers + 9 commands)",
+            baseline=base,
+            baseline_name="raw cantools decode 16 + encode 9",
+        ),
+        Figure(
+            "can_cycle_ms_p99",
+            _percentile(worst, 0.99),
+            "ms",
+            target="16 answers + 9 commands",
+            baseline=_percentile(baseline, 0.99),
+            baseline_name="raw cantools decode 16 + encode 9, p99",
+        ),
+        Figure(
+            "can_cycle_ms_median_10_answers",
+            statistics.median(other),
+            "ms",
+            target="9 of 10 cycles: 10 answers + 9 commands",
+        ),
+        Figure(
+            "can_nominal_load_50hz_pct",
+            100 * nominal_load(codec.messages, cycle_rate_hz=50.0),
+            "%",
+            target="< 30 % of 1 Mbit/s (worst-case stuffing, from the DBC)",
+        ),
+    ]
+
+
+if __name__ == "__main__":
+    for figure in run():
+        print(figure)
