@@ -55,13 +55,13 @@ class SimpleHardware:
         self.steer_targets[index] = target_rad
         self.steer_torques[index] = max_torque_nm
 
-    def steer_state(self, index: int) -> tuple[float, float, float]:
-        return self.steer[index], 0.0, 0.0
+    def steer_state(self, index: int) -> tuple[float, float]:
+        return self.steer[index], 0.0
 
     def body_rates_rad_s(self) -> tuple[float, float, float]:
         return self.rates
 
-    def gravity_body_m_s2(self) -> tuple[float, float, float]:
+    def gravity_in_body(self) -> tuple[float, float, float]:
         return self.gravity
 
     def step(self, dt_s: float) -> None:

@@ -40,7 +40,7 @@ class InertialTruth(Protocol):
         """True angular rates of the body, body frame (x forward, y left, z up)."""
         ...
 
-    def gravity_body_m_s2(self) -> tuple[float, float, float]:
+    def gravity_in_body(self) -> tuple[float, float, float]:
         """The gravity vector in the body frame ((0, 0, −9.81) when level)."""
         ...
 
@@ -91,7 +91,7 @@ class Imu(EcuNode):
             return
         true_rates = np.asarray(self._truth.body_rates_rad_s(), dtype=np.float64)
         self.rates_rad_s = self.gyro.sample(true_rates, dt_s)
-        force = -np.asarray(self._truth.gravity_body_m_s2(), dtype=np.float64)
+        force = -np.asarray(self._truth.gravity_in_body(), dtype=np.float64)
         self.tilt = self._tilt.sample(force)
 
     def _answer_sync(self, sync_counter: int, now_s: float) -> None:

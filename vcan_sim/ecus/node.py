@@ -203,11 +203,12 @@ class EcuNode:
             self._boot(now_s)
             return
         was_enabled = self.nmt.drive_enabled
-        if command in (NmtCommand.ENABLE_DRIVES, NmtCommand.DISABLE_DRIVES) and not (
-            self.has_drive and self._drive_command_allowed(command)
-        ):
-            self.rejected[REFUSED_NMT] += 1
-            return
+        if command in (NmtCommand.ENABLE_DRIVES, NmtCommand.DISABLE_DRIVES):
+            if not self.has_drive and addressed == ALL_NODES_ID:
+                return  # a broadcast to the drives; this node has none
+            if not (self.has_drive and self._drive_command_allowed(command)):
+                self.rejected[REFUSED_NMT] += 1
+                return
         if not self.nmt.handle(command):
             self.rejected[REFUSED_NMT] += 1
             return

@@ -36,8 +36,8 @@ class SteerActuator(Protocol):
         self, index: int, *, target_rad: float, max_torque_nm: float
     ) -> None: ...
 
-    def steer_state(self, index: int) -> tuple[float, float, float]:
-        """(angle rad, rate rad/s, applied torque N·m) of steering joint ``index``."""
+    def steer_state(self, index: int) -> tuple[float, float]:
+        """(angle rad, rate rad/s) of steering joint ``index``, positive to the left."""
         ...
 
 
@@ -136,7 +136,7 @@ class SteeringDrive(EcuNode):
         )
 
     def _after_step(self, now_s: float, dt_s: float) -> None:
-        self.angle_rad, self.rate_rad_s, _ = self._actuator.steer_state(self.index)
+        self.angle_rad, self.rate_rad_s = self._actuator.steer_state(self.index)
         if self.nmt.drive_enabled and not self._timed_out and self._watchdog.expired(now_s):
             self._timed_out = True
             self._send_emcy(
