@@ -17,8 +17,9 @@ class RoverBusConfig:
     """Drive parameters and monitoring thresholds of the CAN side.
 
     - ``encoder_ticks_per_wheel_rev``: encoder counts per wheel revolution. Default
-      204 800 = a 512-line quadrature encoder (2048 counts per motor turn) behind a 100:1
-      gearhead. The 32-bit count wraps after 20 971 wheel turns (about 8.6 km).
+      9 600 = a 16-line encoder read in quadrature (64 counts per motor turn) behind a
+      150:1 gearhead, as ``vcan_sim/params.py`` assumes. One tick is 0.65 mrad; the
+      32-bit count wraps after 447 392 wheel turns.
     - ``max_wheel_velocity_rad_s``: wheel command saturation (10 rad/s; the WHEEL_STATUS
       velocity signal reaches only 10.235 rad/s, WHEEL_CMD allows 20).
     - ``max_steer_angle_rad``: steering command saturation (``pilot.geometry`` limit).
@@ -31,7 +32,7 @@ class RoverBusConfig:
       and sends EMCY COMMAND_TIMEOUT (a drive-side number, here so both sides share it).
     """
 
-    encoder_ticks_per_wheel_rev: int = 204_800
+    encoder_ticks_per_wheel_rev: int = 9_600
     max_wheel_velocity_rad_s: float = 10.0
     max_steer_angle_rad: float = ROCKY7.steer_limit_rad
     cycle_rate_hz: float = 50.0

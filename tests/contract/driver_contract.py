@@ -47,6 +47,10 @@ class DriverContract:
 
     # -- helpers --------------------------------------------------------------------
 
+    @property
+    def rad_per_tick(self) -> float:
+        return 2 * math.pi / self.config.encoder_ticks_per_wheel_rev
+
     def rover(self, pair: BusPair, spec: ResponderSpec | None = None) -> RoverBus:
         pair.nodes.start(spec or ResponderSpec())
         return RoverBus(pair.pilot, config=self.config)
@@ -107,19 +111,26 @@ class DriverContract:
         assert stats.tx_by_id[0x080] == samples.cycle + 1  # every SYNC went out
         assert stats.rx_by_id[0x181] == rover.node_counters["WD_LF"].answered_cycles
 
-    def test_nodes_not_started_do_not_answer(self, bus_pair: BusPair) -> None:
+    def test_pre_operational_nodes_answer_but_do_not_move(self, bus_pair: BusPair) -> None:
         rover = self.rover(bus_pair)
-        rover.configure()
-        samples = self.run_until(
+        rover.configure()  # no NMT START: the nodes stay PRE_OPERATIONAL
+        self.run_until(rover, all_valid)
+        rover.activate()  # ENABLE_DRIVES is ignored outside OPERATIONAL
+        drive = Setpoints((1.0,) * 6, (0.2,) * 2, drive_enabled=True)
+        first = self.cycle(rover, drive)
+        for _ in range(5):
+            samples = self.cycle(rover, drive)
+            assert all_valid(samples)
+        assert [w.position_rad for w in samples.wheels] == [w.position_rad for w in first.wheels]
+        assert not any(w.enabled for w in samples.wheels)
+        assert all(s.angle_rad == 0.0 for s in samples.steers)
+        self.run_until(  # the periodic heartbeats say why
             rover,
-            lambda s: set(s.node_health.values()) == {NodeHealth.SILENT},
-            timeout_s=self.answer_timeout_s,
+            lambda _: all(
+                rover.monitor.nodes[n].nmt_state == NmtState.PRE_OPERATIONAL for n in ALL_NODES
+            ),
+            setpoints=drive,
         )
-        assert not any(w.valid for w in samples.wheels)
-        assert samples.imu is None
-        assert all(rover.node_counters[n].missing_answers > 0 for n in ALL_NODES)
-        kinds = [e.kind for e in rover.drain_events()]
-        assert kinds.count("can_node_silent") == len(ALL_NODES)
 
     def test_heartbeats_report_the_nmt_state(self, bus_pair: BusPair) -> None:
         rover = self.started(bus_pair)
@@ -159,19 +170,19 @@ class DriverContract:
         drive = Setpoints(velocities, (0.1, -0.1), drive_enabled=True)
         self.run_until(rover, lambda s: all(w.enabled for w in s.wheels), setpoints=drive)
         previous = self.cycle(rover, drive)
+        period_s = 1.0 / self.config.cycle_rate_hz
         for _ in range(10):
             samples = self.cycle(rover, drive)
-            period_s = 1.0 / self.config.cycle_rate_hz
             for index, wheel in enumerate(samples.wheels):
                 step = wheel.position_rad - previous.wheels[index].position_rad
-                assert step == pytest.approx(velocities[index] * period_s, abs=1e-4)
+                assert step == pytest.approx(velocities[index] * period_s, abs=self.rad_per_tick)
                 assert wheel.velocity_rad_s == pytest.approx(velocities[index], abs=0.005)
             previous = samples
         assert [s.angle_rad for s in samples.steers] == pytest.approx([0.1, -0.1], abs=1e-4)
 
     def test_encoder_wrap_is_unwrapped(self, bus_pair: BusPair) -> None:
-        ticks_per_cycle = 1.0 / 50 * self.config.encoder_ticks_per_wheel_rev / (2 * math.pi)
-        start = ENCODER_MODULUS - int(3.5 * ticks_per_cycle)
+        period_s = 1.0 / self.config.cycle_rate_hz
+        start = ENCODER_MODULUS - round(3.5 * period_s / self.rad_per_tick)
         rover = self.started(bus_pair, ResponderSpec(initial_ticks=start))
         rover.activate()
         drive = Setpoints((1.0,) * 6, (0.0,) * 2, drive_enabled=True)
@@ -180,9 +191,9 @@ class DriverContract:
             samples = self.cycle(rover, drive)
             positions.append(samples.wheels[0].position_rad)
         steps = [b - a for a, b in itertools.pairwise(positions)]
-        assert all(0.0 <= step <= 0.021 for step in steps), steps
+        assert all(0.0 <= step <= period_s + self.rad_per_tick for step in steps), steps
         assert rover.wheels[0].position_ticks > 0 > start - ENCODER_MODULUS
-        assert max(steps) == pytest.approx(0.02, abs=1e-4)
+        assert max(steps) == pytest.approx(period_s, abs=self.rad_per_tick)
 
     def test_drive_disabled_setpoints_send_idle(self, bus_pair: BusPair) -> None:
         rover = self.started(bus_pair)
@@ -258,6 +269,16 @@ class DriverContract:
         assert samples.imu is not None
         assert not samples.imu.valid
         assert all_valid(samples, but=("IMU",))
+        rover.stop_nodes()
+        samples = self.run_until(
+            rover,
+            lambda s: set(s.node_health.values()) == {NodeHealth.SILENT},
+            timeout_s=self.answer_timeout_s,
+        )
+        assert not any(w.valid for w in samples.wheels)
+        assert all(rover.node_counters[n].missing_answers > 0 for n in ALL_NODES)
+        kinds = [e.kind for e in rover.drain_events()]
+        assert kinds.count("can_node_silent") == len(ALL_NODES)
 
 
 def all_valid(samples: Samples, *, but: tuple[str, ...] = ()) -> bool:

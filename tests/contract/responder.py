@@ -9,12 +9,14 @@ says a node does:
   on every state change and on every ``heartbeat_every_syncs``-th SYNC;
 - NMT START / STOP / ENTER_PRE_OPERATIONAL / RESET_NODE change the NMT state,
   ENABLE_DRIVES / DISABLE_DRIVES the power stage (only while OPERATIONAL);
-- answers each SYNC only while OPERATIONAL, every answer echoing the SYNC counter:
+- answers each SYNC while PRE_OPERATIONAL or OPERATIONAL (as ``vcan_sim``'s nodes do;
+  STOPPED sends heartbeats only), every answer echoing the SYNC counter:
   WHEEL_STATUS x6, STEER_STATUS x2, IMU_RATE, IMU_TILT, and WHEEL_DIAG x6 when the
   counter is a multiple of 10;
 - a wheel integrates its last valid VELOCITY command over one cycle period per SYNC (its
   encoder count wraps at 2^32); a steering drive goes to its POSITION target at once;
   IDLE, a disabled power stage or a non-operational node means no motion.
+  The power stage is enabled only in OPERATIONAL; leaving OPERATIONAL disables it.
 
 Faults for tests: ``silent_nodes`` never answer SYNC; ``late_nodes`` answer SYNC k only
 after SYNC k+1 arrived; ``emcy`` nodes send an EMCY with that code on the first SYNC they
@@ -195,7 +197,8 @@ class Responder:
         for name, node in self.nodes.items():
             if self.syncs % self.spec.heartbeat_every_syncs == 0:
                 out.append(self._heartbeat(node))
-            if node.nmt_state is not NmtState.OPERATIONAL or name in self.spec.silent_nodes:
+            answering = node.nmt_state in (NmtState.PRE_OPERATIONAL, NmtState.OPERATIONAL)
+            if not answering or name in self.spec.silent_nodes:
                 continue
             answers = self._answers(node, counter, period)
             if node.emcy_pending is not None:
