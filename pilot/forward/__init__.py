@@ -8,7 +8,6 @@ from pilot.forward.controller import ForwardController, NavErrors
 from pilot.forward.frames import reference_point_m, wrap_angle_rad
 from pilot.forward.line import FollowLine
 from pilot.forward.rock import BorderParams, BorderRock, Side
-from pilot.forward.suite import FuzzyForwardControllers
 from pilot.forward.tracking import TrackingParams, tracking_rule_base
 from pilot.forward.tunables import TunableInfo, describe
 from pilot.forward.vector import GoToVector, VectorParams
@@ -19,7 +18,6 @@ __all__ = [
     "BorderRock",
     "FollowLine",
     "ForwardController",
-    "FuzzyForwardControllers",
     "GoToVector",
     "GoToWaypoint",
     "NavErrors",

@@ -12,8 +12,12 @@ convergence of the controllers, not their robustness to terrain.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
+from pilot.forward import ForwardController
 from pilot.geometry import ROCKY7, RoverGeometry
+from pilot.motion import BodyMotion, WheelCoordinator
 from pilot.types import Pose2D, Setpoints
 
 _UNSTEERED_LEFT = (1, 2)
@@ -57,3 +61,40 @@ class KinematicRover:
         c, s = math.cos(heading), math.sin(heading)
         self.pose = Pose2D(rx - ox * c, ry - ox * s, heading)
         return self.pose
+
+
+@dataclass(frozen=True, slots=True)
+class Sample:
+    """One cycle of a closed-loop run: time, pose, the motion actually applied."""
+
+    time_s: float
+    pose: Pose2D
+    applied: BodyMotion
+
+
+def drive(
+    controller: ForwardController,
+    start: Pose2D,
+    *,
+    duration_s: float,
+    dt_s: float = 0.02,
+    until: Callable[[Pose2D], bool] | None = None,
+    geometry: RoverGeometry = ROCKY7,
+) -> list[Sample]:
+    """Run controller -> wheel coordinator -> kinematic rover at 1/dt_s Hz.
+
+    Stops after ``duration_s`` of simulated time or when ``until(pose)`` holds (the
+    test's own final-condition detector); returns every cycle.
+    """
+    rover = KinematicRover(start, geometry)
+    coordinator = WheelCoordinator(geometry)
+    samples = []
+    for k in range(round(duration_s / dt_s)):
+        if until is not None and until(rover.pose):
+            break
+        setpoints = coordinator.setpoints(
+            controller.command(rover.pose), dt_s=dt_s, drive_enabled=True
+        )
+        samples.append(Sample(k * dt_s, rover.pose, coordinator.applied))
+        rover.step(setpoints, dt_s)
+    return samples
