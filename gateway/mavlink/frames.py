@@ -52,4 +52,5 @@ def bearing_deg_to_heading(bearing_deg: float) -> float:
 
 def heading_to_bearing_deg(heading_rad: float) -> float:
     """World heading (rad CCW from x) -> compass bearing in degrees, [0, 360)."""
-    return math.degrees(-heading_rad) % 360.0
+    bearing = math.degrees(-heading_rad) % 360.0
+    return 0.0 if bearing >= 360.0 else bearing  # -1e-30 % 360 rounds to 360.0

@@ -262,7 +262,7 @@ def _optional_positive(value: float, code: int, name: str) -> float | None:
 
 
 def _landmark_id(value: float) -> int:
-    if not (value.is_integer() and 0 <= value < _MAX_LANDMARK_ID):
+    if not (float(value).is_integer() and 0 <= value < _MAX_LANDMARK_ID):
         raise MissionItemError(
             mavlink.MAV_MISSION_INVALID_PARAM1, "landmark id must be an integer >= 0"
         )

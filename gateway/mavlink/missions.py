@@ -139,6 +139,7 @@ class MissionService:
             self._out.note(Severity.WARNING, "mission_upload_busy", "another upload in progress")
             return
         self._upload = None
+        self._last_ack = None
         if msg.count > self._max_items:
             self._ack(peer, mavlink.MAV_MISSION_NO_SPACE)
             self._out.note(

@@ -2,7 +2,7 @@
 
 Rates come from configuration (``DEFAULT_RATES_HZ`` otherwise) and change at run time
 through MAV_CMD_SET_MESSAGE_INTERVAL. A stream's next send time advances by its
-interval, but never falls behind ``now`` (a late poll sends once, not a burst). The
+interval; after a late poll it restarts from ``now`` (one message, not a burst). The
 achievable rate is bounded by how often the runtime calls ``MavlinkVehicle.poll``.
 
 Frames and signs: see ``gateway.mavlink.frames`` (world x = north, yaw = -heading).
@@ -108,7 +108,8 @@ class StreamSchedule:
             next_s = self._next_s.get(msg_id, now_s)
             if now_s >= next_s:
                 due.append(msg_id)
-                self._next_s[msg_id] = max(next_s + interval, now_s)
+                following = next_s + interval
+                self._next_s[msg_id] = following if following > now_s else now_s + interval
         return due
 
 

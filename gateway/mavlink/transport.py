@@ -50,6 +50,9 @@ class UdpAddress:
             raise AddressError(f"MAVLink address {text!r}: bad port {port_text!r}")
         return UdpAddress(listen=scheme != "udpout", host=host, port=port)
 
+    def __str__(self) -> str:
+        return f"{'udpin' if self.listen else 'udpout'}:{self.host}:{self.port}"
+
 
 @dataclass(frozen=True, slots=True)
 class Peer:
