@@ -74,6 +74,8 @@ class CommandContext:
 
     ``odometer_m`` is the path length driven since the pilot started (forward and
     backward both count, from the estimator); ``pitch_rad`` positive nose down.
+    ``final_condition`` False deactivates the paper's final-condition detector: goal
+    commands (MOVE_TO, REACH) then never verify done by arrival (Fig. 11's experiment).
     """
 
     now_s: float
@@ -83,6 +85,7 @@ class CommandContext:
     pitch_rad: float
     cruise_speed_m_s: float
     motors_hot: bool
+    final_condition: bool = True
 
 
 # --- forward controllers ----------------------------------------------------------------
@@ -359,7 +362,9 @@ class _Planner(QueuedCommand):
 
 class MoveToCommand(_Planner):
     """MOVE_TO at run time: "go to a waypoint" until the reference point is within
-    ``tolerance_m`` of the goal (the passed-goal monitor may also complete it)."""
+    ``tolerance_m`` of the goal (the passed-goal monitor may also complete it). Both are
+    the paper's final condition; without it the command runs on (the controller keeps
+    bringing the rover back to the goal)."""
 
     def __init__(self, spec: MoveTo, tuning: ForwardTuning) -> None:
         super().__init__(tuning, seq=spec.seq, timeout_s=spec.timeout_s)
@@ -378,7 +383,8 @@ class MoveToCommand(_Planner):
     def _verify(self, ctx: CommandContext) -> Status:
         px, py = self.tuning.reference_xy(ctx.pose)
         dist = math.hypot(self.spec.x_m - px, self.spec.y_m - py)
-        return Status.DONE if dist <= self.spec.tolerance_m else Status.RUNNING
+        arrived = ctx.final_condition and dist <= self.spec.tolerance_m
+        return Status.DONE if arrived else Status.RUNNING
 
     def _motion(self, ctx: CommandContext) -> BodyMotion:
         return _at_speed(self.controller.command(ctx.pose), ctx.cruise_speed_m_s)
@@ -569,7 +575,7 @@ class ReachCommand(_Planner):
 
     def _verify(self, ctx: CommandContext) -> Status:
         near = self.front_range_m(ctx.pose) <= self.spec.standoff_m + self.spec.tolerance_m
-        return Status.DONE if near else Status.RUNNING
+        return Status.DONE if near and ctx.final_condition else Status.RUNNING
 
     def _motion(self, ctx: CommandContext) -> BodyMotion:
         assert self.controller is not None  # built by _start
