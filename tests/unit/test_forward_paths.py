@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import doctest
+import importlib
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,6 +18,8 @@ from pilot.forward import (
     GoToVector,
     Side,
     TrackingParams,
+    VectorParams,
+    WaypointParams,
     describe,
     reference_point_m,
     tracking_rule_base,
@@ -176,3 +181,23 @@ def test_tunables_are_documented_with_ranges() -> None:
         assert info.unit
     with pytest.raises(ValueError, match="speed_m_s"):
         TrackingParams(speed_m_s=2.0)
+
+
+def test_docs_list_every_tunable_with_its_default() -> None:
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "fuzzy-control.md").read_text()
+    for params in (WaypointParams, VectorParams, TrackingParams, BorderParams):
+        assert f"`{params.__name__}`" in doc
+        for info in describe(params):
+            row = next((line for line in doc.splitlines() if f"| `{info.name}` |" in line), None)
+            assert row is not None, f"{params.__name__}.{info.name} not documented"
+    for name in ("max_wheel_speed_rad_s", "max_wheel_accel_rad_s2", "max_steer_rate_rad_s"):
+        assert f"`{name}`" in doc
+
+
+@pytest.mark.parametrize(
+    "module", ["pilot.fuzzy.membership", "pilot.fuzzy.rules", "pilot.motion.body"]
+)
+def test_docstring_examples_run(module: str) -> None:
+    result = doctest.testmod(importlib.import_module(module))
+    assert result.attempted > 0
+    assert result.failed == 0
