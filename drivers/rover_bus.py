@@ -17,8 +17,9 @@ Start-up and shut-down::
 The RoverBus owns the device drivers, not the python-can bus (the caller opens and shuts
 it down). It runs in the caller's thread and starts none; it is not thread-safe. Every
 received frame goes through ``ReceivePath`` (decode, E2E, counted); nothing raises out of
-``collect`` or ``poll``. Send errors are counted in ``tx_errors`` and do not raise: the
-missing answers (and the drives' command timeout) make them visible and safe.
+``collect`` or ``poll`` (bus receive errors are counted in ``rx_errors``), and neither
+waits longer than its timeout. Send errors are counted in ``tx_errors`` and do not
+raise: the missing answers (and the drives' command timeout) make them visible and safe.
 """
 
 from __future__ import annotations
@@ -87,6 +88,7 @@ class RoverBus:
         self.sync = SyncProducer(codec)
         self.tx_errors = 0
         self.rx_errors = 0
+        self.last_rx_error = ""
         self._listeners: list[can.Listener] = []
 
         answer: dict[int, tuple[str, Callable[[Frame], None]]] = {}
@@ -244,25 +246,31 @@ class RoverBus:
     def _receive(self, timeout_s: float) -> can.Message | None:
         try:
             return self.bus.recv(timeout=timeout_s)
-        except can.CanError:
+        except Exception as exc:  # the receive path never raises: count it, go on
             self.rx_errors += 1
+            self.last_rx_error = repr(exc)
             return None
 
     def poll(self, *, timeout_s: float) -> int:
-        """Process frames for up to ``timeout_s`` (heartbeats between cycles); returns count."""
+        """Process frames for up to ``timeout_s`` (heartbeats between cycles); returns count.
+
+        Bounded by the time, not by the traffic: a flood cannot keep it running.
+        """
         deadline = self._clock() + timeout_s
         count = 0
-        while True:
-            msg = self._receive(max(0.0, deadline - self._clock()))
+        while (remaining := deadline - self._clock()) > 0:
+            msg = self._receive(remaining)
             if msg is None:
-                return count
+                break
             self._handle(msg)
             count += 1
+        return count
 
     def collect(self, k: int, *, timeout_s: float) -> Samples:
         """Wait up to ``timeout_s`` for the answers to SYNC ``k``; the cycle's samples.
 
-        Returns as soon as every expected answer arrived. A node that did not answer has
+        Returns as soon as every expected answer arrived, and never later than
+        ``timeout_s`` (whatever else the bus carries). A node that did not answer has
         ``valid=False`` (its fields hold the last good values). ``k`` must be the SYNC
         just sent by ``send_sync``.
         """
@@ -270,8 +278,8 @@ class RoverBus:
             raise ValueError(f"collect({k}): the last SYNC sent is {self.sync.last}")
         deadline = self._clock() + timeout_s
         cycle = self.cycle
-        while not cycle.complete:
-            msg = self._receive(max(0.0, deadline - self._clock()))
+        while not cycle.complete and (remaining := deadline - self._clock()) > 0:
+            msg = self._receive(remaining)
             if msg is None:
                 break
             self._handle(msg)

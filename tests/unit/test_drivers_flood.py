@@ -110,3 +110,30 @@ def test_a_flood_of_junk_is_rejected_counted_and_valid_traffic_survives() -> Non
     assert samples.imu is not None
     assert samples.imu.rate_z_rad_s == nodes.spec.imu_rate_rad_s[2]
     assert all(rover.monitor.nodes[n].heartbeats == cycles // 10 for n in ALL_NODES)
+
+
+def test_collect_is_bounded_by_its_timeout_under_a_flood() -> None:
+    """Answers that never come and junk that never stops: the cycle still ends on time."""
+    channel = f"bounded-{uuid.uuid4().hex[:8]}"
+    pilot_bus = open_bus(BusConfig("virtual", channel))
+    node_bus = open_bus(BusConfig("virtual", channel))
+    rng = random.Random(3)
+    try:
+        rover = RoverBus(pilot_bus, codec=CODEC)
+        rover.configure()
+        flood = [junk(rng, RejectReason.UNKNOWN_ID) for _ in range(5_000)]
+        for msg in flood:
+            node_bus.send(msg)
+        k = rover.send_sync()
+        samples = rover.collect(k, timeout_s=0.005)
+        handled_in_cycle = rover.statistics().rx_frames
+        assert not any(w.valid for w in samples.wheels)
+        assert 0 < handled_in_cycle < len(flood)  # it stopped at the deadline
+        drained = 0
+        while (handled := rover.poll(timeout_s=0.5)) > 0:
+            drained += handled
+    finally:
+        node_bus.shutdown()
+        pilot_bus.shutdown()
+    assert handled_in_cycle + drained == len(flood)
+    assert rover.statistics().rejected_by_reason == {"unknown_id": len(flood)}
