@@ -126,9 +126,11 @@ class WheelCoordinator:
         """Curvatures both front wheels reach from their last angles within ``dt_s``."""
         lo, hi = -self._curvature_limit, self._curvature_limit
         step = self._limits.max_steer_rate_rad_s * dt_s
+        top = self._geometry.steer_limit_rad  # < pi/2: tan stays monotonic
         for index, previous in enumerate(self._steers):
-            lo = max(lo, curvature_for_steer_angle(self._geometry, index, previous - step))
-            hi = min(hi, curvature_for_steer_angle(self._geometry, index, previous + step))
+            lowest, highest = max(previous - step, -top), min(previous + step, top)
+            lo = max(lo, curvature_for_steer_angle(self._geometry, index, lowest))
+            hi = min(hi, curvature_for_steer_angle(self._geometry, index, highest))
         # The last curvature is always reachable; keep it inside despite rounding.
         return min(lo, self._curvature_1_m), max(hi, self._curvature_1_m)
 

@@ -192,6 +192,20 @@ def test_every_cycle_is_consistent_and_within_limits(
             previous = sp
 
 
+@pytest.mark.parametrize("dt_s", [0.5, 2.0, 10.0])
+def test_long_cycles_reach_the_command_in_one_step(dt_s: float) -> None:
+    """A cycle long enough for every rate limit: the command (clipped) is applied at once."""
+    for curvature in (3.0, -50.0):
+        c = WheelCoordinator()
+        sp = c.setpoints(BodyMotion(0.1, curvature), dt_s=dt_s, drive_enabled=True)
+        expected = max(-curvature_limit_1_m(G), min(curvature_limit_1_m(G), curvature))
+        if dt_s >= 2.0:
+            assert c.applied.curvature_1_m == pytest.approx(expected)
+        assert abs(c.applied.curvature_1_m) <= curvature_limit_1_m(G) + 1e-12
+        assert all(abs(d) <= G.steer_limit_rad for d in sp.steer_angle_rad)
+        assert_one_centre_of_rotation(sp)
+
+
 def test_a_held_command_is_reached_within_the_rate_limits() -> None:
     """From rest to (0.1 m/s, 2 /m): steering 1 rad/s and accel 4 rad/s^2 -> under 2 s."""
     c = WheelCoordinator()
