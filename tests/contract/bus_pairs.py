@@ -95,6 +95,15 @@ def can_create_netns() -> str | None:
     for tool in ("unshare", "nsenter", "ip"):
         if shutil.which(tool) is None:
             return f"needs {tool} (util-linux / iproute2)"
+    probe = subprocess.run(
+        ["unshare", "--net", "--", "ip", "link", "set", "lo", "up"],
+        capture_output=True,
+        text=True,
+        check=False,
+        timeout=30,
+    )
+    if probe.returncode != 0:
+        return f"cannot create a network namespace here: {probe.stderr.strip()}"
     return None
 
 

@@ -20,13 +20,12 @@ from tests.contract.bus_pairs import BusPair, PrivateNetns, can_create_netns, ne
 from tests.contract.driver_contract import DriverContract
 from tests.contract.responder import ResponderSpec
 
-REASON = can_create_netns()
-
 
 @pytest.fixture(scope="module")
 def netns() -> Iterator[PrivateNetns]:
-    if REASON is not None:
-        pytest.skip(REASON)
+    reason = can_create_netns()
+    if reason is not None:
+        pytest.skip(reason)
     namespace = PrivateNetns()
     try:
         yield namespace
