@@ -242,6 +242,8 @@ def _envelope_integrals(
     Each line is given by its values at ``p`` and ``q``. Where the line that is highest
     at ``p`` is not the highest at ``q``, the interval is split at their crossing.
     """
+    if len(lines) == 1:
+        return _segment_integrals(p, q, *lines[0])
     top_p = max(range(len(lines)), key=lambda i: (lines[i][0], lines[i][1]))
     top_q = max(range(len(lines)), key=lambda i: (lines[i][1], lines[i][0]))
     u_p, v_p = lines[top_p]
