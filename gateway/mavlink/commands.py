@@ -44,6 +44,7 @@ READ_ONLY_COMMANDS = frozenset(
         mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
         mavlink.MAV_CMD_REQUEST_MESSAGE,
         mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
+        mavlink.MAV_CMD_GET_HOME_POSITION,  # MAVProxy asks; answered UNSUPPORTED
     }
 )
 """Commands that cannot move the rover; every other command needs a good signature."""

@@ -6,8 +6,9 @@ endpoint can be exercised end to end over real sockets without the pilot: the te
 the benchmark use it, and it shows the runtime what the contract means. It does not
 drive: the pose changes only when its owner sets ``pose``.
 
-Rules: a mission cannot be replaced while armed in AUTO (TEMPORARILY_REJECTED);
-MISSION_START needs a mission and switches to AUTO; a guided target needs GUIDED
+Rules: a mission cannot be replaced while armed in AUTO (TEMPORARILY_REJECTED); AUTO
+makes a loaded mission ACTIVE, leaving AUTO pauses it; MISSION_START needs a mission and
+switches to AUTO; a guided target needs GUIDED
 (DENIED otherwise); ``set_speed(None)`` restores the CRUISE_SPEED default.
 """
 
@@ -80,7 +81,9 @@ class InMemoryVehicle:
     def set_mode(self, mode: Mode) -> Outcome:
         self.calls.append(("set_mode", mode))
         self.mode = mode
-        if self.mission and self.mission_state is MissionState.ACTIVE and mode is not Mode.AUTO:
+        if self.mission and mode is Mode.AUTO:
+            self.mission_state = MissionState.ACTIVE
+        elif self.mission_state is MissionState.ACTIVE:
             self.mission_state = MissionState.PAUSED
         return ACCEPTED
 

@@ -215,7 +215,8 @@ class VehicleModel(Protocol):
         ...
 
     def set_mode(self, mode: Mode) -> Outcome:
-        """Switch driving mode."""
+        """Switch driving mode. AUTO runs the loaded mission from its current item (so
+        MAVProxy's ``mode AUTO`` + ``arm throttle`` drives it, as with ArduPilot)."""
         ...
 
     def load_mission(self, commands: Sequence[PlannerCommand]) -> Outcome:

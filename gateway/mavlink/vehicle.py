@@ -408,10 +408,11 @@ class MavlinkVehicle:
             self.reply(ack, peer)
         elif kind == "PARAM_SET":
             self.params.echo(param_name(msg.param_id), peer)
+        what = f"{kind} {msg.command}" if kind in ("COMMAND_LONG", "COMMAND_INT") else kind
         self.note(
             Severity.WARNING,
             "auth_refused",
-            f"{kind} from {peer.system}/{peer.component} refused: {verdict.value}",
+            f"{what} from {peer.system}/{peer.component} refused: {verdict.value}",
             also_to=peer,
         )
 
