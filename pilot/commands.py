@@ -13,8 +13,8 @@ spec into a fresh runtime command using the forward controllers. Recovery direct
 of the current command.
 
 Frames: poses, goals and landmarks are in the world frame (m, heading rad CCW from world
-x). Cardinal directions take the world frame as east-north-up (ENU, REP 103): E is +x,
-N is +y.
+x). Cardinal directions follow the project's convention (``gateway/mavlink/frames.py``):
+north is world +x, east is world −y (compass bearings clockwise from north).
 """
 
 from __future__ import annotations
@@ -196,16 +196,17 @@ class QueuedCommand(abc.ABC):
 
 
 class Cardinal(enum.Enum):
-    """Cardinal and intercardinal directions; value = world heading in rad (ENU: E = 0)."""
+    """Cardinal and intercardinal directions; value = world heading in rad (N = world +x,
+    headings counter-clockwise, so E = −π/2)."""
 
-    E = 0.0
-    NE = math.pi / 4
-    N = math.pi / 2
-    NW = 3 * math.pi / 4
-    W = math.pi
-    SW = -3 * math.pi / 4
-    S = -math.pi / 2
-    SE = -math.pi / 4
+    N = 0.0
+    NW = math.pi / 4
+    W = math.pi / 2
+    SW = 3 * math.pi / 4
+    S = math.pi
+    SE = -3 * math.pi / 4
+    E = -math.pi / 2
+    NE = -math.pi / 4
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,20 +242,43 @@ class MoveTo:
 
 @dataclass(frozen=True, slots=True)
 class Follow:
-    """FOLLOW cardinal direction: follow the line from the start point along ``direction``.
-
-    Uses "follow a Cartesian line"; done after ``distance_m`` of progress along it.
+    """FOLLOW direction: follow the line from the start point along ``heading_rad``
+    (world frame; a ``Cardinal`` value for the paper's cardinal directions, see
+    ``Follow.toward``). Uses "follow a Cartesian line"; done after ``distance_m`` of
+    progress along it.
     """
 
-    direction: Cardinal
+    heading_rad: float
     distance_m: float
     seq: int | None = None
     timeout_s: float | None = None
 
     def __post_init__(self) -> None:
         _timeout(self, self.timeout_s)
-        _finite(self, self.distance_m)
+        _finite(self, self.heading_rad, self.distance_m)
         _positive(self, distance_m=self.distance_m)
+
+    @classmethod
+    def toward(
+        cls,
+        direction: Cardinal,
+        distance_m: float,
+        *,
+        seq: int | None = None,
+        timeout_s: float | None = None,
+    ) -> Follow:
+        """FOLLOW a cardinal direction, e.g. ``Follow.toward(Cardinal.N, 100.0)``."""
+        return cls(direction.value, distance_m, seq=seq, timeout_s=timeout_s)
+
+    @property
+    def label(self) -> str:
+        """The cardinal name when the heading is one, else degrees."""
+        for direction in Cardinal:
+            if math.isclose(
+                math.remainder(self.heading_rad - direction.value, math.tau), 0.0, abs_tol=1e-9
+            ):
+                return direction.name
+        return f"{math.degrees(self.heading_rad):.0f} deg"
 
 
 @dataclass(frozen=True, slots=True)
@@ -435,7 +459,7 @@ class FollowCommand(_AlongLine):
     def __init__(self, spec: Follow, tuning: ForwardTuning) -> None:
         super().__init__(
             tuning,
-            heading_rad=spec.direction.value,
+            heading_rad=spec.heading_rad,
             distance_m=spec.distance_m,
             seq=spec.seq,
             timeout_s=spec.timeout_s,
@@ -443,7 +467,7 @@ class FollowCommand(_AlongLine):
         self.spec = spec
 
     def describe(self) -> str:
-        return f"FOLLOW {self.spec.direction.name} {self.spec.distance_m:.1f} m"
+        return f"FOLLOW {self.spec.label} {self.spec.distance_m:.1f} m"
 
     def _verify(self, ctx: CommandContext) -> Status:
         return Status.DONE if self.progress_m(ctx.pose) >= self.distance_m else Status.RUNNING

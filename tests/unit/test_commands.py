@@ -111,12 +111,13 @@ def test_move_to_drives_the_reference_point_to_the_goal() -> None:
 
 
 def test_follow_runs_along_the_cardinal_direction_for_its_distance() -> None:
-    command = build(Follow(Cardinal.N, 2.0), TUNING)
+    command = build(Follow.toward(Cardinal.W, 2.0), TUNING)
+    assert command.describe() == "FOLLOW W 2.0 m"
     status, pose, path, _ = run(command, Pose2D(0.0, 0.0, 0.3))
     assert status is Status.DONE
     rx, ry = reference_point_m(pose, ROCKY7)
     start_rx, start_ry = reference_point_m(path[0], ROCKY7)
-    assert ry - start_ry == pytest.approx(2.0, abs=0.02)  # N is +y (ENU)
+    assert ry - start_ry == pytest.approx(2.0, abs=0.02)  # W is +y (N is +x)
     assert abs(rx - start_rx) < 0.15  # converged back onto the line
 
 
@@ -175,7 +176,7 @@ def test_a_planner_command_fails_after_its_timeout() -> None:
 
 
 def test_verify_and_motion_need_start_and_start_is_idempotent() -> None:
-    command = build(Follow(Cardinal.E, 1.0), TUNING)
+    command = build(Follow.toward(Cardinal.N, 1.0), TUNING)
     with pytest.raises(RuntimeError, match="before start"):
         command.verify(ctx(Pose2D(0.0, 0.0, 0.0)))
     with pytest.raises(RuntimeError, match="before start"):
@@ -191,7 +192,8 @@ def test_verify_and_motion_need_start_and_start_is_idempotent() -> None:
     [
         lambda: MoveTo(math.nan, 0.0),
         lambda: MoveTo(1.0, 0.0, tolerance_m=0.0),
-        lambda: Follow(Cardinal.E, -1.0),
+        lambda: Follow.toward(Cardinal.E, -1.0),
+        lambda: Follow(math.inf, 1.0),
         lambda: Landmark(0.0, 0.0, -0.1),
         lambda: Border(Landmark(0.0, 0.0, 0.1), clearance_m=0.0),
         lambda: Reach(Landmark(0.0, 0.0, 0.1), standoff_m=-1.0),
