@@ -58,4 +58,5 @@ class Imu(Lifecycle):
             roll_rad=self.roll_rad,
             pitch_rad=self.pitch_rad,
             valid=valid,
+            tilt_valid=self.tilt_valid,
         )

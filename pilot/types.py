@@ -54,7 +54,9 @@ class SteerSample:
 class ImuSample:
     """Gyro rates (body frame, rad/s) and tilt from gravity (rad).
 
-    Roll is positive right side down, pitch positive nose down.
+    Roll is positive right side down, pitch positive nose down. ``tilt_valid`` is False
+    while the accelerometer saturates (roll and pitch then hold their last trusted
+    values); ``valid`` is False when the IMU did not answer this SYNC.
     """
 
     rate_x_rad_s: float
@@ -63,6 +65,7 @@ class ImuSample:
     roll_rad: float
     pitch_rad: float
     valid: bool = True
+    tilt_valid: bool = True
 
 
 class NodeHealth(enum.Enum):
