@@ -23,10 +23,10 @@ from gateway.mavlink.model import (
     Mode,
     Outcome,
     ParamSpec,
-    PlannerCommand,
     Result,
     Telemetry,
 )
+from pilot.commands import PlannerCommand
 from pilot.types import Pose2D
 
 EXAMPLE_PARAMS: tuple[ParamSpec, ...] = (

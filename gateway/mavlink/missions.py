@@ -24,9 +24,10 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink.mission_codec import MissionItemError, WireItem, decode
-from gateway.mavlink.model import PlannerCommand, VehicleModel
+from gateway.mavlink.model import VehicleModel
 from gateway.mavlink.outbox import Outbox
 from gateway.mavlink.transport import Peer
+from pilot.commands import PlannerCommand
 from pilot.types import Severity
 
 _MISSION = mavlink.MAV_MISSION_TYPE_MISSION
@@ -184,7 +185,7 @@ class MissionService:
         upload.use_int = msg.get_type() == "MISSION_ITEM_INT"
         try:
             item = WireItem.from_message(msg)
-            command = decode(item, max_distance_m=self._max_distance_m)
+            command = decode(item, seq=msg.seq, max_distance_m=self._max_distance_m)
         except MissionItemError as exc:
             self._fail(upload, exc.code, f"item {msg.seq}: {exc}")
             return

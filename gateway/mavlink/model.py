@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
+from pilot.commands import PlannerCommand
 from pilot.types import Pose2D
 
 
@@ -65,73 +66,6 @@ class MissionState(enum.IntEnum):
     ACTIVE = 3
     PAUSED = 4
     COMPLETE = 5
-
-
-class BorderSide(enum.IntEnum):
-    """Which side of the rover the landmark stays on while bordering it."""
-
-    LEFT = -1
-    RIGHT = 1
-
-
-@dataclass(frozen=True, slots=True)
-class MoveTo:
-    """Planner command MOVE_TO: drive to the waypoint (x_m, y_m), world frame.
-
-    ``acceptance_radius_m`` None means the pilot's own goal tolerance.
-    """
-
-    x_m: float
-    y_m: float
-    acceptance_radius_m: float | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class Follow:
-    """Planner command FOLLOW: drive along a direction for ``distance_m``.
-
-    ``heading_rad`` is in the world frame, counter-clockwise from world x; the cardinal
-    directions of the paper are the four compass bearings (north = world +x).
-    """
-
-    heading_rad: float
-    distance_m: float
-
-
-@dataclass(frozen=True, slots=True)
-class Border:
-    """Planner command BORDER: go round landmark ``landmark_id`` at (x_m, y_m), world
-    frame, keeping it on ``side`` at ``clearance_m`` (None: the pilot's default)."""
-
-    landmark_id: int
-    x_m: float
-    y_m: float
-    side: BorderSide
-    clearance_m: float | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class Reach:
-    """Planner command REACH: drive up to landmark ``landmark_id`` at (x_m, y_m), world
-    frame, stopping ``stop_distance_m`` short of it (None: the pilot's default)."""
-
-    landmark_id: int
-    x_m: float
-    y_m: float
-    stop_distance_m: float | None = None
-
-
-@dataclass(frozen=True, slots=True)
-class Climb:
-    """Planner command CLIMB: climb the slope that rises along ``heading_rad`` (world
-    frame, CCW from x) for ``distance_m``; ``max_slope_rad`` None: the pilot's limit."""
-
-    heading_rad: float
-    distance_m: float
-    max_slope_rad: float | None = None
-
-
-PlannerCommand = MoveTo | Follow | Border | Reach | Climb
 
 
 @dataclass(frozen=True, slots=True)

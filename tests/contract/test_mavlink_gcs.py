@@ -25,9 +25,10 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from gateway.mavlink import AddressError, LinkSettings, MavlinkVehicle, Mode, MoveTo, SigningPolicy
+from gateway.mavlink import AddressError, LinkSettings, MavlinkVehicle, Mode, SigningPolicy
 from gateway.mavlink.memory_model import InMemoryVehicle
-from gateway.mavlink.mission_codec import WireItem, encode
+from gateway.mavlink.mission_codec import WireItem
+from pilot.commands import MoveTo
 
 GCS_SYSTEM = 255
 GCS_COMPONENT = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -217,8 +218,17 @@ def item_message(item: WireItem, seq: int, *, as_int: bool = True) -> Any:
 
 
 def waypoints(*xy: tuple[float, float]) -> list[WireItem]:
-    """MOVE_TO items (world x, y) as LOCAL_NED waypoints."""
-    return [encode(MoveTo(x, y)) for x, y in xy]
+    """MOVE_TO items (world x, y) as a ground station writes LOCAL_NED waypoints (north =
+    x, east = -y, metres * 1e4; params 0: no hold, the pilot's acceptance radius)."""
+    return [
+        WireItem(mavlink.MAV_FRAME_LOCAL_NED, 16, 0, 0, 0, 0, round(x * 1e4), round(-y * 1e4), 0)
+        for x, y in xy
+    ]
+
+
+def moves(*xy: tuple[float, float]) -> tuple[MoveTo, ...]:
+    """The mission the model should hold after ``waypoints(*xy)``: items numbered."""
+    return tuple(MoveTo(x, y, seq=i) for i, (x, y) in enumerate(xy))
 
 
 @contextmanager

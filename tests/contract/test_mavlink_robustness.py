@@ -17,12 +17,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from gateway.mavlink import MoveTo
-from gateway.mavlink.mission_codec import WireItem, encode
+from gateway.mavlink.mission_codec import WireItem
 from tests.contract.test_mavlink_gcs import (
     GroundStation,
     SimClock,
     item_message,
+    moves,
     open_link,
     waypoints,
 )
@@ -90,7 +90,7 @@ def test_an_unsupported_frame_is_refused_and_the_mission_kept() -> None:
         gcs.upload(waypoints((1.0, 2.0)))
         ack = gcs.upload([*waypoints((5.0, 5.0)), global_wp])
         assert ack.type == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
-        assert model.mission == (MoveTo(1.0, 2.0),)
+        assert model.mission == moves((1.0, 2.0))
         assert [m.x for m in gcs.download()] == [10_000]
         assert "frame" in gcs.wait("STATUSTEXT", lambda m: "rejected" in m.text).text
         assert vehicle.stats.handler_errors == 0
@@ -107,15 +107,14 @@ def test_an_unsupported_command_is_refused() -> None:
 
 
 def test_bad_item_params_get_their_codes() -> None:
-    hold = encode(MoveTo(1.0, 1.0))
-    hold = WireItem(hold.frame, hold.command, 5.0, 0, 0, 0, hold.x, hold.y, 0)
+    hold = WireItem(mavlink.MAV_FRAME_LOCAL_NED, 16, 5.0, 0, 0, 0, 10_000, 10_000, 0)
     scaled_like_latitude = WireItem(mavlink.MAV_FRAME_LOCAL_NED, 16, 0, 0, 0, 0, 5 * 10**7, 0, 0)
-    nan_radius = WireItem(mavlink.MAV_FRAME_LOCAL_NED, 16, 0, math.nan, 0, 0, 0, 0, 0)
+    infinite_radius = WireItem(mavlink.MAV_FRAME_LOCAL_NED, 16, 0, math.inf, 0, 0, 0, 0, 0)
     with open_link() as (_vehicle, gcs, model):
         gcs.hello()
         assert gcs.upload([hold]).type == mavlink.MAV_MISSION_INVALID_PARAM1
         assert gcs.upload([scaled_like_latitude]).type == mavlink.MAV_MISSION_INVALID_PARAM5_X
-        assert gcs.upload([nan_radius]).type == mavlink.MAV_MISSION_INVALID_PARAM2
+        assert gcs.upload([infinite_radius]).type == mavlink.MAV_MISSION_INVALID_PARAM2
         assert model.mission == ()
 
 
@@ -129,10 +128,10 @@ def test_an_out_of_order_item_ends_the_upload_with_invalid_sequence() -> None:
         gcs.send(item_message(items[2], 2))
         assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_INVALID_SEQUENCE
         assert not vehicle.missions.uploading
-        assert model.mission == (MoveTo(9.0, 9.0),)
+        assert model.mission == moves((9.0, 9.0))
         gcs.send(item_message(items[0], 0))  # too late: no upload any more
         assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_ERROR
-        assert model.mission == (MoveTo(9.0, 9.0),)
+        assert model.mission == moves((9.0, 9.0))
 
 
 def test_a_duplicate_item_is_re_requested_not_refused() -> None:
@@ -147,7 +146,7 @@ def test_a_duplicate_item_is_re_requested_not_refused() -> None:
         gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 1)
         gcs.send(item_message(items[1], 1))
         assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_ACCEPTED
-        assert model.mission == (MoveTo(1.0, 0.0), MoveTo(2.0, 0.0))
+        assert model.mission == moves((1.0, 0.0), (2.0, 0.0))
 
 
 def test_too_many_items_is_no_space_and_fence_is_unsupported() -> None:
@@ -197,11 +196,11 @@ def test_a_second_ground_station_cannot_interleave_an_upload() -> None:
             gcs.wait("MISSION_REQUEST_INT")
             other.mav.mission_count_send(1, 1, 1, MISSION)
             assert other.wait("MISSION_ACK").type == mavlink.MAV_MISSION_DENIED
-            other.send(item_message(encode(MoveTo(5.0, 5.0)), 0))
+            other.send(item_message(waypoints((5.0, 5.0))[0], 0))
             assert other.wait("MISSION_ACK").type == mavlink.MAV_MISSION_DENIED
-            gcs.send(item_message(encode(MoveTo(1.0, 1.0)), 0))
+            gcs.send(item_message(waypoints((1.0, 1.0))[0], 0))
             assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_ACCEPTED
-            assert model.mission == (MoveTo(1.0, 1.0),)
+            assert model.mission == moves((1.0, 1.0))
         finally:
             other.close()
 

@@ -16,20 +16,13 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gateway.mavlink import (
-    Border,
-    BorderSide,
-    Climb,
-    Follow,
-    Mode,
-    MoveTo,
-    PlannerCommand,
-    Reach,
-)
+from gateway.mavlink import Mode
 from gateway.mavlink.memory_model import InMemoryVehicle
 from gateway.mavlink.mission_codec import encode
+from pilot.commands import Border, Climb, Follow, Landmark, MoveTo, PlannerCommand, Reach
+from pilot.forward import Side
 from pilot.types import Event, Pose2D, Severity
-from tests.contract.test_mavlink_gcs import SimClock, open_link, waypoints
+from tests.contract.test_mavlink_gcs import SimClock, moves, open_link, waypoints
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
@@ -40,7 +33,7 @@ def test_upload_moveto_waypoints_then_download_them_identical() -> None:
         gcs.hello()
         ack = gcs.upload(items)
         assert ack.type == mavlink.MAV_MISSION_ACCEPTED
-        assert model.mission == (MoveTo(1.0, 0.0), MoveTo(2.5, -1.25), MoveTo(6.0, 3.0))
+        assert model.mission == moves((1.0, 0.0), (2.5, -1.25), (6.0, 3.0))
         back = gcs.download()
         sent = [(i.frame, i.command, i.x, i.y, i.param1, i.param2) for i in items]
         got = [(m.frame, m.command, m.x, m.y, m.param1, m.param2) for m in back]
@@ -51,12 +44,13 @@ def test_upload_moveto_waypoints_then_download_them_identical() -> None:
 
 
 def test_every_planner_command_travels_through_the_user_range() -> None:
+    rock = Landmark(4.0, 2.0, 0.25)
     commands: list[PlannerCommand] = [
-        MoveTo(3.0, 1.0, acceptance_radius_m=0.5),
-        Follow(heading_rad=math.pi / 2, distance_m=4.0),
-        Border(7, 4.0, 2.0, BorderSide.LEFT, clearance_m=0.3),
-        Reach(8, 5.0, -2.0, stop_distance_m=0.4),
-        Climb(heading_rad=0.0, distance_m=2.0, max_slope_rad=math.radians(20)),
+        MoveTo(3.0, 1.0, tolerance_m=0.5, seq=0),
+        Follow(math.pi / 2, 4.0, seq=1),
+        Border(rock, clearance_m=0.3, side=Side.RIGHT, sweep_rad=math.pi / 2, seq=2),
+        Reach(Landmark(5.0, -2.0, 0.5), standoff_m=0.0, seq=3),
+        Climb(0.0, 2.0, speed_fraction=0.25, seq=4),
     ]
     with open_link() as (_vehicle, gcs, model):
         gcs.hello()
@@ -65,16 +59,21 @@ def test_every_planner_command_travels_through_the_user_range() -> None:
         assert len(model.mission) == 5
         for got, want in zip(model.mission, commands, strict=True):
             assert type(got) is type(want)
+            assert got.seq == want.seq
         follow = model.mission[1]
         assert isinstance(follow, Follow)
         assert follow.heading_rad == pytest.approx(math.pi / 2)  # bearing 270 = world +y
         border = model.mission[2]
         assert isinstance(border, Border)
-        assert (border.landmark_id, border.side) == (7, BorderSide.LEFT)
-        assert (border.x_m, border.y_m) == pytest.approx((4.0, 2.0))
+        assert border.side is Side.RIGHT
+        assert (border.landmark.x_m, border.landmark.y_m) == pytest.approx((4.0, 2.0))
+        assert border.sweep_rad == pytest.approx(math.pi / 2, rel=1e-6)
+        reach = model.mission[3]
+        assert isinstance(reach, Reach)
+        assert reach.standoff_m == 0.0  # 0 is a value here, not "the default"
         climb = model.mission[4]
         assert isinstance(climb, Climb)
-        assert climb.max_slope_rad == pytest.approx(math.radians(20), rel=1e-6)
+        assert climb.speed_fraction == pytest.approx(0.25)
 
 
 def test_float_mission_items_are_accepted_and_downloaded_as_floats() -> None:
@@ -83,7 +82,7 @@ def test_float_mission_items_are_accepted_and_downloaded_as_floats() -> None:
         gcs.hello()
         ack = gcs.upload(items, as_int=False)
         assert ack.type == mavlink.MAV_MISSION_ACCEPTED
-        assert model.mission == (MoveTo(1.5, 0.5), MoveTo(3.0, -2.0))
+        assert model.mission == moves((1.5, 0.5), (3.0, -2.0))
         back = gcs.download(as_int=False)
         assert [(m.x, m.y) for m in back] == [(1.5, -0.5), (3.0, 2.0)]
 
@@ -149,7 +148,7 @@ def test_a_refusal_of_the_model_reaches_the_operator() -> None:
         gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         ack = gcs.upload(waypoints((9.0, 9.0)))
         assert ack.type == mavlink.MAV_MISSION_ERROR
-        assert model.mission == (MoveTo(1.0, 0.0),)
+        assert model.mission == moves((1.0, 0.0))
         assert "disarm or leave AUTO" in gcs.wait("STATUSTEXT", lambda m: "refused" in m.text).text
 
 

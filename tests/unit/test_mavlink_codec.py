@@ -1,15 +1,16 @@
-"""Mission items <-> planner commands, and the frame conventions (pure functions)."""
+"""Mission items <-> the pilot's planner commands, and the frame conventions (pure)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Any
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from gateway.mavlink import Border, BorderSide, Climb, Follow, MoveTo, PlannerCommand, Reach
 from gateway.mavlink.frames import (
     bearing_deg_to_heading,
     enu_to_world,
@@ -21,91 +22,140 @@ from gateway.mavlink.frames import (
 )
 from gateway.mavlink.mission_codec import (
     CMD_BORDER,
+    CMD_CLIMB,
     CMD_FOLLOW,
+    CMD_REACH,
     MissionItemError,
     WireItem,
     decode,
     encode,
 )
+from pilot.commands import Border, Climb, Follow, Landmark, MoveTo, PlannerCommand, Reach
+from pilot.forward import Side
 
 LIMIT_M = 1000.0
+NED = mavlink.MAV_FRAME_LOCAL_NED
+NAN = math.nan
 _coord = st.floats(-LIMIT_M, LIMIT_M).map(lambda v: round(v, 3))
 _heading = st.floats(-math.pi + 1e-3, math.pi).map(lambda v: round(v, 4))
 _length = st.floats(0.01, LIMIT_M).map(lambda v: round(v, 3))
-_optional = st.one_of(st.none(), st.floats(0.01, 10.0).map(lambda v: round(v, 3)))
+_small = st.floats(0.01, 10.0).map(lambda v: round(v, 3))
+_landmark = st.builds(Landmark, _coord, _coord, st.floats(0.0, 3.0).map(lambda v: round(v, 3)))
 _planner = st.one_of(
-    st.builds(MoveTo, _coord, _coord, _optional),
-    st.builds(Follow, _heading, _length),
+    st.builds(MoveTo, _coord, _coord, tolerance_m=_small, seq=st.just(3)),
+    st.builds(Follow, _heading, _length, seq=st.just(3)),
     st.builds(
-        Border, st.integers(0, 10_000), _coord, _coord, st.sampled_from(BorderSide), _optional
+        Border,
+        _landmark,
+        clearance_m=_small,
+        side=st.sampled_from(Side),
+        sweep_rad=st.floats(0.1, 6.0),
+        seq=st.just(3),
     ),
-    st.builds(Reach, st.integers(0, 10_000), _coord, _coord, _optional),
-    st.builds(Climb, _heading, _length, st.one_of(st.none(), st.floats(0.05, 1.5))),
+    st.builds(
+        Reach,
+        _landmark,
+        standoff_m=st.floats(0.0, 2.0),
+        tolerance_m=_small,
+        no_avoid_range_m=st.floats(0.0, 5.0),
+        seq=st.just(3),
+    ),
+    st.builds(
+        Climb,
+        _heading,
+        _length,
+        speed_fraction=st.floats(0.05, 1.0),
+        slope_detect_rad=st.floats(0.04, 0.5),
+        seq=st.just(3),
+    ),
 )
 
 
-def _close(a: PlannerCommand, b: PlannerCommand) -> None:
+def _fields(value: Any) -> dict[str, Any]:
+    return {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+
+
+def _close(a: Any, b: Any) -> None:
     assert type(a) is type(b)
-    for name in a.__slots__:
-        va, vb = getattr(a, name), getattr(b, name)
-        if isinstance(va, float):
+    for name, va in _fields(a).items():
+        vb = getattr(b, name)
+        if dataclasses.is_dataclass(va):
+            _close(va, vb)
+        elif isinstance(va, float):
             assert vb == pytest.approx(va, abs=2e-4, rel=1e-6), name
         else:
             assert va == vb, name
 
 
-@given(_planner, st.sampled_from([mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_LOCAL_ENU]))
+def item(command: int, *params: float, x: int = 0, y: int = 0, frame: int = NED) -> WireItem:
+    p = [*params, *[0.0] * (4 - len(params))]
+    return WireItem(frame, command, p[0], p[1], p[2], p[3], x=x, y=y, z=0.0)
+
+
+@given(_planner, st.sampled_from([NED, mavlink.MAV_FRAME_LOCAL_ENU]))
 def test_decode_inverts_encode_in_both_local_frames(command: PlannerCommand, frame: int) -> None:
-    _close(decode(encode(command, frame=frame), max_distance_m=LIMIT_M), command)
+    _close(decode(encode(command, frame=frame), seq=3, max_distance_m=LIMIT_M), command)
 
 
 def test_a_waypoint_in_ned_and_in_enu_is_the_same_world_point() -> None:
-    ned = WireItem(mavlink.MAV_FRAME_LOCAL_NED, 16, 0, 0, 0, 0, 30_000, 10_000, 0)
-    enu = WireItem(mavlink.MAV_FRAME_LOCAL_ENU, 16, 0, 0, 0, 0, 10_000, 30_000, 0)
-    assert decode(ned, max_distance_m=LIMIT_M) == MoveTo(3.0, -1.0)  # 1 m east = right
-    assert decode(enu, max_distance_m=LIMIT_M) == MoveTo(3.0, -1.0)
+    ned = item(16, x=30_000, y=10_000)
+    enu = item(16, x=10_000, y=30_000, frame=mavlink.MAV_FRAME_LOCAL_ENU)
+    assert decode(ned, seq=0, max_distance_m=LIMIT_M) == MoveTo(3.0, -1.0, seq=0)  # east=right
+    assert decode(enu, seq=0, max_distance_m=LIMIT_M) == MoveTo(3.0, -1.0, seq=0)
+
+
+def test_nan_and_zero_take_the_pilots_defaults() -> None:
+    assert decode(item(16, 0, NAN), seq=1, max_distance_m=LIMIT_M) == MoveTo(0.0, 0.0, seq=1)
+    mark = Landmark(2.0, 0.0, 0.0)
+    border = decode(item(CMD_BORDER, NAN, NAN, 0, NAN, x=20_000), seq=0, max_distance_m=LIMIT_M)
+    assert border == Border(mark, seq=0)
+    reach = decode(item(CMD_REACH, 0.5, 0.0, NAN, NAN, x=20_000), seq=0, max_distance_m=LIMIT_M)
+    assert reach == Reach(Landmark(2.0, 0.0, 0.5), standoff_m=0.0, seq=0)
+    climb = decode(item(CMD_CLIMB, 0.0, 3.0, 0, 0), seq=0, max_distance_m=LIMIT_M)
+    assert climb == Climb(0.0, 3.0, seq=0)
 
 
 def test_follow_takes_compass_bearings() -> None:
-    east = WireItem(mavlink.MAV_FRAME_MISSION, CMD_FOLLOW, 90.0, 5.0, 0, 0, 0, 0, 0)
-    follow = decode(east, max_distance_m=LIMIT_M)
+    east = item(CMD_FOLLOW, 90.0, 5.0, frame=mavlink.MAV_FRAME_MISSION)
+    follow = decode(east, seq=0, max_distance_m=LIMIT_M)
     assert isinstance(follow, Follow)
     assert follow.heading_rad == pytest.approx(-math.pi / 2)  # east is world -y
     assert follow.distance_m == 5.0
 
 
 @pytest.mark.parametrize(
-    ("item", "code"),
+    ("wire", "code"),
     [
-        (WireItem(1, 22, 0, 0, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_UNSUPPORTED),
-        (WireItem(3, 16, 0, 0, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
-        (WireItem(2, 16, 0, 0, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
-        (WireItem(2, CMD_BORDER, 1, 1, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
-        (WireItem(1, 16, 2.0, 0, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_INVALID_PARAM1),
-        (WireItem(1, 16, 0, -1.0, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_INVALID_PARAM2),
-        (WireItem(1, 16, 0, 0, math.inf, 0, 0, 0, 0), mavlink.MAV_MISSION_INVALID_PARAM3),
-        (WireItem(1, 16, 0, 0, 0, 0, 50_000_000, 0, 0), mavlink.MAV_MISSION_INVALID_PARAM5_X),
-        (WireItem(1, 16, 0, 0, 0, 0, 0, -50_000_000, 0), mavlink.MAV_MISSION_INVALID_PARAM6_Y),
-        (WireItem(2, CMD_FOLLOW, 0, 0, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_INVALID_PARAM2),
-        (WireItem(1, CMD_BORDER, 1.5, 1, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_INVALID_PARAM1),
-        (WireItem(1, CMD_BORDER, 1, 0, 0, 0, 0, 0, 0), mavlink.MAV_MISSION_INVALID_PARAM2),
-        (
-            WireItem(1, mavlink.MAV_CMD_USER_4, 0, 1, 95, 0, 0, 0, 0),
-            mavlink.MAV_MISSION_INVALID_PARAM3,
-        ),
+        (item(22), mavlink.MAV_MISSION_UNSUPPORTED),
+        (item(16, frame=3), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
+        (item(16, frame=mavlink.MAV_FRAME_MISSION), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
+        (item(CMD_BORDER, frame=mavlink.MAV_FRAME_MISSION), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),
+        (item(16, 2.0), mavlink.MAV_MISSION_INVALID_PARAM1),
+        (item(16, 0, -1.0), mavlink.MAV_MISSION_INVALID_PARAM2),
+        (item(16, 0, math.inf), mavlink.MAV_MISSION_INVALID_PARAM2),
+        (item(16, x=50_000_000), mavlink.MAV_MISSION_INVALID_PARAM5_X),
+        (item(16, y=-50_000_000), mavlink.MAV_MISSION_INVALID_PARAM6_Y),
+        (item(CMD_FOLLOW, 0, 0), mavlink.MAV_MISSION_INVALID_PARAM2),
+        (item(CMD_FOLLOW, NAN, 1.0), mavlink.MAV_MISSION_INVALID_PARAM1),
+        (item(CMD_FOLLOW, 0, 2 * LIMIT_M), mavlink.MAV_MISSION_INVALID_PARAM2),
+        (item(CMD_BORDER, -1.0), mavlink.MAV_MISSION_INVALID_PARAM1),
+        (item(CMD_BORDER, 0, 0.5), mavlink.MAV_MISSION_INVALID_PARAM2),
+        (item(CMD_REACH, 0, -0.1), mavlink.MAV_MISSION_INVALID_PARAM2),
+        (item(CMD_CLIMB, 0, 1, 1.5), mavlink.MAV_MISSION_INVALID_PARAM3),
+        (item(CMD_CLIMB, 0, 1, 0, 1.0), mavlink.MAV_MISSION_INVALID),  # below the level pitch
     ],
 )
-def test_bad_items_get_the_matching_mission_result(item: WireItem, code: int) -> None:
+def test_bad_items_get_the_matching_mission_result(wire: WireItem, code: int) -> None:
     with pytest.raises(MissionItemError) as error:
-        decode(item, max_distance_m=LIMIT_M)
+        decode(wire, seq=0, max_distance_m=LIMIT_M)
     assert error.value.code == code
 
 
 def test_a_float_item_is_scaled_to_the_int_form_and_back() -> None:
     msg = mavlink.MAVLink_mission_item_message(1, 1, 0, 1, 16, 1, 1, 0, 0, 0, 0, 2.5, -0.75, 0, 0)
-    item = WireItem.from_message(msg)
-    assert (item.x, item.y) == (25_000, -7_500)
-    assert item.float_xy() == (2.5, -0.75)
+    wire = WireItem.from_message(msg)
+    assert (wire.x, wire.y) == (25_000, -7_500)
+    assert wire.float_xy() == (2.5, -0.75)
     msg.x = math.nan
     with pytest.raises(MissionItemError) as error:
         WireItem.from_message(msg)
