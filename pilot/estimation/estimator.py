@@ -1,0 +1,318 @@
+"""The position estimator of paper §3: encoders for distance, odometry and gyro for heading.
+
+One ``update`` per control cycle (time passed in, nothing read from a clock):
+
+1. **Distance** from the six encoders through the kinematics, robust to one slipping wheel
+   (``wheel_odometry``); stuck encoders are found, excluded and reported (``stuck_wheels``).
+2. **Heading**: the odometric turn for slow turns, the bias-compensated gyro for fast ones,
+   fuzzy-blended by turn rate; both converted to heading rate on a tilted body
+   (``heading``).
+3. **Gyro bias** estimated at rest and while driving straight (``gyro_bias``), *after* this
+   cycle's heading used the previous estimate.
+4. **Position**: the reference point (on the pivot line, the point that moves along body x)
+   advances by the distance projected to the horizontal plane (``Δs · cos pitch``) along
+   the mid-cycle heading; the reported pose is the body origin's.
+
+Frames: world x, y horizontal, heading counter-clockwise from world x; body x forward,
+y left, z up (``pilot.geometry``). Tilt from the IMU: roll positive right side down,
+pitch positive nose down.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+from pilot.estimation.gyro_bias import BiasSource, GyroBiasEstimator
+from pilot.estimation.heading import (
+    LowPass,
+    gyro_weight,
+    heading_turn_from_body_turn,
+    yaw_rate_from_body_rates,
+)
+from pilot.estimation.params import EstimatorParams
+from pilot.estimation.stuck_wheels import StuckWheelMonitor
+from pilot.estimation.wheel_odometry import WheelOdometry
+from pilot.geometry import STEER_NAMES, WHEEL_NAMES, RoverGeometry
+from pilot.types import Event, ImuSample, Pose2D, Samples, Severity
+
+ESTIMATOR_EVENTS: Mapping[str, Severity] = {
+    "estimator.encoder_stuck": Severity.WARNING,
+    "estimator.encoder_recovered": Severity.NOTICE,
+    "estimator.odometry_degraded": Severity.ERROR,
+    "estimator.odometry_restored": Severity.NOTICE,
+    "estimator.imu_lost": Severity.WARNING,
+    "estimator.imu_restored": Severity.NOTICE,
+}
+"""Every event the estimator emits, with its severity. ``data`` carries ``wheel`` (name)
+and ``ratio`` for the encoder events, ``wheels`` (usable count) for the odometry ones."""
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorOutput:
+    """What one cycle of the estimator reports.
+
+    - ``pose``: body origin in the world frame (horizontal position, heading).
+    - ``distance_m``: path length travelled by the reference point along the ground
+      (on a slope longer than the horizontal distance), since ``reset``.
+    - ``speed_m_s``: this cycle's signed speed along the ground; ``yaw_rate_rad_s``: this
+      cycle's heading rate (blended).
+    - ``gyro_bias_rad_s``: the z-gyro bias estimate; ``gyro_bias_xyz_rad_s`` all three.
+    - ``odometry_weight`` + ``gyro_weight`` = 1: the heading sources' shares this cycle.
+    - ``excluded_wheels``: wheels left out of the distance this cycle (stuck, invalid,
+      faulty or outvoted), names in wheel order; ``stuck_wheels``: the latched stuck ones.
+    - ``at_rest``: the wheels have been still for ``rest_settle_s``; ``bias_update``: which
+      source updated the bias this cycle, if any.
+    - ``roll_rad``, ``pitch_rad``: the tilt used (the last valid one if the IMU is silent).
+    - ``healthy``: at least ``min_wheels`` usable wheel encoders; False means the distance
+      of this cycle is a guess (the pilot should stop).
+    - ``events``: the events raised this cycle (kinds in ``ESTIMATOR_EVENTS``).
+    """
+
+    pose: Pose2D
+    distance_m: float
+    speed_m_s: float
+    yaw_rate_rad_s: float
+    gyro_bias_rad_s: float
+    gyro_bias_xyz_rad_s: tuple[float, float, float]
+    odometry_weight: float
+    gyro_weight: float
+    excluded_wheels: tuple[str, ...]
+    stuck_wheels: tuple[str, ...]
+    at_rest: bool
+    bias_update: BiasSource | None
+    roll_rad: float
+    pitch_rad: float
+    healthy: bool
+    events: tuple[Event, ...]
+
+
+def _wrap_rad(angle: float) -> float:
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+def _imu_usable(imu: ImuSample | None) -> bool:
+    if imu is None or not imu.valid:
+        return False
+    values = (imu.rate_x_rad_s, imu.rate_y_rad_s, imu.rate_z_rad_s, imu.roll_rad, imu.pitch_rad)
+    return all(math.isfinite(v) for v in values) and abs(imu.pitch_rad) < 1.4
+
+
+class PositionEstimator:
+    """Dead reckoning from the encoders, steering and IMU; see the module docstring."""
+
+    events = ESTIMATOR_EVENTS
+
+    def __init__(self, geometry: RoverGeometry, params: EstimatorParams | None = None) -> None:
+        self.geometry = geometry
+        self.params = params or EstimatorParams()
+        self._odometry = WheelOdometry(geometry, self.params)
+        self._stuck = StuckWheelMonitor(self.params)
+        self._bias = GyroBiasEstimator(self.params)
+        self._turn_filter = LowPass(self.params.turn_rate_filter_s)
+        self._ref_x_m = 0.0
+        self._ref_y_m = 0.0
+        self._heading_rad = 0.0
+        self._distance_m = 0.0
+        self._roll_rad = 0.0
+        self._pitch_rad = 0.0
+        self._still_s = 0.0
+        self._straight_s = 0.0
+        self._imu_ok = True
+        self._odometry_ok = True
+        self.reset(Pose2D(0.0, 0.0, 0.0))
+
+    @property
+    def _origin_ahead_m(self) -> float:
+        """How far the body origin lies ahead of the reference point, along body x."""
+        return -self.geometry.pivot_x_m
+
+    def reset(self, pose: Pose2D) -> None:
+        """Start again from ``pose`` (body origin) with zero distance. The gyro bias and the
+        stuck-encoder latches are kept: they describe the sensors, not the position."""
+        offset = self._origin_ahead_m * math.cos(self._pitch_rad)
+        self._heading_rad = _wrap_rad(pose.heading_rad)
+        self._ref_x_m = pose.x_m - offset * math.cos(self._heading_rad)
+        self._ref_y_m = pose.y_m - offset * math.sin(self._heading_rad)
+        self._distance_m = 0.0
+        self._still_s = 0.0
+        self._straight_s = 0.0
+        self._odometry.forget()
+        self._turn_filter.reset()
+
+    @property
+    def pose(self) -> Pose2D:
+        """The current body-origin pose."""
+        offset = self._origin_ahead_m * math.cos(self._pitch_rad)
+        return Pose2D(
+            self._ref_x_m + offset * math.cos(self._heading_rad),
+            self._ref_y_m + offset * math.sin(self._heading_rad),
+            self._heading_rad,
+        )
+
+    def update(
+        self,
+        *,
+        now_s: float,
+        dt_s: float,
+        samples: Samples,
+        steer_angles_rad: Sequence[float],
+    ) -> EstimatorOutput:
+        """One cycle. ``steer_angles_rad`` are the front steering angles (LF, RF; rad,
+        positive left) the wheels had over the cycle: the measured ones when the steering
+        drives answered, else the commanded ones. Bad arguments raise ValueError and leave
+        the state untouched; bad sensor values are excluded and reported instead."""
+        self._check_arguments(dt_s, samples, steer_angles_rad)
+        p = self.params
+        events: list[Event] = []
+
+        imu = samples.imu
+        imu_ok = _imu_usable(imu)
+        self._note_imu(imu_ok, now_s, events)
+        if imu is not None and imu_ok:
+            self._roll_rad, self._pitch_rad = imu.roll_rad, imu.pitch_rad
+        roll, pitch = self._roll_rad, self._pitch_rad
+
+        positions: list[float | None] = [
+            w.position_rad if w.valid and not w.fault and math.isfinite(w.position_rad) else None
+            for w in samples.wheels
+        ]
+        usable = [pos is not None and i not in self._stuck.stuck for i, pos in enumerate(positions)]
+        increment = self._odometry.step(positions, usable, steer_angles_rad)
+        for change in self._stuck.update(increment.measured_m, increment.predicted_m):
+            events.append(self._stuck_event(change.wheel, change.stuck, change.ratio, now_s))
+        measured = [m for i, m in enumerate(increment.measured_m) if usable[i] and m is not None]
+        healthy = sum(usable) >= p.min_wheels
+        self._note_odometry(healthy, sum(usable), now_s, events)
+
+        # Heading: odometric turn and gyro rate, blended by how fast the rover turns.
+        odometric_turn = heading_turn_from_body_turn(
+            increment.body_turn_rad, roll_rad=roll, pitch_rad=pitch
+        )
+        gyro_rate = 0.0
+        turn_rate = abs(odometric_turn) / dt_s
+        bias = self._bias.bias_rad_s
+        if imu is not None and imu_ok:
+            gyro_rate = yaw_rate_from_body_rates(
+                rate_y_rad_s=imu.rate_y_rad_s - bias[1],
+                rate_z_rad_s=imu.rate_z_rad_s - bias[2],
+                roll_rad=roll,
+                pitch_rad=pitch,
+            )
+            turn_rate = max(turn_rate, abs(self._turn_filter.update(gyro_rate, dt_s)))
+        w_gyro = gyro_weight(turn_rate, p, gyro_available=imu_ok)
+        turn = (1.0 - w_gyro) * odometric_turn + w_gyro * gyro_rate * dt_s
+
+        # Gyro bias, from this cycle's evidence (used from the next cycle on).
+        still = bool(measured) and all(abs(m) <= p.rest_speed_m_s * dt_s for m in measured)
+        self._still_s = self._still_s + dt_s if still else 0.0
+        straight = not still and all(abs(a) <= p.straight_steer_rad for a in steer_angles_rad)
+        self._straight_s = self._straight_s + dt_s if straight else 0.0
+        at_rest = still and self._still_s >= p.rest_settle_s
+        bias_update: BiasSource | None = None
+        if imu is not None and imu_ok and healthy:
+            rates = (imu.rate_x_rad_s, imu.rate_y_rad_s, imu.rate_z_rad_s)
+            if at_rest and self._bias.update_at_rest(rates, dt_s):
+                bias_update = "rest"
+            elif (
+                p.update_bias_while_straight
+                and self._straight_s >= p.straight_settle_s
+                and self._bias.update_straight(
+                    imu.rate_z_rad_s, increment.body_turn_rad / dt_s, dt_s
+                )
+            ):
+                bias_update = "straight"
+
+        # Position of the reference point: horizontal projection, mid-cycle heading.
+        distance = increment.distance_m
+        mid_heading = self._heading_rad + 0.5 * turn
+        horizontal = distance * math.cos(pitch)
+        self._ref_x_m += horizontal * math.cos(mid_heading)
+        self._ref_y_m += horizontal * math.sin(mid_heading)
+        self._heading_rad = _wrap_rad(self._heading_rad + turn)
+        self._distance_m += abs(distance)
+
+        excluded = {i for i in range(6) if not usable[i]} | set(increment.outliers)
+        bias_now = self._bias.bias_rad_s
+        return EstimatorOutput(
+            pose=self.pose,
+            distance_m=self._distance_m,
+            speed_m_s=distance / dt_s,
+            yaw_rate_rad_s=turn / dt_s,
+            gyro_bias_rad_s=bias_now[2],
+            gyro_bias_xyz_rad_s=(bias_now[0], bias_now[1], bias_now[2]),
+            odometry_weight=1.0 - w_gyro,
+            gyro_weight=w_gyro,
+            excluded_wheels=tuple(WHEEL_NAMES[i] for i in sorted(excluded)),
+            stuck_wheels=tuple(WHEEL_NAMES[i] for i in sorted(self._stuck.stuck)),
+            at_rest=at_rest,
+            bias_update=bias_update,
+            roll_rad=roll,
+            pitch_rad=pitch,
+            healthy=healthy,
+            events=tuple(events),
+        )
+
+    @staticmethod
+    def _check_arguments(dt_s: float, samples: Samples, steer_angles_rad: Sequence[float]) -> None:
+        if not (math.isfinite(dt_s) and dt_s > 0.0):
+            raise ValueError(f"dt_s must be a positive number of seconds, got {dt_s!r}")
+        if len(samples.wheels) != len(WHEEL_NAMES):
+            raise ValueError(
+                f"expected {len(WHEEL_NAMES)} wheel samples, got {len(samples.wheels)}"
+            )
+        if len(steer_angles_rad) != len(STEER_NAMES) or not all(
+            math.isfinite(a) for a in steer_angles_rad
+        ):
+            raise ValueError(
+                f"expected {len(STEER_NAMES)} finite steering angles (LF, RF), "
+                f"got {steer_angles_rad!r}"
+            )
+
+    def _note_imu(self, imu_ok: bool, now_s: float, events: list[Event]) -> None:
+        if imu_ok == self._imu_ok:
+            return
+        self._imu_ok = imu_ok
+        if imu_ok:
+            events.append(self._event("estimator.imu_restored", now_s, "IMU readings usable again"))
+        else:
+            events.append(
+                self._event(
+                    "estimator.imu_lost",
+                    now_s,
+                    "IMU invalid: heading from odometry only, tilt frozen",
+                )
+            )
+
+    def _note_odometry(self, healthy: bool, wheels: int, now_s: float, events: list[Event]) -> None:
+        if healthy == self._odometry_ok:
+            return
+        self._odometry_ok = healthy
+        if healthy:
+            events.append(
+                self._event(
+                    "estimator.odometry_restored", now_s, f"{wheels} usable wheels", wheels=wheels
+                )
+            )
+        else:
+            events.append(
+                self._event(
+                    "estimator.odometry_degraded",
+                    now_s,
+                    f"only {wheels} usable wheel encoders (need {self.params.min_wheels})",
+                    wheels=wheels,
+                )
+            )
+
+    def _stuck_event(self, wheel: int, stuck: bool, ratio: float, now_s: float) -> Event:
+        name = WHEEL_NAMES[wheel]
+        if stuck:
+            message = f"encoder {name} stuck (rolled {ratio:.0%} of the others' travel): excluded"
+            return self._event("estimator.encoder_stuck", now_s, message, wheel=name, ratio=ratio)
+        message = f"encoder {name} agrees with the others again: included"
+        return self._event("estimator.encoder_recovered", now_s, message, wheel=name, ratio=ratio)
+
+    @staticmethod
+    def _event(kind: str, now_s: float, message: str, **data: float | int | str | bool) -> Event:
+        return Event(kind, ESTIMATOR_EVENTS[kind], now_s, message, dict(data))

@@ -1,0 +1,116 @@
+"""Tunables of the position estimator, with their defaults and why (``docs/estimator.md``).
+
+SI units in the names; rates in rad/s (the thresholds quote °/s in the docstrings only).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+HeadingSource = Literal["blend", "odometry", "gyro"]
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class EstimatorParams:
+    """Everything the position estimator can be tuned with; the defaults are the design.
+
+    Distance from the six encoders (``pilot.estimation.wheel_odometry``):
+
+    - ``min_coefficient_ratio``: a wheel whose kinematic share of the motion is smaller than
+      this fraction of the largest wheel's (e.g. the inner wheel near the centre of a tight
+      turn) says little about the distance this cycle and is left out of the fusion.
+    - ``outlier_rel_tolerance`` / ``outlier_abs_tolerance_m``: a wheel whose projected
+      travel differs from the median of all wheels by more than
+      ``max(abs, rel · |median|)`` is an outlier this cycle (a slipping wheel). 5 % and
+      0.1 mm (≈ 2 ticks of the 9,600-tick encoder: its quantisation over one cycle).
+    - ``min_wheels``: fewer usable wheels than this and the odometry is degraded (an event;
+      ``healthy`` False). Three leave one redundant wheel for the vote.
+
+    Stuck encoders (``pilot.estimation.stuck_wheels``):
+
+    - ``stuck_window_m``: the consistency of each wheel is judged over windows of this much
+      predicted travel of that wheel (5 cm: ~40 ms of slip cannot trip it, a frozen encoder
+      is found within half a second at 10 cm/s).
+    - ``stuck_ratio``: measured over predicted travel below this → the encoder is stuck:
+      excluded, event raised.
+    - ``recovery_tolerance`` / ``recovery_windows``: an excluded wheel that agrees with the
+      others within this ratio tolerance for this many windows in a row is taken back.
+
+    Heading (``pilot.estimation.heading``): a fuzzy blend of two sources, by turn rate.
+
+    - ``slow_turn_rate_rad_s`` (2 °/s) and ``fast_turn_rate_rad_s`` (4 °/s): below the
+      first the turn is slow, heading comes from odometry (the gyro's noise and residual
+      bias are as big as the signal); above the second it is fast, heading comes from the
+      gyro (odometry suffers wheel slip and skid); in between both memberships are partial
+      and the heading increment is their weighted average.
+    - ``turn_rate_filter_s``: the gyro's yaw rate is low-pass filtered with this time
+      constant before it is compared with the thresholds (its noise must not flip sources).
+    - ``heading_source``: ``"blend"`` (the design), ``"odometry"`` or ``"gyro"`` to use a
+      single source (the baselines of the tests; degraded operation).
+
+    Gyro bias (``pilot.estimation.gyro_bias``):
+
+    - ``rest_speed_m_s``: all usable wheels slower than this → the rover is still;
+      ``rest_settle_s`` of stillness before the gyro is trusted to read pure bias.
+    - ``rest_time_constant_s``: the bias is the running mean of the at-rest readings, then an
+      exponential average with this time constant.
+    - ``straight_steer_rad`` / ``straight_settle_s``: both front wheels steered within this
+      of straight for this long while moving → odometry says no turn, and the gyro's yaw
+      rate minus odometry's is a bias sample; ``straight_time_constant_s`` is longer than at
+      rest because terrain shakes the body.
+    - ``bias_gate_rad_s``: a sample further than this from the current estimate is ignored
+      (something turns the rover that the wheels do not see), once an estimate exists.
+    - ``update_bias_while_straight``: False leaves only the at-rest updates (a baseline).
+    """
+
+    min_coefficient_ratio: float = 0.25
+    outlier_rel_tolerance: float = 0.05
+    outlier_abs_tolerance_m: float = 1.0e-4
+    min_wheels: int = 3
+
+    stuck_window_m: float = 0.05
+    stuck_ratio: float = 0.2
+    recovery_tolerance: float = 0.2
+    recovery_windows: int = 3
+
+    slow_turn_rate_rad_s: float = math.radians(2.0)
+    fast_turn_rate_rad_s: float = math.radians(4.0)
+    turn_rate_filter_s: float = 0.5
+    heading_source: HeadingSource = "blend"
+
+    rest_speed_m_s: float = 0.002
+    rest_settle_s: float = 0.5
+    rest_time_constant_s: float = 20.0
+    straight_steer_rad: float = math.radians(0.5)
+    straight_settle_s: float = 1.0
+    straight_time_constant_s: float = 20.0
+    bias_gate_rad_s: float = math.radians(3.0)
+    update_bias_while_straight: bool = True
+
+    def __post_init__(self) -> None:
+        checks = {
+            "min_coefficient_ratio": 0.0 <= self.min_coefficient_ratio < 1.0,
+            "outlier_rel_tolerance": self.outlier_rel_tolerance > 0.0,
+            "outlier_abs_tolerance_m": self.outlier_abs_tolerance_m >= 0.0,
+            "min_wheels": 1 <= self.min_wheels <= 6,
+            "stuck_window_m": self.stuck_window_m > 0.0,
+            "stuck_ratio": 0.0 < self.stuck_ratio < 1.0,
+            "recovery_tolerance": 0.0 < self.recovery_tolerance < 1.0,
+            "recovery_windows": self.recovery_windows >= 1,
+            "slow_turn_rate_rad_s": self.slow_turn_rate_rad_s >= 0.0,
+            "fast_turn_rate_rad_s": self.fast_turn_rate_rad_s > self.slow_turn_rate_rad_s,
+            "turn_rate_filter_s": self.turn_rate_filter_s >= 0.0,
+            "heading_source": self.heading_source in ("blend", "odometry", "gyro"),
+            "rest_speed_m_s": self.rest_speed_m_s > 0.0,
+            "rest_settle_s": self.rest_settle_s >= 0.0,
+            "rest_time_constant_s": self.rest_time_constant_s > 0.0,
+            "straight_steer_rad": self.straight_steer_rad >= 0.0,
+            "straight_settle_s": self.straight_settle_s >= 0.0,
+            "straight_time_constant_s": self.straight_time_constant_s > 0.0,
+            "bias_gate_rad_s": self.bias_gate_rad_s > 0.0,
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"invalid EstimatorParams: {', '.join(bad)}")
