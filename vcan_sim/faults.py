@@ -182,11 +182,11 @@ class NodeFaults:
                 steer.jam()
             else:
                 steer.unjam()
-        step = np.zeros(3)
+        step = [0.0, 0.0, 0.0]
         for s in active:
             if s.kind is FaultKind.GYRO_BIAS_STEP and s.target == nodes.imu.name:
                 step[AXES[s.axis or "z"]] += s.step_rad_s or 0.0
-        nodes.imu.gyro.bias_step_rad_s = step
+        nodes.imu.gyro.bias_step_rad_s = (step[0], step[1], step[2])
 
 
 class FaultPlan:

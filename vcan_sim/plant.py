@@ -17,8 +17,8 @@ period has elapsed, sim time) → truth. Frames the nodes queue go out in CAN id
 
 Outputs: every cycle a :class:`TruthSample`, and every stereo period a
 ``pilot.stereo_frame.StereoFrame`` tagged with the extended SYNC counter and sim time,
-are handed to the plant's outputs (:class:`PlantOutput`); ``vcan_sim.plant_zenoh``
-publishes them on ``rover/<id>/sim/truth`` and ``rover/<id>/stereo``.
+are handed to the plant's outputs (:class:`PlantOutput`); :class:`ZenohOutput` publishes
+them on ``rover/<id>/sim/truth`` (JSON) and ``rover/<id>/stereo`` (the stereo wire format).
 
 In-process use (tests, ``morca demo``): ``Plant.create(scenario, bus=...)`` then either
 ``poll()`` after each batch of frames sent (single-threaded lockstep), or ``start()`` /
@@ -41,7 +41,9 @@ from drivers.bus_stats import BusStats
 from drivers.codec import Codec, Frame, Rejection, RejectReason
 from drivers.protocol import PILOT_NODE, SYNC_MODULUS
 from drivers.sequence import SequenceChecker
+from gateway.zenoh_link import ZenohLink
 from pilot.stereo_frame import StereoFrame
+from vcan_sim.ecus.node import EcuNode
 from vcan_sim.ecus.rover_nodes import RoverNodes, build_nodes
 from vcan_sim.faults import DelayLine, FaultPlan
 from vcan_sim.params import DEFAULT_PARAMS, RoverParams
@@ -96,6 +98,36 @@ class PlantOutput(Protocol):
     def truth(self, sample: TruthSample) -> None: ...
 
     def stereo(self, frame: StereoFrame) -> None: ...
+
+
+class ZenohOutput:
+    """Publishes truth (JSON, every ``truth_every`` cycles) and stereo frames on zenoh.
+
+    Truth goes with congestion control DROP (the next sample supersedes a lost one);
+    stereo frames with BLOCK (``ZenohLink.publish_bytes``): a frame is not repeated.
+    """
+
+    def __init__(
+        self,
+        link: ZenohLink,
+        *,
+        encode_stereo: Callable[[StereoFrame], bytes],
+        truth_every: int = 1,
+    ) -> None:
+        if truth_every < 1:
+            raise ValueError("truth_every must be >= 1")
+        self._link = link
+        self._encode_stereo = encode_stereo
+        self._truth_every = truth_every
+        self._cycles = 0
+
+    def truth(self, sample: TruthSample) -> None:
+        if self._cycles % self._truth_every == 0:
+            self._link.publish_json("sim/truth", sample.as_json())
+        self._cycles += 1
+
+    def stereo(self, frame: StereoFrame) -> None:
+        self._link.publish_bytes("stereo", self._encode_stereo(frame))
 
 
 @dataclass
@@ -158,6 +190,13 @@ class Plant:
         self._node_sent_ids = frozenset(
             m.frame_id for m in codec.messages if m.sender != PILOT_NODE
         )
+        self._all_nodes: tuple[EcuNode, ...] = tuple(nodes)
+        self._addressees: dict[int, EcuNode] = {
+            m.frame_id: nodes.by_name(m.node)
+            for m in codec.messages
+            if m.sender == PILOT_NODE and m.node is not None
+        }
+        """Commands go to the node they address; NMT (and unknown ids) to every node."""
         self._steps = 0
         self._cycle = 0
         self._last_sync: int | None = None
@@ -343,6 +382,9 @@ class Plant:
                 return
             try:
                 self._release_due_rx()
+                if not self.faults.frames:
+                    self._dispatch(msg)
+                    return
                 for release in self.faults.frames.apply(msg, now_s=now_s):
                     if release.at_s > now_s + 1e-9:
                         self._delayed_rx.push(release)
@@ -362,9 +404,11 @@ class Plant:
             self._on_sync(result)
             return
         now_s = self.sim_time_s
-        for node in self.nodes:
+        addressee = self._addressees.get(result.frame_id)
+        listeners: Sequence[EcuNode] = self._all_nodes if addressee is None else (addressee,)
+        for node in listeners:
             node.receive(result, now_s=now_s)
-        self._flush()
+        self._flush(listeners)
 
     def _on_sync(self, result: Frame | Rejection) -> None:
         if isinstance(result, Rejection) or not self._sync_sequence.check(
@@ -433,10 +477,11 @@ class Plant:
             for output in self.outputs:
                 output.truth(sample)
 
-    def _flush(self) -> None:
-        """Send what the nodes queued (lowest id first) and what delays have released."""
+    def _flush(self, nodes: Sequence[EcuNode] | None = None) -> None:
+        """Send what the nodes (default: all) queued, lowest id first, and what delays
+        have released."""
         now_s = self.sim_time_s
-        queued = [msg for node in self.nodes for msg in node.take_outbox()]
+        queued = [msg for node in nodes or self._all_nodes for msg in node.take_outbox()]
         queued.sort(key=lambda m: m.arbitration_id)
         frames = self.faults.frames
         for msg in queued:
@@ -450,7 +495,8 @@ class Plant:
                     self._send(release.message, now_s)
         for msg in self._delayed_tx.due(now_s):
             self._send(msg, now_s)
-        self.counters.faults_applied = dict(frames.applied)
+        if frames:
+            self.counters.faults_applied = dict(frames.applied)
 
     def _send(self, msg: can.Message, now_s: float) -> None:
         try:

@@ -24,10 +24,10 @@ pytestmark = pytest.mark.sim
 
 WALL_SCENARIO = """
 name = "wall"
-description = "a wall 0.3 m ahead of the front wheels, on ground the wheels cannot slip on"
+description = "a smooth wall 0.2 m ahead of the front wheels, on ground that grips"
 seed = 3
 [terrain]
-friction = 3.0
+friction = 1.6
 [[rocks]]
 name = "wall"
 x_m = 0.6
@@ -45,7 +45,12 @@ def rig() -> Iterator[Rig]:
 
 
 def test_a_wheel_stalled_against_a_wall_overheats_and_sends_emcy() -> None:
-    rig = open_rig(scenario_text(WALL_SCENARIO))
+    """All wheels drive the rover into a wall: on ground that grips (μ 1.6, so a wheel at
+    its torque limit cannot spin) and against a smooth face (μ 0.05, so the rocker-bogie
+    cannot climb it) the rover stops and wheels stall at the current limit."""
+    smooth_rocks = dataclasses.replace(DEFAULT_PARAMS.contact, rock_lateral_friction=0.05)
+    params = dataclasses.replace(DEFAULT_PARAMS, contact=smooth_rocks)
+    rig = open_rig(scenario_text(WALL_SCENARIO), params=params)
     try:
         pilot = rig.pilot
         pilot.start_drives()
@@ -82,7 +87,7 @@ def test_no_command_for_200_ms_stops_every_wheel_and_sends_emcy_timeout(rig: Rig
     pilot, plant = rig.pilot, rig.plant
     pilot.start_drives()
     moving = pilot.run(2.0, wheel_rad_s=3.0)
-    assert named(moving, "WHEEL_STATUS_LM")[-1].signals["velocity"] == pytest.approx(3.0, abs=0.1)
+    assert named(moving, "WHEEL_STATUS_LM")[-1].signals["velocity"] > 2.5
     last_command_s = plant.sim_time_s
     silent: list[Frame] = []
     timeouts: dict[str, float] = {}

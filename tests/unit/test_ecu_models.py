@@ -222,6 +222,7 @@ def test_heartbeat_restart_after_boot_up_message() -> None:
 
 # --- gyro and tilt -------------------------------------------------------------------------
 
+ZERO = (0.0, 0.0, 0.0)
 GYRO = GyroParams(
     noise_density_rad_s_sqrt_hz=4e-4,
     bias_rad_s=(0.002, -0.0015, 0.003),
@@ -233,14 +234,14 @@ GYRO = GyroParams(
 
 def test_gyro_noise_and_bias_statistics() -> None:
     gyro = GyroModel(GYRO, np.random.default_rng(7))
-    samples = np.array([gyro.sample(np.zeros(3), 0.02) for _ in range(20000)])
+    samples = np.array([gyro.sample(ZERO, 0.02) for _ in range(20000)])
     assert samples.mean(axis=0) == pytest.approx(GYRO.bias_rad_s, abs=1e-4)
     assert samples.std(axis=0) == pytest.approx([GYRO.sample_std_rad_s(0.02)] * 3, rel=0.05)
 
 
 def test_gyro_output_is_quantised_and_saturated() -> None:
     gyro = GyroModel(GYRO, np.random.default_rng(1))
-    x, y, z = gyro.sample(np.array([0.5, 10.0, -10.0]), 0.02)
+    x, y, z = gyro.sample((0.5, 10.0, -10.0), 0.02)
     assert round(x / 1e-4) * 1e-4 == pytest.approx(x, abs=1e-12)
     assert y == pytest.approx(3.0)
     assert z == pytest.approx(-3.0)
@@ -258,7 +259,7 @@ def test_gyro_bias_walk_grows_like_the_square_root_of_time() -> None:
     for seed in range(200):
         gyro = GyroModel(params, np.random.default_rng(seed))
         for _ in range(100):
-            last = gyro.sample(np.zeros(3), 0.01)
+            last = gyro.sample(ZERO, 0.01)
         finals.append(last[2])
     # After 1 s the bias has spread by K · sqrt(1 s) = 1e-3 rad/s.
     assert float(np.std(finals)) == pytest.approx(1e-3, rel=0.2)
@@ -266,17 +267,15 @@ def test_gyro_bias_walk_grows_like_the_square_root_of_time() -> None:
 
 def test_gyro_bias_step_adds_to_the_measurement() -> None:
     gyro = GyroModel(GYRO, np.random.default_rng(3))
-    gyro.bias_step_rad_s = np.array([0.0, 0.0, 0.05])
-    mean_z = np.mean([gyro.sample(np.zeros(3), 0.02)[2] for _ in range(2000)])
+    gyro.bias_step_rad_s = (0.0, 0.0, 0.05)
+    mean_z = np.mean([gyro.sample(ZERO, 0.02)[2] for _ in range(2000)])
     assert mean_z == pytest.approx(0.053, abs=5e-4)
 
 
 def test_same_seed_gives_the_same_gyro_samples() -> None:
     a = GyroModel(GYRO, np.random.default_rng(11))
     b = GyroModel(GYRO, np.random.default_rng(11))
-    assert [a.sample(np.zeros(3), 0.02) for _ in range(50)] == [
-        b.sample(np.zeros(3), 0.02) for _ in range(50)
-    ]
+    assert [a.sample(ZERO, 0.02) for _ in range(50)] == [b.sample(ZERO, 0.02) for _ in range(50)]
 
 
 @given(st.floats(-1.2, 1.2), st.floats(-1.2, 1.2))
@@ -288,9 +287,9 @@ def test_tilt_from_gravity_inverts_the_resting_specific_force(roll: float, pitch
 
 def test_tilt_signs_follow_the_dbc() -> None:
     # Nose down: the accelerometer's +x axis leans toward the ground.
-    _, pitch = tilt_from_specific_force(np.array([-1.0, 0.0, 9.75]))
+    _, pitch = tilt_from_specific_force((-1.0, 0.0, 9.75))
     assert pitch > 0
-    roll, _ = tilt_from_specific_force(np.array([0.0, 1.0, 9.75]))
+    roll, _ = tilt_from_specific_force((0.0, 1.0, 9.75))
     assert roll > 0
 
 
@@ -305,4 +304,4 @@ def test_tilt_sensor_noise_and_validity() -> None:
     assert rolls.mean() == pytest.approx(0.1, abs=1e-3)
     assert rolls.std() == pytest.approx(0.02 / 9.80665, rel=0.15)
     assert all(r.accel_valid for r in readings)
-    assert not sensor.sample(force * 1.5).accel_valid
+    assert not sensor.sample(tuple(1.5 * f for f in force)).accel_valid

@@ -148,15 +148,15 @@ def test_node_faults_set_and_clear_the_hooks() -> None:
         return (
             nodes.by_name("WD_RM").dead,
             nodes.wheels[2].encoder.stuck,
-            list(nodes.imu.gyro.bias_step_rad_s),
+            nodes.imu.gyro.bias_step_rad_s,
             nodes.wheels[0].thermal.extra_heat_w,
             nodes.steering[1].jammed_at_rad,
         )
 
     plan.apply(nodes, now_s=1.5)
-    assert hooks() == (True, True, [0.0, 0.0, 0.1], 7.0, 0.0)
+    assert hooks() == (True, True, (0.0, 0.0, 0.1), 7.0, 0.0)
     plan.apply(nodes, now_s=2.0)
-    assert hooks() == (False, False, [0.0, 0.0, 0.0], 0.0, None)
+    assert hooks() == (False, False, (0.0, 0.0, 0.0), 0.0, None)
 
 
 def test_a_dead_node_neither_hears_nor_speaks() -> None:

@@ -89,10 +89,9 @@ class Imu(EcuNode):
     def _after_step(self, now_s: float, dt_s: float) -> None:
         if dt_s <= 0:
             return
-        true_rates = np.asarray(self._truth.body_rates_rad_s(), dtype=np.float64)
-        self.rates_rad_s = self.gyro.sample(true_rates, dt_s)
-        force = -np.asarray(self._truth.gravity_in_body(), dtype=np.float64)
-        self.tilt = self._tilt.sample(force)
+        self.rates_rad_s = self.gyro.sample(self._truth.body_rates_rad_s(), dt_s)
+        gx, gy, gz = self._truth.gravity_in_body()
+        self.tilt = self._tilt.sample((-gx, -gy, -gz))  # specific force at rest: −g
 
     def _answer_sync(self, sync_counter: int, now_s: float) -> None:
         x, y, z = self.rates_rad_s

@@ -7,12 +7,12 @@ repeatable for a given seed. Body frame: x forward, y left, z up.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import numpy.typing as npt
 
-Vector3 = npt.NDArray[np.float64]
+Vector3 = tuple[float, float, float]
 
 STANDARD_GRAVITY_M_S2 = 9.80665
 
@@ -47,29 +47,35 @@ class GyroParams:
 
 class GyroModel:
     """Measured rate = true rate + bias (+ random walk, + injected step) + white noise,
-    saturated and quantised."""
+    saturated and quantised. (Plain floats, not numpy: three axes are faster so.)"""
 
     def __init__(self, params: GyroParams, rng: np.random.Generator) -> None:
         self.params = params
         self._rng = rng
-        self._bias_rad_s: Vector3 = np.array(params.bias_rad_s, dtype=np.float64)
-        self.bias_step_rad_s: Vector3 = np.zeros(3)
+        self._bias_rad_s: Vector3 = params.bias_rad_s
+        self.bias_step_rad_s: Vector3 = (0.0, 0.0, 0.0)
         """Bias added by a fault (the gyro bias step), on top of the modelled bias."""
 
     @property
     def bias_rad_s(self) -> Vector3:
         """The current total bias (turn-on + random walk + injected step)."""
-        return self._bias_rad_s + self.bias_step_rad_s
+        b, s = self._bias_rad_s, self.bias_step_rad_s
+        return (b[0] + s[0], b[1] + s[1], b[2] + s[2])
 
-    def sample(self, true_rate_rad_s: Vector3, dt_s: float) -> tuple[float, float, float]:
+    def sample(self, true_rate_rad_s: Sequence[float], dt_s: float) -> Vector3:
         """One measurement of the body rates over a sample period ``dt_s``."""
         p = self.params
-        self._bias_rad_s = self._bias_rad_s + p.bias_walk_rad_s_sqrt_s * math.sqrt(
-            dt_s
-        ) * self._rng.standard_normal(3)
-        noise = p.sample_std_rad_s(dt_s) * self._rng.standard_normal(3)
-        raw = np.clip(true_rate_rad_s + self.bias_rad_s + noise, -p.range_rad_s, p.range_rad_s)
-        x, y, z = (quantise(float(v), p.lsb_rad_s) for v in raw)
+        n = self._rng.standard_normal(6).tolist()  # 3 for the bias walk, 3 for the noise
+        walk = p.bias_walk_rad_s_sqrt_s * math.sqrt(dt_s)
+        b = self._bias_rad_s
+        self._bias_rad_s = (b[0] + walk * n[0], b[1] + walk * n[1], b[2] + walk * n[2])
+        sigma = p.sample_std_rad_s(dt_s)
+        bias = self.bias_rad_s
+        limit, lsb = p.range_rad_s, p.lsb_rad_s
+        x, y, z = (
+            quantise(max(-limit, min(limit, true_rate_rad_s[i] + bias[i] + sigma * n[3 + i])), lsb)
+            for i in range(3)
+        )
         return x, y, z
 
 
@@ -92,14 +98,14 @@ class TiltReading:
     accel_valid: bool
 
 
-def tilt_from_specific_force(force_m_s2: Vector3) -> tuple[float, float]:
+def tilt_from_specific_force(force_m_s2: Sequence[float]) -> tuple[float, float]:
     """Roll and pitch from the specific force an accelerometer measures at rest.
 
     At rest the accelerometer reads the reaction to gravity, ``f = −g`` in the body
     frame: ``(0, 0, +9.81)`` when level. Nose down (pitch > 0) tilts +x downward, so
     ``f_x < 0``; right side down (roll > 0) tilts +y (left) upward, so ``f_y > 0``.
     """
-    fx, fy, fz = (float(v) for v in force_m_s2)
+    fx, fy, fz = force_m_s2
     roll_rad = math.atan2(fy, fz)
     pitch_rad = math.atan2(-fx, math.hypot(fy, fz))
     return roll_rad, pitch_rad
@@ -108,12 +114,10 @@ def tilt_from_specific_force(force_m_s2: Vector3) -> tuple[float, float]:
 def specific_force_at_rest(roll_rad: float, pitch_rad: float) -> Vector3:
     """The body-frame specific force of a resting IMU at this tilt (inverse of above)."""
     g = STANDARD_GRAVITY_M_S2
-    return np.array(
-        [
-            -g * math.sin(pitch_rad),
-            g * math.cos(pitch_rad) * math.sin(roll_rad),
-            g * math.cos(pitch_rad) * math.cos(roll_rad),
-        ]
+    return (
+        -g * math.sin(pitch_rad),
+        g * math.cos(pitch_rad) * math.sin(roll_rad),
+        g * math.cos(pitch_rad) * math.cos(roll_rad),
     )
 
 
@@ -124,12 +128,15 @@ class TiltSensor:
         self.params = params
         self._rng = rng
 
-    def sample(self, specific_force_m_s2: Vector3) -> TiltReading:
+    def sample(self, specific_force_m_s2: Sequence[float]) -> TiltReading:
         """Roll and pitch from one noisy accelerometer sample of ``specific_force_m_s2``."""
         p = self.params
-        noisy = specific_force_m_s2 + p.accel_noise_m_s2 * self._rng.standard_normal(3)
-        measured = np.array([quantise(float(v), p.accel_lsb_m_s2) for v in noisy])
-        roll_rad, pitch_rad = tilt_from_specific_force(measured)
-        magnitude_m_s2 = float(np.linalg.norm(measured))
+        n = self._rng.standard_normal(3).tolist()
+        fx, fy, fz = (
+            quantise(specific_force_m_s2[i] + p.accel_noise_m_s2 * n[i], p.accel_lsb_m_s2)
+            for i in range(3)
+        )
+        roll_rad, pitch_rad = tilt_from_specific_force((fx, fy, fz))
+        magnitude_m_s2 = math.sqrt(fx * fx + fy * fy + fz * fz)
         valid = abs(magnitude_m_s2 - STANDARD_GRAVITY_M_S2) <= p.valid_tolerance_m_s2
         return TiltReading(roll_rad=roll_rad, pitch_rad=pitch_rad, accel_valid=valid)

@@ -1,0 +1,136 @@
+"""The plant loop's real-time factor: lockstep, the nine ECUs on a python-can ``virtual``
+bus, driven by a minimal SYNC/command loop, on ``marsyard``.
+
+- ``plant_rtf_no_camera``: no stereo. Its baseline is the physics alone in the same run
+  (``RoverModel.step`` at the same period with the same wheel commands), so the ratio is
+  what the electronics, the codec and the bus cost on top of pybullet.
+- ``plant_rtf_stereo``: the same with a stereo pair rendered every 2 s of sim time
+  (rendering only, no zenoh session). Baseline: ``plant_rtf_no_camera``.
+
+Each figure is simulated seconds per wall-clock second (× real time), the median of three
+runs of 20 s of sim time after a 2 s warm-up, measured with ``time.perf_counter``.
+"""
+
+from __future__ import annotations
+
+import itertools
+import statistics
+import time
+
+import can
+
+from benches.figure import Figure
+from drivers.codec import Codec
+from drivers.protocol import STEER_NODES, WHEEL_NODES, NmtCommand
+from vcan_sim.plant import Plant
+from vcan_sim.rover_model import RoverModel
+from vcan_sim.scenario import load_scenario
+
+SCENARIO = "marsyard"
+PERIOD_S = 0.02
+SIM_S = 20.0
+WARMUP_S = 2.0
+RUNS = 3
+WHEEL_RAD_S = 1.54  # 0.1 m/s, the paper's speed
+_channels = itertools.count()
+
+
+class MinimalPilot:
+    """SYNC, receive every answer, send the eight commands: one lockstep cycle.
+
+    The answers are received but not decoded: decoding them is the pilot's work (its own
+    process in HIL, measured by its own benchmarks), not the plant's.
+    """
+
+    def __init__(self, bus: can.BusABC, plant: Plant, codec: Codec) -> None:
+        self.bus = bus
+        self.plant = plant
+        self.codec = codec
+        self.sync_counter = 0
+        self.counters: dict[str, int] = {}
+
+    def send(self, name: str, values: dict[str, float]) -> None:
+        counter = self.counters.get(name, 0)
+        self.counters[name] = (counter + 1) % 16
+        self.bus.send(self.codec.encode(name, values, sequence=counter))
+
+    def drain(self) -> int:
+        self.plant.poll()
+        n = 0
+        while self.bus.recv(timeout=0.0) is not None:
+            n += 1
+        return n
+
+    def cycle(self) -> None:
+        self.bus.send(self.codec.encode("SYNC", {}, sequence=self.sync_counter))
+        self.sync_counter = (self.sync_counter + 1) % 256
+        self.drain()
+        for node in WHEEL_NODES:
+            self.send(f"WHEEL_CMD_{node[3:]}", {"mode": 1, "velocity_target": WHEEL_RAD_S})
+        for node in STEER_NODES:
+            self.send(f"STEER_CMD_{node[3:]}", {"mode": 1, "angle_target": 0.0})
+        self.drain()
+
+
+def plant_rtf(*, stereo_period_s: float | None) -> float:
+    channel = f"bench-plant-{next(_channels)}"
+    plant_bus = can.Bus(interface="virtual", channel=channel)
+    pilot_bus = can.Bus(interface="virtual", channel=channel)
+    plant = Plant.create(
+        load_scenario(SCENARIO),
+        bus=plant_bus,
+        period_s=PERIOD_S,
+        stereo_period_s=stereo_period_s,
+        owns_bus=True,
+    )
+    try:
+        pilot = MinimalPilot(pilot_bus, plant, plant.codec)
+        pilot.drain()
+        for command in (NmtCommand.START, NmtCommand.ENABLE_DRIVES):
+            pilot.send("NMT", {"command": int(command), "node_id": 0})
+        pilot.drain()
+        for _ in range(round(WARMUP_S / PERIOD_S)):
+            pilot.cycle()
+        t0 = time.perf_counter()
+        for _ in range(round(SIM_S / PERIOD_S)):
+            pilot.cycle()
+        return SIM_S / (time.perf_counter() - t0)
+    finally:
+        plant.close()
+        pilot_bus.shutdown()
+
+
+def physics_rtf() -> float:
+    with RoverModel.create(load_scenario(SCENARIO)) as model:
+        for i in range(6):
+            model.set_wheel_velocity(i, target_rad_s=WHEEL_RAD_S, max_torque_nm=2.4)
+        for _ in range(round(WARMUP_S / PERIOD_S)):
+            model.step(PERIOD_S)
+        t0 = time.perf_counter()
+        for _ in range(round(SIM_S / PERIOD_S)):
+            model.step(PERIOD_S)
+        return SIM_S / (time.perf_counter() - t0)
+
+
+def run() -> list[Figure]:
+    physics = statistics.median(physics_rtf() for _ in range(RUNS))
+    no_camera = statistics.median(plant_rtf(stereo_period_s=None) for _ in range(RUNS))
+    stereo = statistics.median(plant_rtf(stereo_period_s=2.0) for _ in range(RUNS))
+    return [
+        Figure(
+            "plant_rtf_no_camera",
+            no_camera,
+            "x_real",
+            target=">= 20x real time",
+            baseline=physics,
+            baseline_name="physics alone (RoverModel.step), same scenario and period",
+        ),
+        Figure(
+            "plant_rtf_stereo",
+            stereo,
+            "x_real",
+            target=">= 10x real time",
+            baseline=no_camera,
+            baseline_name="plant_rtf_no_camera",
+        ),
+    ]
