@@ -88,6 +88,28 @@ class EstimatorOutput:
     events: tuple[Event, ...]
 
 
+class _Debounced:
+    """A condition (initially true) that flips only after ``cycles`` consecutive cycles of
+    the opposite value, so that one dropped frame does not raise a pair of events."""
+
+    def __init__(self, cycles: int) -> None:
+        self.state = True
+        self._cycles = cycles
+        self._count = 0
+
+    def update(self, value: bool) -> bool:
+        """Feed this cycle's value; True when the debounced state changed."""
+        if value == self.state:
+            self._count = 0
+            return False
+        self._count += 1
+        if self._count < self._cycles:
+            return False
+        self.state = value
+        self._count = 0
+        return True
+
+
 def _wrap_rad(angle: float) -> float:
     return math.atan2(math.sin(angle), math.cos(angle))
 
@@ -119,8 +141,8 @@ class PositionEstimator:
         self._pitch_rad = 0.0
         self._still_s = 0.0
         self._straight_s = 0.0
-        self._imu_ok = True
-        self._odometry_ok = True
+        self._imu_ok = _Debounced(self.params.event_debounce_cycles)
+        self._odometry_ok = _Debounced(self.params.event_debounce_cycles)
         self.reset(Pose2D(0.0, 0.0, 0.0))
 
     @property
@@ -271,9 +293,8 @@ class PositionEstimator:
             )
 
     def _note_imu(self, imu_ok: bool, now_s: float, events: list[Event]) -> None:
-        if imu_ok == self._imu_ok:
+        if not self._imu_ok.update(imu_ok):
             return
-        self._imu_ok = imu_ok
         if imu_ok:
             events.append(self._event("estimator.imu_restored", now_s, "IMU readings usable again"))
         else:
@@ -286,9 +307,8 @@ class PositionEstimator:
             )
 
     def _note_odometry(self, healthy: bool, wheels: int, now_s: float, events: list[Event]) -> None:
-        if healthy == self._odometry_ok:
+        if not self._odometry_ok.update(healthy):
             return
-        self._odometry_ok = healthy
         if healthy:
             events.append(
                 self._event(

@@ -63,6 +63,13 @@ class EstimatorParams:
     - ``bias_gate_rad_s``: a sample further than this from the current estimate is ignored
       (something turns the rover that the wheels do not see), once an estimate exists.
     - ``update_bias_while_straight``: False leaves only the at-rest updates (a baseline).
+
+    Events:
+
+    - ``event_debounce_cycles``: the IMU-lost / odometry-degraded events (and their
+      all-clear) are raised after this many consecutive cycles in the new condition (5:
+      0.1 s at 50 Hz), so one dropped frame does not raise a pair; the heading and distance
+      react in the very cycle regardless.
     """
 
     min_coefficient_ratio: float = 0.25
@@ -80,7 +87,7 @@ class EstimatorParams:
     turn_rate_filter_s: float = 0.5
     heading_source: HeadingSource = "blend"
 
-    rest_speed_m_s: float = 0.002
+    rest_speed_m_s: float = 0.005
     rest_settle_s: float = 0.5
     rest_time_constant_s: float = 20.0
     straight_steer_rad: float = math.radians(0.5)
@@ -88,6 +95,8 @@ class EstimatorParams:
     straight_time_constant_s: float = 20.0
     bias_gate_rad_s: float = math.radians(3.0)
     update_bias_while_straight: bool = True
+
+    event_debounce_cycles: int = 5
 
     def __post_init__(self) -> None:
         checks = {
@@ -110,6 +119,7 @@ class EstimatorParams:
             "straight_settle_s": self.straight_settle_s >= 0.0,
             "straight_time_constant_s": self.straight_time_constant_s > 0.0,
             "bias_gate_rad_s": self.bias_gate_rad_s > 0.0,
+            "event_debounce_cycles": self.event_debounce_cycles >= 1,
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:

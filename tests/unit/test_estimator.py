@@ -497,18 +497,25 @@ def test_reset_sets_the_pose_and_zeroes_the_distance() -> None:
 
 def test_lost_imu_falls_back_to_odometry_and_is_reported() -> None:
     steps = twenty_metres(World(seed=12))
-    lost_from, back_at = 3000, 3500
+    lost_from, back_at, dropped = 3000, 3500, 4000  # a long outage, then one dropped frame
     edited = []
     for k, s in enumerate(steps):
-        if lost_from <= k < back_at and s.samples.imu is not None:
+        if (lost_from <= k < back_at or k == dropped) and s.samples.imu is not None:
             imu = dataclasses.replace(s.samples.imu, valid=False)
             edited.append(dataclasses.replace(s, samples=dataclasses.replace(s.samples, imu=imu)))
         else:
             edited.append(s)
     outputs = run(edited)
-    assert [e.kind for e in outputs[lost_from].events] == ["estimator.imu_lost"]
-    assert [e.kind for e in outputs[back_at].events] == ["estimator.imu_restored"]
+    debounce = EstimatorParams().event_debounce_cycles
+    events = [(k, e.kind) for k, o in enumerate(outputs) for e in o.events]
+    assert events == [
+        (lost_from + debounce - 1, "estimator.imu_lost"),
+        (back_at + debounce - 1, "estimator.imu_restored"),
+    ]
     assert all(o.gyro_weight == 0.0 for o in outputs[lost_from:back_at])
+    assert outputs[dropped].gyro_weight == 0.0  # the dropped frame is not used, silently
+    # Heading from odometry alone during the outage (it includes turns): still within 2 %.
+    assert position_error_m(outputs[-1], steps[-1]) < 0.02 * steps[-1].truth_distance_m
 
 
 def test_too_few_wheels_is_degraded_and_reported() -> None:
@@ -523,9 +530,11 @@ def test_too_few_wheels_is_degraded_and_reported() -> None:
             dataclasses.replace(s, samples=dataclasses.replace(s.samples, wheels=tuple(wheels)))
         )
     outputs = run(edited)
+    debounce = EstimatorParams().event_debounce_cycles
     assert all(o.healthy for o in outputs[:150])
-    assert [e.kind for e in outputs[150].events] == ["estimator.odometry_degraded"]
-    assert not outputs[-1].healthy
+    assert not any(o.healthy for o in outputs[150:])  # at once, without waiting
+    events = [(k, e.kind) for k, o in enumerate(outputs) for e in o.events]
+    assert events == [(150 + debounce - 1, "estimator.odometry_degraded")]
     assert set(outputs[-1].excluded_wheels) == {WHEEL_NAMES[i] for i in (0, 1, 3, 4)}
 
 
