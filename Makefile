@@ -28,7 +28,8 @@ unit: $(STAMP)
 # The socketcan part of the suite on a real kernel vcan0: natively where the kernel has
 # vcan, otherwise inside a qemu VM (scripts/vcan-vm explains when and why it skips).
 vm: $(STAMP)
-	scripts/vcan-vm $(BIN)/pytest -m socketcan
+	VCAN_VM_REQUIRED=$${VCAN_VM_REQUIRED:-$${CI:+1}} \
+	    scripts/vcan-vm $(BIN)/pytest -p no:hypothesispytest -m socketcan tests/*/test_*socketcan*.py
 
 test: lint unit vm
 
