@@ -143,35 +143,37 @@ class PhysicsParams:
 class WheelDriveParams:
     """A wheel drive: DC motor, gearbox, encoder, current and thermal limits."""
 
-    gear_ratio: float = 250.0
-    """assumed: 0.1 m/s needs 1.54 rad/s at the wheel, 385 rad/s (3,700 rpm) at the motor;
-    high, as micro-rover wheels need torque (climbing a step of a wheel radius takes
-    ~4 N·m at the front wheel, measured in the plant), not speed."""
+    gear_ratio: float = 150.0
+    """assumed: 0.1 m/s needs 1.54 rad/s at the wheel, 231 rad/s (2,200 rpm) at the motor.
+    The drivers' default ``encoder_ticks_per_wheel_rev`` (9,600) assumes this ratio."""
     gear_efficiency: float = 0.7
     """assumed: a planetary gearhead of three stages."""
-    torque_constant_nm_a: float = 0.0172
-    """assumed: a 12 V coreless DC motor of ~22 mm (catalogue value of that class)."""
-    winding_resistance_ohm: float = 2.0
-    """assumed: same motor class."""
+    torque_constant_nm_a: float = 0.0286
+    """assumed: a ~26 mm DC motor wound for torque (catalogue value of that class): the
+    wheels need torque, not speed (climbing a step of a wheel radius takes ~4 N·m at the
+    front wheel, measured in the plant)."""
+    winding_resistance_ohm: float = 3.0
+    """assumed: same motor class (stall current 4 A at 12 V, above the 2 A limit)."""
     bus_voltage_v: float = 12.0
     """assumed: a 10-cell NiCad pack (the paper says NiCad batteries)."""
     current_limit_a: float = 2.0
     """assumed: the drive's current limit; gives the wheel torque limit below."""
     rotor_inertia_kg_m2: float = 1.0e-6
-    """assumed: rotor plus first gear stage of a ~22 mm motor (catalogue rotors are
-    4–6 g·cm²); seen at the wheel as rotor × ratio² = 0.0625 kg·m², 70× the wheel's own.
+    """assumed: rotor plus first gear stage of a ~26 mm motor (catalogue rotors are
+    5–10 g·cm²); seen at the wheel as rotor × ratio² = 0.0225 kg·m², 26× the wheel's own.
     It also keeps pybullet's velocity motors converged (measured: wheel speeds within
     1 % of target in turns, 4 % without)."""
     encoder_counts_per_motor_rev: int = 64
     """assumed: a 16-line magnetic encoder read in quadrature (×4)."""
     max_wheel_speed_rad_s: float = 2.8
-    """assumed: the 12 V no-load speed (V / kt = 698 rad/s at the motor) over the gear:
+    """assumed: the 12 V no-load speed (V / kt = 420 rad/s at the motor) over the gear:
     0.18 m/s, above the paper's 10 cm/s driving speed."""
     thermal_resistance_k_w: float = 20.0
     """assumed: winding to ambient of a small motor (winding–housing + housing–air)."""
     thermal_time_constant_s: float = 25.0
     """assumed: a lumped winding+housing time constant short enough that a stalled wheel
-    overheats in tens of seconds (I²R = 8 W at the limit: +160 K steady state)."""
+    overheats in seconds to tens of seconds (I²R = 12 W at the 2 A limit: +240 K steady
+    state, 100 °C after ~10 s stalled)."""
     ambient_temperature_c: float = 20.0
     """assumed: the Mars Yard on a mild day."""
     over_temperature_c: float = 100.0
@@ -189,7 +191,7 @@ class WheelDriveParams:
 
     @property
     def ticks_per_wheel_rev(self) -> int:
-        """Encoder ticks per wheel revolution: 64 × 250 = 16,000."""
+        """Encoder ticks per wheel revolution: 64 × 150 = 9,600."""
         return round(self.encoder_counts_per_motor_rev * self.gear_ratio)
 
     @property
