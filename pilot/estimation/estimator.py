@@ -24,7 +24,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-from pilot.estimation.gyro_bias import BiasSource, GyroBiasEstimator
+from pilot.estimation.gyro_bias import BiasSource, GyroBiasEstimator, SampleFate
 from pilot.estimation.heading import (
     LowPass,
     gyro_weight,
@@ -44,9 +44,11 @@ ESTIMATOR_EVENTS: Mapping[str, Severity] = {
     "estimator.odometry_restored": Severity.NOTICE,
     "estimator.imu_lost": Severity.WARNING,
     "estimator.imu_restored": Severity.NOTICE,
+    "estimator.gyro_bias_reacquired": Severity.WARNING,
 }
 """Every event the estimator emits, with its severity. ``data`` carries ``wheel`` (name)
-and ``ratio`` for the encoder events, ``wheels`` (usable count) for the odometry ones."""
+and ``ratio`` for the encoder events, ``wheels`` (usable count) for the odometry ones,
+``previous_rad_s`` and ``bias_rad_s`` for the bias reacquisition."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -234,17 +236,19 @@ class PositionEstimator:
         at_rest = still and self._still_s >= p.rest_settle_s
         bias_update: BiasSource | None = None
         if imu is not None and imu_ok and healthy:
-            rates = (imu.rate_x_rad_s, imu.rate_y_rad_s, imu.rate_z_rad_s)
-            if at_rest and self._bias.update_at_rest(rates, dt_s):
-                bias_update = "rest"
-            elif (
-                p.update_bias_while_straight
-                and self._straight_s >= p.straight_settle_s
-                and self._bias.update_straight(
+            previous_bias = self._bias.bias_rad_s[2]
+            fate: SampleFate | None = None
+            if at_rest:
+                rates = (imu.rate_x_rad_s, imu.rate_y_rad_s, imu.rate_z_rad_s)
+                fate = self._bias.update_at_rest(rates, dt_s)
+                bias_update = "rest" if fate != "ignored" else None
+            elif p.update_bias_while_straight and self._straight_s >= p.straight_settle_s:
+                fate = self._bias.update_straight(
                     imu.rate_z_rad_s, increment.body_turn_rad / dt_s, dt_s
                 )
-            ):
-                bias_update = "straight"
+                bias_update = "straight" if fate != "ignored" else None
+            if fate == "reacquired":
+                events.append(self._bias_event(previous_bias, now_s))
 
         # Position of the reference point: horizontal projection, mid-cycle heading.
         distance = increment.distance_m
@@ -332,6 +336,21 @@ class PositionEstimator:
             return self._event("estimator.encoder_stuck", now_s, message, wheel=name, ratio=ratio)
         message = f"encoder {name} agrees with the others again: included"
         return self._event("estimator.encoder_recovered", now_s, message, wheel=name, ratio=ratio)
+
+    def _bias_event(self, previous_rad_s: float, now_s: float) -> Event:
+        bias = self._bias.bias_rad_s[2]
+        message = (
+            f"gyro bias stepped: the gyro disagreed with the odometry for "
+            f"{self.params.bias_reacquire_s:.1f} s; bias {math.degrees(previous_rad_s):.2f} → "
+            f"{math.degrees(bias):.2f} °/s"
+        )
+        return self._event(
+            "estimator.gyro_bias_reacquired",
+            now_s,
+            message,
+            previous_rad_s=previous_rad_s,
+            bias_rad_s=bias,
+        )
 
     @staticmethod
     def _event(kind: str, now_s: float, message: str, **data: float | int | str | bool) -> Event:

@@ -62,6 +62,10 @@ class EstimatorParams:
       rest because terrain shakes the body.
     - ``bias_gate_rad_s``: a sample further than this from the current estimate is ignored
       (something turns the rover that the wheels do not see), once an estimate exists.
+    - ``bias_reacquire_s``: the gate gives way when every sample has been outside it for
+      this long (0.5 s: 25 samples in a row, each an 8σ event for the plant's gyro noise):
+      the bias has stepped, the estimate restarts from the current sample, an event is
+      raised.
     - ``update_bias_while_straight``: False leaves only the at-rest updates (a baseline).
 
     Events:
@@ -94,6 +98,7 @@ class EstimatorParams:
     straight_settle_s: float = 1.0
     straight_time_constant_s: float = 20.0
     bias_gate_rad_s: float = math.radians(3.0)
+    bias_reacquire_s: float = 0.5
     update_bias_while_straight: bool = True
 
     event_debounce_cycles: int = 5
@@ -119,6 +124,7 @@ class EstimatorParams:
             "straight_settle_s": self.straight_settle_s >= 0.0,
             "straight_time_constant_s": self.straight_time_constant_s > 0.0,
             "bias_gate_rad_s": self.bias_gate_rad_s > 0.0,
+            "bias_reacquire_s": self.bias_reacquire_s > 0.0,
             "event_debounce_cycles": self.event_debounce_cycles >= 1,
         }
         bad = [name for name, ok in checks.items() if not ok]

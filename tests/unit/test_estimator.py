@@ -65,6 +65,8 @@ class World:
     slope_x: float = 0.0
     slope_y: float = 0.0
     stuck_wheel: int | None = None
+    gyro_bias_step_rad_s: float = 0.0
+    gyro_bias_step_at_s: float = math.inf
     stuck_from_s: float = 0.0
     speed_ramp_m_s2: float = 0.2
     heading_ramp_rad_s2: float = 0.2
@@ -209,6 +211,8 @@ def stream(path: Sequence[Segment], world: World = World()) -> Iterator[Step]:
 
             sigma = w.gyro_noise_density_rad_s_sqrt_hz / math.sqrt(DT_S)
             plant.bias += w.gyro_bias_walk_rad_s_sqrt_s * math.sqrt(DT_S) * rng.standard_normal(3)
+            if now_s - DT_S < w.gyro_bias_step_at_s <= now_s:
+                plant.bias[2] += w.gyro_bias_step_rad_s
             gyro = np.array(rates) + plant.bias + sigma * rng.standard_normal(3)
             gyro = np.round(gyro / 1e-4) * 1e-4
             tick_rad = 2.0 * math.pi / TICKS_PER_REV
@@ -366,6 +370,27 @@ def test_gyro_bias_converges_at_rest_and_tracks_while_driving_straight() -> None
     assert frozen[-1].gyro_bias_rad_s == pytest.approx(
         frozen[end_of_rest].gyro_bias_rad_s, abs=1e-4
     )
+
+
+def test_a_gyro_bias_step_is_reacquired_and_reported() -> None:
+    """The z bias jumps by 6 °/s (beyond the gate) while driving straight. For the 0.5 s
+    the gate holds, the gyro's phantom 6 °/s is a "fast turn" and partly used: ~1° of
+    heading is lost (the price of trusting the gyro in fast turns, which it is for);
+    then the bias restarts from the new readings."""
+    world = World(seed=16, gyro_bias_step_rad_s=math.radians(6.0), gyro_bias_step_at_s=30.0)
+    steps = twenty_metres(world)
+    outputs = run(steps)
+    events = [e for o in outputs for e in o.events]
+    assert [e.kind for e in events] == ["estimator.gyro_bias_reacquired"]
+    assert events[0].severity == ESTIMATOR_EVENTS["estimator.gyro_bias_reacquired"]
+    assert 30.0 < events[0].time_s < 31.0
+    at_45_s = next(k for k, s in enumerate(steps) if s.now_s >= 45.0)
+    assert outputs[at_45_s].gyro_bias_rad_s == pytest.approx(
+        steps[at_45_s].gyro_bias_z_rad_s, abs=math.radians(0.05)
+    )
+    heading_error = outputs[at_45_s].pose.heading_rad - steps[at_45_s].truth.heading_rad
+    assert abs(heading_error) < math.radians(1.5)
+    assert position_error_m(outputs[-1], steps[-1]) <= 0.02 * steps[-1].truth_distance_m
 
 
 def test_a_slipping_wheel_is_outvoted() -> None:
