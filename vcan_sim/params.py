@@ -100,8 +100,11 @@ class ContactParams:
     ground of 1.0); low enough that skid-steering middle/rear wheels slip in turns."""
     ground_lateral_friction: float = 1.0
     """assumed: the ground's own coefficient; a scenario scales it per terrain."""
-    rock_lateral_friction: float = 1.2
-    """assumed: grousers on a rock edge grip about as well as on soil (combined 0.9)."""
+    rock_lateral_friction: float = 1.0
+    """assumed: grousers on a rock edge grip about as well as on soil (combined 0.9).
+    Enough for the rocker-bogie to climb a step of a wheel radius (tested) and, pushed
+    by its rear wheels, to climb a vertical wall until it tips over backwards (as real
+    rocker-bogies do); a scenario gives a wall a low ``friction`` to stop that."""
     wheel_rolling_friction: float = 0.0
     """assumed: rolling resistance is in the drive's torque, not in the contact."""
     lateral_slip_saturation_rad: float = math.radians(25.0)

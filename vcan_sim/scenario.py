@@ -145,6 +145,9 @@ class Rock:
     ``size_m`` is (length along its own x, width, height above the ground); ``yaw_rad``
     turns it about z. Ellipsoids and boulders are half buried (their widest section is
     at ground level); a box stands on the ground. ``seed`` shapes a boulder.
+    ``friction`` (None: the plant's rock default) is the rock's own coefficient, which
+    pybullet multiplies by the wheel's. ``base_m`` lifts a box's bottom above the ground:
+    an overhang a wheel wedges under and stalls against (a plain wall it would climb).
     """
 
     name: str
@@ -154,6 +157,8 @@ class Rock:
     shape: RockShape
     yaw_rad: float
     seed: int
+    friction: float | None = None
+    base_m: float = 0.0
 
     @property
     def radius_m(self) -> float:
@@ -751,7 +756,11 @@ def _read_rock(table: _Table, *, index: int, seed: int) -> Rock:
         shape=shape,
         yaw_rad=math.radians(table.number("yaw_deg", 0.0)),
         seed=seed * 1000 + index,
+        friction=table.optional_number("friction", positive=True),
+        base_m=table.number("base_m", 0.0, minimum=0.0),
     )
+    if rock.base_m > 0.0 and shape is not RockShape.BOX:
+        table.fail("base_m", "only a box can float above the ground (an overhang)")
     table.finish()
     return rock
 

@@ -552,7 +552,7 @@ def _build_rock(
         base = min([ground, *corners])
         collision = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=client)
         visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=client)
-        position = [rock.x_m, rock.y_m, base + half[2]]
+        position = [rock.x_m, rock.y_m, base + rock.base_m + half[2]]
     else:
         verts, indices, uvs, normals = rock_mesh(rock)
         collision = pb.createCollisionShape(
@@ -581,7 +581,7 @@ def _build_rock(
     pb.changeDynamics(
         body,
         -1,
-        lateralFriction=contact.rock_lateral_friction,
+        lateralFriction=contact.rock_lateral_friction if rock.friction is None else rock.friction,
         restitution=contact.restitution,
         physicsClientId=client,
     )
