@@ -88,6 +88,39 @@ def test_a_rock_lands_in_its_cell(label: str) -> None:
     assert float(np.nanmax(result.height_m)) == pytest.approx(ROCK_HEIGHT_M, abs=0.03)
 
 
+def test_rocks_outside_the_grid_are_not_in_it() -> None:
+    """Beyond the far edge (x > 1.80 m) and beside the grid (|y| > 0.5 m)."""
+    rocks = (Rock(2.05, 0.0, 0.1, 0.15), Rock(1.55, 0.68, 0.1, 0.15), Rock(1.55, -0.68, 0.1, 0.15))
+    frame = frame_of(Scene(rocks=rocks))
+    result = mapper().process(frame)
+    assert result.occupied_labels == ()
+    assert result.nearest_obstacle_m is None
+    # The cameras do see them: a larger grid (to x = 2.2 m, |y| < 0.9 m) has all three.
+    larger = ElevationMapper(ElevationParams(grid_length_m=1.9, grid_width_m=1.8)).process(frame)
+    assert larger.occupied[:, 0].any()  # left rock
+    assert larger.occupied[:, 2].any()  # right rock
+    assert larger.occupied[2, 1]  # far rock
+    assert not larger.occupied[:, 1][:2].any()
+
+
+def test_pebbles_below_the_threshold_are_not_obstacles() -> None:
+    """Thirty 2–5 cm pebbles scattered over the whole grid."""
+    rng = np.random.default_rng(5)
+    pebbles = tuple(
+        Rock(float(x), float(y), float(r), float(h))
+        for x, y, r, h in zip(
+            rng.uniform(0.35, 1.75, 30),
+            rng.uniform(-0.45, 0.45, 30),
+            rng.uniform(0.02, 0.05, 30),
+            rng.uniform(0.02, 0.05, 30),
+            strict=True,
+        )
+    )
+    result = elevation(Scene(rocks=pebbles))
+    assert result.occupied_labels == ()
+    assert result.ground.fitted
+
+
 def test_two_obstacles_occupy_two_cells_and_the_nearest_one_sets_the_distance() -> None:
     rock = Rock(0.55, 0.0, ROCK_RADIUS_M, ROCK_HEIGHT_M)
     box = Box(1.55, -0.34, length_m=0.2, width_m=0.2, height_m=0.2)
