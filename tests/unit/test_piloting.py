@@ -1,0 +1,593 @@
+"""``Pilot.step`` in a closed kinematic loop: missions, avoidance, monitors and recoveries.
+
+The loop is test-side but honest: ``KinematicRover`` turns the pilot's ``Setpoints`` into
+the rigid-body motion of Rocky 7 (the body twist that best fits the six commanded wheel
+speeds given the steering angles, by least squares) and reports what the sensors would
+see: encoder angles from that motion's wheel rolling, the steering where it was commanded,
+the gyro's yaw rate. ``RockSensor`` builds the real ``ElevationMap`` type from known rocks
+as a perfect stereo system would, on the grid geometry of ``ElevationParams`` (1.5 × 1 m
+from the front edge), delivered a few cycles after the frame was "taken". Everything in
+the pilot is real: estimator, queues, FSM, commands, fuzzy controllers, coordinator.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+
+from pilot.commands import (
+    ArcTurn,
+    BackDown,
+    Backup,
+    Cardinal,
+    Follow,
+    MoveTo,
+    MoveToCommand,
+    WaitCool,
+)
+from pilot.elevation import ElevationMap, ElevationParams
+from pilot.elevation.ground import SUPPORT_PLANE
+from pilot.estimation import PositionEstimator
+from pilot.fsm import AVOIDING, COOLING, DISARMED, DRIVING, IDLE, RECOVERING, SAFE_STOP
+from pilot.geometry import ROCKY7, RoverGeometry
+from pilot.motion import WheelCoordinator
+from pilot.piloting import CycleOutput, Mode, Pilot, PilotParams
+from pilot.types import (
+    Event,
+    ImuSample,
+    NodeHealth,
+    Pose2D,
+    Samples,
+    Setpoints,
+    SteerSample,
+    WheelSample,
+)
+
+DT_S = 0.02
+GRID = ElevationParams()
+HALF_LENGTH_M = 0.30
+HALF_WIDTH_M = 0.20
+
+
+@dataclass(frozen=True)
+class Rock:
+    x_m: float
+    y_m: float
+    radius_m: float
+
+
+class KinematicRover:
+    """Rocky 7 as a rigid body on flat ground, moved by the commanded wheel speeds."""
+
+    def __init__(self, geometry: RoverGeometry = ROCKY7) -> None:
+        self.g = geometry
+        self.ref_x_m = geometry.pivot_x_m  # body origin starts at (0, 0), heading 0
+        self.ref_y_m = 0.0
+        self.heading_rad = 0.0
+        self.wheel_rad = [0.0] * 6
+        self.wheel_rate = [0.0] * 6
+        self.steer_rad = (0.0, 0.0)
+        self.yaw_rate = 0.0
+        self.jammed_steer: int | None = None
+
+    @property
+    def pose(self) -> Pose2D:
+        ahead = -self.g.pivot_x_m
+        h = self.heading_rad
+        return Pose2D(self.ref_x_m + ahead * math.cos(h), self.ref_y_m + ahead * math.sin(h), h)
+
+    def _rolling_matrix(self) -> np.ndarray:
+        """Wheel angular rate per unit (reference speed, yaw rate)."""
+        rows = []
+        for i in range(6):
+            x, y = self.g.wheel_position_m(i)
+            delta = self.steer_rad[0] if i == 0 else self.steer_rad[1] if i == 3 else 0.0
+            c, s = math.cos(delta), math.sin(delta)
+            rows.append([c, -y * c + (x - self.g.pivot_x_m) * s])
+        return np.array(rows) / self.g.wheel_radius_m
+
+    def apply(self, setpoints: Setpoints, dt_s: float) -> None:
+        wanted_steer = list(setpoints.steer_angle_rad)
+        if self.jammed_steer is not None:  # a jammed drive stays where it was
+            wanted_steer[self.jammed_steer] = self.steer_rad[self.jammed_steer]
+        self.steer_rad = (wanted_steer[0], wanted_steer[1])
+        a = self._rolling_matrix()
+        if setpoints.drive_enabled:
+            wanted = np.array(setpoints.wheel_velocity_rad_s)
+            speed, yaw_rate = np.linalg.lstsq(a, wanted, rcond=None)[0]
+        else:
+            speed, yaw_rate = 0.0, 0.0
+        rates = a @ np.array([speed, yaw_rate])
+        self.wheel_rate = [float(r) for r in rates]
+        self.wheel_rad = [
+            p + r * dt_s for p, r in zip(self.wheel_rad, self.wheel_rate, strict=True)
+        ]
+        h0 = self.heading_rad
+        dh = float(yaw_rate) * dt_s
+        ds = float(speed) * dt_s
+        mid = h0 + 0.5 * dh
+        chord = ds if abs(dh) < 1e-9 else 2.0 * ds / dh * math.sin(0.5 * dh)
+        self.ref_x_m += chord * math.cos(mid)
+        self.ref_y_m += chord * math.sin(mid)
+        self.heading_rad = math.atan2(math.sin(h0 + dh), math.cos(h0 + dh))
+        self.yaw_rate = float(yaw_rate)
+
+    def samples(
+        self,
+        cycle: int,
+        *,
+        pitch_rad: float = 0.0,
+        temperature_c: float | None = None,
+        health: dict[str, NodeHealth] | None = None,
+        invalid_wheels: tuple[int, ...] = (),
+    ) -> Samples:
+        wheels = tuple(
+            WheelSample(
+                self.wheel_rad[i],
+                self.wheel_rate[i],
+                valid=i not in invalid_wheels,
+                temperature_c=temperature_c,
+            )
+            for i in range(6)
+        )
+        steers = (SteerSample(self.steer_rad[0]), SteerSample(self.steer_rad[1]))
+        imu = ImuSample(0.0, 0.0, self.yaw_rate, 0.0, pitch_rad)
+        return Samples(cycle, wheels, steers, imu, node_health=dict(health or {}))
+
+    def clearance_m(self, rock: Rock) -> float:
+        """Distance from the rock's edge to the rover's 60 × 40 cm footprint (< 0: hit)."""
+        p = self.pose
+        c, s = math.cos(p.heading_rad), math.sin(p.heading_rad)
+        dx, dy = rock.x_m - p.x_m, rock.y_m - p.y_m
+        bx, by = c * dx + s * dy, -s * dx + c * dy
+        ox = max(abs(bx) - HALF_LENGTH_M, 0.0)
+        oy = max(abs(by) - HALF_WIDTH_M, 0.0)
+        return math.hypot(ox, oy) - rock.radius_m
+
+
+class RockSensor:
+    """What a perfect stereo elevation map shows of known rocks: points on each rock's
+    disc, every 2 cm, binned into the 3×3 grid; a cell with any point is occupied."""
+
+    def __init__(self, rocks: list[Rock]) -> None:
+        self.rocks = rocks
+
+    def map(self, pose: Pose2D, cycle: int, stamp_s: float) -> ElevationMap:
+        occupied = np.zeros((3, 3), dtype=np.bool_)
+        nearest: float | None = None
+        c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+        cell_x = GRID.grid_length_m / 3
+        cell_y = GRID.grid_width_m / 3
+        for rock in self.rocks:
+            u = np.arange(-rock.radius_m, rock.radius_m + 1e-9, 0.02)
+            gx, gy = np.meshgrid(u, u)
+            inside = gx**2 + gy**2 <= rock.radius_m**2
+            wx, wy = rock.x_m + gx[inside], rock.y_m + gy[inside]
+            dx, dy = wx - pose.x_m, wy - pose.y_m
+            bx, by = c * dx + s * dy, -s * dx + c * dy
+            fx = bx - GRID.grid_near_x_m
+            left = GRID.grid_width_m / 2 - by
+            keep = (fx >= 0) & (fx < GRID.grid_length_m) & (left >= 0) & (left < GRID.grid_width_m)
+            if not keep.any():
+                continue
+            rows = (fx[keep] // cell_x).astype(int)
+            cols = (left[keep] // cell_y).astype(int)
+            occupied[rows, cols] = True
+            closest = float(fx[keep].min())
+            nearest = closest if nearest is None else min(nearest, closest)
+        counts = occupied.astype(np.int64) * 10
+        return ElevationMap(
+            cycle=cycle,
+            stamp_s=stamp_s,
+            height_m=np.zeros((30, 18), dtype=np.float32),
+            high_fine_cells=np.zeros((30, 18), dtype=np.bool_),
+            counts=counts,
+            coverage=np.ones((3, 3)),
+            occupied=occupied,
+            nearest_obstacle_m=nearest,
+            ground=SUPPORT_PLANE,
+            valid_disparity_fraction=1.0,
+        )
+
+
+@dataclass
+class Loop:
+    """The pilot and the kinematic rover, stepping together at 50 Hz."""
+
+    pilot: Pilot
+    rover: KinematicRover = field(default_factory=KinematicRover)
+    rocks: list[Rock] = field(default_factory=list)
+    frame_every: int = 10
+    latency: int = 2
+    cycle: int = 0
+    outputs: list[CycleOutput] = field(default_factory=list)
+    pitch: Callable[[float], float] = lambda _t: 0.0
+    temperature: Callable[[float], float | None] = lambda _t: None
+    health: Callable[[float], dict[str, NodeHealth]] = lambda _t: {}
+    invalid_wheels: Callable[[float], tuple[int, ...]] = lambda _t: ()
+    min_clearance_m: float = math.inf
+    _frames: list[tuple[int, ElevationMap]] = field(default_factory=list)
+
+    @property
+    def now_s(self) -> float:
+        return self.cycle * DT_S
+
+    def step(self) -> CycleOutput:
+        t = self.now_s
+        samples = self.rover.samples(
+            self.cycle,
+            pitch_rad=self.pitch(t),
+            temperature_c=self.temperature(t),
+            health=self.health(t),
+            invalid_wheels=self.invalid_wheels(t),
+        )
+        if self.rocks and self.cycle % self.frame_every == 0:
+            sensor = RockSensor(self.rocks)
+            self._frames.append(
+                (self.cycle + self.latency, sensor.map(self.rover.pose, self.cycle, t))
+            )
+        elevation = None
+        if self._frames and self._frames[0][0] <= self.cycle:
+            elevation = self._frames.pop(0)[1]
+        out = self.pilot.step(t, DT_S, samples, elevation=elevation)
+        self.rover.apply(out.setpoints, DT_S)
+        for rock in self.rocks:
+            self.min_clearance_m = min(self.min_clearance_m, self.rover.clearance_m(rock))
+        self.outputs.append(out)
+        self.cycle += 1
+        return out
+
+    def run_until(self, done: Callable[[CycleOutput], bool], *, max_s: float) -> CycleOutput:
+        end = self.cycle + int(max_s / DT_S)
+        while self.cycle < end:
+            out = self.step()
+            if done(out):
+                return out
+        raise AssertionError(f"condition not met within {max_s} s (state {self.pilot.state})")
+
+    def run_for(self, seconds: float) -> None:
+        for _ in range(int(seconds / DT_S)):
+            self.step()
+
+    def events(self, kind: str) -> list[Event]:
+        return [e for out in self.outputs for e in out.events if e.kind == kind]
+
+
+def make_pilot(**params: object) -> Pilot:
+    return Pilot(
+        estimator=PositionEstimator(ROCKY7),
+        coordinator=WheelCoordinator(ROCKY7),
+        params=PilotParams(**params),  # type: ignore[arg-type]  # keyword overrides per test
+    )
+
+
+def started(mission: list[MoveTo | Follow], **params: object) -> Loop:
+    pilot = make_pilot(**params)
+    assert pilot.load_mission(mission).accepted
+    assert pilot.set_mode(Mode.AUTO).accepted
+    assert pilot.arm().accepted
+    return Loop(pilot)
+
+
+def reference_xy(pose: Pose2D) -> tuple[float, float]:
+    c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+    return pose.x_m + ROCKY7.pivot_x_m * c, pose.y_m + ROCKY7.pivot_x_m * s
+
+
+def mission_complete(out: CycleOutput) -> bool:
+    return any(e.kind == "mission_complete" for e in out.events)
+
+
+# --- nominal missions --------------------------------------------------------------------
+
+
+def test_a_move_to_mission_is_driven_to_its_goals() -> None:
+    loop = started([MoveTo(1.0, 1.0), MoveTo(2.0, 0.0)], cruise_speed_m_s=0.2)
+    first = loop.step()
+    assert loop.pilot.state == DRIVING
+    assert first.telemetry.mission_index == 0
+    assert [e.kind for e in first.events][:3] == ["operator", "operator", "operator"]
+    loop.run_until(mission_complete, max_s=120)
+    done = loop.events("command_done")
+    assert [e.data["seq"] for e in done] == [0, 1]
+    assert all(e.data["how"] == "done" for e in done)
+    rx, ry = reference_xy(loop.rover.pose)
+    assert math.hypot(rx - 2.0, ry - 0.0) <= 0.12  # tolerance 0.10 + one cycle of travel
+    out = loop.step()
+    assert loop.pilot.state == IDLE
+    assert out.setpoints.drive_enabled
+    est = out.telemetry.pose
+    truth = loop.rover.pose
+    assert math.hypot(est.x_m - truth.x_m, est.y_m - truth.y_m) < 0.02
+
+
+def test_the_trajectory_turns_hard_toward_the_goal_first() -> None:
+    """Fig. 11: from (0, 0) heading 0 to (1, 1): strong turn first, then straight."""
+    loop = started([MoveTo(1.0, 1.0)], cruise_speed_m_s=0.1)
+    loop.run_until(mission_complete, max_s=60)
+    curvatures = [abs(o.telemetry.motion.curvature_1_m) for o in loop.outputs]
+    n = len(curvatures)
+    assert max(curvatures[: n // 4]) > 1.5
+    assert max(curvatures[n // 2 :]) < 0.3
+
+
+def test_disarmed_or_held_outputs() -> None:
+    pilot = make_pilot()
+    loop = Loop(pilot)
+    out = loop.step()
+    assert pilot.state == DISARMED
+    assert out.setpoints == Setpoints.stop()
+    assert pilot.arm().accepted
+    out = loop.step()
+    assert pilot.state == IDLE
+    assert out.setpoints.drive_enabled
+    assert set(out.setpoints.wheel_velocity_rad_s) == {0.0}
+
+
+# --- obstacle avoidance ------------------------------------------------------------------
+
+
+def test_an_obstacle_ahead_triggers_the_two_turn_manoeuvre_and_the_goal_is_reached() -> None:
+    loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.rocks = [Rock(2.6, 0.0, 0.15)]
+    out = loop.run_until(lambda o: loop.pilot.state == AVOIDING, max_s=30)
+    (planned,) = [e for e in out.events if e.kind == "avoidance_planned"]
+    assert planned.data["rule"] == 2
+    assert planned.data["cell"] == "CR"  # the rock is in front: the first free cell
+    queue = list(loop.pilot.mission_queue)
+    assert [type(c) for c in queue] == [ArcTurn, ArcTurn, MoveToCommand]
+    assert queue[0].curvature_1_m < 0 < queue[1].curvature_1_m  # type: ignore[attr-defined]
+    assert out.telemetry.command == "MOVE_TO (5.00, 0.00) m"
+    assert out.telemetry.activity is not None
+    assert out.telemetry.activity.startswith("TURN right")
+    loop.run_until(mission_complete, max_s=120)
+    assert loop.min_clearance_m > 0.05, "the rover touched the rock"
+    assert min(o.telemetry.pose.y_m for o in loop.outputs) < -0.3  # went round on the right
+    assert len(loop.events("avoidance_planned")) >= 1
+
+
+def test_an_obstacle_seen_again_repeats_the_procedure() -> None:
+    loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.rocks = [Rock(2.6, 0.0, 0.15), Rock(2.6, -0.75, 0.15)]
+    loop.run_until(mission_complete, max_s=150)
+    assert len(loop.events("avoidance_planned")) >= 2
+    assert loop.min_clearance_m > 0.0
+
+
+def test_a_very_close_obstacle_backs_up_first() -> None:
+    loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.run_for(2.0)
+    x0 = loop.rover.pose.x_m
+    loop.rocks = [Rock(x0 + 0.30 + 0.15 + 0.12, 0.05, 0.12)]  # 15 cm from the front edge
+    out = loop.run_until(lambda o: loop.pilot.state == AVOIDING, max_s=5)
+    (planned,) = [e for e in out.events if e.kind == "avoidance_planned"]
+    assert (planned.data["rule"], planned.data["action"]) == (1, "backup")
+    assert [type(c) for c in loop.pilot.mission_queue] == [Backup, MoveToCommand]
+    loop.run_until(lambda o: any(e.kind == "command_done" for e in o.events), max_s=20)
+    backed = x0 - min(o.telemetry.pose.x_m for o in loop.outputs[-400:])
+    assert backed > 0.0
+    loop.run_until(mission_complete, max_s=150)
+    rules = [e.data["rule"] for e in loop.events("avoidance_planned")]
+    assert rules[0] == 1
+    assert 2 in rules  # then the free cell, as in Fig. 13
+    assert loop.min_clearance_m > 0.0
+
+
+# --- monitors and recoveries ---------------------------------------------------------------
+
+
+def test_large_tilt_backs_down_then_a_second_one_holds_the_mission() -> None:
+    loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.pitch = lambda t: math.radians(-30.0) if 2.0 <= t < 2.5 or 10.0 <= t < 10.5 else 0.0
+    out = loop.run_until(lambda o: loop.pilot.state == RECOVERING, max_s=5)
+    assert "large_tilt" in [e.kind for e in out.events]
+    assert [type(c) for c in loop.pilot.mission_queue] == [BackDown, MoveToCommand]
+    x_before = out.telemetry.pose.x_m
+    loop.run_until(lambda o: loop.pilot.state == DRIVING, max_s=10)
+    assert loop.outputs[-1].telemetry.pose.x_m == pytest.approx(x_before - 0.5, abs=0.05)
+    out = loop.run_until(lambda o: loop.pilot.state == IDLE, max_s=15)
+    assert loop.pilot.mode is Mode.HOLD
+    assert [e.kind for e in out.events if e.kind == "recovery_hold"] == ["recovery_hold"]
+    assert [type(c) for c in loop.pilot.mission_queue] == [MoveToCommand]  # kept
+
+
+def test_overtemperature_pauses_until_cooled_then_resumes() -> None:
+    loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.temperature = lambda t: 75.0 if 2.0 <= t < 6.0 else 50.0
+    out = loop.run_until(lambda o: loop.pilot.state == COOLING, max_s=5)
+    assert "motor_overtemp" in [e.kind for e in out.events]
+    assert [type(c) for c in loop.pilot.mission_queue] == [WaitCool, MoveToCommand]
+    loop.run_for(2.0)
+    out = loop.outputs[-1]
+    assert out.setpoints.drive_enabled  # paused, holding
+    assert set(out.setpoints.wheel_velocity_rad_s) == {0.0}
+    out = loop.run_until(lambda o: loop.pilot.state == DRIVING, max_s=10)
+    assert loop.now_s >= 6.0
+    assert "motor_cooled" in [e.kind for o in loop.outputs[-3:] for e in o.events]
+    loop.run_until(mission_complete, max_s=60)
+
+
+def test_a_silent_node_stops_safely_until_re_armed() -> None:
+    loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.health = lambda t: {"wheel_RM": NodeHealth.SILENT if t >= 2.0 else NodeHealth.OK}
+    out = loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=5)
+    assert {"node_silent", "safe_stop"} <= {e.kind for e in out.events}
+    assert out.setpoints == Setpoints.stop()
+    loop.run_for(1.0)
+    assert all(o.setpoints == Setpoints.stop() for o in loop.outputs[-50:])
+    assert not loop.pilot.arm().accepted  # not from SAFE_STOP
+    assert loop.pilot.disarm().accepted
+    reply = loop.pilot.arm()
+    assert not reply.accepted
+    assert "wheel_RM" in reply.reason
+    loop.health = lambda t: {"wheel_RM": NodeHealth.OK}
+    loop.step()
+    assert loop.pilot.arm().accepted
+    loop.run_until(mission_complete, max_s=60)  # the mission was kept
+
+
+def test_a_jammed_steering_stops_safely() -> None:
+    loop = started([MoveTo(1.0, 1.0)], cruise_speed_m_s=0.2)
+    loop.rover.jammed_steer = 0  # LF stuck straight; the turn toward (1, 1) needs it
+    out = loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=5)
+    (jam,) = [e for e in out.events if e.kind == "steering_jam"]
+    assert jam.data["steer"] == "LF"
+    assert out.setpoints == Setpoints.stop()
+
+
+def test_diagnosis_takes_the_most_urgent_event_of_a_cycle_first() -> None:
+    """Tilt (CRITICAL) and over-temperature (WARNING) in the same cycle: the back-down is
+    planned first, then the pause goes in front of it. The other order would have ignored
+    the tilt (nothing reacts to a tilt while COOLING)."""
+    loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.pitch = lambda t: math.radians(-30.0) if t >= 2.0 else 0.0
+    loop.temperature = lambda t: 80.0 if t >= 2.0 else 40.0
+    out = loop.run_until(lambda o: loop.pilot.state == COOLING, max_s=5)
+    assert {"large_tilt", "motor_overtemp"} <= {e.kind for e in out.events}
+    assert [type(c) for c in loop.pilot.mission_queue] == [WaitCool, BackDown, MoveToCommand]
+    changes = [
+        (e.data["source"], e.data["target"]) for e in out.events if e.kind == "state_changed"
+    ]
+    assert changes == [(DRIVING, RECOVERING), (RECOVERING, COOLING)]
+
+
+def test_motors_hot_while_held_cool_down_before_driving_again() -> None:
+    loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.run_for(1.0)
+    assert loop.pilot.set_mode(Mode.HOLD).accepted
+    loop.temperature = lambda t: 80.0 if t < 4.0 else 40.0
+    loop.run_for(1.0)
+    assert loop.pilot.state == IDLE  # a held rover just reports the overheating
+    assert loop.events("motor_overtemp")
+    assert loop.pilot.set_mode(Mode.AUTO).accepted
+    loop.step()
+    assert loop.pilot.state == COOLING
+    assert [type(c) for c in loop.pilot.mission_queue] == [WaitCool, MoveToCommand]
+    loop.run_until(mission_complete, max_s=60)
+    assert loop.now_s > 4.0
+
+
+def test_too_few_encoders_stop_safely() -> None:
+    loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.invalid_wheels = lambda t: (0, 1, 2, 3) if t >= 1.0 else ()
+    out = loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=3)
+    assert "estimator.odometry_degraded" in [e.kind for e in out.events]
+
+
+def test_passed_goal_completes_the_command() -> None:
+    """A goal inside the rover's turning circle: it cannot be reached, only passed."""
+    loop = started([MoveTo(0.1, 0.3, tolerance_m=0.05)], cruise_speed_m_s=0.2)
+    loop.run_until(mission_complete, max_s=30)
+    (done,) = loop.events("command_done")
+    assert done.data["how"] == "passed"
+    (passed,) = loop.events("passed_goal")
+    assert float(passed.data["distance_m"]) <= 0.30
+
+
+def test_with_the_final_condition_off_the_rover_comes_back_to_the_goal() -> None:
+    """Fig. 11's experiment: the detector off, the rover overpasses the goal and the
+    fuzzy controller brings it back, again and again."""
+    loop = started([MoveTo(1.0, 1.0)], cruise_speed_m_s=0.2, final_condition_enabled=False)
+    loop.run_for(60.0)
+    assert not loop.events("command_done")
+    assert not loop.events("passed_goal")
+    distances = [
+        math.hypot(x - 1.0, y - 1.0)
+        for x, y in (reference_xy(o.telemetry.pose) for o in loop.outputs)
+    ]
+    visits = 0
+    away = True
+    for d in distances:
+        if away and d < 0.10:
+            visits, away = visits + 1, False
+        elif d > 0.30:
+            away = True
+    assert visits >= 2, "the rover did not come back to the overpassed goal"
+
+
+def test_a_failed_command_holds_the_mission() -> None:
+    loop = started([MoveTo(9.0, 0.0, timeout_s=1.0), MoveTo(0.0, 1.0)], cruise_speed_m_s=0.2)
+    out = loop.run_until(lambda o: any(e.kind == "command_failed" for e in o.events), max_s=3)
+    assert loop.pilot.state == IDLE
+    assert loop.pilot.mode is Mode.HOLD
+    assert "recovery_hold" in [e.kind for e in out.events]
+    assert [c.seq for c in loop.pilot.mission_queue] == [1]
+    assert loop.pilot.set_mode(Mode.AUTO).accepted
+    loop.run_until(mission_complete, max_s=60)
+
+
+def test_event_lifo_overflow_is_reported_and_the_most_urgent_kept() -> None:
+    loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2, event_capacity=1)
+    loop.pitch = lambda t: math.radians(-30.0) if t >= 1.0 else 0.0
+    loop.health = lambda t: {"imu": NodeHealth.FAULT if t >= 1.0 else NodeHealth.OK}
+    out = loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=3)
+    (overflow,) = [e for e in out.events if e.kind == "queue_overflow"]
+    assert overflow.data["queue"] == "events"
+    assert out.telemetry.queues["events"].overflows == 1
+
+
+def test_a_recovery_that_does_not_fit_stops_safely() -> None:
+    """With no room kept for recoveries the manoeuvre cannot be inserted: the pilot stops
+    rather than drive on into the obstacle."""
+    loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2, mission_capacity=1, recovery_reserve=1)
+    loop.rocks = [Rock(2.6, 0.0, 0.15)]
+    out = loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=30)
+    (overflow,) = [e for e in out.events if e.kind == "queue_overflow"]
+    assert overflow.data["queue"] == "commands"
+    assert [type(c) for c in loop.pilot.mission_queue] == [MoveToCommand]  # nothing half-inserted
+    assert out.setpoints == Setpoints.stop()
+
+
+# --- operator inputs -----------------------------------------------------------------------
+
+
+def test_guided_targets_are_driven_to_and_replace_each_other() -> None:
+    pilot = make_pilot(cruise_speed_m_s=0.2)
+    loop = Loop(pilot)
+    assert pilot.load_mission([Follow.toward(Cardinal.N, 10.0)]).accepted
+    assert pilot.arm().accepted
+    assert pilot.set_mode(Mode.GUIDED).accepted
+    assert pilot.set_guided_target(1.0, -1.0).accepted
+    loop.run_for(2.0)
+    assert pilot.state == DRIVING
+    assert pilot.set_guided_target(0.0, 1.0).accepted  # modified in place
+    assert len(pilot.guided_queue) == 1
+    loop.run_until(lambda o: pilot.state == IDLE, max_s=60)
+    rx, ry = reference_xy(loop.rover.pose)
+    assert math.hypot(rx, ry - 1.0) < 0.15
+    assert [type(c).__name__ for c in pilot.mission_queue] == ["FollowCommand"]  # untouched
+
+
+def test_mission_inputs_are_checked() -> None:
+    pilot = make_pilot(mission_capacity=2)
+    reply = pilot.load_mission([MoveTo(1.0, 0.0)] * 3)
+    assert not reply.accepted
+    assert "capacity" in reply.reason
+    assert not list(pilot.mission)
+    assert pilot.load_mission([MoveTo(1.0, 0.0), MoveTo(2.0, 0.0)]).accepted
+    assert [spec.seq for spec in pilot.mission[:2]] == [0, 1]
+    assert not pilot.set_current(5).accepted
+    assert pilot.set_current(1).accepted
+    assert [c.seq for c in pilot.mission_queue] == [1]
+    assert not pilot.set_speed(0.0).accepted
+    assert not pilot.set_speed(math.inf).accepted
+    assert pilot.set_speed(0.3).accepted
+    assert not pilot.set_guided_target(math.nan, 0.0).accepted
+    assert pilot.clear_mission().accepted
+    assert len(pilot.mission_queue) == 0
+    with pytest.raises(ValueError, match="dt_s"):
+        pilot.step(0.0, 0.0, KinematicRover().samples(0))
+
+
+def test_set_speed_changes_the_driving_speed() -> None:
+    loop = started([Follow.toward(Cardinal.N, 20.0)], cruise_speed_m_s=0.1)
+    loop.run_for(3.0)
+    assert loop.outputs[-1].telemetry.motion.speed_m_s == pytest.approx(0.1)
+    assert loop.pilot.set_speed(0.25).accepted
+    loop.run_for(3.0)
+    assert loop.outputs[-1].telemetry.motion.speed_m_s == pytest.approx(0.25)
+    assert loop.outputs[-1].telemetry.cruise_speed_m_s == 0.25
