@@ -404,6 +404,11 @@ class Terrain:
         return self._rock_index.get(body)
 
     @property
+    def drawn_tiles(self) -> frozenset[tuple[int, int]]:
+        """Grid indices (along x, along y) of the ground tiles that exist now."""
+        return frozenset(self._tiles)
+
+    @property
     def tile_bodies(self) -> frozenset[int]:
         """Body ids of the drawn ground tiles that exist now (segmentation: terrain)."""
         return frozenset(self._tiles.values())
