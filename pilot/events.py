@@ -46,6 +46,11 @@ OBSTACLE_DETECTED = EventSpec(
     "a new elevation map has at least one occupied cell",
     non_nominal=True,
 )
+STEREO_SKIPPED = EventSpec(
+    "stereo_skipped",
+    Severity.WARNING,
+    "the elevation mapper refused a stereo frame (the reason is in the message)",
+)
 AVOIDANCE_PLANNED = EventSpec(
     "avoidance_planned",
     Severity.NOTICE,

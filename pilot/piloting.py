@@ -256,6 +256,7 @@ class Pilot:
     """
 
     EMITS: ClassVar[tuple[EventSpec, ...]] = (
+        events.STEREO_SKIPPED,
         events.OBSTACLE_DETECTED,
         events.AVOIDANCE_PLANNED,
         events.COMMAND_STARTED,
@@ -562,7 +563,9 @@ class Pilot:
                 elevation = self._mapper.process(stereo)
             except ValueError as exc:
                 self._cycle_events.append(
-                    events.OPERATOR.make(now_s, f"stereo frame {stereo.cycle} skipped: {exc}")
+                    events.STEREO_SKIPPED.make(
+                        now_s, f"stereo frame {stereo.cycle} skipped: {exc}", frame=stereo.cycle
+                    )
                 )
         if elevation is not None:
             self.nominal_queue.add(_MapUpdate(elevation))

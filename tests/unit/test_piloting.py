@@ -12,6 +12,7 @@ the pilot is real: estimator, queues, FSM, commands, fuzzy controllers, coordina
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,13 +30,14 @@ from pilot.commands import (
     MoveToCommand,
     WaitCool,
 )
-from pilot.elevation import ElevationMap, ElevationParams
+from pilot.elevation import ElevationMap, ElevationMapper, ElevationParams
 from pilot.elevation.ground import SUPPORT_PLANE
 from pilot.estimation import PositionEstimator
 from pilot.fsm import AVOIDING, COOLING, DISARMED, DRIVING, IDLE, RECOVERING, SAFE_STOP
 from pilot.geometry import ROCKY7, RoverGeometry
 from pilot.motion import WheelCoordinator
 from pilot.piloting import CycleOutput, Mode, Pilot, PilotParams
+from pilot.stereo_frame import StereoFrame
 from pilot.types import (
     Event,
     ImuSample,
@@ -46,6 +48,7 @@ from pilot.types import (
     SteerSample,
     WheelSample,
 )
+from tests.unit import synthetic_stereo
 
 DT_S = 0.02
 GRID = ElevationParams()
@@ -216,7 +219,7 @@ class Loop:
     def now_s(self) -> float:
         return self.cycle * DT_S
 
-    def step(self) -> CycleOutput:
+    def step(self, *, stereo: StereoFrame | None = None) -> CycleOutput:
         t = self.now_s
         samples = self.rover.samples(
             self.cycle,
@@ -233,7 +236,10 @@ class Loop:
         elevation = None
         if self._frames and self._frames[0][0] <= self.cycle:
             elevation = self._frames.pop(0)[1]
-        out = self.pilot.step(t, DT_S, samples, elevation=elevation)
+        if stereo is not None:
+            out = self.pilot.step(t, DT_S, samples, stereo=stereo)
+        else:
+            out = self.pilot.step(t, DT_S, samples, elevation=elevation)
         self.rover.apply(out.setpoints, DT_S)
         for rock in self.rocks:
             self.min_clearance_m = min(self.min_clearance_m, self.rover.clearance_m(rock))
@@ -257,16 +263,19 @@ class Loop:
         return [e for out in self.outputs for e in out.events if e.kind == kind]
 
 
-def make_pilot(**params: object) -> Pilot:
+def make_pilot(mapper: ElevationMapper | None = None, **params: object) -> Pilot:
     return Pilot(
         estimator=PositionEstimator(ROCKY7),
         coordinator=WheelCoordinator(ROCKY7),
+        mapper=mapper,
         params=PilotParams(**params),  # type: ignore[arg-type]  # keyword overrides per test
     )
 
 
-def started(mission: list[MoveTo | Follow], **params: object) -> Loop:
-    pilot = make_pilot(**params)
+def started(
+    mission: list[MoveTo | Follow], mapper: ElevationMapper | None = None, **params: object
+) -> Loop:
+    pilot = make_pilot(mapper, **params)
     assert pilot.load_mission(mission).accepted
     assert pilot.set_mode(Mode.AUTO).accepted
     assert pilot.arm().accepted
@@ -375,6 +384,28 @@ def test_a_very_close_obstacle_backs_up_first() -> None:
     assert rules[0] == 1
     assert 2 in rules  # then the free cell, as in Fig. 13
     assert loop.min_clearance_m > 0.0
+
+
+def test_a_stereo_frame_goes_through_the_real_mapper_into_the_manoeuvre() -> None:
+    """The lockstep path: a rendered pair (rock in MF) given to ``step``; a bad frame is
+    skipped with an event and the rover keeps driving."""
+    loop = started([MoveTo(5.0, 0.0)], ElevationMapper(), cruise_speed_m_s=0.1)
+    loop.run_for(0.5)
+    rock = synthetic_stereo.Rock(1.05, 0.0, 0.10, 0.15)
+    good = synthetic_stereo.render_pair(
+        synthetic_stereo.Scene(rocks=(rock,)), seed=7, cycle=loop.cycle
+    )
+    bad = dataclasses.replace(good, baseline_m=0.0)
+    out = loop.step(stereo=bad)
+    (skipped,) = [e for e in out.events if e.kind == "stereo_skipped"]
+    assert "baseline_m" in skipped.message
+    assert loop.pilot.state == DRIVING
+    out = loop.step(stereo=dataclasses.replace(good, cycle=loop.cycle))
+    assert out.telemetry.occupancy is not None
+    assert [c for c, busy in out.telemetry.occupancy.items() if busy] == ["MF"]
+    (planned,) = [e for e in out.events if e.kind == "avoidance_planned"]
+    assert (planned.data["rule"], planned.data["cell"]) == (2, "CR")
+    assert loop.pilot.state == AVOIDING
 
 
 # --- monitors and recoveries ---------------------------------------------------------------
