@@ -72,9 +72,12 @@ class ChassisParams:
     rocker_pivot_y_m: float = 0.14
     """assumed: just inside the wheels (inner face at y 0.155), outside the body box."""
     rocker_pivot_z_m: float = 0.14
-    """assumed: 9.5 cm above the axles."""
+    """assumed: 7.5 cm above the axles. The push of the rear wheels on a front wheel held
+    by a step acts below this pivot and presses that wheel down; 16 cm made a step of a
+    wheel radius unclimbable (measured)."""
     bogie_pivot_z_m: float = 0.12
-    """assumed: 5.5 cm above the axles."""
+    """assumed: 5.5 cm above the axles. Under full traction the bogie lifts its middle
+    wheel (load moves to the rear one), as real rocker-bogies do."""
     body_com_z_m: float = 0.20
     """assumed: batteries and electronics low in the body box."""
     rocker_limit_rad: float = 0.6
@@ -96,10 +99,11 @@ class ContactParams:
     """Wheel–ground contact. pybullet multiplies the two bodies' friction coefficients."""
 
     wheel_lateral_friction: float = 0.9
-    """assumed: grousered wheels on packed Mars-Yard soil, μ ≈ 0.8–1.0 (combined with a
-    ground of 1.0); low enough that skid-steering middle/rear wheels slip in turns."""
+    """assumed: grousered wheels on packed Mars-Yard soil, μ ≈ 0.8–1.0. The wheel–ground
+    μ actually used is the scenario's terrain (or patch) ``friction`` (default 0.9),
+    set on each wheel every step; this is the value before the first step."""
     ground_lateral_friction: float = 1.0
-    """assumed: the ground's own coefficient; a scenario scales it per terrain."""
+    """the ground body's own coefficient: 1, so the wheel's coefficient is the μ."""
     rock_lateral_friction: float = 1.0
     """assumed: grousers on a rock edge grip about as well as on soil (combined 0.9).
     Enough for the rocker-bogie to climb a step of a wheel radius (tested) and, pushed
@@ -319,13 +323,16 @@ class TerrainRenderParams:
     """How the terrain is drawn for the cameras (not how it collides)."""
 
     tile_m: float = 2.0
-    """assumed: visual tiles of 2 × 2 m; only those near the cameras are drawn (others
-    get alpha 0, which TinyRenderer skips), so cost does not grow with the map."""
+    """assumed: the ground is drawn as textured mesh tiles of 2 × 2 m that exist only
+    near the cameras (created on demand, removed when far: every body in the world costs
+    each physics step), so neither rendering nor physics grows with the map."""
     texture_px: int = 512
     """assumed: 512² texels over a 2 m tile (4 mm, finer than a pixel's 5–8 mm footprint
     at 1 m) so stereo matching finds texture everywhere."""
     visible_radius_m: float = 3.0
-    """assumed: tiles whose centre is within this of the view's centre are drawn."""
+    """assumed: ground within this of the view's centre (1 m ahead of the cameras) is
+    drawn; rocks farther away get alpha 0, which TinyRenderer skips at no cost. The
+    cameras see ground to ~1.6 m ahead (more up a slope); beyond the radius is sky."""
 
 
 @dataclass(frozen=True, slots=True)
