@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
-import stat
 import tomllib
 import types
 import typing
@@ -22,6 +21,9 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from gateway.mavlink.signing import SigningError, load_key
+from gateway.mavlink.streams import STREAM_IDS
 
 
 class ConfigError(Exception):
@@ -74,16 +76,39 @@ class CycleSection:
     )
     rate_hz: float = _key(50.0, "SYNC rate", min_value=10.0, max_value=100.0)
     answer_timeout_s: float = _key(
-        0.008, "how long to wait for the answers to a SYNC", min_value=0.0005, max_value=0.1
+        0.008,
+        "how long to wait for the answers to a SYNC (lockstep: give the plant time)",
+        min_value=0.0005,
+        max_value=10.0,
     )
     silent_cycles: int = _key(
         3, "a node that misses this many SYNCs in a row is silent", min_value=1, max_value=50
     )
-    perception_latency_cycles: int = _key(
+
+
+@dataclass(frozen=True)
+class PerceptionSection:
+    latency_cycles: int = _key(
         2,
         "lockstep: a stereo frame taken at SYNC k is applied at cycle k + this",
         min_value=0,
         max_value=500,
+    )
+    stereo_period_s: float = _key(
+        0.0,
+        "lockstep: the plant's stereo period, so the pilot waits for each frame (0: none)",
+        min_value=0.0,
+        max_value=600.0,
+    )
+    frame_timeout_s: float = _key(
+        10.0, "lockstep: longest wait for an expected stereo frame", min_value=0.1, max_value=600.0
+    )
+
+
+@dataclass(frozen=True)
+class PilotSection:
+    cruise_speed_m_s: float = _key(
+        0.1, "cruise speed at start (the paper: 0.1 m/s)", min_value=0.01, max_value=0.5
     )
 
 
@@ -106,6 +131,10 @@ class MavlinkSection:
         "required", "signing policy", choices=("off", "unsigned-telemetry", "required")
     )
     key_file: str = _key("/etc/morca/mavlink.key", "signing key file (mode 0600 or stricter)")
+    stream_rates_hz: Mapping[str, Any] = _key(
+        types.MappingProxyType({}),
+        "rates of the streamed messages by name, e.g. { ATTITUDE = 10.0 }; others default",
+    )
 
 
 @dataclass(frozen=True)
@@ -120,6 +149,8 @@ class ServiceConfig:
     rover: RoverSection = field(default_factory=RoverSection)
     can: CanSection = field(default_factory=CanSection)
     cycle: CycleSection = field(default_factory=CycleSection)
+    perception: PerceptionSection = field(default_factory=PerceptionSection)
+    pilot: PilotSection = field(default_factory=PilotSection)
     zenoh: ZenohSection = field(default_factory=ZenohSection)
     mavlink: MavlinkSection = field(default_factory=MavlinkSection)
     state: StateSection = field(default_factory=StateSection)
@@ -222,17 +253,32 @@ def _apply_override(data: dict[str, Any], override: str, problems: list[str]) ->
 def _check_files(config: ServiceConfig, problems: list[str]) -> None:
     if config.can.dbc and not Path(config.can.dbc).is_file():
         problems.append(f"can.dbc: cannot read DBC file {config.can.dbc!r}")
+    for name, rate in config.mavlink.stream_rates_hz.items():
+        if name not in STREAM_IDS:
+            problems.append(
+                f"mavlink.stream_rates_hz.{name}: unknown stream; streams are "
+                f"{', '.join(sorted(STREAM_IDS))}"
+            )
+        elif isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 <= rate <= 50:
+            problems.append(
+                f"mavlink.stream_rates_hz.{name}: expected a rate 0..50 Hz, got {rate!r}"
+            )
     if config.mavlink.signing != "off":
         key = Path(config.mavlink.key_file)
-        if not key.is_file():
+        if not key.exists():
             problems.append(
                 f"mavlink.key_file: signing is {config.mavlink.signing!r} but the key file "
                 f"{str(key)!r} does not exist"
             )
-        elif key.stat().st_mode & (stat.S_IRWXG | stat.S_IRWXO):
+        else:
+            try:
+                load_key(key)
+            except SigningError as exc:
+                problems.append(f"mavlink.key_file: {exc}")
+        if not Path(config.state.dir).is_dir():
             problems.append(
-                f"mavlink.key_file: {str(key)!r} has mode {stat.S_IMODE(key.stat().st_mode):04o};"
-                " it must not be readable by group or others (chmod 600)"
+                f"state.dir: {config.state.dir!r} is not a directory (the signing timestamp "
+                "is kept there)"
             )
 
 

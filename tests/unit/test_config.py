@@ -75,12 +75,39 @@ def test_missing_dbc_and_key_files(tmp_path: Path) -> None:
 
 def test_key_file_readable_by_others_is_refused(tmp_path: Path) -> None:
     key = tmp_path / "key"
-    key.write_bytes(b"k" * 32)
+    key.write_text("ab" * 32 + "\n")
     key.chmod(0o644)
-    found = problems_of(tmp_path, f"[mavlink]\nkey_file = '{key}'\n")
+    text = f"[mavlink]\nkey_file = '{key}'\n[state]\ndir = '{tmp_path}'\n"
+    found = problems_of(tmp_path, text)
     assert any("mode 0644" in p and "chmod 600" in p for p in found)
     key.chmod(0o600)
     assert load_config(tmp_path / "pilot.toml").mavlink.key_file == str(key)
+
+
+def test_a_key_that_is_not_64_hex_characters_is_refused(tmp_path: Path) -> None:
+    key = tmp_path / "key"
+    key.write_bytes(b"k" * 32)
+    key.chmod(0o600)
+    found = problems_of(tmp_path, f"[mavlink]\nkey_file = '{key}'\n[state]\ndir = '{tmp_path}'\n")
+    assert any(p.startswith("mavlink.key_file:") and "64 hexadecimal" in p for p in found)
+
+
+def test_unknown_streams_and_missing_state_dir(tmp_path: Path) -> None:
+    found = problems_of(
+        tmp_path,
+        "[mavlink]\nsigning = 'off'\nstream_rates_hz = { ATTITUDE = 5.0, ATTITUD = 1.0 }\n",
+    )
+    assert found == [
+        "mavlink.stream_rates_hz.ATTITUD: unknown stream; streams are ATTITUDE, HEARTBEAT, "
+        "LOCAL_POSITION_NED, MISSION_CURRENT, NAV_CONTROLLER_OUTPUT, SYS_STATUS"
+    ]
+    key = tmp_path / "key"
+    key.write_text("ab" * 32)
+    key.chmod(0o600)
+    found = problems_of(
+        tmp_path, f"[mavlink]\nkey_file = '{key}'\n[state]\ndir = '{tmp_path}/no'\n"
+    )
+    assert any(p.startswith("state.dir:") for p in found)
 
 
 def test_bad_override_syntax(tmp_path: Path) -> None:

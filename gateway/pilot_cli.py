@@ -1,0 +1,71 @@
+"""``morca pilot``: the rover service (run under systemd as ``morca-pilot.service``).
+
+``--check-config FILE`` validates and exits (0 valid, 2 invalid: one line per problem,
+naming the key). SIGTERM and SIGINT stop the cycle; the service then commands zero,
+disables the drives and sends NMT STOP before it exits.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from pathlib import Path
+from types import FrameType
+
+from gateway.config import ConfigError, ServiceConfig, load_config
+from gateway.runtime import PilotService
+
+
+def _load(args: argparse.Namespace) -> ServiceConfig | None:
+    path = args.check_config or args.config
+    try:
+        return load_config(path, overrides=args.set)
+    except ConfigError as exc:
+        for problem in exc.problems:
+            print(f"morca pilot: {problem}", file=sys.stderr)
+        return None
+
+
+def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
+    """Run the rover pilot: CAN, Zenoh and MAVLink links around the MORCA piloting layer."""
+    parser.add_argument("--config", type=Path, metavar="FILE", help="TOML configuration file")
+    parser.add_argument(
+        "--check-config", type=Path, metavar="FILE", help="validate FILE (with any --set) and exit"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a configuration key, e.g. --set can.channel=vcan0",
+    )
+    parser.add_argument("--max-cycles", type=int, help="stop after this many cycles (tests)")
+
+    def run(args: argparse.Namespace) -> int:
+        config = _load(args)
+        if config is None:
+            return 2
+        if args.check_config is not None:
+            print(f"morca pilot: {args.check_config}: configuration is valid")
+            return 0
+        logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+        stop = threading.Event()
+
+        def on_signal(signum: int, _frame: FrameType | None) -> None:
+            stop.set()
+
+        signal.signal(signal.SIGTERM, on_signal)
+        signal.signal(signal.SIGINT, on_signal)
+        try:
+            service = PilotService(config)
+        except (OSError, ValueError) as exc:
+            print(f"morca pilot: cannot start: {exc}", file=sys.stderr)
+            return 1
+        service.run(stop, max_cycles=args.max_cycles)
+        return 0
+
+    return run

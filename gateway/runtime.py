@@ -1,0 +1,406 @@
+"""The service runtime of ``morca pilot``: the one composition root (DESIGN §1–§3).
+
+It wires the pilot (pure logic), the drivers (CAN) and the links (MAVLink, Zenoh), and
+runs the cycle of DESIGN §3 on one thread::
+
+    tick      = clock.next_tick()                     # wall: paced; lockstep: at once
+    k         = rover.send_sync()                     # SYNC(k)
+    samples   = rover.collect(k, timeout_s=...)       # the answers to SYNC k
+    elevation = perception.for_cycle(k)               # maps finished off-cycle (wall) or
+                                                      # the frame of SYNC k - L (lockstep)
+    out       = pilot.step(now_s, dt_s, samples, elevation=...)
+    rover.send_setpoints(out.setpoints)               # 6 WHEEL_CMD + 2 STEER_CMD
+    events → zenoh ``events`` + MAVLink STATUSTEXT; telemetry at its rate; MAVLink poll;
+    systemd watchdog
+
+Drives are energised (drivers ACTIVE, NMT ENABLE_DRIVES) only while the pilot's setpoints
+say so, and de-energised as soon as they do not. ``stop()`` leaves the bus safe: idle
+(zero) commands, NMT DISABLE_DRIVES, then NMT STOP as the last frames.
+"""
+
+from __future__ import annotations
+
+import logging
+import queue
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import can
+
+from drivers.bus_config import BusConfig, open_bus
+from drivers.codec import Codec
+from drivers.lifecycle import LifecycleState
+from drivers.rover_bus import RoverBus
+from drivers.rover_config import RoverBusConfig
+from gateway import stereo_wire
+from gateway.config import ServiceConfig
+from gateway.cycle_clock import LockstepClock, Tick, WallClock
+from gateway.mavlink.signing import SigningPolicy
+from gateway.mavlink.vehicle import LinkSettings, MavlinkVehicle
+from gateway.pilot_vehicle import PilotVehicle
+from gateway.sd_notify import Notifier
+from gateway.stereo_worker import StereoWorker
+from gateway.telemetry import TelemetryBuilder, event_message
+from gateway.zenoh_link import ZenohLink
+from pilot import events as pilot_events
+from pilot.elevation import ElevationMap, ElevationMapper
+from pilot.estimation import PositionEstimator
+from pilot.geometry import ROCKY7
+from pilot.motion import WheelCoordinator
+from pilot.piloting import CycleOutput, Pilot, PilotParams
+from pilot.types import Event, NodeHealth, Samples, Setpoints, Severity
+
+log = logging.getLogger(__name__)
+
+SIGNING_STATE_FILE = "mavlink-signing.json"
+
+
+def lockstep_frame_taken(cycle: int, *, dt_s: float, period_s: float) -> bool:
+    """Whether the plant renders a stereo frame at SYNC ``cycle`` in lockstep.
+
+    The contract (``vcan_sim.plant``): physics advances one period per SYNC, and a frame
+    is taken at the first SYNC whose sim time after the step reaches each multiple of the
+    stereo period (0, P, 2P …), tagged with that SYNC's counter.
+    """
+
+    def frames_by(c: int) -> int:
+        return int(((c + 1) * dt_s + 1e-9) // period_s) + 1 if c >= 0 else 0
+
+    return frames_by(cycle) > frames_by(cycle - 1)
+
+
+class Perception:
+    """Stereo frames from zenoh to elevation maps, off the cycle or in lockstep order.
+
+    wall: the worker processes the newest frame on its own thread; ``for_cycle`` hands
+    over the newest finished map and never waits. lockstep: a frame taken at SYNC k is
+    applied at cycle k + L; ``for_cycle`` waits (up to ``frame_timeout_s``) for the frame
+    the plant's contract says was taken, so a run is deterministic.
+    """
+
+    def __init__(
+        self,
+        mapper: ElevationMapper,
+        *,
+        lockstep: bool,
+        latency_cycles: int,
+        stereo_period_s: float,
+        dt_s: float,
+        frame_timeout_s: float = 10.0,
+    ) -> None:
+        self._mapper = mapper
+        self._lockstep = lockstep
+        self._latency = latency_cycles
+        self._period_s = stereo_period_s
+        self._dt_s = dt_s
+        self._timeout_s = frame_timeout_s
+        self._frames: queue.Queue[bytes] = queue.Queue()
+        self._pending: dict[int, Any] = {}
+        self.worker: StereoWorker[ElevationMap] = StereoWorker(self._process)
+        self.rejected = 0
+        self.missing = 0
+        self.last_error = ""
+
+    def _process(self, payload: bytes) -> ElevationMap:
+        return self._mapper.process(stereo_wire.decode(payload))
+
+    def start(self) -> None:
+        if not self._lockstep:
+            self.worker.start()
+
+    def stop(self) -> None:
+        self.worker.stop()
+
+    def submit(self, payload: bytes) -> None:
+        """A stereo payload from zenoh (zenoh's thread): hand it over, never block."""
+        if self._lockstep:
+            self._frames.put(payload)
+        else:
+            self.worker.submit(payload)
+
+    def for_cycle(self, cycle: int, events: list[Event], now_s: float) -> ElevationMap | None:
+        if not self._lockstep:
+            maps = self.worker.take_results()
+            return maps[-1] if maps else None
+        taken = cycle - self._latency
+        if self._period_s <= 0 or taken < 0:
+            self._drain()
+            return None
+        if not lockstep_frame_taken(taken, dt_s=self._dt_s, period_s=self._period_s):
+            return None
+        deadline = time.monotonic() + self._timeout_s
+        while taken not in self._pending:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0 or not self._receive(remaining, events, now_s):
+                self.missing += 1
+                events.append(
+                    Event(
+                        "perception.frame_missing",
+                        Severity.WARNING,
+                        now_s,
+                        f"no stereo frame from SYNC {taken}",
+                        {"cycle": taken},
+                    )
+                )
+                return None
+        frame = self._pending.pop(taken)
+        for old in [c for c in self._pending if c < taken]:
+            del self._pending[old]
+        try:
+            return self._mapper.process(frame)
+        except ValueError as exc:
+            self._reject(exc, events, now_s)
+            return None
+
+    def _drain(self) -> None:
+        while True:
+            try:
+                self._frames.get_nowait()
+            except queue.Empty:
+                return
+
+    def _receive(self, timeout_s: float, events: list[Event], now_s: float) -> bool:
+        try:
+            payload = self._frames.get(timeout=timeout_s)
+        except queue.Empty:
+            return False
+        try:
+            frame = stereo_wire.decode(payload)
+        except stereo_wire.StereoWireError as exc:
+            self._reject(exc, events, now_s)
+            return True
+        self._pending[frame.cycle] = frame
+        return True
+
+    def _reject(self, exc: Exception, events: list[Event], now_s: float) -> None:
+        self.rejected += 1
+        self.last_error = str(exc)
+        events.append(Event("perception.frame_rejected", Severity.WARNING, now_s, str(exc)))
+
+
+def build_pilot(config: ServiceConfig) -> tuple[Pilot, ElevationMapper]:
+    """The pilot with its components, from the configuration."""
+    mapper = ElevationMapper()
+    pilot = Pilot(
+        estimator=PositionEstimator(ROCKY7),
+        coordinator=WheelCoordinator(ROCKY7),
+        mapper=mapper,
+        params=PilotParams(cruise_speed_m_s=config.pilot.cruise_speed_m_s),
+    )
+    return pilot, mapper
+
+
+def link_settings(config: ServiceConfig) -> LinkSettings:
+    m = config.mavlink
+    return LinkSettings(
+        address=m.address,
+        system_id=m.system_id,
+        component_id=m.component_id,
+        signing=SigningPolicy(m.signing),
+        key_file=Path(m.key_file) if m.signing != "off" else None,
+        state_file=Path(config.state.dir) / SIGNING_STATE_FILE if m.signing != "off" else None,
+        stream_rates_hz=dict(m.stream_rates_hz),
+    )
+
+
+class PilotService:
+    """``morca pilot``: owns the bus side, the links and the cycle (one thread)."""
+
+    def __init__(
+        self,
+        config: ServiceConfig,
+        *,
+        bus: can.BusABC | None = None,
+        notifier: Notifier | None = None,
+        zenoh: bool = True,
+    ) -> None:
+        self.config = config
+        cycle = config.cycle
+        self._owns_bus = bus is None
+        self.bus = (
+            bus
+            if bus is not None
+            else open_bus(
+                BusConfig(
+                    interface=config.can.interface,
+                    channel=config.can.channel,
+                    bitrate_bit_s=config.can.bitrate,
+                    options=dict(config.can.options),
+                )
+            )
+        )
+        codec = Codec.load(Path(config.can.dbc) if config.can.dbc else None)
+        self.rover = RoverBus(
+            self.bus,
+            codec=codec,
+            config=RoverBusConfig(
+                cycle_rate_hz=cycle.rate_hz, silent_after_cycles=cycle.silent_cycles
+            ),
+            bitrate_bit_s=config.can.bitrate,
+        )
+        self.lockstep = cycle.clock == "lockstep"
+        self.clock: WallClock | LockstepClock = (
+            LockstepClock(cycle.rate_hz) if self.lockstep else WallClock(cycle.rate_hz)
+        )
+        self.pilot, mapper = build_pilot(config)
+        self.vehicle = PilotVehicle(self.pilot, mapper=mapper)
+        self.perception = Perception(
+            mapper,
+            lockstep=self.lockstep,
+            latency_cycles=config.perception.latency_cycles,
+            stereo_period_s=config.perception.stereo_period_s,
+            dt_s=1.0 / cycle.rate_hz,
+            frame_timeout_s=config.perception.frame_timeout_s,
+        )
+        self.mavlink = MavlinkVehicle(self.vehicle, link_settings(config))
+        self.zenoh: ZenohLink | None = (
+            ZenohLink.open(config.zenoh, config.rover.id) if zenoh else None
+        )
+        self.notifier = notifier if notifier is not None else Notifier()
+        self.telemetry = TelemetryBuilder()
+        rate = config.zenoh.telemetry_rate_hz
+        self._telemetry_every = max(1, round(cycle.rate_hz / rate))
+        self._answer_timeout_s = cycle.answer_timeout_s
+        self._last_watchdog_s = float("-inf")
+        self._status: dict[str, Any] = {}
+        self.last_health: dict[str, NodeHealth] = {}
+        self.cycles = 0
+        self.last_output: CycleOutput | None = None
+        self.on_cycle: Callable[[Tick, CycleOutput], None] | None = None
+        self._started = False
+        self._stopped = False
+
+    # -- life cycle ----------------------------------------------------------------
+
+    def start(self) -> None:
+        """Configure the drivers, start the nodes, subscribe, tell systemd READY."""
+        self.rover.configure()
+        self.rover.start_nodes()
+        self.perception.start()
+        if self.zenoh is not None:
+            self.zenoh.subscribe("stereo", self.perception.submit)
+            self.zenoh.declare_status(lambda: dict(self._status))
+        self._started = True
+        self.notifier.ready("cycling")
+
+    def run(self, stop: threading.Event, *, max_cycles: int | None = None) -> None:
+        """Cycle until ``stop`` is set (or ``max_cycles``), then ``stop()`` the service."""
+        if not self._started:
+            self.start()
+        try:
+            while not stop.is_set() and (max_cycles is None or self.cycles < max_cycles):
+                self.run_cycle()
+        finally:
+            self.stop()
+
+    def run_cycle(self) -> CycleOutput:
+        """One cycle of DESIGN §3 (see the module docstring)."""
+        tick = self.clock.next_tick()
+        rover = self.rover
+        k = rover.send_sync()
+        samples = rover.collect(k, timeout_s=self._answer_timeout_s)
+        extra: list[Event] = []
+        elevation = self.perception.for_cycle(k, extra, tick.now_s)
+        out = self.pilot.step(tick.now_s, tick.dt_s, samples, elevation=elevation)
+        self._energise(out.setpoints.drive_enabled)
+        rover.send_setpoints(out.setpoints)
+        self.vehicle.update(out.telemetry, samples.imu)
+        events = [*out.events, *extra, *rover.drain_events(), *self.mavlink.drain_events()]
+        self._report(events)
+        self.last_health = samples.node_health
+        if k % self._telemetry_every == 0:
+            self._status = self.telemetry.state(out.telemetry, self)
+        if self.zenoh is not None:
+            self._publish(out, samples, elevation, k)
+        self.mavlink.poll(tick.now_s if self.lockstep else time.monotonic())
+        self._watchdog()
+        self.cycles += 1
+        self.last_output = out
+        if self.on_cycle is not None:
+            self.on_cycle(tick, out)
+        return out
+
+    def stop(self) -> None:
+        """Leave the bus safe (zero commands, drives off, NMT STOP last), close links."""
+        if self._stopped:
+            return
+        self._stopped = True
+        self.notifier.stopping()
+        try:
+            if self.rover.state is LifecycleState.ACTIVE:
+                self.rover.deactivate()
+            else:
+                self.rover.send_setpoints(
+                    Setpoints.stop(len(self.rover.wheels), len(self.rover.steers))
+                )
+                self.rover.disable_drives()
+            self.rover.stop_nodes()
+            self.rover.finalize()
+        finally:
+            self.perception.stop()
+            self.mavlink.close()
+            if self.zenoh is not None:
+                self.zenoh.close()
+            if self._owns_bus:
+                self.bus.shutdown()
+            self.notifier.close()
+
+    # -- parts of the cycle --------------------------------------------------------
+
+    def _energise(self, enabled: bool) -> None:
+        active = self.rover.state is LifecycleState.ACTIVE
+        if enabled and not active:
+            self.rover.activate()
+        elif not enabled and active:
+            self.rover.deactivate()
+
+    def _report(self, events: list[Event]) -> None:
+        for event in events:
+            if event.kind == pilot_events.COMMAND_DONE.kind and isinstance(
+                event.data.get("seq"), int
+            ):
+                seq = event.data["seq"]
+                assert isinstance(seq, int)
+                self.mavlink.report_item_reached(seq)
+            elif event.kind == pilot_events.MISSION_COMPLETE.kind:
+                self.vehicle.mission_complete()
+            if event.kind.startswith("mavlink."):
+                pass  # the endpoint already sent its own STATUSTEXT
+            elif event.severity <= Severity.NOTICE:
+                self.mavlink.report_event(event)
+            if self.zenoh is not None:
+                self.zenoh.publish_json("events", event_message(event))
+
+    def _publish(
+        self, out: CycleOutput, samples: Samples, elevation: ElevationMap | None, k: int
+    ) -> None:
+        assert self.zenoh is not None
+        if elevation is not None:
+            self.zenoh.publish_json(
+                "telemetry/elevation", self.telemetry.elevation(elevation, out.telemetry)
+            )
+        if k % self._telemetry_every:
+            return
+        tel = out.telemetry
+        self.zenoh.publish_json("telemetry/pose", self.telemetry.pose(tel))
+        self.zenoh.publish_json(
+            "telemetry/wheels", self.telemetry.wheels(tel, samples, out.setpoints)
+        )
+        if samples.imu is not None:
+            self.zenoh.publish_json("telemetry/imu", self.telemetry.imu(tel, samples.imu))
+        self.zenoh.publish_json("telemetry/state", self._status)
+
+    def _watchdog(self) -> None:
+        interval = self.notifier.watchdog_interval_s
+        if interval is None:
+            return
+        now = time.monotonic()
+        if now - self._last_watchdog_s >= interval:
+            self.notifier.watchdog()
+            self._last_watchdog_s = now
+
+
+__all__ = ["PilotService", "build_pilot", "link_settings", "lockstep_frame_taken"]
