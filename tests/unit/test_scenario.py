@@ -310,3 +310,14 @@ def test_broken_file_names_the_key(text: str, message: str) -> None:
         parse_scenario(text, source="broken.toml", base_dir=Path("/nonexistent"))
     assert str(info.value).startswith("broken.toml: ")
     assert message in str(info.value)
+
+
+def test_the_documented_example_loads() -> None:
+    doc = (Path(__file__).parents[2] / "docs" / "scenarios.md").read_text(encoding="utf-8")
+    example = doc.split("```toml\n", 1)[1].split("```", 1)[0]
+    s = parse_scenario(example, source="docs/scenarios.md")
+    assert s.name == "demo"
+    assert [type(c) for c in s.mission] == [Reach, MoveTo]
+    assert s.patches[0].slip_saturation == 0.3
+    assert s.faults[0].kind is FaultKind.GYRO_BIAS_STEP
+    assert s.terrain.slopes[0].uphill_heading_rad == Cardinal.N.value
