@@ -20,6 +20,21 @@ Configure = Callable[[argparse.ArgumentParser], Run]
 GROUP = "morca.commands"
 
 
+def _unavailable(name: str, exc: ImportError) -> Configure:
+    """A stand-in for a subcommand whose module cannot be imported: it says why."""
+    reason = f"{type(exc).__name__}: {exc}"
+
+    def configure(parser: argparse.ArgumentParser) -> Run:
+        def run(_args: argparse.Namespace) -> int:
+            print(f"morca {name}: unavailable in this installation ({reason})", file=sys.stderr)
+            return 1
+
+        return run
+
+    configure.__doc__ = f"(unavailable: {reason})"
+    return configure
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with one subparser per installed subcommand."""
     parser = argparse.ArgumentParser(
@@ -27,7 +42,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
-        configure: Configure = ep.load()
+        try:
+            configure: Configure = ep.load()
+        except ImportError as exc:
+            configure = _unavailable(ep.name, exc)
         summary = (configure.__doc__ or "").strip().split("\n")[0] or None
         sp = sub.add_parser(ep.name, help=summary, description=summary)
         sp.set_defaults(_run=configure(sp))

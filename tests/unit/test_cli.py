@@ -1,0 +1,35 @@
+"""The ``morca`` command finds its subcommands through entry points, and a subcommand
+whose module cannot be imported says why instead of breaking the whole command."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import pytest
+
+from gateway.cli import _unavailable, build_parser, main
+
+
+def test_installed_subcommands_are_listed() -> None:
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    assert {"pilot", "telemetry", "bus"} <= set(sub.choices)
+
+
+def test_a_broken_subcommand_reports_itself(capsys: pytest.CaptureFixture[str]) -> None:
+    configure = _unavailable("sim", ModuleNotFoundError("No module named 'pybullet'"))
+    run = configure(argparse.ArgumentParser())
+    assert run(argparse.Namespace()) == 1
+    assert "morca sim: unavailable" in capsys.readouterr().err
+    assert "pybullet" in (configure.__doc__ or "")
+
+
+def test_check_config_of_a_broken_file_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "bad.toml"
+    path.write_text("[cycle]\nrate_hz = 500\n")
+    assert main(["pilot", "--check-config", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "morca pilot: cycle.rate_hz: 500 is above the maximum 100.0" in err
