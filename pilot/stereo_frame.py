@@ -30,7 +30,9 @@ class CameraPose:
 
     Position in m; orientation as roll, pitch, yaw in rad of the camera's *body-aligned*
     frame (x along the optical axis, y left, z up), so a camera looking straight ahead
-    and tilted down by 30° has pitch = +0.5236 (pitch positive nose down). The optical
+    and tilted down by 30° has pitch = +0.5236 (pitch positive nose down: a positive
+    rotation about body y, which points left). The rotation from the camera's frame to
+    the body frame is R = Rz(yaw) · Ry(pitch) · Rx(roll) (yaw applied last). The optical
     frame used by OpenCV (z forward, x right, y down) follows from it.
     """
 
