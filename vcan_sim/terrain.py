@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import tempfile
-from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -490,10 +489,6 @@ class Terrain:
         texture = self._ground_textures[(key[0] * 7 + key[1] * 13) % len(self._ground_textures)]
         pb.changeVisualShape(body, -1, textureUniqueId=texture, physicsClientId=self._client)
         return body
-
-    def visible_rock_bodies(self) -> Iterable[int]:
-        """Rock bodies drawn at the last :meth:`prepare_view`."""
-        return (b for b, v in zip(self.rock_bodies, self._rock_visible, strict=True) if v)
 
 
 def _build_ground(client: int, grid: HeightGrid, contact: ContactParams) -> int:

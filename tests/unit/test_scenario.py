@@ -61,9 +61,10 @@ def test_fig13_has_two_rocks_met_as_the_paper_says() -> None:
     assert s.mission == (MoveTo(100.0, 0.0, seq=0),)
     first, second = s.rock("rock-1"), s.rock("rock-2")
     front_edge_m = 0.30  # body origin to the rover's front edge
-    # Rock 1 ahead on the start line: its near face enters the 1.5 m grid after ~1.5 m.
-    travelled_at_detection = first.x_m - first.radius_m - 1.5 - front_edge_m
-    assert 1.2 <= travelled_at_detection <= 1.7
+    # Rock 1 ahead on the start line, its near face inside the 1.5 m grid (in its far
+    # row, 1.0-1.5 m beyond the front edge) once the rover has driven 1.5 m.
+    face_beyond_edge_m = first.x_m - first.radius_m - (1.5 + front_edge_m)
+    assert 1.0 <= face_beyond_edge_m <= 1.5
     assert abs(first.y_m) < first.radius_m
     # Rock 2 near x = 4.2 m on the line y ≈ -0.75, just right of it and very close.
     assert second.x_m - second.radius_m - (4.2 + front_edge_m) < 0.5
