@@ -24,6 +24,8 @@ from vcan_sim.params import DEFAULT_PARAMS, RoverParams
 from vcan_sim.plant import Plant, TruthSample
 from vcan_sim.scenario import FaultSpec, Scenario, load_scenario, parse_scenario
 
+pytestmark = pytest.mark.sim
+
 _channels = itertools.count()
 
 

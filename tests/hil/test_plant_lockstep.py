@@ -188,3 +188,32 @@ def test_wall_clock_paces_physics_and_answers_sync_from_the_latest_step() -> Non
     finally:
         plant.close()
         pilot_bus.shutdown()
+
+
+def test_lockstep_on_a_thread_answers_a_pilot_in_another_thread() -> None:
+    """The way ``morca demo`` runs it: the plant loop on its own thread, the pilot here."""
+    channel = "plant-thread-test"
+    plant_bus = can.Bus(interface="virtual", channel=channel)
+    pilot_bus = can.Bus(interface="virtual", channel=channel)
+    plant = Plant.create(load_scenario("fig11"), bus=plant_bus, stereo_period_s=None, owns_bus=True)
+    codec = plant.codec
+    try:
+        plant.start()
+        for k in range(50):
+            pilot_bus.send(codec.encode("SYNC", {}, sequence=k))
+            deadline = time.monotonic() + 5.0
+            answered = False
+            while not answered and time.monotonic() < deadline:
+                msg = pilot_bus.recv(timeout=0.5)
+                if msg is not None:
+                    decoded = codec.decode(msg)
+                    answered = (
+                        isinstance(decoded, Frame)
+                        and decoded.name == "IMU_TILT"  # the last answer of a cycle
+                        and decoded.sequence == k
+                    )
+            assert answered, f"no answer to SYNC {k}"
+        assert plant.sim_time_s == pytest.approx(1.0)
+    finally:
+        plant.close()
+        pilot_bus.shutdown()
