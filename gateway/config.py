@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import tomllib
 import types
 import typing
@@ -181,6 +182,8 @@ def _check_value(name: str, tp: Any, meta: Mapping[str, Any], value: Any) -> lis
     )
     if not ok:
         return [f"{name}: expected {_type_name(tp)}, got {value!r}"]
+    if tp is float and not math.isfinite(value):
+        return [f"{name}: expected a finite number, got {value!r}"]
     problems = []
     if meta["choices"] and value not in meta["choices"]:
         problems.append(f"{name}: {value!r} is not one of {', '.join(meta['choices'])}")
