@@ -242,6 +242,9 @@ def _apply_override(data: dict[str, Any], override: str, problems: list[str]) ->
         value: Any = tomllib.loads(f"v = {raw}")["v"]
     except tomllib.TOMLDecodeError:
         value = raw
+    except RecursionError:  # tomllib recurses once per level of nesting
+        problems.append(f"--set {key.strip()}: the value is nested too deeply")
+        return
     *parents, leaf = key.strip().split(".")
     node = data
     for part in parents:
@@ -300,6 +303,8 @@ def load_config(
             raise ConfigError([f"{path}: not UTF-8 text ({exc.reason})"]) from exc
         except tomllib.TOMLDecodeError as exc:
             raise ConfigError([f"{path}: not valid TOML: {exc}"]) from exc
+        except RecursionError as exc:  # tomllib recurses once per level of nesting
+            raise ConfigError([f"{path}: values are nested too deeply"]) from exc
     for override in overrides:
         _apply_override(data, override, problems)
     config = _build(ServiceConfig, data, "", problems)
