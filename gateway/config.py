@@ -4,7 +4,9 @@ Every key is declared once, in the dataclasses below, with its type, default, al
 range and a one-line description; ``docs/configuration.md`` and
 ``scripts/morca.example.toml`` list the same keys. Loading validates the whole file and
 reports every problem as one line naming the key (unknown keys, wrong types, values out
-of range, missing files), so a rover team sees the mistake before the rover moves.
+of range, missing files), so a rover team sees the mistake before the rover moves. A key
+that is not a bare TOML key (letters, digits, ``_``, ``-``) is named quoted, as Python
+writes a string, so a problem stays one line whatever the file holds.
 
 Overrides use the same dotted names as the errors: ``--set can.channel=vcan0``; the value
 is read as a TOML value when it parses as one (``cycle.rate_hz=20``), else as a string.
@@ -15,6 +17,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import tomllib
 import types
 import typing
@@ -25,6 +28,8 @@ from typing import Any
 
 from gateway.mavlink.signing import SigningError, load_key
 from gateway.mavlink.streams import STREAM_IDS
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
 
 class ConfigError(Exception):
@@ -204,8 +209,18 @@ def _frozen(tp: Any, value: Any) -> Any:
     return float(value) if tp is float else value
 
 
-def _unknown(name: str, known: Sequence[str]) -> str:
-    close = difflib.get_close_matches(name.rsplit(".", 1)[-1], known, n=1)
+def _key_text(key: str) -> str:
+    """``key`` as it appears in a problem: bare when TOML allows it, else quoted."""
+    return key if _BARE_KEY.fullmatch(key) else repr(key)
+
+
+def _dotted(key: str) -> str:
+    """An override's dotted key as it appears in a problem (each part as ``_key_text``)."""
+    return ".".join(_key_text(part) for part in key.strip().split("."))
+
+
+def _unknown(name: str, key: str, known: Sequence[str]) -> str:
+    close = difflib.get_close_matches(key, known, n=1)
     hint = f" (did you mean '{close[0]}'?)" if close else ""
     return f"{name}: unknown key{hint}"
 
@@ -215,9 +230,9 @@ def _build(cls: type[Any], data: Mapping[str, Any], prefix: str, problems: list[
     fields = {f.name: f for f in dataclasses.fields(cls)}
     values: dict[str, Any] = {}
     for key, value in data.items():
-        name = f"{prefix}{key}"
+        name = f"{prefix}{_key_text(key)}"
         if key not in fields:
-            problems.append(_unknown(name, list(fields)))
+            problems.append(_unknown(name, key, list(fields)))
             continue
         tp = hints[key]
         if dataclasses.is_dataclass(tp):
@@ -243,14 +258,14 @@ def _apply_override(data: dict[str, Any], override: str, problems: list[str]) ->
     except tomllib.TOMLDecodeError:
         value = raw
     except RecursionError:  # tomllib recurses once per level of nesting
-        problems.append(f"--set {key.strip()}: the value is nested too deeply")
+        problems.append(f"--set {_dotted(key)}: the value is nested too deeply")
         return
     *parents, leaf = key.strip().split(".")
     node = data
     for part in parents:
         child = node.setdefault(part, {})
         if not isinstance(child, dict):
-            problems.append(f"--set {key}: {part} is not a table")
+            problems.append(f"--set {_dotted(key)}: {_key_text(part)} is not a table")
             return
         node = child
     node[leaf] = value
@@ -262,12 +277,12 @@ def _check_files(config: ServiceConfig, problems: list[str]) -> None:
     for name, rate in config.mavlink.stream_rates_hz.items():
         if name not in STREAM_IDS:
             problems.append(
-                f"mavlink.stream_rates_hz.{name}: unknown stream; streams are "
+                f"mavlink.stream_rates_hz.{_key_text(name)}: unknown stream; streams are "
                 f"{', '.join(sorted(STREAM_IDS))}"
             )
         elif isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 <= rate <= 50:
             problems.append(
-                f"mavlink.stream_rates_hz.{name}: expected a rate 0..50 Hz, got {rate!r}"
+                f"mavlink.stream_rates_hz.{_key_text(name)}: expected a rate 0..50 Hz, got {rate!r}"
             )
     if config.mavlink.signing != "off":
         key = Path(config.mavlink.key_file)

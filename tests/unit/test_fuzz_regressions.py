@@ -36,3 +36,29 @@ def test_config_reports_values_nested_too_deeply(tmp_path: Path, value: str) -> 
     with pytest.raises(ConfigError) as info:
         load_config(None, overrides=[f"can.options.deep={value}", "mavlink.signing='off'"])
     assert info.value.problems == ["--set can.options.deep: the value is nested too deeply"]
+
+
+def test_config_problems_stay_one_line_whatever_the_key(tmp_path: Path) -> None:
+    """Found by test_fuzz_config: a quoted TOML key holding a newline (``"a\\nb" = 1``,
+    or a stream name ``{ "\\n" = 1.0 }``) put the newline into the problem, so one
+    problem printed as two lines. Keys that are not bare TOML keys are now quoted."""
+    path = tmp_path / "pilot.toml"
+    path.write_text(
+        '"a\\nb" = 1\n[can]\n"x y" = 2\n[mavlink]\nsigning = "off"\n'
+        'stream_rates_hz = { "\\n" = 1.0 }\n'
+    )
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.problems == ["'a\\nb': unknown key", "can.'x y': unknown key"]
+    path.write_text(
+        '[mavlink]\nsigning = "off"\nstream_rates_hz = { "\\n" = 1.0, "ATTITUD" = 1 }\n'
+    )
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert [p.split(":")[0] for p in info.value.problems] == [
+        "mavlink.stream_rates_hz.'\\n'",
+        "mavlink.stream_rates_hz.ATTITUD",
+    ]
+    with pytest.raises(ConfigError) as info:
+        load_config(None, overrides=["can.channel=vcan0", "can.channel.a\nb=1"])
+    assert info.value.problems == ["--set can.channel.'a\\nb': channel is not a table"]
