@@ -227,8 +227,10 @@ class WheelDriveParams:
 class SteerDriveParams:
     """A front-wheel steering drive: a position loop with a rate and torque limit."""
 
-    max_torque_nm: float = 3.0
-    """assumed: enough to turn a loaded front wheel on the spot on μ ≈ 0.9 soil."""
+    max_torque_nm: float = 10.0
+    """assumed: a worm-geared actuator, which side loads cannot back-drive: well above the
+    ~1.5 N·m that turns a loaded front wheel on the spot. With 3 N·m a rock brushing a
+    front wheel turned it to its stop (measured in a closed loop on fig13)."""
     max_rate_rad_s: float = 1.0
     """assumed: a slow worm-gear actuator; full lock (1.5 rad) in 1.5 s."""
     position_tolerance_rad: float = 0.01
