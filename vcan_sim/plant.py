@@ -284,9 +284,10 @@ class Plant:
 
     def truth(self) -> TruthSample:
         """Ground truth now (for tests and reports; the pilot never sees it)."""
-        return TruthSample(
-            cycle=self._cycle, sim_time_s=self.sim_time_s, pose=self.model.truth_pose()
-        )
+        with self._lock:  # pybullet is not thread-safe: never read it beside the loop
+            return TruthSample(
+                cycle=self._cycle, sim_time_s=self.sim_time_s, pose=self.model.truth_pose()
+            )
 
     def rejected_by_nodes(self) -> dict[str, dict[str, int]]:
         """Per node, the frames it rejected by reason (``{"WD_LF": {"bad_crc": 2}}``)."""

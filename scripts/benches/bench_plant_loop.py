@@ -7,8 +7,10 @@ bus, driven by a minimal SYNC/command loop, on ``marsyard``.
 - ``plant_rtf_stereo``: the same with a stereo pair rendered every 2 s of sim time
   (rendering only, no zenoh session). Baseline: ``plant_rtf_no_camera``.
 
-Each figure is simulated seconds per wall-clock second (× real time), the median of three
-runs of 20 s of sim time after a 2 s warm-up, measured with ``time.perf_counter``.
+Each figure is simulated seconds per wall-clock second (× real time), the median of five
+runs of 20 s of sim time after a 2 s warm-up, measured with ``time.perf_counter``. The
+machine is shared, so each also comes as ``…_cpu``: simulated seconds per second of this
+process's CPU time (``time.process_time``), which other processes disturb far less.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import itertools
 import statistics
 import time
+from collections.abc import Callable
 
 import can
 
@@ -30,7 +33,7 @@ SCENARIO = "marsyard"
 PERIOD_S = 0.02
 SIM_S = 20.0
 WARMUP_S = 2.0
-RUNS = 3
+RUNS = 5
 WHEEL_RAD_S = 1.54  # 0.1 m/s, the paper's speed
 _channels = itertools.count()
 
@@ -72,7 +75,19 @@ class MinimalPilot:
         self.drain()
 
 
-def plant_rtf(*, stereo_period_s: float | None) -> float:
+Rtf = tuple[float, float]
+"""(wall-clock real-time factor, CPU-time real-time factor)."""
+
+
+def timed(cycle: Callable[[], object]) -> Rtf:
+    """Run ``SIM_S`` of cycles of ``cycle`` and return both real-time factors."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(round(SIM_S / PERIOD_S)):
+        cycle()
+    return SIM_S / (time.perf_counter() - t0), SIM_S / (time.process_time() - c0)
+
+
+def plant_rtf(*, stereo_period_s: float | None) -> Rtf:
     channel = f"bench-plant-{next(_channels)}"
     plant_bus = can.Bus(interface="virtual", channel=channel)
     pilot_bus = can.Bus(interface="virtual", channel=channel)
@@ -91,46 +106,47 @@ def plant_rtf(*, stereo_period_s: float | None) -> float:
         pilot.drain()
         for _ in range(round(WARMUP_S / PERIOD_S)):
             pilot.cycle()
-        t0 = time.perf_counter()
-        for _ in range(round(SIM_S / PERIOD_S)):
-            pilot.cycle()
-        return SIM_S / (time.perf_counter() - t0)
+        return timed(pilot.cycle)
     finally:
         plant.close()
         pilot_bus.shutdown()
 
 
-def physics_rtf() -> float:
+def physics_rtf() -> Rtf:
     with RoverModel.create(load_scenario(SCENARIO)) as model:
         for i in range(6):
             model.set_wheel_velocity(i, target_rad_s=WHEEL_RAD_S, max_torque_nm=2.4)
         for _ in range(round(WARMUP_S / PERIOD_S)):
             model.step(PERIOD_S)
-        t0 = time.perf_counter()
-        for _ in range(round(SIM_S / PERIOD_S)):
-            model.step(PERIOD_S)
-        return SIM_S / (time.perf_counter() - t0)
+        return timed(lambda: model.step(PERIOD_S))
+
+
+def medians(runs: list[Rtf]) -> Rtf:
+    return statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs)
 
 
 def run() -> list[Figure]:
-    physics = statistics.median(physics_rtf() for _ in range(RUNS))
-    no_camera = statistics.median(plant_rtf(stereo_period_s=None) for _ in range(RUNS))
-    stereo = statistics.median(plant_rtf(stereo_period_s=2.0) for _ in range(RUNS))
-    return [
-        Figure(
-            "plant_rtf_no_camera",
-            no_camera,
-            "x_real",
-            target=">= 20x real time",
-            baseline=physics,
-            baseline_name="physics alone (RoverModel.step), same scenario and period",
-        ),
-        Figure(
-            "plant_rtf_stereo",
-            stereo,
-            "x_real",
-            target=">= 10x real time",
-            baseline=no_camera,
-            baseline_name="plant_rtf_no_camera",
-        ),
-    ]
+    physics = medians([physics_rtf() for _ in range(RUNS)])
+    no_camera = medians([plant_rtf(stereo_period_s=None) for _ in range(RUNS)])
+    stereo = medians([plant_rtf(stereo_period_s=2.0) for _ in range(RUNS)])
+    figures = []
+    for index, suffix, clock in ((0, "", "wall clock"), (1, "_cpu", "CPU time")):
+        figures += [
+            Figure(
+                f"plant_rtf_no_camera{suffix}",
+                no_camera[index],
+                "x_real",
+                target=">= 20x real time",
+                baseline=physics[index],
+                baseline_name=f"physics alone (RoverModel.step), same scenario, {clock}",
+            ),
+            Figure(
+                f"plant_rtf_stereo{suffix}",
+                stereo[index],
+                "x_real",
+                target=">= 10x real time",
+                baseline=no_camera[index],
+                baseline_name=f"plant_rtf_no_camera{suffix}",
+            ),
+        ]
+    return figures
