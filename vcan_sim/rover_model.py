@@ -24,8 +24,9 @@ positive nose down, roll positive right side down (``pilot.types.ImuSample``).
 The left and right rockers are coupled by a differential (a pybullet gear constraint:
 left angle = − right angle), so the body's pitch is the mean of the two rockers'. The
 rocker and bogie pivots are passive (their default velocity motors are switched off).
-Each wheel's friction follows the ground under it (low-friction patches), updated at the
-start of every ``step`` call.
+Wheels collide as spheres of the wheel radius. At the start of every ``step`` call each
+wheel's friction follows the ground under it (patches) and its side (and, in loose soil,
+traction) friction is scaled by its slip, as ``docs/parameters.md`` explains.
 """
 
 from __future__ import annotations
