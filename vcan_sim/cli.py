@@ -36,7 +36,7 @@ if TYPE_CHECKING:
 
 Run = Callable[[argparse.Namespace], int]
 
-DEFAULT_CAN = "virtual:morca"
+DEFAULT_CAN = "socketcan:vcan0"
 DEFAULT_ZENOH_LISTEN = "tcp/127.0.0.1:7447"
 MISSING_SIM_EXTRA = (
     "morca sim needs pybullet (the plant's physics engine), which is not installed here.\n"
@@ -54,7 +54,10 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         "--can",
         default=DEFAULT_CAN,
         metavar="INTERFACE:CHANNEL[,KEY=VALUE]",
-        help=f"the CAN bus (default {DEFAULT_CAN}; udp_multicast only in a private netns)",
+        help=(
+            f"the CAN bus (default {DEFAULT_CAN}); udp_multicast only inside a private network "
+            "namespace; virtual only reaches this process (useless here, for the library API)"
+        ),
     )
     parser.add_argument(
         "--clock",
