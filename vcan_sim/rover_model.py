@@ -58,8 +58,10 @@ STEER_JOINTS: tuple[str, ...] = ("steer_LF", "steer_RF")
 ROCKER_JOINTS: tuple[str, ...] = ("rocker_L", "rocker_R")
 BOGIE_JOINTS: tuple[str, ...] = ("bogie_L", "bogie_R")
 
-_SETTLE_S = 0.6
-_GEAR_MAX_FORCE_N = 10_000.0
+_SETTLE_S = 0.6  # braked settling on the ground before sim time 0
+_GEAR_MAX_FORCE_N = 10_000.0  # the differential is rigid: far above any rocker load
+# pybullet position-motor gains of the steering: stiff, converging within a few steps
+# without overshoot at 100 Hz (the drive's rate limit is pybullet's maxVelocity).
 _STEER_POSITION_GAIN = 0.3
 _STEER_VELOCITY_GAIN = 1.0
 
