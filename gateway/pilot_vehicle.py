@@ -84,11 +84,19 @@ class PilotVehicle:
             rate_z_rad_s=imu.rate_z_rad_s if imu is not None else 0.0,
             velocity_x_m_s=speed * math.cos(pose.heading_rad),
             velocity_y_m_s=speed * math.sin(pose.heading_rad),
-            mission_index=last.mission_index if last is not None else None,
+            mission_index=self._mission_index(),
             mission_state=self._mission_state(),
             distance_to_goal_m=last.distance_to_goal_m if last is not None else None,
             healthy=pilot.state != "SAFE_STOP",
         )
+
+    def _mission_index(self) -> int | None:
+        """The item being executed; once the mission is complete, its last item (as
+        ArduPilot reports it), not the 'no item' the pilot's queue shows then."""
+        if self._complete and self._pilot.mission:
+            return len(self._pilot.mission) - 1
+        last = self._last
+        return last.mission_index if last is not None else None
 
     def _mission_state(self) -> MissionState:
         pilot = self._pilot
