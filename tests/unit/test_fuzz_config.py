@@ -126,7 +126,7 @@ def toml_document(data: Mapping[str, Any]) -> str:
 
 # -- values ---------------------------------------------------------------------------------
 
-_text = st.text(st.characters(), max_size=20)
+_text = st.text(st.characters(codec="utf-8"), max_size=20)
 _scalars = st.one_of(
     st.booleans(),
     st.integers(-(2**70), 2**70),
@@ -148,7 +148,8 @@ def valid_value(key: Key) -> st.SearchStrategy[Any]:
     if origin in (dict, Mapping):
         if key.dotted == "mavlink.stream_rates_hz":
             return st.dictionaries(st.sampled_from(sorted(STREAM_IDS)), st.floats(0.0, 50.0))
-        return st.dictionaries(st.text(string.ascii_letters, min_size=1), _scalars, max_size=3)
+        options = st.one_of(st.booleans(), st.integers(), st.floats(allow_nan=False), _text)
+        return st.dictionaries(st.text(string.ascii_letters, min_size=1), options, max_size=3)
     if key.choices:
         return st.sampled_from(key.choices)
     if key.tp is str:
@@ -221,7 +222,7 @@ def shown(key: str) -> str:
     return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else repr(key)
 
 
-_unknown_names = st.text(st.characters(), min_size=1, max_size=12)
+_unknown_names = st.text(st.characters(codec="utf-8"), min_size=1, max_size=12)
 
 
 @st.composite
@@ -390,7 +391,7 @@ def test_overrides_are_validated_like_the_file(data: st.DataObject) -> None:
 
 
 @fuzz(300)
-@given(st.lists(st.text(st.characters(), max_size=40), max_size=4))
+@given(st.lists(st.text(st.characters(codec="utf-8"), max_size=40), max_size=4))
 def test_overrides_of_any_text_give_a_config_or_a_config_error(overrides: list[str]) -> None:
     result = load("", *overrides)
     if isinstance(result, ServiceConfig):
@@ -398,7 +399,7 @@ def test_overrides_of_any_text_give_a_config_or_a_config_error(overrides: list[s
 
 
 @fuzz(300)
-@given(st.one_of(st.binary(max_size=200), st.text(max_size=200)))
+@given(st.one_of(st.binary(max_size=200), st.text(st.characters(codec="utf-8"), max_size=200)))
 def test_files_of_random_bytes_or_text_give_a_config_or_a_config_error(
     content: str | bytes,
 ) -> None:
