@@ -8,7 +8,9 @@ write only the ``_start`` / ``_verify`` / ``_motion`` hooks.
 
 Planner commands (paper §2, from the path planner) are frozen *specs* — ``MoveTo``,
 ``Follow``, ``Border``, ``Reach``, ``Climb`` — that the mission keeps; ``build`` turns a
-spec into a fresh runtime command using the forward controllers. Recovery directives
+spec into a fresh runtime command (a ``TunedCommand``) steered by a forward controller
+built from the ``ForwardTuning``; ``TunedCommand.retune`` swaps that tuning while the
+command runs, keeping its progress. Recovery directives
 (``Backup``, ``ArcTurn``, ``WaitCool``) are made by the reasoning and inserted in front
 of the current command.
 
@@ -30,12 +32,14 @@ from pilot.forward import (
     BorderParams,
     BorderRock,
     FollowLine,
+    ForwardController,
     GoToVector,
     GoToWaypoint,
     Side,
     TrackingParams,
     VectorParams,
     WaypointParams,
+    describe,
     reference_point_m,
     wrap_angle_rad,
 )
@@ -91,23 +95,44 @@ class CommandContext:
 # --- forward controllers ----------------------------------------------------------------
 
 
+_CLEARANCE_RANGE_M = next(i for i in describe(BorderParams) if i.name == "clearance_m")
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class ForwardTuning:
     """The tunables the planner commands build their fuzzy controllers with.
 
-    The controllers steer the body *reference point* (``pilot.forward.reference_point_m``,
-    on the line of centres of rotation), so goals and progress are measured there too.
-    ``front_x_m`` is the body x of the rover's front edge (REACH's stand-off is measured
-    from it; Rocky 7 is 60 cm long). The controllers' own speeds are replaced by the
-    pilot's cruise speed each cycle (their curvature does not depend on speed).
+    ``waypoint`` drives MOVE_TO, ``vector`` REACH, ``tracking`` FOLLOW and CLIMB,
+    ``border`` BORDER (whose clearance comes from each BORDER spec, raised to at least
+    ``min_border_clearance_m``: a live floor for every BORDER, default 0.25 m, the least
+    the controller holds). The controllers steer the body *reference point*
+    (``pilot.forward.reference_point_m``, on the line of centres of rotation), so goals
+    and progress are measured there too. ``front_x_m`` is the body x of the rover's front
+    edge (REACH's stand-off is measured from it; Rocky 7 is 60 cm long). The
+    controllers' own speeds are replaced by the pilot's cruise speed each cycle (their
+    curvature does not depend on speed), so their ``speed_m_s`` is not used here.
+
+    ``Pilot.retune`` replaces the tuning while the pilot runs (``docs/piloting.md`` §7).
     """
 
     waypoint: WaypointParams = field(default_factory=WaypointParams)
     vector: VectorParams = field(default_factory=VectorParams)
     tracking: TrackingParams = field(default_factory=TrackingParams)
     border: BorderParams = field(default_factory=BorderParams)
+    min_border_clearance_m: float = _CLEARANCE_RANGE_M.lo
     geometry: RoverGeometry = ROCKY7
     front_x_m: float = 0.30
+
+    def __post_init__(self) -> None:
+        lo, hi = _CLEARANCE_RANGE_M.lo, _CLEARANCE_RANGE_M.hi
+        floor = self.min_border_clearance_m
+        if not (math.isfinite(floor) and lo <= floor <= hi):
+            raise ValueError(f"min_border_clearance_m = {floor!r} outside [{lo:g}, {hi:g}] m")
+        if not (math.isfinite(self.front_x_m) and self.front_x_m > self.geometry.pivot_x_m):
+            raise ValueError(
+                f"front_x_m = {self.front_x_m!r} must be finite and ahead of the pivot line "
+                f"({self.geometry.pivot_x_m} m)"
+            )
 
     def reference_xy(self, pose: Pose2D) -> tuple[float, float]:
         """World position of the reference point of the rover at ``pose``."""
@@ -376,15 +401,60 @@ def _positive(spec: object, **values: float) -> None:
 # --- planner commands at run time ---------------------------------------------------------
 
 
-class _Planner(QueuedCommand):
+class TunedCommand(QueuedCommand):
+    """A planner command at run time, steered by a fuzzy controller built from a
+    ``ForwardTuning``.
+
+    The controller is derived data: ``controller_for(tuning)`` rebuilds it from the
+    command's own state (its spec, and what ``start`` fixed: a FOLLOW's or CLIMB's start
+    point, a REACH's stand-off point and approach line), so ``retune`` swaps the tuning
+    while the command runs without losing its progress — the start time and timeout, the
+    start point, a BORDER's swept angle, the goal. Commands whose controller is built at
+    ``start`` have none before it (``controller_for`` gives None); they are built with
+    the tuning current then.
+    """
+
     kind = CommandKind.PLANNER
 
     def __init__(self, tuning: ForwardTuning, *, seq: int | None, timeout_s: float | None) -> None:
         super().__init__(seq=seq, timeout_s=timeout_s)
         self.tuning = tuning
+        """The forward tuning the controller was built with."""
+        self.controller: ForwardController | None = None
+        """The fuzzy controller of this cycle (None until built)."""
+
+    def controller_for(self, tuning: ForwardTuning) -> ForwardController | None:
+        """The controller this command would run with ``tuning``; changes nothing.
+
+        ValueError when it cannot run with it: another rover geometry (the start point
+        and progress are measured on this one), or a controller parameter the command's
+        own values make invalid.
+        """
+        if tuning.geometry != self.tuning.geometry:
+            raise ValueError(f"{self.describe()}: the rover geometry cannot change while queued")
+        return self._controller_for(tuning)
+
+    def retune(self, tuning: ForwardTuning) -> None:
+        """Run with ``tuning`` from the next ``motion`` on, keeping progress; on
+        ValueError (see ``controller_for``) nothing changed."""
+        controller = self.controller_for(tuning)
+        self.tuning = tuning
+        self.controller = controller
+
+    @abc.abstractmethod
+    def _controller_for(self, tuning: ForwardTuning) -> ForwardController | None:
+        """Hook: the controller from this command's state and ``tuning``."""
+
+    def _speed_m_s(self, ctx: CommandContext) -> float:
+        """Hook: this cycle's speed (the cruise speed unless the command says otherwise)."""
+        return ctx.cruise_speed_m_s
+
+    def _motion(self, ctx: CommandContext) -> BodyMotion:
+        assert self.controller is not None  # built at construction or by _start
+        return _at_speed(self.controller.command(ctx.pose), self._speed_m_s(ctx))
 
 
-class MoveToCommand(_Planner):
+class MoveToCommand(TunedCommand):
     """MOVE_TO at run time: "go to a waypoint" until the reference point is within
     ``tolerance_m`` of the goal (the passed-goal monitor may also complete it). Both are
     the paper's final condition; without it the command runs on (the controller keeps
@@ -393,9 +463,7 @@ class MoveToCommand(_Planner):
     def __init__(self, spec: MoveTo, tuning: ForwardTuning) -> None:
         super().__init__(tuning, seq=spec.seq, timeout_s=spec.timeout_s)
         self.spec = spec
-        self.controller = GoToWaypoint(
-            x_m=spec.x_m, y_m=spec.y_m, params=tuning.waypoint, geometry=tuning.geometry
-        )
+        self.controller = self.controller_for(tuning)
 
     @property
     def goal_xy(self) -> tuple[float, float]:
@@ -404,17 +472,19 @@ class MoveToCommand(_Planner):
     def describe(self) -> str:
         return f"MOVE_TO ({self.spec.x_m:.2f}, {self.spec.y_m:.2f}) m"
 
+    def _controller_for(self, tuning: ForwardTuning) -> GoToWaypoint:
+        return GoToWaypoint(
+            x_m=self.spec.x_m, y_m=self.spec.y_m, params=tuning.waypoint, geometry=tuning.geometry
+        )
+
     def _verify(self, ctx: CommandContext) -> Status:
         px, py = self.tuning.reference_xy(ctx.pose)
         dist = math.hypot(self.spec.x_m - px, self.spec.y_m - py)
         arrived = ctx.final_condition and dist <= self.spec.tolerance_m
         return Status.DONE if arrived else Status.RUNNING
 
-    def _motion(self, ctx: CommandContext) -> BodyMotion:
-        return _at_speed(self.controller.command(ctx.pose), ctx.cruise_speed_m_s)
 
-
-class _AlongLine(_Planner):
+class _AlongLine(TunedCommand):
     """Shared by FOLLOW and CLIMB: "follow a line" from the start point along a heading."""
 
     def __init__(
@@ -430,16 +500,21 @@ class _AlongLine(_Planner):
         self.heading_rad = heading_rad
         self.distance_m = distance_m
         self.origin_xy = (0.0, 0.0)
-        self.controller: FollowLine | None = None
+        """The reference point at start (world frame): the line passes through it."""
 
     def _start(self, ctx: CommandContext) -> None:
         self.origin_xy = self.tuning.reference_xy(ctx.pose)
-        self.controller = FollowLine(
+        self.controller = self.controller_for(self.tuning)
+
+    def _controller_for(self, tuning: ForwardTuning) -> FollowLine | None:
+        if not self.started:
+            return None  # the line starts where the rover is at start
+        return FollowLine(
             x_m=self.origin_xy[0],
             y_m=self.origin_xy[1],
             direction_rad=self.heading_rad,
-            params=self.tuning.tracking,
-            geometry=self.tuning.geometry,
+            params=tuning.tracking,
+            geometry=tuning.geometry,
         )
 
     def progress_m(self, pose: Pose2D) -> float:
@@ -447,10 +522,6 @@ class _AlongLine(_Planner):
         px, py = self.tuning.reference_xy(pose)
         c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
         return (px - self.origin_xy[0]) * c + (py - self.origin_xy[1]) * s
-
-    def _line_motion(self, ctx: CommandContext, speed_m_s: float) -> BodyMotion:
-        assert self.controller is not None  # built by _start
-        return _at_speed(self.controller.command(ctx.pose), speed_m_s)
 
 
 class FollowCommand(_AlongLine):
@@ -471,9 +542,6 @@ class FollowCommand(_AlongLine):
 
     def _verify(self, ctx: CommandContext) -> Status:
         return Status.DONE if self.progress_m(ctx.pose) >= self.distance_m else Status.RUNNING
-
-    def _motion(self, ctx: CommandContext) -> BodyMotion:
-        return self._line_motion(ctx, ctx.cruise_speed_m_s)
 
 
 class ClimbCommand(_AlongLine):
@@ -500,27 +568,28 @@ class ClimbCommand(_AlongLine):
             return Status.DONE
         return Status.DONE if self.progress_m(ctx.pose) >= self.distance_m else Status.RUNNING
 
-    def _motion(self, ctx: CommandContext) -> BodyMotion:
-        return self._line_motion(ctx, ctx.cruise_speed_m_s * self.spec.speed_fraction)
+    def _speed_m_s(self, ctx: CommandContext) -> float:
+        return ctx.cruise_speed_m_s * self.spec.speed_fraction
 
 
-class BorderCommand(_Planner):
-    """BORDER at run time: "border a rock" until ``sweep_rad`` has been swept around it."""
+class BorderCommand(TunedCommand):
+    """BORDER at run time: "border a rock" until ``sweep_rad`` has been swept around it.
+
+    The clearance held is the spec's, raised to the tuning's ``min_border_clearance_m``.
+    """
 
     def __init__(self, spec: Border, tuning: ForwardTuning) -> None:
         super().__init__(tuning, seq=spec.seq, timeout_s=spec.timeout_s)
         self.spec = spec
-        lm = spec.landmark
-        self.controller = BorderRock(
-            x_m=lm.x_m,
-            y_m=lm.y_m,
-            radius_m=lm.radius_m,
-            side=spec.side,
-            params=dataclasses.replace(tuning.border, clearance_m=spec.clearance_m),
-            geometry=tuning.geometry,
-        )
         self.swept_rad = 0.0
+        """Angle swept around the landmark's centre so far (rad, in the bordering sense)."""
         self._last_angle = 0.0
+        self.controller = self.controller_for(tuning)
+
+    @property
+    def clearance_m(self) -> float:
+        """The clearance held now (reference point to the landmark's edge, m)."""
+        return max(self.spec.clearance_m, self.tuning.min_border_clearance_m)
 
     def describe(self) -> str:
         lm = self.spec.landmark
@@ -529,6 +598,21 @@ class BorderCommand(_Planner):
 
     def avoids_obstacles(self, ctx: CommandContext) -> bool:
         return False
+
+    def _controller_for(self, tuning: ForwardTuning) -> BorderRock:
+        # The spec's own clearance must be one the controller holds, floor or not.
+        params = dataclasses.replace(tuning.border, clearance_m=self.spec.clearance_m)
+        if tuning.min_border_clearance_m > params.clearance_m:
+            params = dataclasses.replace(params, clearance_m=tuning.min_border_clearance_m)
+        lm = self.spec.landmark
+        return BorderRock(
+            x_m=lm.x_m,
+            y_m=lm.y_m,
+            radius_m=lm.radius_m,
+            side=self.spec.side,
+            params=params,
+            geometry=tuning.geometry,
+        )
 
     def _angle(self, pose: Pose2D) -> float:
         lm = self.spec.landmark
@@ -545,18 +629,20 @@ class BorderCommand(_Planner):
         self._last_angle = angle
         return Status.DONE if self.swept_rad >= self.spec.sweep_rad else Status.RUNNING
 
-    def _motion(self, ctx: CommandContext) -> BodyMotion:
-        return _at_speed(self.controller.command(ctx.pose), ctx.cruise_speed_m_s)
 
+class ReachCommand(TunedCommand):
+    """REACH at run time: "go to a vector" to the stand-off point, facing the landmark.
 
-class ReachCommand(_Planner):
-    """REACH at run time: "go to a vector" to the stand-off point, facing the landmark."""
+    The stand-off point and the approach line are fixed at start (from the rover's
+    reference point to the landmark's centre) and kept through a retune.
+    """
 
     def __init__(self, spec: Reach, tuning: ForwardTuning) -> None:
         super().__init__(tuning, seq=spec.seq, timeout_s=spec.timeout_s)
         self.spec = spec
         self._goal_xy = (spec.landmark.x_m, spec.landmark.y_m)
-        self.controller: GoToVector | None = None
+        self.approach_rad = 0.0
+        """World heading of the approach line (set at start)."""
 
     @property
     def goal_xy(self) -> tuple[float, float]:
@@ -580,7 +666,7 @@ class ReachCommand(_Planner):
     def _start(self, ctx: CommandContext) -> None:
         lm = self.spec.landmark
         px, py = self.tuning.reference_xy(ctx.pose)
-        heading = math.atan2(lm.y_m - py, lm.x_m - px)
+        self.approach_rad = math.atan2(lm.y_m - py, lm.x_m - px)
         # The reference point stops (front - pivot) behind the front edge.
         back = (
             lm.radius_m
@@ -588,26 +674,30 @@ class ReachCommand(_Planner):
             + self.tuning.front_x_m
             - self.tuning.geometry.pivot_x_m
         )
-        self._goal_xy = (lm.x_m - back * math.cos(heading), lm.y_m - back * math.sin(heading))
-        self.controller = GoToVector(
+        self._goal_xy = (
+            lm.x_m - back * math.cos(self.approach_rad),
+            lm.y_m - back * math.sin(self.approach_rad),
+        )
+        self.controller = self.controller_for(self.tuning)
+
+    def _controller_for(self, tuning: ForwardTuning) -> GoToVector | None:
+        if not self.started:
+            return None  # the approach line starts where the rover is at start
+        return GoToVector(
             x_m=self._goal_xy[0],
             y_m=self._goal_xy[1],
-            direction_rad=heading,
-            params=self.tuning.vector,
-            geometry=self.tuning.geometry,
+            direction_rad=self.approach_rad,
+            params=tuning.vector,
+            geometry=tuning.geometry,
         )
 
     def _verify(self, ctx: CommandContext) -> Status:
         near = self.front_range_m(ctx.pose) <= self.spec.standoff_m + self.spec.tolerance_m
         return Status.DONE if near and ctx.final_condition else Status.RUNNING
 
-    def _motion(self, ctx: CommandContext) -> BodyMotion:
-        assert self.controller is not None  # built by _start
-        return _at_speed(self.controller.command(ctx.pose), ctx.cruise_speed_m_s)
 
-
-def build(spec: PlannerCommand, tuning: ForwardTuning) -> QueuedCommand:
-    """A fresh runtime command for a planner command spec."""
+def build(spec: PlannerCommand, tuning: ForwardTuning) -> TunedCommand:
+    """A fresh runtime command for a planner command spec (ValueError if it cannot run)."""
     if isinstance(spec, MoveTo):
         return MoveToCommand(spec, tuning)
     if isinstance(spec, Follow):

@@ -17,9 +17,11 @@ Each step runs, in this fixed order (``docs/piloting.md`` §1 has the diagram):
    which the wheel coordinator turns into ``Setpoints``. Disarmed or in a safe stop the
    output is ``Setpoints.stop()``.
 
-Operator inputs (arm, disarm, mode, mission, speed, GUIDED target) are methods applied at
-once between steps; their events come out with the next step. Not thread-safe: the
-service calls everything from its cycle thread.
+Operator inputs (arm, disarm, mode, mission, speed, GUIDED target, and the live tunables:
+``retune`` for the forward controllers, ``reconfigure`` for the rest, listed flat in
+``pilot.tunables``) are methods applied at once between steps, in effect from the next
+step; their events come out with it. Not thread-safe: the service calls everything from
+its cycle thread.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ from pilot.commands import (
     PlannerCommand,
     QueuedCommand,
     Status,
+    TunedCommand,
     WaitCool,
     build,
 )
@@ -109,7 +112,17 @@ class PilotParams:
     goal's tolerance and passing it — as in the paper's Fig. 11 experiment.
     Steering jam: ``steer_jam_tolerance_rad`` for longer than ``steer_jam_timeout_s``.
     ``max_dispatch_per_cycle``: commands completed and dispatched within one cycle.
+
+    ``Pilot.reconfigure`` replaces them while the pilot runs, except the queue sizes
+    (``FIXED_WHILE_RUNNING``); ``pilot.tunables`` lists those an operator may change.
     """
+
+    FIXED_WHILE_RUNNING: ClassVar[tuple[str, ...]] = (
+        "mission_capacity",
+        "recovery_reserve",
+        "event_capacity",
+        "nominal_capacity",
+    )
 
     cruise_speed_m_s: float = 0.10
     max_speed_m_s: float = 0.50
@@ -149,8 +162,27 @@ class PilotParams:
                 raise ValueError(f"{name} must be >= 1")
         if self.tilt_recoveries < 0:
             raise ValueError("tilt_recoveries must be >= 0")
+        floats = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        bad = [n for n, v in floats.items() if isinstance(v, float) and not math.isfinite(v)]
+        if bad:
+            raise ValueError(f"must be finite: {', '.join(bad)}")
         if self.back_down_m <= 0 or not 0 < self.back_down_speed_fraction <= 1:
             raise ValueError("need back_down_m > 0 and 0 < back_down_speed_fraction <= 1")
+        if not 0 < self.tilt_clear_rad <= self.tilt_limit_rad < math.pi / 2:
+            raise ValueError(
+                "need 0 < tilt_clear_rad <= tilt_limit_rad < pi/2, got "
+                f"{self.tilt_clear_rad:.4f}, {self.tilt_limit_rad:.4f} rad"
+            )
+        if not self.resume_c < self.hot_c:
+            raise ValueError(f"need resume_c < hot_c, got {self.resume_c}, {self.hot_c} degC")
+        for name in (
+            "cool_timeout_s",
+            "passed_goal_radius_m",
+            "steer_jam_tolerance_rad",
+            "steer_jam_timeout_s",
+        ):
+            if getattr(self, name) <= 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -420,6 +452,82 @@ class Pilot:
         self.cruise_speed_m_s = speed_m_s
         self._note(f"cruise speed {speed_m_s:.3f} m/s")
         return Reply(True)
+
+    @property
+    def tuning(self) -> ForwardTuning:
+        """The forward tuning the planner commands run with now (see ``retune``)."""
+        return self._tuning
+
+    @property
+    def mapper(self) -> ElevationMapper | None:
+        """The elevation mapper stereo frames go through (None: maps come ready-made)."""
+        return self._mapper
+
+    def retune(self, tuning: ForwardTuning) -> Reply:
+        """Replace the forward tuning while the pilot runs.
+
+        From the next cycle the running planner command, every queued one (mission and
+        GUIDED) and every one built later steer with ``tuning``; each keeps its progress
+        (``pilot.commands.TunedCommand``: a FOLLOW its start point, a BORDER its swept
+        angle, a MOVE_TO its goal, all their start time). Refused, nothing changed, if
+        the geometry is not the wheel coordinator's or a queued command cannot run with
+        it. ``tuning`` is validated when it is built (``ForwardTuning``, the params).
+        """
+        if tuning.geometry != self._coordinator.geometry:
+            return Reply(False, "the forward tuning must keep the wheel coordinator's geometry")
+        planners = [
+            c
+            for queue in (self.mission_queue, self.guided_queue)
+            for c in queue
+            if isinstance(c, TunedCommand)
+        ]
+        try:
+            for command in planners:  # all or nothing: check every one first
+                command.controller_for(tuning)
+        except ValueError as exc:
+            return Reply(False, f"tuning refused: {exc}")
+        for command in planners:
+            command.retune(tuning)
+        self._tuning = tuning
+        self._note("forward tuning changed")
+        return Reply(True)
+
+    def reconfigure(self, params: PilotParams) -> Reply:
+        """Replace the pilot's parameters while it runs, from the next cycle.
+
+        Monitors take their new thresholds at once and keep their state (a tilted rover
+        stays tilted until under the new clear level); avoidance and recovery settings
+        apply to the next decision (directives already queued keep theirs). The queue
+        sizes (``PilotParams.FIXED_WHILE_RUNNING``) cannot change: refused, nothing
+        changed. ``params.cruise_speed_m_s`` is the configured default; the live cruise
+        speed is ``set_speed``'s, which must stay within the new ``max_speed_m_s``.
+        """
+        fixed = [
+            name
+            for name in PilotParams.FIXED_WHILE_RUNNING
+            if getattr(params, name) != getattr(self.params, name)
+        ]
+        if fixed:
+            return Reply(False, f"fixed while running: {', '.join(fixed)}")
+        if self.cruise_speed_m_s > params.max_speed_m_s:
+            return Reply(
+                False,
+                f"max_speed_m_s {params.max_speed_m_s} is under the cruise speed "
+                f"{self.cruise_speed_m_s} m/s: lower the speed first",
+            )
+        self.params = params
+        self._configure_monitors(params)
+        self._note("pilot parameters changed")
+        return Reply(True)
+
+    def _configure_monitors(self, p: PilotParams) -> None:
+        """The monitors' thresholds from ``p`` (validated by ``PilotParams``)."""
+        self.tilt.limit_rad, self.tilt.clear_rad = p.tilt_limit_rad, p.tilt_clear_rad
+        self.temperature.hot_c, self.temperature.resume_c = p.hot_c, p.resume_c
+        self.passed_goal.radius_m = p.passed_goal_radius_m
+        self.passed_goal.enabled = p.final_condition_enabled
+        self.steering.tolerance_rad = p.steer_jam_tolerance_rad
+        self.steering.timeout_s = p.steer_jam_timeout_s
 
     def load_mission(self, commands: Sequence[PlannerCommand]) -> Reply:
         """Replace the mission; the command queue restarts at its first item.
