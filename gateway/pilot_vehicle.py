@@ -53,6 +53,7 @@ class PilotVehicle:
         self._last: PilotTelemetry | None = None
         self._imu: ImuSample | None = None
         self._complete = False
+        self._arming_refused: str | None = None
         self._tunables = {t.spec.name: t for t in self._make_tunables()}
 
     # -- fed by the runtime every cycle ------------------------------------------------
@@ -62,6 +63,10 @@ class PilotVehicle:
         self._last = telemetry
         if imu is not None:
             self._imu = imu
+
+    def refuse_arming(self, reason: str) -> None:
+        """From now on, arm requests are refused with ``reason`` (the service is stopping)."""
+        self._arming_refused = reason
 
     def mission_complete(self) -> None:
         """The pilot reported the mission complete (its MISSION_COMPLETE event)."""
@@ -111,6 +116,8 @@ class PilotVehicle:
         return MissionState.PAUSED if started else MissionState.NOT_STARTED
 
     def arm(self, armed: bool) -> Outcome:
+        if armed and self._arming_refused is not None:
+            return Outcome(Result.TEMPORARILY_REJECTED, self._arming_refused)
         return _outcome(self._pilot.arm() if armed else self._pilot.disarm())
 
     def set_mode(self, mode: Mode) -> Outcome:

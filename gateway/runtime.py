@@ -14,13 +14,21 @@ runs the cycle of DESIGN §3 on one thread::
     systemd watchdog
 
 Drives are energised (drivers ACTIVE, NMT ENABLE_DRIVES) only while the pilot's setpoints
-say so, and de-energised as soon as they do not. ``stop()`` leaves the bus safe: idle
-(zero) commands, NMT DISABLE_DRIVES, then NMT STOP as the last frames.
+say so. When they stop saying so (disarm, SAFE_STOP) the runtime first brakes: zero
+velocity commands with the drives still energised, until every wheel that answers is at
+rest (or ``BRAKE_TIMEOUT_S``), and only then de-energises them. An idle (unpowered) drive
+lets its wheel coast, so de-energising a moving rover at once would let it roll on.
+
+Stopping (SIGTERM, ``run``'s ``stop`` event) goes through the same cycle: the pilot is
+disarmed, arming is refused, the cycle runs on until the drives are braked and off (at
+most ``STOP_TIMEOUT_S``), then ``stop()`` leaves the bus safe: idle (zero) commands, NMT
+DISABLE_DRIVES, then NMT STOP as the last frames.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import queue
 import threading
 import time
@@ -56,6 +64,15 @@ from pilot.types import Event, NodeHealth, Samples, Setpoints, Severity
 log = logging.getLogger(__name__)
 
 SIGNING_STATE_FILE = "mavlink-signing.json"
+
+WHEEL_REST_RAD_S = 0.05
+"""A wheel turning slower than this (about 3 mm/s at the rim) counts as stopped."""
+BRAKE_HOLD_S = 0.2
+"""How long every answering wheel must stay at rest before the drives are de-energised."""
+BRAKE_TIMEOUT_S = 2.0
+"""Longest braking (cycle time) before the drives are de-energised anyway."""
+STOP_TIMEOUT_S = 3.0
+"""Longest wait (monotonic) for the brakes when the service is asked to stop."""
 
 
 def lockstep_frame_taken(cycle: int, *, dt_s: float, period_s: float) -> bool:
@@ -270,7 +287,11 @@ class PilotService:
         self.cycles = 0
         self.last_output: CycleOutput | None = None
         self.on_cycle: Callable[[Tick, CycleOutput], None] | None = None
+        self._braking_since_s: float | None = None
+        self._at_rest_since_s: float | None = None
+        self._last_steer_rad: tuple[float, ...] = (0.0,) * len(self.rover.steers)
         self._started = False
+        self._stopping = False
         self._stopped = False
 
     # -- life cycle ----------------------------------------------------------------
@@ -291,10 +312,26 @@ class PilotService:
         if not self._started:
             self.start()
         try:
-            while not stop.is_set() and (max_cycles is None or self.cycles < max_cycles):
+            deadline_s = math.inf
+            while max_cycles is None or self.cycles < max_cycles:
+                if stop.is_set() and not self._stopping:
+                    self.begin_stop()
+                    deadline_s = time.monotonic() + STOP_TIMEOUT_S
+                if self._stopping and (
+                    self.rover.state is not LifecycleState.ACTIVE or time.monotonic() > deadline_s
+                ):
+                    break
                 self.run_cycle()
         finally:
             self.stop()
+
+    def begin_stop(self) -> None:
+        """Disarm and refuse arming from now on; the cycle then brakes the wheels."""
+        self._stopping = True
+        self.notifier.stopping()
+        self.vehicle.refuse_arming("the pilot service is stopping")
+        if self.pilot.armed:
+            self.pilot.disarm()
 
     def run_cycle(self) -> CycleOutput:
         """One cycle of DESIGN §3 (see the module docstring)."""
@@ -305,8 +342,9 @@ class PilotService:
         extra: list[Event] = []
         elevation = self.perception.for_cycle(k, extra, tick.now_s)
         out = self.pilot.step(tick.now_s, tick.dt_s, samples, elevation=elevation)
-        self._energise(out.setpoints.drive_enabled)
-        rover.send_setpoints(out.setpoints)
+        setpoints = self._drive(out.setpoints, samples, tick.now_s)
+        if setpoints is not None:
+            rover.send_setpoints(setpoints)
         self.vehicle.update(out.telemetry, samples.imu)
         events = [*out.events, *extra, *rover.drain_events(), *self.mavlink.drain_events()]
         self._report(events)
@@ -314,7 +352,7 @@ class PilotService:
         if k % self._telemetry_every == 0:
             self._status = self.telemetry.state(out.telemetry, self)
         if self.zenoh is not None:
-            self._publish(out, samples, elevation, k)
+            self._publish(out, samples, setpoints or out.setpoints, elevation, k)
         self.mavlink.poll(tick.now_s if self.lockstep else time.monotonic())
         self._watchdog()
         self.cycles += 1
@@ -328,7 +366,8 @@ class PilotService:
         if self._stopped:
             return
         self._stopped = True
-        self.notifier.stopping()
+        if not self._stopping:
+            self.notifier.stopping()
         try:
             if self.rover.state is LifecycleState.ACTIVE:
                 self.rover.deactivate()
@@ -350,12 +389,38 @@ class PilotService:
 
     # -- parts of the cycle --------------------------------------------------------
 
-    def _energise(self, enabled: bool) -> None:
-        active = self.rover.state is LifecycleState.ACTIVE
-        if enabled and not active:
-            self.rover.activate()
-        elif not enabled and active:
-            self.rover.deactivate()
+    def _drive(self, wanted: Setpoints, samples: Samples, now_s: float) -> Setpoints | None:
+        """The setpoints to send this cycle, energising or braking the drives as needed.
+
+        None when the drives were just de-energised (``deactivate`` sent the idle
+        commands itself).
+        """
+        rover = self.rover
+        active = rover.state is LifecycleState.ACTIVE
+        if wanted.drive_enabled:
+            self._braking_since_s = self._at_rest_since_s = None
+            if not active:
+                rover.activate()
+            self._last_steer_rad = wanted.steer_angle_rad
+            return wanted
+        if not active:
+            return wanted
+        if self._braking_since_s is None:
+            self._braking_since_s = now_s
+        answered = any(w.valid for w in samples.wheels)
+        turning = any(w.valid and abs(w.velocity_rad_s) >= WHEEL_REST_RAD_S for w in samples.wheels)
+        if not answered or turning:
+            self._at_rest_since_s = None
+        elif self._at_rest_since_s is None:
+            self._at_rest_since_s = now_s
+        held = self._at_rest_since_s is not None and now_s - self._at_rest_since_s >= BRAKE_HOLD_S
+        if held or now_s - self._braking_since_s >= BRAKE_TIMEOUT_S:
+            self._braking_since_s = self._at_rest_since_s = None
+            rover.deactivate()
+            return None
+        return Setpoints(  # brake: zero velocity, drives on, steering held where it was
+            (0.0,) * len(wanted.wheel_velocity_rad_s), self._last_steer_rad, drive_enabled=True
+        )
 
     def _report(self, events: list[Event]) -> None:
         for event in events:
@@ -375,7 +440,12 @@ class PilotService:
                 self.zenoh.publish_json("events", event_message(event))
 
     def _publish(
-        self, out: CycleOutput, samples: Samples, elevation: ElevationMap | None, k: int
+        self,
+        out: CycleOutput,
+        samples: Samples,
+        sent: Setpoints,
+        elevation: ElevationMap | None,
+        k: int,
     ) -> None:
         assert self.zenoh is not None
         if elevation is not None:
@@ -386,9 +456,7 @@ class PilotService:
             return
         tel = out.telemetry
         self.zenoh.publish_json("telemetry/pose", self.telemetry.pose(tel))
-        self.zenoh.publish_json(
-            "telemetry/wheels", self.telemetry.wheels(tel, samples, out.setpoints)
-        )
+        self.zenoh.publish_json("telemetry/wheels", self.telemetry.wheels(tel, samples, sent))
         if samples.imu is not None:
             self.zenoh.publish_json("telemetry/imu", self.telemetry.imu(tel, samples.imu))
         self.zenoh.publish_json("telemetry/state", self._status)
@@ -403,4 +471,13 @@ class PilotService:
             self._last_watchdog_s = now
 
 
-__all__ = ["PilotService", "build_pilot", "link_settings", "lockstep_frame_taken"]
+__all__ = [
+    "BRAKE_HOLD_S",
+    "BRAKE_TIMEOUT_S",
+    "STOP_TIMEOUT_S",
+    "WHEEL_REST_RAD_S",
+    "PilotService",
+    "build_pilot",
+    "link_settings",
+    "lockstep_frame_taken",
+]

@@ -77,6 +77,8 @@ class Rig:
     gcs: ServiceStation
     stop: threading.Event
     thread: threading.Thread
+    channel: str
+    """The python-can ``virtual`` channel: another bus on it sees every frame."""
     path: list[TruthPoint] = field(default_factory=list)
 
     def record(self, _tick: Tick, _out: CycleOutput) -> None:
@@ -133,7 +135,7 @@ def service_rig(
             try:
                 service.start()
                 gcs = ServiceStation(service, key=key)
-                rig = Rig(plant, service, gcs, stop, thread)
+                rig = Rig(plant, service, gcs, stop, thread, channel)
                 service.on_cycle = rig.record
                 try:
                     yield rig

@@ -1,0 +1,144 @@
+"""Disarming and stopping the service stop the wheels first (DESIGN §10), on the plant.
+
+An idle (de-energised) drive lets its wheel coast, so releasing the drives of a moving
+rover lets it roll on: these tests found the runtime doing that. The runtime now brakes
+(zero velocity, drives energised) until every wheel is at rest, and only then sends the
+idle commands and NMT DISABLE_DRIVES; stopping the service does the same before NMT STOP.
+The rover's motion is judged on the plant's ground truth; the frames on a recorder bus
+on the same python-can ``virtual`` channel, decoded with the DBC codec.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+import can
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from drivers.codec import Codec, Frame
+from drivers.lifecycle import LifecycleState
+from drivers.protocol import NmtCommand, WheelMode
+from tests.contract.test_mavlink_gcs import waypoints
+from tests.hil.test_service_plant import Rig, service_rig
+
+pytestmark = pytest.mark.sim
+
+ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+
+
+@contextmanager
+def recorder(rig: Rig) -> Iterator[can.BusABC]:
+    bus = can.Bus(interface="virtual", channel=rig.channel)
+    try:
+        yield bus
+    finally:
+        bus.shutdown()
+
+
+def frames(bus: can.BusABC) -> list[Frame]:
+    codec, out = Codec.load(), []
+    while (msg := bus.recv(timeout=0.0)) is not None:
+        decoded = codec.decode(msg)
+        assert isinstance(decoded, Frame), decoded  # the pilot sends only valid frames
+        out.append(decoded)
+    return out
+
+
+def chunks(items: list[Frame], size: int) -> list[list[Frame]]:
+    return [items[i : i + size] for i in range(0, len(items), size)]
+
+
+def nmt(frame: Frame) -> NmtCommand | None:
+    return NmtCommand(int(frame.signals["command"])) if frame.name == "NMT" else None
+
+
+def driving(rig: Rig) -> None:
+    gcs = rig.gcs
+    gcs.hello()
+    assert gcs.upload(waypoints((5.0, 0.0))).type == mavlink.MAV_MISSION_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10).result == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(ARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+    rig.run_for(2.0)
+    assert rig.speed_m_s(0.5) == pytest.approx(0.1, rel=0.15)
+
+
+def wait_for(condition: Callable[[], bool], *, timeout_s: float = 30.0) -> None:
+    """Wait for ``condition`` (checked every 10 ms) while nothing runs service cycles."""
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "condition not met in time"
+        threading.Event().wait(0.01)
+
+
+def moved_m(rig: Rig, since: int) -> float:
+    a, b = rig.path[since], rig.path[-1]
+    return math.hypot(b.x_m - a.x_m, b.y_m - a.y_m)
+
+
+def test_disarm_brakes_to_rest_before_the_drives_are_released() -> None:
+    with service_rig("fig11") as rig:
+        driving(rig)
+        with recorder(rig) as bus:
+            assert rig.gcs.command(ARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
+            rig.gcs.wait_until(lambda: rig.service.rover.state is LifecycleState.INACTIVE)
+            released = len(rig.path) - 1
+            assert rig.speed_m_s(0.1) < 0.005  # at rest when the drives were released
+            rig.run_for(2.0)
+            assert moved_m(rig, released) < 0.002  # and it stays there
+            sent = frames(bus)
+        disable = next(i for i, f in enumerate(sent) if nmt(f) is NmtCommand.DISABLE_DRIVES)
+        *commands, released_group = chunks(
+            [f for f in sent[:disable] if f.name.startswith("WHEEL_CMD")], 6
+        )
+        assert {f.signals["mode"] for f in released_group} == {WheelMode.IDLE}
+        braking = commands[-10:]  # at least 10 cycles (0.2 s) braking at zero velocity first
+        assert {(f.signals["mode"], f.signals["velocity_target"]) for c in braking for f in c} == {
+            (WheelMode.VELOCITY, 0.0)
+        }
+
+
+def test_stopping_the_service_brakes_then_leaves_zero_commands_and_nmt_stop_last() -> None:
+    with service_rig("fig11") as rig:
+        driving(rig)
+        with recorder(rig) as bus:
+            stop = threading.Event()
+            stop.set()  # what SIGTERM does in `morca pilot`
+            rig.gcs.mav.command_long_send(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0)  # read while braking
+            rig.service.run(stop)
+            assert rig.service.rover.state is LifecycleState.FINALIZED
+            gcs = rig.gcs
+
+            def acked() -> bool:
+                gcs.collect()
+                return any(m.get_type() == "COMMAND_ACK" for m in gcs.inbox)
+
+            wait_for(acked)
+            ack = next(m for m in gcs.inbox if m.get_type() == "COMMAND_ACK")
+            assert ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # no re-arming now
+            assert rig.speed_m_s(0.1) < 0.005
+            sent = frames(bus)
+            assert nmt(sent[-1]) is NmtCommand.STOP
+            assert nmt(sent[-2]) is NmtCommand.DISABLE_DRIVES
+            idle = sent[-10:-2]
+            assert [f.name for f in idle] == [
+                *(f"WHEEL_CMD_{w}" for w in ("LF", "LM", "LR", "RF", "RM", "RR")),
+                "STEER_CMD_LF",
+                "STEER_CMD_RF",
+            ]
+            assert all(f.signals["mode"] == 0 for f in idle)  # IDLE, zero
+            assert all(f.signals.get("velocity_target", 0.0) == 0.0 for f in idle)
+            # After the service has gone the plant still runs physics on SYNC: the
+            # rover, released at rest, does not roll away.
+            codec, last_sync = Codec.load(), [f.sequence for f in sent if f.name == "SYNC"][-1]
+            at_stop = rig.plant.truth().pose
+            start_s = rig.plant.sim_time_s
+            for k in range(1, 51):
+                bus.send(codec.encode("SYNC", {}, sequence=last_sync + k))
+            wait_for(lambda: rig.plant.sim_time_s >= start_s + 0.99)
+            later = rig.plant.truth().pose
+            assert math.hypot(later.x_m - at_stop.x_m, later.y_m - at_stop.y_m) < 0.002
