@@ -1,0 +1,341 @@
+"""Fuzzing the stereo frame parser (``gateway.stereo_wire.decode``) and what it feeds.
+
+Inputs: valid payloads with header fields set to any value of their type (magic,
+version, header size, cycle, sizes up to 65535 × 65535 and image sizes up to 2^32 - 1,
+any float64 bit pattern for stamp, intrinsics, baseline and pose, reserved bytes), then
+truncated, extended, or resized to what the header declares; random bytes behind a valid
+prefix; byte buffers of other kinds (memoryviews of other formats, non-contiguous ones,
+arrays, text).
+
+The oracle is the layout of ``docs/stereo-wire.md``, re-read here with its own field
+table: a payload is valid exactly when every rule holds, and then ``decode`` must give
+the frame that ``encode`` turns back into the same bytes; otherwise ``StereoWireError``
+with a message, and nothing else. Accepted frames then go through the real
+``ElevationMapper`` (only ``ValueError`` may come out), and through the runtime's
+lockstep ``Perception`` mixed with junk (every junk payload is rejected with an event,
+every valid frame used). Example counts: ``tests/fuzz_profiles.py``.
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import re
+import struct
+import warnings
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import event, given
+from hypothesis import strategies as st
+
+from gateway.runtime import Perception
+from gateway.stereo_wire import MAX_SIDE_PX, StereoWireError, decode, encode
+from pilot.elevation.mapper import ElevationMap, ElevationMapper
+from pilot.stereo_frame import CameraIntrinsics, CameraPose, StereoFrame
+from pilot.types import Event
+from tests.fuzz_profiles import fuzz
+
+# -- the documented layout, independently of the module -----------------------------------
+
+
+@dataclass(frozen=True)
+class Field:
+    name: str
+    offset: int
+    fmt: str
+
+
+LAYOUT = (
+    Field("magic", 0, "4s"),
+    Field("version", 4, "H"),
+    Field("header_size", 6, "H"),
+    Field("cycle", 8, "Q"),
+    Field("stamp_s", 16, "d"),
+    Field("width_px", 24, "H"),
+    Field("height_px", 26, "H"),
+    Field("image_bytes", 28, "I"),
+    Field("fx_px", 32, "d"),
+    Field("fy_px", 40, "d"),
+    Field("cx_px", 48, "d"),
+    Field("cy_px", 56, "d"),
+    Field("baseline_m", 64, "d"),
+    Field("x_m", 72, "d"),
+    Field("y_m", 80, "d"),
+    Field("z_m", 88, "d"),
+    Field("roll_rad", 96, "d"),
+    Field("pitch_rad", 104, "d"),
+    Field("yaw_rad", 112, "d"),
+    Field("reserved", 120, "8s"),
+)
+HEADER = 128
+FLOATS = [f.name for f in LAYOUT if f.fmt == "d"]
+
+
+def header_fields(payload: bytes) -> dict[str, Any]:
+    return {f.name: struct.unpack_from("<" + f.fmt, payload, f.offset)[0] for f in LAYOUT}
+
+
+def spec_valid(payload: bytes) -> bool:
+    """Whether ``docs/stereo-wire.md`` version 1 says ``payload`` is a frame."""
+    if len(payload) < HEADER:
+        return False
+    h = header_fields(payload)
+    width, height = h["width_px"], h["height_px"]
+    return (
+        h["magic"] == b"MSTF"
+        and h["version"] == 1
+        and h["header_size"] == HEADER
+        and h["reserved"] == bytes(8)
+        and 1 <= width <= MAX_SIDE_PX
+        and 1 <= height <= MAX_SIDE_PX
+        and h["image_bytes"] == width * height
+        and len(payload) == HEADER + 2 * width * height
+        and all(math.isfinite(h[name]) for name in FLOATS)
+        and h["fx_px"] > 0
+        and h["fy_px"] > 0
+        and h["baseline_m"] > 0
+    )
+
+
+# -- strategies -------------------------------------------------------------------------
+
+_finite = st.floats(allow_nan=False, allow_infinity=False)
+_positive = st.floats(min_value=1e-300, allow_infinity=False)
+
+
+@st.composite
+def frames(draw: st.DrawFn, *, max_side: int = 24) -> StereoFrame:
+    """A valid frame: small images, any calibration the format allows."""
+    width, height = draw(st.integers(1, max_side)), draw(st.integers(1, max_side))
+    pixels = st.binary(min_size=width * height, max_size=width * height)
+    left, right = (np.frombuffer(draw(pixels), np.uint8).reshape(height, width) for _ in "lr")
+    return StereoFrame(
+        cycle=draw(st.integers(0, 2**64 - 1)),
+        stamp_s=draw(_finite),
+        left=left,
+        right=right,
+        intrinsics=CameraIntrinsics(
+            fx_px=draw(_positive),
+            fy_px=draw(_positive),
+            cx_px=draw(_finite),
+            cy_px=draw(_finite),
+            width_px=width,
+            height_px=height,
+        ),
+        baseline_m=draw(_positive),
+        camera_pose=CameraPose(*(draw(_finite) for _ in range(6))),
+    )
+
+
+def _field_value(field: Field) -> st.SearchStrategy[Any]:
+    if field.fmt == "d":
+        return st.one_of(
+            st.floats(),
+            st.sampled_from([0.0, -0.0, math.inf, -math.inf, math.nan, 5e-324, 1e308]),
+            st.binary(min_size=8, max_size=8).map(lambda b: struct.unpack("<d", b)[0]),
+        )
+    if field.fmt.endswith("s"):
+        size = int(field.fmt[:-1])
+        return st.one_of(st.binary(min_size=size, max_size=size), st.just(bytes(size)))
+    bits = {"H": 16, "I": 32, "Q": 64}[field.fmt]
+    return st.one_of(
+        st.integers(0, 2**bits - 1), st.sampled_from([0, 1, 128, 4096, 4097, 2**bits - 1])
+    )
+
+
+_MAX_RESIZE = 2 * 1024 * 1024
+"""Largest payload built to match a declared size (bigger claims are only truncated)."""
+
+
+@st.composite
+def mutated_payloads(draw: st.DrawFn) -> bytes:
+    """A valid payload with 1..4 header fields set to any value of their type, then its
+    length kept, cut, extended, or made to match the declared image size."""
+    data = bytearray(encode(draw(frames(max_side=8))))
+    for field in draw(st.lists(st.sampled_from(LAYOUT), min_size=1, max_size=4)):
+        struct.pack_into("<" + field.fmt, data, field.offset, draw(_field_value(field)))
+    h = header_fields(bytes(data))
+    declared = HEADER + 2 * h["image_bytes"]
+    how = draw(st.sampled_from(["keep", "cut", "extend", "declared", "sides"]))
+    if how == "cut":
+        del data[draw(st.integers(0, len(data) - 1)) :]
+    elif how == "extend":
+        data += draw(st.binary(min_size=1, max_size=64))
+    elif how in ("declared", "sides"):
+        size = declared if how == "declared" else HEADER + 2 * h["width_px"] * h["height_px"]
+        if size <= _MAX_RESIZE:
+            data = (data + bytearray(max(0, size - len(data))))[:size]
+    return bytes(data)
+
+
+def check_decoded(payload: bytes) -> StereoFrame | None:
+    """``decode`` does what the layout says; the frame when it is one."""
+    try:
+        frame = decode(payload)
+    except StereoWireError as error:
+        reason = str(error)
+        event("rejected: " + " ".join(re.sub(r"[\d.]+", "N", reason).split()[:2]))
+        if spec_valid(payload):
+            raise AssertionError(f"valid payload rejected: {reason}") from error
+        return None
+    event("accepted")
+    assert spec_valid(payload), "invalid payload accepted"
+    assert encode(frame) == payload, "an accepted payload is exactly what encode makes"
+    intr = frame.intrinsics
+    assert frame.left.shape == frame.right.shape == (intr.height_px, intr.width_px)
+    assert frame.left.flags.writeable
+    return frame
+
+
+# -- decode -------------------------------------------------------------------------------
+
+
+@fuzz(1500)
+@given(mutated_payloads())
+def test_a_mutated_header_is_rejected_or_decodes_exactly_as_the_layout_says(
+    payload: bytes,
+) -> None:
+    check_decoded(payload)
+
+
+@fuzz(300)
+@given(frames())
+def test_any_valid_frame_round_trips(frame: StereoFrame) -> None:
+    payload = encode(frame)
+    decoded = check_decoded(payload)
+    assert decoded is not None
+    assert decoded.cycle == frame.cycle
+    assert decoded.intrinsics == frame.intrinsics
+    assert decoded.camera_pose == frame.camera_pose
+    np.testing.assert_array_equal(decoded.left, frame.left)
+    np.testing.assert_array_equal(decoded.right, frame.right)
+
+
+@fuzz(500)
+@given(st.binary(max_size=300), st.integers(0, 128))
+def test_random_bytes_behind_any_valid_prefix(junk: bytes, prefix_len: int) -> None:
+    valid = encode(
+        StereoFrame(
+            1,
+            0.0,
+            np.zeros((2, 2), np.uint8),
+            np.zeros((2, 2), np.uint8),
+            CameraIntrinsics(100.0, 100.0, 0.5, 0.5, 2, 2),
+            0.07,
+            CameraPose(0, 0, 0, 0, 0, 0),
+        )
+    )
+    check_decoded(valid[:prefix_len] + junk)
+
+
+@fuzz(200)
+@given(frames(max_side=6), st.sampled_from(["bytearray", "memoryview", "array_H", "strided"]))
+def test_byte_buffers_of_other_kinds(frame: StereoFrame, kind: str) -> None:
+    """A contiguous buffer of any item format decodes like its bytes; a strided one
+    is refused with the typed error."""
+    payload = encode(frame)
+    buffer: Any
+    if kind == "bytearray":
+        buffer = bytearray(payload)
+    elif kind == "memoryview":
+        buffer = memoryview(payload)
+    elif kind == "array_H":
+        if len(payload) % 2:
+            return
+        buffer = memoryview(array.array("H", payload))
+    else:
+        with pytest.raises(StereoWireError, match="contiguous"):
+            decode(memoryview(payload + payload)[::2])
+        return
+    decoded = decode(buffer)
+    assert encode(decoded) == payload
+
+
+@fuzz(50)
+@given(st.one_of(st.text(max_size=10), st.integers(), st.none(), st.lists(st.integers(0, 255))))
+def test_what_is_not_a_byte_buffer_is_a_stereo_wire_error(value: Any) -> None:
+    with pytest.raises(StereoWireError, match="must be bytes"):
+        decode(value)
+
+
+# -- what the parser feeds ------------------------------------------------------------------
+
+
+def mapped(mapper: ElevationMapper, frame: StereoFrame) -> ElevationMap | None:
+    """``mapper.process``, which may only refuse with ValueError. Absurd but finite
+    calibrations (fx 1e308) overflow float32 inside; numpy warns, which is expected."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            result = mapper.process(frame)
+        except ValueError as error:
+            event(f"mapper refused: {' '.join(str(error).split()[3:5])}")
+            return None
+    event("mapped")
+    return result
+
+
+MAPPER = ElevationMapper()
+
+
+@fuzz(150)
+@given(frames(max_side=48))
+def test_an_accepted_frame_never_breaks_the_elevation_mapper(frame: StereoFrame) -> None:
+    result = mapped(MAPPER, decode(encode(frame)))
+    if result is None:
+        return
+    assert result.cycle == frame.cycle
+    assert 0.0 <= result.valid_disparity_fraction <= 1.0
+    assert result.occupied.shape == result.counts.shape == (3, 3)
+    assert result.nearest_obstacle_m is None or result.nearest_obstacle_m >= 0.0
+
+
+def _valid_for(cycle: int, seed: int) -> bytes:
+    rng = np.random.default_rng(seed)
+    image = rng.integers(0, 256, (16, 24), dtype=np.uint8)
+    frame = StereoFrame(
+        cycle,
+        cycle * 0.02,
+        image,
+        np.roll(image, -3, axis=1),
+        CameraIntrinsics(30.0, 30.0, 11.5, 7.5, 24, 16),
+        0.07,
+        CameraPose(0.25, 0.035, 0.29, 0.0, 0.7, 0.0),
+    )
+    return encode(frame)
+
+
+_junk_payloads = st.one_of(mutated_payloads().filter(lambda p: not spec_valid(p)), st.binary())
+
+
+@fuzz(60, io=True)
+@given(st.lists(st.lists(_junk_payloads, max_size=4), min_size=1, max_size=5))
+def test_lockstep_perception_rejects_the_junk_and_uses_every_frame(
+    junk_per_cycle: list[list[bytes]],
+) -> None:
+    """The runtime's lockstep path: the plant's frame of each cycle arrives among junk;
+    each junk payload is one ``perception.frame_rejected`` event and the counter, each
+    cycle still gets its own frame's map, and nothing escapes ``for_cycle``."""
+    perception = Perception(
+        ElevationMapper(),
+        lockstep=True,
+        latency_cycles=0,
+        stereo_period_s=0.02,
+        dt_s=0.02,
+        frame_timeout_s=2.0,
+    )
+    for cycle, junk in enumerate(junk_per_cycle):
+        for payload in junk:
+            perception.submit(payload)
+        perception.submit(_valid_for(cycle, seed=cycle))
+        events: list[Event] = []
+        result = perception.for_cycle(cycle, events, now_s=cycle * 0.02)
+        assert result is not None, events
+        assert result.cycle == cycle
+        assert [e.kind for e in events] == ["perception.frame_rejected"] * len(junk)
+        assert all(e.message for e in events)
+    assert perception.rejected == sum(len(j) for j in junk_per_cycle)
+    assert perception.missing == 0
