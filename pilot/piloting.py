@@ -271,6 +271,10 @@ DIAGNOSIS: dict[str, str] = {
     events.STEERING_JAM.kind: "node_lost",
     # Fewer usable encoders than the estimator needs: the distance is a guess, so stop.
     "estimator.odometry_degraded": "node_lost",
+    # The estimator's other events are reported, not diagnosed: each describes a fault
+    # it has already compensated for (a stuck encoder excluded, heading from odometry
+    # while the IMU is lost, a stepped gyro bias reacquired), so there is nothing left to
+    # recover from; docs/piloting.md §5 says why.
 }
 """Non-nominal diagnosis: which FSM trigger each non-nominal event kind fires."""
 

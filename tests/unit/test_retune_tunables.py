@@ -17,6 +17,7 @@ import functools
 import math
 import re
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import pytest
 
@@ -140,6 +141,12 @@ def test_the_list_is_flat_unique_and_mavlink_ready() -> None:
         assert t.description, t.name
     without = {t.name for t in pilot_tunables(make_pilot())}
     assert without == EXPECTED_NAMES - {"OBST_COUNT", "OBST_HEIGHT"}
+
+
+def test_docs_list_every_tunable() -> None:
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "piloting.md").read_text()
+    rows = {line.split("|")[1].strip(" `") for line in doc.splitlines() if line.startswith("| `")}
+    assert rows >= EXPECTED_NAMES
 
 
 def _inside(t: PilotTunable) -> float:
