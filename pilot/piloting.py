@@ -287,7 +287,9 @@ class Pilot:
 
     Components are passed in (one composition root, in ``gateway``): the estimator, the
     wheel coordinator, the elevation mapper (only needed when stereo frames are given)
-    and the tunables the planner commands build their forward controllers with.
+    and the forward tuning the planner commands build their controllers with. The
+    tuning and the parameters can change while the pilot runs (``retune``,
+    ``reconfigure``; ``pilot.tunables`` lists them flat for the operator edge).
     Starts DISARMED, in HOLD, with an empty mission.
     """
 
