@@ -187,7 +187,7 @@ def _check_value(name: str, tp: Any, meta: Mapping[str, Any], value: Any) -> lis
     )
     if not ok:
         return [f"{name}: expected {_type_name(tp)}, got {value!r}"]
-    if tp is float and not math.isfinite(value):
+    if tp is float and not _finite(value):
         return [f"{name}: expected a finite number, got {value!r}"]
     problems = []
     if meta["choices"] and value not in meta["choices"]:
@@ -197,6 +197,14 @@ def _check_value(name: str, tp: Any, meta: Mapping[str, Any], value: Any) -> lis
     if meta["max"] is not None and value > meta["max"]:
         problems.append(f"{name}: {value!r} is above the maximum {meta['max']}")
     return problems
+
+
+def _finite(number: float) -> bool:
+    """Whether ``number`` is finite; an integer too large for a float is not."""
+    try:
+        return math.isfinite(number)
+    except OverflowError:
+        return False
 
 
 def _frozen(tp: Any, value: Any) -> Any:
@@ -260,6 +268,9 @@ def _apply_override(data: dict[str, Any], override: str, problems: list[str]) ->
     except RecursionError:  # tomllib recurses once per level of nesting
         problems.append(f"--set {_dotted(key)}: the value is nested too deeply")
         return
+    except ValueError as exc:  # e.g. an integer of more than 4,300 digits
+        problems.append(f"--set {_dotted(key)}: the value cannot be read: {exc}")
+        return
     *parents, leaf = key.strip().split(".")
     node = data
     for part in parents:
@@ -320,6 +331,8 @@ def load_config(
             raise ConfigError([f"{path}: not valid TOML: {exc}"]) from exc
         except RecursionError as exc:  # tomllib recurses once per level of nesting
             raise ConfigError([f"{path}: values are nested too deeply"]) from exc
+        except ValueError as exc:  # e.g. an integer of more than 4,300 digits
+            raise ConfigError([f"{path}: a value cannot be read: {exc}"]) from exc
     for override in overrides:
         _apply_override(data, override, problems)
     config = _build(ServiceConfig, data, "", problems)

@@ -457,3 +457,23 @@ def test_stream_rates_are_checked_entry_by_entry(rates: dict[str, Any]) -> None:
     for name in broken:
         assert named(result.problems, name), (name, result.problems)
     assert len(result.problems) == len(broken)
+
+
+@fuzz(60)
+@given(
+    st.integers(1, 6000),
+    st.sampled_from(["cycle.silent_cycles", "cycle.rate_hz", "can.options.x"]),
+    st.booleans(),
+)
+def test_integer_literals_of_any_length(digits: int, dotted: str, in_file: bool) -> None:
+    """TOML integers have no size limit in tomllib, but Python refuses to read more than
+    4,300 digits; whatever the length, the answer is a config or a ConfigError."""
+    literal = "9" * digits
+    section, key = dotted.split(".", 1)
+    if in_file:
+        line = f"{key} = {literal}" if "." not in key else f"options = {{ x = {literal} }}"
+        result = load(f"[mavlink]\nsigning = 'off'\n[{section}]\n{line}\n")
+    else:
+        result = load("", f"{dotted}={literal}", "mavlink.signing='off'")
+    if isinstance(result, ServiceConfig):
+        satisfies_declaration(result)

@@ -62,3 +62,21 @@ def test_config_problems_stay_one_line_whatever_the_key(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_config(None, overrides=["can.channel=vcan0", "can.channel.a\nb=1"])
     assert info.value.problems == ["--set can.channel.'a\\nb': channel is not a table"]
+
+
+def test_config_reads_integer_literals_of_any_length(tmp_path: Path) -> None:
+    """Found by test_fuzz_config: an integer of 400 digits for a number key raised
+    OverflowError in the finite check (added for NaN two commits before), and one of
+    more than 4,300 digits made tomllib raise a plain ValueError (Python's limit on
+    reading integers); both escaped ``load_config``."""
+    path = tmp_path / "pilot.toml"
+    path.write_text(f"[cycle]\nrate_hz = {'9' * 400}\n[mavlink]\nsigning = 'off'\n")
+    with pytest.raises(ConfigError) as info:
+        load_config(path)
+    assert info.value.problems == [f"cycle.rate_hz: expected a finite number, got {'9' * 400}"]
+    path.write_text(f"[cycle]\nrate_hz = {'9' * 5000}\n")
+    with pytest.raises(ConfigError, match="a value cannot be read: Exceeds the limit"):
+        load_config(path)
+    with pytest.raises(ConfigError) as info:
+        load_config(None, overrides=[f"cycle.rate_hz={'9' * 5000}", "mavlink.signing='off'"])
+    assert info.value.problems[0].startswith("--set cycle.rate_hz: the value cannot be read: ")
