@@ -2,16 +2,14 @@
 
 The endpoint decodes and validates the wire; this adapter turns its requests into the
 pilot's operator inputs (``Pilot.arm``, ``set_mode``, ``load_mission`` …) and the pilot's
-telemetry into the endpoint's snapshot. Parameters are the pilot's live tunables: each
-``Tunable`` names how to read and how to change one value while the rover runs.
+telemetry into the endpoint's snapshot. Parameters are the pilot's live tunables
+(``pilot.tunables``), each effective from the next cycle.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from collections.abc import Sequence
 
 from gateway.mavlink.model import (
     ACCEPTED,
@@ -23,20 +21,11 @@ from gateway.mavlink.model import (
     Telemetry,
 )
 from pilot.commands import PlannerCommand
-from pilot.elevation import ElevationMapper
 from pilot.piloting import Mode as PilotMode
 from pilot.piloting import Pilot, Reply
 from pilot.piloting import Telemetry as PilotTelemetry
+from pilot.tunables import pilot_tunables
 from pilot.types import ImuSample, Pose2D
-
-
-@dataclass(frozen=True)
-class Tunable:
-    """A live parameter: its MAVLink spec, a getter and a setter on the running pilot."""
-
-    spec: ParamSpec
-    get: Callable[[], float]
-    set: Callable[[float], None]
 
 
 def _outcome(reply: Reply, *, refused: Result = Result.DENIED) -> Outcome:
@@ -46,15 +35,14 @@ def _outcome(reply: Reply, *, refused: Result = Result.DENIED) -> Outcome:
 class PilotVehicle:
     """``VehicleModel`` over a ``Pilot`` (called from the service loop's thread only)."""
 
-    def __init__(self, pilot: Pilot, *, mapper: ElevationMapper | None = None) -> None:
+    def __init__(self, pilot: Pilot) -> None:
         self._pilot = pilot
-        self._mapper = mapper
         self._default_speed_m_s = pilot.params.cruise_speed_m_s
         self._last: PilotTelemetry | None = None
         self._imu: ImuSample | None = None
         self._complete = False
         self._arming_refused: str | None = None
-        self._tunables = {t.spec.name: t for t in self._make_tunables()}
+        self._tunables = {t.name: t for t in pilot_tunables(pilot)}
 
     # -- fed by the runtime every cycle ------------------------------------------------
 
@@ -161,7 +149,10 @@ class PilotVehicle:
         return _outcome(self._pilot.set_guided_target(x_m, y_m))
 
     def parameters(self) -> Sequence[ParamSpec]:
-        return [t.spec for t in self._tunables.values()]
+        return [
+            ParamSpec(t.name, t.default, t.min_value, t.max_value, t.unit, t.description)
+            for t in self._tunables.values()
+        ]
 
     def get_param(self, name: str) -> float:
         return self._tunables[name].get()
@@ -175,132 +166,3 @@ class PilotVehicle:
         except ValueError as exc:
             return Outcome(Result.DENIED, str(exc))
         return ACCEPTED
-
-    # -- the tunables ------------------------------------------------------------------
-
-    def _make_tunables(self) -> list[Tunable]:
-        pilot = self._pilot
-        params = pilot.params
-
-        def set_speed(value: float) -> None:
-            reply = pilot.set_speed(value)
-            if not reply.accepted:
-                raise ValueError(reply.reason)
-
-        def set_tilt(value: float) -> None:
-            if value <= pilot.tilt.clear_rad:
-                raise ValueError(f"TILT_MAX must exceed the clear level {pilot.tilt.clear_rad:.3f}")
-            pilot.tilt.limit_rad = value
-
-        def set_hot(value: float) -> None:
-            if value <= pilot.temperature.resume_c:
-                raise ValueError(
-                    f"TEMP_HOT must exceed the resume level {pilot.temperature.resume_c} degC"
-                )
-            pilot.temperature.hot_c = value
-
-        def set_resume(value: float) -> None:
-            if value >= pilot.temperature.hot_c:
-                raise ValueError(f"TEMP_RESUME must be under TEMP_HOT {pilot.temperature.hot_c}")
-            pilot.temperature.resume_c = value
-
-        tunables = [
-            Tunable(
-                ParamSpec(
-                    "CRUISE_SPEED",
-                    params.cruise_speed_m_s,
-                    0.01,
-                    params.max_speed_m_s,
-                    "m/s",
-                    "nominal driving speed",
-                ),
-                lambda: pilot.cruise_speed_m_s,
-                set_speed,
-            ),
-            Tunable(
-                ParamSpec(
-                    "TILT_MAX",
-                    pilot.tilt.limit_rad,
-                    0.05,
-                    0.8,
-                    "rad",
-                    "tilt (roll or pitch) that triggers the tilt recovery",
-                ),
-                lambda: pilot.tilt.limit_rad,
-                set_tilt,
-            ),
-            Tunable(
-                ParamSpec(
-                    "TEMP_HOT",
-                    pilot.temperature.hot_c,
-                    30.0,
-                    150.0,
-                    "degC",
-                    "winding temperature that pauses the rover to cool",
-                ),
-                lambda: pilot.temperature.hot_c,
-                set_hot,
-            ),
-            Tunable(
-                ParamSpec(
-                    "TEMP_RESUME",
-                    pilot.temperature.resume_c,
-                    20.0,
-                    140.0,
-                    "degC",
-                    "winding temperature at which driving resumes",
-                ),
-                lambda: pilot.temperature.resume_c,
-                set_resume,
-            ),
-            Tunable(
-                ParamSpec(
-                    "GOAL_PASSED_R",
-                    pilot.passed_goal.radius_m,
-                    0.05,
-                    5.0,
-                    "m",
-                    "passed-goal monitor radius",
-                ),
-                lambda: pilot.passed_goal.radius_m,
-                lambda v: setattr(pilot.passed_goal, "radius_m", v),
-            ),
-        ]
-        mapper = self._mapper
-        if mapper is not None:
-
-            def set_count(value: float) -> None:
-                mapper.params = dataclasses.replace(
-                    mapper.params, occupied_count_threshold=round(value)
-                )
-
-            def set_height(value: float) -> None:
-                mapper.params = dataclasses.replace(mapper.params, elevation_threshold_m=value)
-
-            tunables += [
-                Tunable(
-                    ParamSpec(
-                        "OBST_COUNT",
-                        float(mapper.params.occupied_count_threshold),
-                        1.0,
-                        100.0,
-                        "",
-                        "high fine cells that make a 3x3 cell occupied",
-                    ),
-                    lambda: float(mapper.params.occupied_count_threshold),
-                    set_count,
-                ),
-                Tunable(
-                    ParamSpec(
-                        "OBST_HEIGHT",
-                        mapper.params.elevation_threshold_m,
-                        0.02,
-                        0.5,
-                        "m",
-                        "height above the ground plane of a high elevation",
-                    ),
-                    lambda: mapper.params.elevation_threshold_m,
-                    set_height,
-                ),
-            ]
-        return tunables

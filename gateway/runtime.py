@@ -263,7 +263,7 @@ class PilotService:
             LockstepClock(cycle.rate_hz) if self.lockstep else WallClock(cycle.rate_hz)
         )
         self.pilot, mapper = build_pilot(config)
-        self.vehicle = PilotVehicle(self.pilot, mapper=mapper)
+        self.vehicle = PilotVehicle(self.pilot)
         self.perception = Perception(
             mapper,
             lockstep=self.lockstep,
