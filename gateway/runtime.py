@@ -142,9 +142,11 @@ class Perception:
         if not self._lockstep:
             maps = self.worker.take_results()
             return maps[-1] if maps else None
-        taken = cycle - self._latency
-        if self._period_s <= 0 or taken < 0:
+        if self._period_s <= 0:  # no stereo expected: frames are not kept
             self._drain()
+            return None
+        taken = cycle - self._latency
+        if taken < 0:  # a frame of SYNC 0 may already be queued: it is applied at cycle L
             return None
         if not lockstep_frame_taken(taken, dt_s=self._dt_s, period_s=self._period_s):
             return None
