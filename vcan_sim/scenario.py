@@ -434,6 +434,8 @@ class _Table:
     ) -> float:
         if isinstance(value, bool) or not isinstance(value, int | float):
             self.fail(key, f"expected a number, got {_describe(value)}")
+        if not _fits_float(value):
+            self.fail(key, "expected a finite number, got an integer too large for a float")
         number = float(value)
         if not math.isfinite(number):
             self.fail(key, f"expected a finite number, got {number}")
@@ -483,7 +485,7 @@ class _Table:
         for i, item in enumerate(value):
             if isinstance(item, bool) or not isinstance(item, int | float):
                 self.fail(f"{key}[{i}]", f"expected a number, got {_describe(item)}")
-            if not math.isfinite(float(item)):
+            if not _fits_float(item) or not math.isfinite(float(item)):
                 self.fail(f"{key}[{i}]", "expected a finite number")
             if positive and item <= 0:
                 self.fail(f"{key}[{i}]", f"must be > 0, got {item:g}")
@@ -520,6 +522,15 @@ class _Table:
         if unknown:
             known = ", ".join(sorted(self._seen))
             self.fail(unknown[0], f"unknown key (known here: {known})")
+
+
+def _fits_float(value: float) -> bool:
+    """Whether ``value`` converts to a float (an integer beyond ~1.8e308 does not)."""
+    try:
+        float(value)
+    except OverflowError:
+        return False
+    return True
 
 
 def _describe(value: object) -> str:

@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 
 from gateway.config import ConfigError, load_config
+from vcan_sim.scenario import ScenarioError, parse_scenario
 
 
 @pytest.mark.parametrize("text", ["nan", "+nan", "-nan", "inf", "-inf"])
@@ -80,3 +81,16 @@ def test_config_reads_integer_literals_of_any_length(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_config(None, overrides=[f"cycle.rate_hz={'9' * 5000}", "mavlink.signing='off'"])
     assert info.value.problems[0].startswith("--set cycle.rate_hz: the value cannot be read: ")
+
+
+# -- vcan_sim.scenario ------------------------------------------------------------------
+
+
+def test_scenario_refuses_integers_too_large_for_a_float() -> None:
+    """Found by test_fuzz_scenario: ``x_m = 1e400`` written as an integer raised
+    OverflowError from ``float()`` in the number check (a single number and a list)."""
+    big = "9" * 400
+    with pytest.raises(ScenarioError, match=r"^s\.toml: start\.x_m: expected a finite number"):
+        parse_scenario(f"[start]\nx_m = {big}\n", source="s.toml")
+    with pytest.raises(ScenarioError, match=r"^s\.toml: terrain\.extent_m\[2\]: expected a finite"):
+        parse_scenario(f"[terrain]\nextent_m = [0, 0, {big}, 1]\n", source="s.toml")
