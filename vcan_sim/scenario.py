@@ -360,6 +360,10 @@ def parse_scenario(
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from exc
+    except RecursionError as exc:  # tomllib recurses once per level of nesting
+        raise ScenarioError(f"{source}: values are nested too deeply") from exc
+    except ValueError as exc:  # e.g. an integer of more than 4,300 digits
+        raise ScenarioError(f"{source}: a value cannot be read: {exc}") from exc
     root = _Table(data, path="", source=source)
     return _build(root, base_dir=base_dir or Path.cwd(), default_name=default_name)
 

@@ -94,3 +94,17 @@ def test_scenario_refuses_integers_too_large_for_a_float() -> None:
         parse_scenario(f"[start]\nx_m = {big}\n", source="s.toml")
     with pytest.raises(ScenarioError, match=r"^s\.toml: terrain\.extent_m\[2\]: expected a finite"):
         parse_scenario(f"[terrain]\nextent_m = [0, 0, {big}, 1]\n", source="s.toml")
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("seed = " + "9" * 5000, "s.toml: a value cannot be read: Exceeds the limit"),
+        ("a = " + "[" * 3000 + "]" * 3000, "s.toml: values are nested too deeply"),
+    ],
+)
+def test_scenario_toml_that_python_cannot_read_is_a_scenario_error(text: str, message: str) -> None:
+    """Found by test_fuzz_scenario: tomllib raises a plain ValueError for an integer of
+    more than 4,300 digits and RecursionError for deep nesting; both escaped."""
+    with pytest.raises(ScenarioError, match=message):
+        parse_scenario(text, source="s.toml")
