@@ -730,6 +730,8 @@ def _read_slope(table: _Table) -> Slope:
 
 def _read_heightfield(table: _Table, base_dir: Path) -> HeightfieldFile:
     rel = table.string("file")
+    if "\x00" in rel:
+        table.fail("file", f"a file name cannot hold a NUL character: {rel!r}")
     path = (base_dir / rel).resolve()
     if path.suffix not in (".npy", ".csv"):
         table.fail("file", f"expected a .npy or .csv file, got {rel!r}")
@@ -745,7 +747,7 @@ def _read_heightfield(table: _Table, base_dir: Path) -> HeightfieldFile:
     table.finish()
     try:
         heights = load_heightfield_array(hf)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError) as exc:  # np.load: EOFError for an empty file
         table.fail("file", f"cannot read heights: {exc}")
     if heights.ndim != 2 or min(heights.shape) < 2:
         table.fail("file", f"expected a 2-D array of at least 2 × 2, got shape {heights.shape}")

@@ -108,3 +108,13 @@ def test_scenario_toml_that_python_cannot_read_is_a_scenario_error(text: str, me
     more than 4,300 digits and RecursionError for deep nesting; both escaped."""
     with pytest.raises(ScenarioError, match=message):
         parse_scenario(text, source="s.toml")
+
+
+def test_scenario_heightfield_file_names_and_empty_files(tmp_path: Path) -> None:
+    """Found by test_fuzz_scenario: a file name holding NUL made ``Path.resolve`` raise
+    ValueError, and an empty ``.npy`` made ``np.load`` raise EOFError; both escaped."""
+    (tmp_path / "empty.npy").write_bytes(b"")
+    for name, message in (("a\\u0000.npy", "NUL character"), ("empty.npy", "cannot read heights")):
+        text = f'[terrain.heightfield]\nfile = "{name}"\ncell_m = 0.1\n'
+        with pytest.raises(ScenarioError, match=message):
+            parse_scenario(text, source="s.toml", base_dir=tmp_path)
