@@ -20,6 +20,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import math
+import re
 import tomllib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -525,7 +526,12 @@ class _Table:
         unknown = sorted(set(self._data) - self._seen)
         if unknown:
             known = ", ".join(sorted(self._seen))
-            self.fail(unknown[0], f"unknown key (known here: {known})")
+            name = unknown[0] if _BARE_KEY.fullmatch(unknown[0]) else repr(unknown[0])
+            self.fail(name, f"unknown key (known here: {known})")
+
+
+_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
+"""A key TOML writes bare; any other key is named quoted, so a message stays one line."""
 
 
 def _fits_float(value: float) -> bool:

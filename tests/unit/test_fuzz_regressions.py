@@ -118,3 +118,11 @@ def test_scenario_heightfield_file_names_and_empty_files(tmp_path: Path) -> None
         text = f'[terrain.heightfield]\nfile = "{name}"\ncell_m = 0.1\n'
         with pytest.raises(ScenarioError, match=message):
             parse_scenario(text, source="s.toml", base_dir=tmp_path)
+
+
+def test_scenario_unknown_keys_that_are_not_bare_are_quoted() -> None:
+    """Found by test_fuzz_scenario: an unknown key holding a newline put it into the
+    message, which then printed as two lines."""
+    with pytest.raises(ScenarioError) as info:
+        parse_scenario('[start]\n"a\\nb" = 1\n', source="s.toml")
+    assert str(info.value).startswith("s.toml: start.'a\\nb': unknown key (known here: ")
