@@ -46,6 +46,10 @@ from pilot.commands import (
 from pilot.forward import Side
 
 SCENARIO_SUFFIX = ".toml"
+MAX_FIELD_ROCKS = 500
+"""Most rocks a ``rock_field`` may ask for: placement tries up to 200 candidates a rock,
+each checked against every rock placed, so the loader's time grows with the square of
+the count (500 in a region too small for them: ~6 s to find out)."""
 
 
 class ScenarioError(ValueError):
@@ -452,12 +456,21 @@ class _Table:
             self.fail(key, f"must be <= {maximum:g}, got {number:g}")
         return number
 
-    def integer(self, key: str, default: int | object = _MISSING, *, minimum: int = 0) -> int:
+    def integer(
+        self,
+        key: str,
+        default: int | object = _MISSING,
+        *,
+        minimum: int = 0,
+        maximum: int | None = None,
+    ) -> int:
         value = self._get(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             self.fail(key, f"expected an integer, got {_describe(value)}")
         if value < minimum:
             self.fail(key, f"must be >= {minimum}, got {value}")
+        if maximum is not None and value > maximum:
+            self.fail(key, f"must be <= {maximum}, got {value}")
         return value
 
     def boolean(self, key: str, default: bool) -> bool:
@@ -846,7 +859,7 @@ def _read_rock_field(table: _Table) -> RockField:
         zones.append((cx, cy, zone.number("radius_m", positive=True)))
         zone.finish()
     rock_field = RockField(
-        count=table.integer("count", minimum=1),
+        count=table.integer("count", minimum=1, maximum=MAX_FIELD_ROCKS),
         region_m=(x0, y0, x1, y1),
         diameter_min_m=dmin,
         diameter_max_m=dmax,

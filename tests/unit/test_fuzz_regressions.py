@@ -126,3 +126,12 @@ def test_scenario_unknown_keys_that_are_not_bare_are_quoted() -> None:
     with pytest.raises(ScenarioError) as info:
         parse_scenario('[start]\n"a\\nb" = 1\n', source="s.toml")
     assert str(info.value).startswith("s.toml: start.'a\\nb': unknown key (known here: ")
+
+
+def test_scenario_rock_field_count_is_bounded() -> None:
+    """Found by test_fuzz_scenario: ``count`` had no maximum and placement is quadratic,
+    so a large count made the loader run for hours (2,000 rocks in marsyard's region:
+    30 s before it gave up); now a count above MAX_FIELD_ROCKS is refused at once."""
+    text = "[rock_field]\ncount = 1000000000\nregion_m = [0, 0, 10, 10]\ndiameter_m = [0.1, 0.2]\n"
+    with pytest.raises(ScenarioError, match=r"s\.toml: rock_field\.count: must be <= 500, got"):
+        parse_scenario(text, source="s.toml")
