@@ -46,6 +46,10 @@ from pilot.commands import (
 from pilot.forward import Side
 
 SCENARIO_SUFFIX = ".toml"
+MAX_TERRAIN_CELLS = 4_000_000
+"""Most grid cells of a terrain (the plant samples every layer onto the whole grid, in
+memory: 200 × 200 m at 0.1 m); also refuses positions so far out that the extent's
+margin vanishes in floating point."""
 MAX_FIELD_ROCKS = 500
 """Most rocks a ``rock_field`` may ask for: placement tries up to 200 candidates a rock,
 each checked against every rock placed, so the loader's time grows with the square of
@@ -591,7 +595,7 @@ def _build(root: _Table, *, base_dir: Path, default_name: str) -> Scenario:
     stereo = _read_stereo(root.table("stereo"))
     faults = tuple(_read_fault(t) for t in root.tables("faults"))
     terrain = _read_terrain(
-        root.table("terrain"),
+        root.table("terrain") or _Table({}, path="terrain", source=root._source),
         base_dir=base_dir,
         start=start,
         rocks=rocks,
@@ -687,6 +691,15 @@ def _read_terrain(
         extent_m = (x0, y0, x1, y1)
     else:
         extent_m = _derived_extent(start, rocks, patches, mission, heightfield)
+    x0, y0, x1, y1 = extent_m
+    cells = ((x1 - x0) / cell_m + 1.0) * ((y1 - y0) / cell_m + 1.0)
+    if not (x1 > x0 and y1 > y0 and cells <= MAX_TERRAIN_CELLS):
+        table.fail(
+            "extent_m",
+            f"the terrain {extent_m} at cell_m {cell_m:g} is {cells:.3g} grid cells, the plant"
+            f" builds at most {MAX_TERRAIN_CELLS:,} (a larger cell_m, a smaller extent_m,"
+            " or start, rocks and mission closer together)",
+        )
     table.finish()
     return TerrainSpec(
         extent_m=extent_m,

@@ -135,3 +135,22 @@ def test_scenario_rock_field_count_is_bounded() -> None:
     text = "[rock_field]\ncount = 1000000000\nregion_m = [0, 0, 10, 10]\ndiameter_m = [0.1, 0.2]\n"
     with pytest.raises(ScenarioError, match=r"s\.toml: rock_field\.count: must be <= 500, got"):
         parse_scenario(text, source="s.toml")
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            "[start]\nx_m = 1e17\n",
+            r"s\.toml: terrain\.extent_m: the terrain \(1e\+17, -4\.0, 1e\+17",
+        ),
+        ("[[mission]]\ncommand = 'MOVE_TO'\nx_m = 1e6\ny_m = 1e6\n", r"s\.toml: terrain\.extent_m"),
+        ("[terrain]\nextent_m = [0, 0, 1e4, 1e4]\n", r"is 1e\+10 grid cells, the plant builds at"),
+    ],
+)
+def test_scenario_terrain_grid_is_bounded_and_never_empty(text: str, message: str) -> None:
+    """Found by test_fuzz_scenario: a start at x = 1e17 m gave a derived extent whose
+    ±4 m margin vanished in floating point (x_min == x_max); a waypoint 1,000 km out gave
+    a grid of 10^14 cells the plant would try to allocate. Both loaded."""
+    with pytest.raises(ScenarioError, match=message):
+        parse_scenario(text, source="s.toml")
