@@ -589,8 +589,11 @@ def _build(root: _Table, *, base_dir: Path, default_name: str) -> Scenario:
     _check_unique_names(root, "patches", [p.name for p in patches])
     field_table = root.table("rock_field")
     rock_field = _read_rock_field(field_table) if field_table is not None else None
-    if rock_field is not None:
-        rocks.extend(_expand_rock_field(rock_field, seed=seed, fixed=rocks, start=start))
+    if rock_field is not None and field_table is not None:
+        try:
+            rocks.extend(_expand_rock_field(rock_field, seed=seed, fixed=rocks, start=start))
+        except ScenarioError as exc:  # name the file and the key, as every error does
+            field_table.fail("count", str(exc).removeprefix("rock_field: "))
     mission = tuple(_read_command(t, rocks, seq=i) for i, t in enumerate(root.tables("mission")))
     stereo = _read_stereo(root.table("stereo"))
     faults = tuple(_read_fault(t) for t in root.tables("faults"))
@@ -851,6 +854,8 @@ def _read_rock_field(table: _Table) -> RockField:
     x0, y0, x1, y1 = table.numbers("region_m", 4)
     if x1 <= x0 or y1 <= y0:
         table.fail("region_m", "expected [x_min, y_min, x_max, y_max] with max > min")
+    if not (math.isfinite(x1 - x0) and math.isfinite(y1 - y0)):
+        table.fail("region_m", "too large: its width or depth is not a finite number")
     dmin, dmax = table.numbers("diameter_m", 2, positive=True)
     if dmax < dmin:
         table.fail("diameter_m", "expected [min, max] with max >= min")

@@ -154,3 +154,13 @@ def test_scenario_terrain_grid_is_bounded_and_never_empty(text: str, message: st
     a grid of 10^14 cells the plant would try to allocate. Both loaded."""
     with pytest.raises(ScenarioError, match=message):
         parse_scenario(text, source="s.toml")
+
+
+def test_scenario_rock_field_errors_name_the_file() -> None:
+    """Found by test_fuzz_scenario: a region of ±1e308 made numpy's uniform() raise
+    OverflowError, and a field that cannot fit was reported without the file name."""
+    base = "[rock_field]\ncount = 3\ndiameter_m = [0.1, 0.2]\nregion_m = "
+    with pytest.raises(ScenarioError, match=r"s\.toml: rock_field\.region_m: too large"):
+        parse_scenario(base + "[-1e308, -1, 1e308, 1]\n", source="s.toml")
+    with pytest.raises(ScenarioError, match=r"^s\.toml: rock_field\.count: could place only"):
+        parse_scenario(base.replace("3", "400") + "[1, 1, 2, 2]\n", source="s.toml")
