@@ -5,12 +5,15 @@ test binds (a filesystem path, which a network namespace does not hide) and
 ``WATCHDOG_USEC`` set, as systemd does for ``Type=notify`` with ``WatchdogSec=``. Its CAN
 bus is python-can ``udp_multicast`` inside a private network namespace the test creates
 (loopback only: no multicast leaves the machine), where a recorder on the same group
-decodes every frame with the DBC codec. No plant runs: the drives answer nothing, the
-pilot still cycles (SYNC at 50 Hz) and must still stop cleanly.
+decodes every frame with the DBC codec. In the first test no plant runs: the drives
+answer nothing, the pilot still cycles (SYNC at 50 Hz) and must still stop cleanly. In
+the second ``morca sim`` runs in the namespace too, a ground station there makes the
+rover drive, and SIGTERM must brake its wheels to rest before the drives are released.
 """
 
 from __future__ import annotations
 
+import importlib
 import os
 import signal
 import socket
@@ -20,9 +23,12 @@ import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import can
 import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
 from drivers.codec import Codec, Frame
@@ -200,3 +206,125 @@ def test_ready_watchdog_stopping_and_sigterm_leaves_the_bus_safe(
         NmtCommand.STOP,
     ]
     assert all(f.signals["node_id"] == 0 for f in last[8:])  # to every node
+
+
+def sim_available() -> str | None:
+    """None if ``morca sim`` can run here (the sim extra), else why not."""
+    try:
+        importlib.import_module("pybullet")
+        importlib.import_module("vcan_sim.cli")
+    except ImportError as exc:
+        return f"morca sim is not available: {exc}"
+    return None
+
+
+class NetnsGroundStation:
+    """A pymavlink ground station whose UDP socket lives in the namespace."""
+
+    def __init__(self, netns: PrivateNetns) -> None:
+        with netns.entered():
+            self.conn: Any = mavutil.mavlink_connection(
+                "udpout:127.0.0.1:14550", source_system=255, source_component=190, dialect="common"
+            )
+        self.mav: Any = self.conn.mav
+
+    def wait(self, kind: str, *, timeout_s: float = 20.0, **fields: int) -> Any:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            msg = self.conn.recv_match(type=kind, blocking=True, timeout=0.5)
+            if msg is not None and all(getattr(msg, k) == v for k, v in fields.items()):
+                return msg
+        raise AssertionError(f"no {kind} {fields} from the pilot")
+
+    def command(self, command: int, *params: float) -> int:
+        self.mav.command_long_send(1, 1, command, 0, *params, *[0.0] * (7 - len(params)))
+        return int(self.wait("COMMAND_ACK", command=command).result)
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+@pytest.mark.netns
+@pytest.mark.sim
+def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
+    netns: PrivateNetns, tmp_path: Path
+) -> None:
+    reason = sim_available()
+    if reason is not None:
+        pytest.skip(reason)
+    recorder = Recorder(netns)
+    sim_argv = ["sim", "--scenario", "fig11", "--can", BUS, "--clock", "wall", "--no-zenoh"]
+    sim = subprocess.Popen(
+        netns.command([str(MORCA), *sim_argv, "--no-stereo"]),
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    pilot: subprocess.Popen[str] | None = None
+    gcs: NetnsGroundStation | None = None
+    saved = os.environ.get("MAVLINK20")
+    os.environ["MAVLINK20"] = "1"
+    try:
+        assert sim.stdout is not None
+        assert sim.stdout.readline().startswith("morca sim: ready")
+        pilot = subprocess.Popen(
+            netns.command([str(MORCA), "pilot", "--config", str(config_file(tmp_path))]),
+            cwd=tmp_path,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        gcs = NetnsGroundStation(netns)
+        gcs.wait("HEARTBEAT")
+        gcs.mav.mission_count_send(1, 1, 1, mavlink.MAV_MISSION_TYPE_MISSION)
+        gcs.wait("MISSION_REQUEST_INT", seq=0)
+        gcs.mav.mission_item_int_send(
+            1, 1, 0, mavlink.MAV_FRAME_LOCAL_NED, 16, 1, 1, 0, 0, 0, 0, 50_000, 0, 0,
+            mavlink.MAV_MISSION_TYPE_MISSION,
+        )  # fmt: skip
+        assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_ACCEPTED
+        assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10) == 0
+        deadline = time.monotonic() + 20.0
+        while gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) != 0:  # nodes booting
+            assert time.monotonic() < deadline, "the pilot never armed"
+        deadline = time.monotonic() + 30.0
+        while not any(
+            f.name.startswith("WHEEL_STATUS") and abs(float(f.signals["velocity"])) > 1.0
+            for f in recorder.decoded()[-40:]
+        ):
+            assert time.monotonic() < deadline, "the rover never drove"
+            threading.Event().wait(0.05)
+        pilot.send_signal(signal.SIGTERM)
+        _, stderr = pilot.communicate(timeout=20)
+        assert pilot.returncode == 0, stderr
+    finally:
+        if gcs is not None:
+            gcs.close()
+        for process in (pilot, sim):
+            if process is not None and process.poll() is None:
+                process.send_signal(signal.SIGTERM)
+                try:
+                    process.communicate(timeout=20)
+                except subprocess.TimeoutExpired:
+                    process.kill()
+                    process.communicate()
+        recorder.close()
+        if saved is None:
+            os.environ.pop("MAVLINK20", None)
+        else:
+            os.environ["MAVLINK20"] = saved
+    codec = Codec.load()
+    frames = recorder.decoded()
+    pilot_frames = [f for f in frames if codec.info(f.name).sender == "PILOT"]
+    assert [f.name for f in pilot_frames[-2:]] == ["NMT", "NMT"]
+    assert [NmtCommand(int(f.signals["command"])) for f in pilot_frames[-2:]] == [
+        NmtCommand.DISABLE_DRIVES,
+        NmtCommand.STOP,
+    ]
+    assert all(f.signals["mode"] == 0 for f in pilot_frames[-10:-2])  # idle, zero
+    released = max(i for i, f in enumerate(frames) if f.name == "NMT")
+    status = [f for f in frames[:released] if f.name.startswith("WHEEL_STATUS")][-6:]
+    assert len(status) == 6
+    assert all(abs(float(f.signals["velocity"])) < 0.05 for f in status)  # at rest first
