@@ -1,0 +1,184 @@
+"""``morca demo`` as a user runs it: a real process, the real plant, pilot, zenoh and a
+signed MAVLink ground station (DESIGN §1, issue "End to end" item 1).
+
+The paper's Fig. 11 is flown to its goal and the outputs are checked; a time limit too
+short for the goal and a fault that forces a safe stop must give exit status 1 with the
+reason in the report; bad arguments give 2 before anything starts.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import cv2
+import pytest
+
+from gateway.cli import main
+
+pytestmark = pytest.mark.sim
+
+REQUIRED_FIELDS = {
+    "scenario",
+    "seed",
+    "speed_m_s",
+    "goal_reached",
+    "collisions",
+    "min_clearance_m",
+    "distance_m",
+    "sim_s",
+    "wall_s",
+    "rtf",
+    "stops",
+    "avoidance_manoeuvres",
+    "backups",
+    "estimator_error_m",
+    "estimator_error_pct",
+    "events",
+}
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+Run = tuple[subprocess.CompletedProcess[str], Path]
+
+
+def morca_demo(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "gateway.cli", "demo", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        check=False,
+    )
+
+
+def read_report(out: Path) -> dict[str, Any]:
+    report: dict[str, Any] = json.loads((out / "report.json").read_text())
+    return report
+
+
+@pytest.fixture(scope="module")
+def fig11(tmp_path_factory: pytest.TempPathFactory) -> Run:
+    out = tmp_path_factory.mktemp("fig11")
+    return morca_demo("--scenario", "fig11", "--out", str(out)), out
+
+
+def test_fig11_reaches_the_goal_and_exits_0(
+    fig11: Run,
+) -> None:
+    done, out = fig11
+    assert done.returncode == 0, done.stderr + done.stdout
+    report = read_report(out)
+    assert set(report) >= REQUIRED_FIELDS
+    assert report["scenario"] == "fig11"
+    assert report["seed"] == 11
+    assert report["speed_m_s"] == pytest.approx(0.1)
+    assert report["goal_reached"] is True
+    assert report["end_reason"] == "mission_complete"
+    assert report["goal_error_m"] < 0.10
+    assert report["collisions"] == 0
+    assert report["stops"] == 0
+    assert report["avoidance_manoeuvres"] == report["backups"] == 0
+    # A 1.41 m diagonal from a standing start heading 0: the path is longer, not shorter.
+    assert 1.4 < report["distance_m"] < 2.0
+    assert report["sim_s"] > 10.0
+    assert report["rtf"] == pytest.approx(report["sim_s"] / report["wall_s"])
+    assert 0.0 <= report["estimator_error_pct"] < 5.0
+    kinds = [e["kind"] for e in report["events"]]
+    assert "mission_complete" in kinds
+    assert report["link"]["mavlink_signed_by_vehicle"] == report["link"]["mavlink_received_by_gcs"]
+    assert report["link"]["stereo_frames_missing"] == 0
+    assert report["stereo_frames"] >= report["sim_s"] / 2.0 - 1
+
+
+def test_fig11_path_turns_hard_then_runs_straight(
+    fig11: Run,
+) -> None:
+    """Fig. 11: the controller first steers hard toward the goal (bearing 45 deg), then
+    holds that heading: aligned within the first third of the path, and straight after."""
+    _, out = fig11
+    with (out / "trajectory.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) > 100
+    yaw_deg = [math.degrees(float(r["true_yaw_rad"])) for r in rows]
+    xy = [(float(r["true_x_m"]), float(r["true_y_m"])) for r in rows]
+    path = [0.0]
+    for (x0, y0), (x1, y1) in itertools.pairwise(xy):
+        path.append(path[-1] + math.hypot(x1 - x0, y1 - y0))
+    aligned = next(i for i, h in enumerate(yaw_deg) if h > 35.0)
+    assert path[aligned] < path[-1] / 3
+    assert all(35.0 < h < 55.0 for h in yaw_deg[aligned:])
+
+
+def test_fig11_trajectory_png_is_a_picture(
+    fig11: Run,
+) -> None:
+    _, out = fig11
+    data = (out / "trajectory.png").read_bytes()
+    assert data.startswith(PNG_SIGNATURE)
+    image = cv2.imread(str(out / "trajectory.png"))
+    assert image is not None
+    height, width = image.shape[:2]
+    assert width >= 400
+    assert height >= 300
+    assert image.std() > 10  # not a blank canvas
+
+
+def test_a_goal_out_of_reach_in_time_exits_1(tmp_path: Path) -> None:
+    done = morca_demo("--scenario", "fig11", "--time-limit-s", "4", "--out", str(tmp_path))
+    assert done.returncode == 1, done.stderr + done.stdout
+    report = read_report(tmp_path)
+    assert report["goal_reached"] is False
+    assert report["end_reason"] == "time_limit"
+    assert 4.0 <= report["sim_s"] < 5.0
+    assert (tmp_path / "trajectory.png").read_bytes().startswith(PNG_SIGNATURE)
+
+
+def test_a_dead_wheel_drive_ends_in_a_safe_stop_and_exits_1(tmp_path: Path) -> None:
+    """A scenario file with a fault: the left front drive goes silent after 3 s, the pilot
+    stops safely and will not go on without an operator, so the run ends there."""
+    scenario = tmp_path / "dead-drive.toml"
+    text = (Path(__file__).resolve().parents[2] / "vcan_sim/scenarios/fig11.toml").read_text()
+    scenario.write_text(
+        text + '\n[[faults]]\nkind = "dead_node"\ntarget = "WD_LF"\nstart_s = 3.0\n'
+    )
+    done = morca_demo("--scenario-file", str(scenario), "--out", str(tmp_path / "out"))
+    assert done.returncode == 1, done.stderr + done.stdout
+    report = read_report(tmp_path / "out")
+    assert report["end_reason"] == "safe_stop"
+    assert report["goal_reached"] is False
+    assert 3.0 < report["sim_s"] < 6.0
+    assert any(e["kind"] == "node_silent" for e in report["events"])
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--speed", "0"],
+        ["--speed", "0.9"],
+        ["--rate-hz", "5"],
+        ["--time-limit-s", "-1"],
+        ["--scenario", "no-such-scenario"],
+        ["--scenario-file", "/nonexistent/scenario.toml"],
+    ],
+)
+def test_bad_arguments_exit_2_with_a_reason(
+    args: list[str], capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    assert main(["demo", *args, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("morca demo: ")
+    assert not (tmp_path / "report.json").exists()
+
+
+def test_scenario_and_scenario_file_exclude_each_other(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["demo", "--scenario", "fig11", "--scenario-file", "x.toml"])
+    assert exit_info.value.code == 2
+    assert "not allowed with" in capsys.readouterr().err

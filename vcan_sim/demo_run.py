@@ -1,0 +1,296 @@
+"""One demo run: fly the scenario's mission from a ground station, then write the outputs.
+
+``run_demo(options)`` sets up the rig (``demo_rig``: plant + service, virtual CAN, zenoh,
+signed MAVLink), has the ground station (``demo_gcs``) upload the mission, set the speed,
+AUTO and arm, and then cycles until the first of:
+
+- ``mission_complete``: the ground station received MISSION_ITEM_REACHED for the last item;
+- ``time_limit``: the scenario's ``time_limit_s`` (or the option) of sim time has passed;
+- ``safe_stop`` / ``mission_held``: the pilot stopped safely or held the mission
+  (``safe_stop``, ``recovery_hold`` events): it will not go on without an operator;
+- ``ground_station_error`` / ``rig_error``: a step was refused or the rig failed;
+- ``interrupted``: Ctrl-C.
+
+It then disarms, tears the rig down (drives off first) and writes ``report.json``
+(``vcan_sim.report``), ``trajectory.png`` (``vcan_sim.plots``) and ``trajectory.csv``
+(truth and estimate at 10 Hz) into the output directory. The wall time and the real-time
+factor count from the first cycle to the end condition (set-up is ``setup_wall_s``).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from vcan_sim.demo_gcs import GroundStation, GroundStationError, mavlink2_common
+from vcan_sim.demo_mission import PilotFrame, final_goal_xy, goal_tolerance_m
+from vcan_sim.demo_progress import ProgressBar
+from vcan_sim.demo_record import Recording
+from vcan_sim.demo_rig import DemoRig, RigError, RigSettings
+from vcan_sim.plots import plot_trajectory
+from vcan_sim.report import RunFacts, Track, build_report
+from vcan_sim.scenario import Scenario
+
+REPORT_FILE = "report.json"
+PLOT_FILE = "trajectory.png"
+CSV_FILE = "trajectory.csv"
+CSV_RATE_HZ = 10.0
+STOPPING_EVENTS = {"safe_stop": "safe_stop", "recovery_hold": "mission_held"}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DemoOptions:
+    """One run: the scenario, the speed (m/s), the cycle rate (Hz), where to write.
+
+    ``time_limit_s`` None takes the scenario's; ``progress`` is the stream of the progress
+    bar (default standard error; drawn only on a terminal).
+    """
+
+    scenario: Scenario
+    out_dir: Path
+    speed_m_s: float = 0.1
+    rate_hz: float = 50.0
+    latency_cycles: int = 2
+    time_limit_s: float | None = None
+    command_line: tuple[str, ...] = ()
+    progress: TextIO | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class DemoResult:
+    """The report (as written) and where the files are."""
+
+    report: dict[str, Any]
+    report_path: Path
+    plot_path: Path
+    csv_path: Path
+
+    @property
+    def success(self) -> bool:
+        """The goal reached without collision (the command's exit status 0)."""
+        return bool(self.report["goal_reached"]) and self.report["collisions"] == 0
+
+
+@dataclass
+class _Outcome:
+    end_reason: str = "not_started"
+    goal_reached: bool = False
+    armed_at_s: float = 0.0
+    end_at_s: float = 0.0
+    wall_s: float = 0.0
+    setup_wall_s: float = 0.0
+    detail: str = ""
+
+
+def run_demo(options: DemoOptions) -> DemoResult:
+    """Run the demo (see the module docstring) and write its outputs."""
+    scenario = options.scenario
+    frame = PilotFrame(scenario.start)
+    mission = tuple(frame.command_to_pilot(c) for c in scenario.mission)
+    limit_s = options.time_limit_s if options.time_limit_s is not None else scenario.time_limit_s
+    recording = Recording()
+    outcome = _Outcome()
+    link: dict[str, Any] = {}
+    settings = RigSettings(
+        scenario=scenario, rate_hz=options.rate_hz, latency_cycles=options.latency_cycles
+    )
+    bar = ProgressBar(scenario.name, time_limit_s=limit_s, stream=options.progress)
+    started = time.perf_counter()
+    try:
+        with mavlink2_common(), DemoRig(settings, recording) as rig:
+            outcome.setup_wall_s = time.perf_counter() - started
+            gcs = GroundStation(
+                rig.mavlink_port, key=rig.key, cycle=rig.cycle, clock=lambda: rig.sim_time_s
+            )
+            first_cycle = time.perf_counter()
+            try:
+                _fly(
+                    rig=rig,
+                    gcs=gcs,
+                    mission=mission,
+                    options=options,
+                    limit_s=limit_s,
+                    recording=recording,
+                    outcome=outcome,
+                    bar=bar,
+                )
+            finally:
+                outcome.end_at_s = rig.sim_time_s
+                outcome.wall_s = time.perf_counter() - first_cycle
+                bar.close()
+                link = _link_summary(rig, gcs)
+                gcs.close()
+    except RigError as exc:
+        outcome.end_reason, outcome.detail = "rig_error", str(exc)
+    return _write_outputs(
+        options=options, recording=recording, outcome=outcome, link=link, frame=frame
+    )
+
+
+def _fly(
+    *,
+    rig: DemoRig,
+    gcs: GroundStation,
+    mission: tuple[Any, ...],
+    options: DemoOptions,
+    limit_s: float,
+    recording: Recording,
+    outcome: _Outcome,
+    bar: ProgressBar,
+) -> None:
+    try:
+        gcs.fly(mission, speed_m_s=options.speed_m_s)
+        outcome.armed_at_s = rig.sim_time_s
+        outcome.end_reason = _drive(
+            rig=rig, gcs=gcs, items=len(mission), limit_s=limit_s, recording=recording, bar=bar
+        )
+        outcome.goal_reached = outcome.end_reason == "mission_complete"
+        gcs.disarm()
+    except GroundStationError as exc:
+        if outcome.end_reason == "not_started":
+            outcome.end_reason = "ground_station_error"
+        outcome.detail = str(exc)
+    except KeyboardInterrupt:
+        outcome.end_reason = "interrupted"
+
+
+def _drive(
+    *,
+    rig: DemoRig,
+    gcs: GroundStation,
+    items: int,
+    limit_s: float,
+    recording: Recording,
+    bar: ProgressBar,
+) -> str:
+    """Cycle until an end condition (module docstring); returns its name."""
+    last_item = items - 1
+    seen_events = 0
+    while True:
+        gcs.step()
+        sim_s = rig.sim_time_s
+        pilot = recording.pilot[-1] if recording.pilot else None
+        bar.update(sim_s=sim_s, distance_to_goal_m=pilot.distance_to_goal_m if pilot else None)
+        if last_item in gcs.reached:
+            return "mission_complete"
+        for event in recording.events[seen_events:]:
+            if event.kind in STOPPING_EVENTS:
+                return STOPPING_EVENTS[event.kind]
+        seen_events = len(recording.events)
+        if sim_s >= limit_s:
+            return "time_limit"
+
+
+def _link_summary(rig: DemoRig, gcs: GroundStation) -> dict[str, Any]:
+    service = rig.service
+    summary: dict[str, Any] = {
+        "mavlink_received_by_gcs": gcs.received,
+        "mavlink_signed_by_vehicle": gcs.signed,
+        "statustexts": len(gcs.texts),
+        "items_reached": list(gcs.reached),
+    }
+    if service is not None:
+        stats = service.mavlink.stats
+        summary["mavlink_bad_signature"] = stats.bad_signature
+        summary["mavlink_refused_unauthenticated"] = stats.refused_unauthenticated
+        summary["stereo_frames_missing"] = service.perception.missing
+        summary["stereo_frames_rejected"] = service.perception.rejected
+        summary["cycles"] = service.cycles
+    return summary
+
+
+def _write_outputs(
+    *,
+    options: DemoOptions,
+    recording: Recording,
+    outcome: _Outcome,
+    link: dict[str, Any],
+    frame: PilotFrame,
+) -> DemoResult:
+    scenario = options.scenario
+    facts = RunFacts(
+        scenario=scenario,
+        speed_m_s=options.speed_m_s,
+        rate_hz=options.rate_hz,
+        latency_cycles=options.latency_cycles,
+        goal_reached=outcome.goal_reached,
+        end_reason=outcome.end_reason,
+        armed_at_s=outcome.armed_at_s,
+        end_at_s=outcome.end_at_s,
+        wall_s=outcome.wall_s,
+        setup_wall_s=outcome.setup_wall_s,
+        command_line=options.command_line,
+        link=link,
+    )
+    report = build_report(recording, facts, frame)
+    if outcome.detail:
+        report["end_detail"] = outcome.detail
+    out = options.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    report_path = out / REPORT_FILE
+    report_path.write_text(json.dumps(_finite(report), indent=2, allow_nan=False) + "\n")
+    track = Track.of(recording, frame)
+    plot_path = out / PLOT_FILE
+    plot_trajectory(
+        track,
+        scenario,
+        report,
+        plot_path,
+        goal_xy=final_goal_xy(scenario.mission),
+        goal_tolerance_m=goal_tolerance_m(scenario.mission),
+    )
+    csv_path = out / CSV_FILE
+    _write_csv(track, csv_path, rate_hz=options.rate_hz)
+    return DemoResult(report, report_path, plot_path, csv_path)
+
+
+def _write_csv(track: Track, path: Path, *, rate_hz: float) -> None:
+    every = max(1, round(rate_hz / CSV_RATE_HZ))
+    with path.open("w", newline="") as out:
+        writer = csv.writer(out)
+        writer.writerow(
+            [
+                "sim_time_s",
+                "true_x_m",
+                "true_y_m",
+                "true_yaw_rad",
+                "est_x_m",
+                "est_y_m",
+                "est_heading_rad",
+                "odometer_m",
+                "activity",
+            ]
+        )
+        for i in range(0, len(track), every):
+            writer.writerow(
+                [
+                    f"{track.time_s[i]:.3f}",
+                    f"{track.true_xy[i, 0]:.4f}",
+                    f"{track.true_xy[i, 1]:.4f}",
+                    f"{track.true_yaw[i]:.5f}",
+                    f"{track.est_xy[i, 0]:.4f}",
+                    f"{track.est_xy[i, 1]:.4f}",
+                    f"{track.est_heading[i]:.5f}",
+                    f"{track.odometer_m[i]:.4f}",
+                    track.activity[i] or "",
+                ]
+            )
+
+
+def _finite(value: Any) -> Any:
+    """JSON has no NaN or infinity: such numbers become null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
+__all__ = ["DemoOptions", "DemoResult", "run_demo"]
