@@ -320,8 +320,8 @@ def virtual_pair() -> Iterator[tuple[can.BusABC, can.BusABC]]:
 
 
 def drain(rover: RoverBus) -> None:
-    """Process everything already on the bus (each poll ends after an idle 10 ms)."""
-    while rover.poll(timeout_s=0.01) > 0:
+    """Process everything already on the bus (each poll ends after an idle 5 ms)."""
+    while rover.poll(timeout_s=0.005) > 0:
         pass
 
 
@@ -412,7 +412,7 @@ def test_frames_that_pass_the_crc_never_break_the_drivers(data: st.DataObject) -
             for msg in frames:
                 node_bus.send(msg)
             sent += len(frames)
-            samples = rover.collect(k, timeout_s=0.02)
+            samples = rover.collect(k, timeout_s=0.005)
             drain(rover)
             for wheel in samples.wheels:
                 assert math.isfinite(wheel.position_rad)
