@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from drivers.codec import Codec
 from gateway.mavlink.signing import SigningError, load_key
 from gateway.mavlink.streams import STREAM_IDS
 
@@ -282,9 +283,24 @@ def _apply_override(data: dict[str, Any], override: str, problems: list[str]) ->
     node[leaf] = value
 
 
+def _check_dbc(path: str) -> str | None:
+    """Why the DBC file at ``path`` cannot replace the packaged one (None if it can)."""
+    if not Path(path).is_file():
+        return f"can.dbc: cannot read DBC file {path!r}"
+    try:
+        codec = Codec.load(Path(path))
+    except Exception as exc:  # cantools raises its own parse errors besides OSError
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        return f"can.dbc: cannot load DBC file {path!r}: {reason}"
+    missing = {m.name for m in Codec.load().messages} - {m.name for m in codec.messages}
+    if missing:
+        return f"can.dbc: {path!r} lacks the protocol's messages {', '.join(sorted(missing))}"
+    return None
+
+
 def _check_files(config: ServiceConfig, problems: list[str]) -> None:
-    if config.can.dbc and not Path(config.can.dbc).is_file():
-        problems.append(f"can.dbc: cannot read DBC file {config.can.dbc!r}")
+    if config.can.dbc and (problem := _check_dbc(config.can.dbc)) is not None:
+        problems.append(problem)
     for name, rate in config.mavlink.stream_rates_hz.items():
         if name not in STREAM_IDS:
             problems.append(
