@@ -14,7 +14,8 @@ AUTO and arm, and then cycles until the first of:
 It then disarms, tears the rig down (drives off first) and writes ``report.json``
 (``vcan_sim.report``), ``trajectory.png`` (``vcan_sim.plots``) and ``trajectory.csv``
 (truth and estimate at 10 Hz) into the output directory. The wall time and the real-time
-factor count from the first cycle to the end condition (set-up is ``setup_wall_s``).
+factor count from the first cycle to the end condition (set-up is ``setup_wall_s``);
+``cpu_s`` is the process's CPU time (all threads) over the same span.
 """
 
 from __future__ import annotations
@@ -83,6 +84,7 @@ class _Outcome:
     armed_at_s: float = 0.0
     end_at_s: float = 0.0
     wall_s: float = 0.0
+    cpu_s: float = 0.0
     setup_wall_s: float = 0.0
     detail: str = ""
 
@@ -107,7 +109,7 @@ def run_demo(options: DemoOptions) -> DemoResult:
             gcs = GroundStation(
                 rig.mavlink_port, key=rig.key, cycle=rig.cycle, clock=lambda: rig.sim_time_s
             )
-            first_cycle = time.perf_counter()
+            first_cycle, first_cpu = time.perf_counter(), time.process_time()
             try:
                 _fly(
                     rig=rig,
@@ -122,6 +124,7 @@ def run_demo(options: DemoOptions) -> DemoResult:
             finally:
                 outcome.end_at_s = rig.sim_time_s
                 outcome.wall_s = time.perf_counter() - first_cycle
+                outcome.cpu_s = time.process_time() - first_cpu
                 bar.close()
                 link = _link_summary(rig, gcs)
                 gcs.close()
@@ -223,6 +226,7 @@ def _write_outputs(
         armed_at_s=outcome.armed_at_s,
         end_at_s=outcome.end_at_s,
         wall_s=outcome.wall_s,
+        cpu_s=outcome.cpu_s,
         setup_wall_s=outcome.setup_wall_s,
         command_line=options.command_line,
         link=link,

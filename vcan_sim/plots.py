@@ -1,12 +1,13 @@
 """``trajectory.png``: the pictures of the paper's Figs. 11 and 13 from a demo run.
 
 True path (solid) and the pilot's estimate (dashed) in the world frame, both of the
-pilot's reference point (the point its fuzzy controllers steer to the goal), rocks as their
-ground footprints (obstacles dark, rocks low enough to climb light), the start and final
-footprints of the rover, the goal with its tolerance circle, each avoidance decision
-(triangle: two-turn manoeuvre, square: back up) and each collision (red cross), numbered
-in order. When the traverse is much longer than the region where the rover manoeuvred
-(Fig. 13: 100 m, with the rocks in the first 6 m) a second panel zooms on that region.
+pilot's reference point (the point its fuzzy controllers steer to the goal); rocks as
+their ground footprints (obstacles dark, rocks low enough to climb light); the edge of the
+simulated ground; the start and final footprints of the rover; the goal with its
+tolerance circle; each avoidance decision (triangle: two-turn manoeuvre, square: back up)
+and each collision (red cross), numbered in order. When the traverse is much longer than
+the region of its first manoeuvres (Fig. 13: 100 m, with the rocks in the first 6 m) a
+second panel zooms on that region.
 
 Drawn with matplotlib's object API (``Figure`` + Agg canvas): no pyplot, no global state.
 """
@@ -20,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle, Polygon
+from matplotlib.patches import Circle, Polygon, Rectangle
 
 from pilot.geometry import ROCKY7
 from vcan_sim.demo_geometry import RoverFootprint, rock_outline
@@ -30,7 +31,9 @@ from vcan_sim.scenario import Scenario
 FloatArray = npt.NDArray[np.float64]
 ZOOM_WHEN_RATIO = 3.0
 """Zoom when the whole path is this many times longer than the manoeuvre region."""
-ZOOM_PAD_M = 1.0
+ZOOM_PAD_M = 0.5
+ZOOM_CLUSTER_M = 6.0
+ZOOM_AFTER_S = 15.0
 
 
 def plot_trajectory(
@@ -57,7 +60,7 @@ def plot_trajectory(
         else:
             ax.set_title("the whole traverse" if panels == 2 else "")
     _dedupe_legend(axes[0])
-    fig.suptitle(_headline(report))
+    fig.suptitle(_headline(report), fontsize="medium")
     fig.savefig(path)
 
 
@@ -86,10 +89,22 @@ def _draw(
     goal_xy: tuple[float, float] | None,
     goal_tolerance_m: float | None,
 ) -> None:
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.grid(True, linewidth=0.3)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+    x0, y0, x1, y1 = scenario.terrain.extent_m
+    ax.add_patch(
+        Rectangle(
+            (x0, y0),
+            x1 - x0,
+            y1 - y0,
+            fill=False,
+            edgecolor="0.5",
+            linestyle=":",
+            label="ground edge",
+        )
+    )
     for rock in scenario.rocks:
         obstacle = rock.size_m[2] > OBSTACLE_HEIGHT_M
         ax.add_patch(
@@ -116,25 +131,23 @@ def _draw(
         if goal_tolerance_m:
             ax.add_patch(Circle(goal_xy, goal_tolerance_m, fill=False, edgecolor="tab:red"))
     for n, m in enumerate(report.get("manoeuvres", []), start=1):
-        if "x_m" not in m:
-            continue
+        if not len(track):
+            break
+        x_m, y_m = _reference_at(track, m["time_s"])
         backup = m.get("action") == "backup"
         ax.plot(
-            m["x_m"],
-            m["y_m"],
+            x_m,
+            y_m,
             marker="s" if backup else "^",
             color="tab:red" if backup else "tab:orange",
             markersize=6,
             linestyle="",
             label=("back up" if backup else "two-turn manoeuvre") if n <= 2 else None,
         )
-        ax.annotate(
-            str(n), (m["x_m"], m["y_m"]), textcoords="offset points", xytext=(4, 4), fontsize=7
-        )
-    for c in report.get("collision_list", []):
-        if len(track):
-            i = track.index_at(c["start_s"])
-            ax.plot(*track.true_xy[i], marker="X", color="red", markersize=10, linestyle="")
+        ax.annotate(str(n), (x_m, y_m), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    for c in report.get("collision_list", []) if len(track) else []:
+        x_m, y_m = _reference_at(track, c["start_s"])
+        ax.plot(x_m, y_m, marker="X", color="red", markersize=10, linestyle="", label="collision")
 
 
 def _reference_points(xy: FloatArray, heading: FloatArray) -> FloatArray:
@@ -143,6 +156,12 @@ def _reference_points(xy: FloatArray, heading: FloatArray) -> FloatArray:
     offset = ROCKY7.pivot_x_m
     points: FloatArray = xy + offset * np.column_stack([np.cos(heading), np.sin(heading)])
     return points
+
+
+def _reference_at(track: Track, time_s: float) -> tuple[float, float]:
+    i = track.index_at(time_s)
+    point = _reference_points(track.true_xy[i : i + 1], track.true_yaw[i : i + 1])[0]
+    return float(point[0]), float(point[1])
 
 
 def _dedupe_legend(ax: Axes) -> None:
@@ -154,12 +173,20 @@ def _dedupe_legend(ax: Axes) -> None:
 
 
 def _zoom_box(track: Track, report: dict[str, Any]) -> tuple[float, float, float, float] | None:
-    points = [(m["x_m"], m["y_m"]) for m in report.get("manoeuvres", []) if "x_m" in m]
-    if not points or not len(track):
+    """The region of the first manoeuvres — those within ``ZOOM_CLUSTER_M`` of the first
+    one — with the path from the start until ``ZOOM_AFTER_S`` after the last of them,
+    when the whole traverse dwarfs it."""
+    found = [m for m in report.get("manoeuvres", []) if "x_m" in m]
+    if not found or not len(track):
         return None
-    pts = np.array([*points, tuple(track.true_xy[0])])
-    x0, y0 = pts.min(axis=0) - ZOOM_PAD_M
-    x1, y1 = pts.max(axis=0) + ZOOM_PAD_M
+    first = np.array([found[0]["x_m"], found[0]["y_m"]])
+    near = [
+        m for m in found if np.hypot(m["x_m"] - first[0], m["y_m"] - first[1]) <= ZOOM_CLUSTER_M
+    ]
+    until = track.index_at(near[-1]["time_s"] + ZOOM_AFTER_S)
+    path = _reference_points(track.true_xy[: until + 1], track.true_yaw[: until + 1])
+    x0, y0 = path.min(axis=0) - ZOOM_PAD_M
+    x1, y1 = path.max(axis=0) + ZOOM_PAD_M
     span = max(x1 - x0, y1 - y0)
     extent = np.ptp(track.true_xy, axis=0).max()
     if extent < ZOOM_WHEN_RATIO * span:

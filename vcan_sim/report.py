@@ -124,6 +124,7 @@ class RunFacts:
     armed_at_s: float
     end_at_s: float
     wall_s: float
+    cpu_s: float
     setup_wall_s: float
     command_line: Sequence[str] = ()
     link: dict[str, Any] = field(default_factory=dict)
@@ -159,6 +160,7 @@ def build_report(recording: Recording, facts: RunFacts, frame: PilotFrame) -> di
         "sim_s": sim_s,
         "wall_s": facts.wall_s,
         "rtf": sim_s / facts.wall_s if facts.wall_s > 0 else None,
+        "cpu_s": facts.cpu_s,
         "setup_wall_s": facts.setup_wall_s,
         "stops": len(stops),
         "stop_list": stops,

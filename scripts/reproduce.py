@@ -1,0 +1,344 @@
+"""Reproduce the paper's experiments with ``morca demo`` and tabulate them against the targets.
+
+    scripts/reproduce                       # fig11, fig13, marsyard seeds 1-10 at 0.1/0.2/0.3
+    scripts/reproduce --only fig11 fig13    # some of them
+    scripts/reproduce --seeds 1-3 --speeds 0.1
+    scripts/reproduce --write-docs          # also put the tables into docs/experiments.md
+
+Every run is one ``morca demo`` process (``--out OUT/<run>``) whose ``report.json`` is
+read back; nothing is estimated. The targets are the issue's ("End to end", item 2):
+
+- fig11: the goal within 10 cm (the pilot's reference point, true position); no collision;
+  no stop; the path turns hard toward the goal then runs straight (heading within 10 deg
+  of the goal bearing in the first third of the path, and within 10 deg from then on).
+- fig13 at 0.1 m/s: goal (100, 0) reached; at least two avoidance manoeuvres, one of them
+  a backup; no collision; no stop; estimator error at most 1 % of the distance after 20 m
+  and 2 % after 100 m.
+- marsyard, seeds 1-10 at 0.1 m/s: at least 9 of 10 reach the goal with no collision; the
+  same table at 0.2 and 0.3 m/s.
+
+Writes ``OUT/results.md`` (the tables, with the command and the date) and
+``OUT/results.json``; ``--write-docs`` replaces the block between the ``reproduce``
+markers of ``docs/experiments.md`` with the same tables. Exit status 0 when every target
+checked was met, 1 otherwise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import json
+import math
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs" / "experiments.md"
+BEGIN, END = "<!-- reproduce:begin -->", "<!-- reproduce:end -->"
+EXPERIMENTS = ("fig11", "fig13", "marsyard")
+DEFAULT_SPEEDS = (0.1, 0.2, 0.3)
+MARSYARD_REQUIRED = 9
+ALIGNED_DEG = 10.0
+RUN_TIMEOUT_S = 3600.0
+
+Report = dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Check:
+    """One target: what it says, whether it was met, and the measured value."""
+
+    target: str
+    met: bool
+    measured: str
+
+
+@dataclass
+class Run:
+    """One ``morca demo`` run and its report."""
+
+    name: str
+    args: list[str]
+    out: Path
+    exit_status: int = -1
+    report: Report = field(default_factory=dict)
+    wall_total_s: float = 0.0
+
+    @property
+    def command(self) -> str:
+        return shlex.join(["morca", "demo", *self.args])
+
+
+def demo(name: str, args: Sequence[str], out_root: Path) -> Run:
+    """Run ``morca demo ARGS --out OUT/name`` and read its report."""
+    out = out_root / name
+    run = Run(
+        name, [*args, "--out", str(out.relative_to(ROOT) if out.is_relative_to(ROOT) else out)], out
+    )
+    print(f"# {run.command}", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    done = subprocess.run(
+        [sys.executable, "-m", "gateway.cli", "demo", *run.args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=RUN_TIMEOUT_S,
+        check=False,
+    )
+    run.wall_total_s = time.perf_counter() - t0
+    run.exit_status = done.returncode
+    print(done.stdout.strip() or done.stderr.strip()[-500:], file=sys.stderr, flush=True)
+    report_path = out / "report.json"
+    if report_path.is_file():
+        run.report = json.loads(report_path.read_text())
+    return run
+
+
+# --- checks ---------------------------------------------------------------------------------
+
+
+def _fmt(value: Any, spec: str = ".3g", unit: str = "") -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, float):
+        return f"{value:{spec}}{unit}"
+    return f"{value}{unit}"
+
+
+def _checkpoint(report: Report, distance_m: float) -> dict[str, float] | None:
+    for point in report.get("estimator_checkpoints", []):
+        if point["distance_m"] >= distance_m - 1e-6:
+            return dict(point)
+    return None
+
+
+def turn_then_straight(out: Path, goal_xy: tuple[float, float]) -> tuple[bool, str]:
+    """Fig. 11's shape from ``trajectory.csv``: aligned (within ALIGNED_DEG of the bearing
+    from the start to the goal) within the first third of the path, and staying so."""
+    with (out / "trajectory.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    if len(rows) < 2:
+        return False, "no trajectory"
+    x = [float(r["true_x_m"]) for r in rows]
+    y = [float(r["true_y_m"]) for r in rows]
+    yaw = [float(r["true_yaw_rad"]) for r in rows]
+    bearing = math.atan2(goal_xy[1] - y[0], goal_xy[0] - x[0])
+    off = [abs(math.degrees(math.remainder(h - bearing, math.tau))) for h in yaw]
+    path = [0.0]
+    for i in range(1, len(rows)):
+        path.append(path[-1] + math.hypot(x[i] - x[i - 1], y[i] - y[i - 1]))
+    aligned = next((i for i, d in enumerate(off) if d <= ALIGNED_DEG), None)
+    if aligned is None:
+        return False, "never aligned"
+    share = path[aligned] / path[-1]
+    worst = max(off[aligned:])
+    return share < 1 / 3 and worst <= ALIGNED_DEG, (
+        f"aligned after {100 * share:.0f} % of the path, then within {worst:.1f} deg"
+    )
+
+
+def fig11_checks(run: Run) -> list[Check]:
+    r = run.report
+    shape_ok, shape = turn_then_straight(run.out, (1.0, 1.0))
+    return [
+        Check("goal reached", bool(r.get("goal_reached")), str(r.get("end_reason"))),
+        Check(
+            "goal within 10 cm",
+            (r.get("goal_error_m") or math.inf) <= 0.10,
+            _fmt(r.get("goal_error_m"), ".3f", " m"),
+        ),
+        Check("no collision", r.get("collisions") == 0, str(r.get("collisions"))),
+        Check("no stop", r.get("stops") == 0, str(r.get("stops"))),
+        Check("turns hard, then straight", shape_ok, shape),
+    ]
+
+
+def fig13_checks(run: Run) -> list[Check]:
+    r = run.report
+    at20, at100 = _checkpoint(r, 20.0), _checkpoint(r, 100.0)
+    return [
+        Check("goal (100, 0) reached", bool(r.get("goal_reached")), str(r.get("end_reason"))),
+        Check(
+            ">= 2 avoidance manoeuvres",
+            (r.get("avoidance_manoeuvres") or 0) >= 2,
+            str(r.get("avoidance_manoeuvres")),
+        ),
+        Check(">= 1 backup", (r.get("backups") or 0) >= 1, str(r.get("backups"))),
+        Check("no collision", r.get("collisions") == 0, str(r.get("collisions"))),
+        Check("no stop", r.get("stops") == 0, str(r.get("stops"))),
+        Check(
+            "estimator error <= 1 % after 20 m",
+            at20 is not None and at20["error_pct"] <= 1.0,
+            "n/a" if at20 is None else f"{at20['error_pct']:.2f} % ({at20['error_m']:.2f} m)",
+        ),
+        Check(
+            "estimator error <= 2 % after 100 m",
+            at100 is not None and at100["error_pct"] <= 2.0,
+            "n/a" if at100 is None else f"{at100['error_pct']:.2f} % ({at100['error_m']:.2f} m)",
+        ),
+    ]
+
+
+def succeeded(run: Run) -> bool:
+    return bool(run.report.get("goal_reached")) and run.report.get("collisions") == 0
+
+
+# --- tables ---------------------------------------------------------------------------------
+
+
+def run_line(run: Run) -> str:
+    """The command and what it took, as one line."""
+    r = run.report
+    return (
+        f"`{run.command}` — exit status {run.exit_status}; "
+        f"{_fmt(r.get('distance_m'), '.1f', ' m')} in {_fmt(r.get('sim_s'), '.0f', ' s')} of "
+        f"sim time, {_fmt(r.get('wall_s'), '.1f', ' s')} wall "
+        f"({_fmt(r.get('rtf'), '.1f', 'x')} real time)."
+    )
+
+
+def checks_table(title: str, run: Run, checks: list[Check]) -> list[str]:
+    lines = [f"### {title}", "", run_line(run), "", "| target | measured | met |", "|---|---|---|"]
+    lines += [f"| {c.target} | {c.measured} | {'yes' if c.met else '**no**'} |" for c in checks]
+    return [*lines, ""]
+
+
+MARSYARD_COLUMNS: tuple[tuple[str, Callable[[Run], str]], ...] = (
+    ("seed", lambda run: str(run.report.get("seed", "?"))),
+    (
+        "goal",
+        lambda run: "yes" if run.report.get("goal_reached") else str(run.report.get("end_reason")),
+    ),
+    ("collisions", lambda run: str(run.report.get("collisions"))),
+    ("stops", lambda run: str(run.report.get("stops"))),
+    (
+        "manoeuvres (backups)",
+        lambda run: f"{run.report.get('avoidance_manoeuvres')} ({run.report.get('backups')})",
+    ),
+    ("min clearance m", lambda run: _fmt(run.report.get("min_clearance_m"), ".2f")),
+    ("distance m", lambda run: _fmt(run.report.get("distance_m"), ".1f")),
+    ("sim s", lambda run: _fmt(run.report.get("sim_s"), ".0f")),
+    ("wall s", lambda run: _fmt(run.report.get("wall_s"), ".1f")),
+    ("est. error %", lambda run: _fmt(run.report.get("estimator_error_pct"), ".2f")),
+)
+
+
+def marsyard_table(speed: float, runs: list[Run], seeds: list[int]) -> list[str]:
+    ok = sum(succeeded(r) for r in runs)
+    title = f"### marsyard at {speed:g} m/s: {ok} of {len(runs)} reached the goal, no collision"
+    if speed == 0.1 and len(runs) == 10:
+        met = "met" if ok >= MARSYARD_REQUIRED else "**not met**"
+        title += f" (target ≥ {MARSYARD_REQUIRED} of 10: {met})"
+    command = shlex.join(["morca", "demo", "--scenario", "marsyard", "--seed", "N"])
+    lines = [
+        title,
+        "",
+        f"`{command} --speed {speed:g}` for N in {seeds[0]}…{seeds[-1]}",
+        "",
+        "| " + " | ".join(name for name, _ in MARSYARD_COLUMNS) + " |",
+        "|" + "---|" * len(MARSYARD_COLUMNS),
+    ]
+    lines += ["| " + " | ".join(cell(r) for _, cell in MARSYARD_COLUMNS) + " |" for r in runs]
+    return [*lines, ""]
+
+
+def parse_seeds(text: str) -> list[int]:
+    """``1-10`` or ``1,4,7``."""
+    seeds: list[int] = []
+    for part in text.split(","):
+        lo, sep, hi = part.partition("-")
+        seeds += list(range(int(lo), int(hi) + 1)) if sep else [int(lo)]
+    return seeds
+
+
+def write_docs(block: str) -> None:
+    text = DOCS.read_text()
+    if BEGIN not in text or END not in text:
+        raise SystemExit(f"{DOCS}: no {BEGIN} ... {END} block to replace")
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    DOCS.write_text(f"{head}{BEGIN}\n{block}\n{END}{tail}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--only", nargs="+", choices=EXPERIMENTS, default=list(EXPERIMENTS))
+    parser.add_argument("--seeds", default="1-10", help="marsyard seeds: 1-10 or 1,4,7")
+    parser.add_argument(
+        "--speeds", default=",".join(f"{s:g}" for s in DEFAULT_SPEEDS), help="marsyard speeds, m/s"
+    )
+    parser.add_argument("--out", type=Path, default=ROOT / "out" / "reproduce")
+    parser.add_argument(
+        "--write-docs", action="store_true", help=f"update {DOCS.relative_to(ROOT)}"
+    )
+    args = parser.parse_args(argv)
+    out_root: Path = args.out.resolve()
+    out_root.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    lines: list[str] = []
+    results: dict[str, Any] = {}
+    all_met = True
+    if "fig11" in args.only:
+        run = demo("fig11", ["--scenario", "fig11"], out_root)
+        checks = fig11_checks(run)
+        all_met &= all(c.met for c in checks)
+        lines += checks_table(
+            "fig11 (Fig. 11: the fuzzy controller alone, to (1, 1) m)", run, checks
+        )
+        results["fig11"] = {"command": run.command, "checks": [c.__dict__ for c in checks]}
+    if "fig13" in args.only:
+        run = demo("fig13", ["--scenario", "fig13", "--speed", "0.1"], out_root)
+        checks = fig13_checks(run)
+        all_met &= all(c.met for c in checks)
+        lines += checks_table("fig13 at 0.1 m/s (Fig. 13: 100 m past two rocks)", run, checks)
+        results["fig13"] = {"command": run.command, "checks": [c.__dict__ for c in checks]}
+    if "marsyard" in args.only:
+        seeds = parse_seeds(args.seeds)
+        for speed in (float(s) for s in args.speeds.split(",")):
+            runs = [
+                demo(
+                    f"marsyard-{speed:g}-seed{seed}",
+                    ["--scenario", "marsyard", "--seed", str(seed), "--speed", f"{speed:g}"],
+                    out_root,
+                )
+                for seed in seeds
+            ]
+            ok = sum(succeeded(r) for r in runs)
+            if speed == 0.1 and len(runs) == 10:
+                all_met &= ok >= MARSYARD_REQUIRED
+            lines += marsyard_table(speed, runs, seeds)
+            results[f"marsyard@{speed:g}"] = {
+                "succeeded": ok,
+                "runs": [
+                    {"command": r.command, **{k: v for k, v in r.report.items() if k != "events"}}
+                    for r in runs
+                ],
+            }
+    when = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    head = (
+        f"Measured {when} on a {os.cpu_count()}-core {platform.machine()} machine (Python "
+        f"{platform.python_version()}) by `scripts/reproduce {shlex.join(argv or sys.argv[1:])}`"
+        f" in {time.perf_counter() - started:.0f} s.\n"
+    )
+    block = head + "\n" + "\n".join(lines)
+    (out_root / "results.md").write_text(block)
+    (out_root / "results.json").write_text(json.dumps(results, indent=2) + "\n")
+    print(block)
+    if args.write_docs:
+        write_docs(block)
+    return 0 if all_met else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
