@@ -1,7 +1,10 @@
 """The pure DBC codec: SI values <-> ``can.Message`` for ``dbc/rocky7.dbc``, with E2E.
 
 This is the only place in Morca that touches CAN payload bytes. It does no I/O and keeps
-no state between calls (the per-id repeated-counter check is ``drivers.sequence``).
+no state between calls (the per-id repeated-counter check is ``drivers.sequence``). The
+signals are packed and unpacked by ``drivers.codec_layout``, compiled once per message
+from the cantools database (the DBC stays the only source; tests prove the result equal
+to cantools' own encode and decode).
 
 E2E protection (the DBC's top comment): byte 0 of every frame but SYNC is a
 CRC-8/SAE-J1850 (polynomial 0x1D, initial value 0xFF, final XOR 0xFF, not reflected)
@@ -34,6 +37,7 @@ import can
 import cantools
 
 import dbc
+from drivers.codec_layout import MessageLayout, SignalLayout
 from drivers.protocol import PILOT_NODE
 
 SignalValue = float | int
@@ -93,7 +97,7 @@ class RejectReason(enum.Enum):
     REPEATED_COUNTER = "repeated_counter"
     """Same sequence as the last accepted frame of that id (``drivers.sequence``)."""
     UNDECODABLE = "undecodable"
-    """cantools could not decode a frame of the right length (should never happen)."""
+    """A frame of the right length whose payload could not be read (should never happen)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -168,7 +172,9 @@ class MessageInfo:
 @dataclass(frozen=True, slots=True)
 class _Spec:
     info: MessageInfo
-    message: Any  # cantools.database.can.Message (cantools ships no type information)
+    payload: MessageLayout
+    """The payload signals (``info.signals``), compiled from the cantools message."""
+    sequence: SignalLayout
     data_id_register: int
     bounds: tuple[tuple[str, float, float], ...]
     payload_names: frozenset[str]
@@ -210,10 +216,16 @@ def _spec(message: Any, send_types: list[str]) -> _Spec:
     else:
         receivers = {r for s in message.signals for r in s.receivers}
         node = receivers.pop() if len(receivers) == 1 else None
+    if message.is_container:
+        raise DbcError(f"{message.name}: container messages are not supported")
     sequence_signal = message.get_signal_by_name(sequence)
-    payload = tuple(
-        _signal_info(s) for s in message.signals if s.name not in (CRC_SIGNAL, sequence)
-    )
+    payload_signals = [s for s in message.signals if s.name not in (CRC_SIGNAL, sequence)]
+    payload = tuple(_signal_info(s) for s in payload_signals)
+    try:
+        layout = MessageLayout.of(payload_signals)
+        sequence_layout = SignalLayout.of(sequence_signal)
+    except ValueError as exc:
+        raise DbcError(f"{message.name}: {exc}") from exc
     send_type_index = _attribute(message, "GenMsgSendType", None)
     send_type = (
         send_types[send_type_index]
@@ -239,7 +251,8 @@ def _spec(message: Any, send_types: list[str]) -> _Spec:
     )
     return _Spec(
         info=info,
-        message=message,
+        payload=layout,
+        sequence=sequence_layout,
         data_id_register=_crc_register(data_id_bytes(message.frame_id), _CRC_INIT),
         bounds=bounds,
         payload_names=frozenset(s.name for s in payload),
@@ -319,17 +332,13 @@ class Codec:
             if check_ranges and not low <= value <= high:
                 raise EncodeError(f"{name}.{signal}: {value} is outside the DBC range")
         info = spec.info
-        full: dict[str, SignalValue] = dict(values)
-        full[info.sequence_signal] = sequence % info.sequence_modulus
-        if info.has_crc:
-            full[CRC_SIGNAL] = 0
         try:
-            data = spec.message.encode(full, scaling=True, padding=False, strict=False)
-        except Exception as exc:  # cantools raises several types for values it cannot pack
+            word = spec.sequence.pack(sequence % info.sequence_modulus) | spec.payload.pack(values)
+        except (TypeError, ValueError, OverflowError) as exc:  # not a number, or too wide
             raise EncodeError(f"{name}: {exc}") from exc
+        data = bytearray(word.to_bytes(info.length, "little"))  # the CRC byte is still 0
         if info.has_crc:
-            crc = _crc_register(data[1:8], spec.data_id_register) ^ _CRC_XOROUT
-            data = bytes((crc,)) + data[1:]
+            data[0] = _crc_register(data[1:8], spec.data_id_register) ^ _CRC_XOROUT
         return can.Message(
             arbitration_id=info.frame_id,
             data=data,
@@ -378,9 +387,10 @@ class Codec:
                     stamp,
                 )
         try:
-            values = spec.message.decode(bytes(data), decode_choices=False, scaling=True)
-        except Exception as exc:  # cantools' own errors: counted, never raised
+            word = int.from_bytes(data, "little")
+        except Exception as exc:  # a payload that is not bytes: counted, never raised
             return Rejection(RejectReason.UNDECODABLE, frame_id, info.name, str(exc), stamp)
+        values = spec.payload.unpack(word)
         for signal, low, high in spec.bounds:
             value = values[signal]
             if not low <= value <= high:
@@ -391,8 +401,7 @@ class Codec:
                     f"{signal}={value} outside the DBC range",
                     stamp,
                 )
-        sequence = int(values.pop(info.sequence_signal))
-        values.pop(CRC_SIGNAL, None)
+        sequence = int(spec.sequence.unpack(word))
         return Frame(info.name, frame_id, info.node, sequence, values, stamp)
 
     def corrupted(self, msg: can.Message, *, bit_index: int) -> can.Message:
