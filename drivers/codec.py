@@ -26,6 +26,7 @@ the 4-bit rolling ``counter`` on the others; SYNC's own ``counter`` is its seque
 
 from __future__ import annotations
 
+import copy
 import enum
 import math
 from collections.abc import Mapping
@@ -127,6 +128,25 @@ class Rejection:
     name: str | None
     detail: str
     timestamp_s: float
+
+
+class _CodecMessage(can.Message):
+    """The ``can.Message`` the codec builds: python-can's own, with a cheaper deep copy.
+
+    python-can's ``virtual`` bus hands every receiver ``copy.deepcopy(msg)``, and
+    ``can.Message.__deepcopy__`` copies the bytearray payload through deepcopy's generic
+    reduce path: about 3 µs a frame, more than encoding it. A payload holds only bytes, so
+    ``bytearray(data)`` is a complete deep copy of it. The copy is a plain ``can.Message``
+    with the fields python-can's deep copy gives (``__copy__`` lists them).
+    """
+
+    __slots__ = ()
+
+    def __deepcopy__(self, memo: dict[int, Any] | None) -> can.Message:
+        duplicate = self.__copy__()  # shares data and channel with self: both replaced
+        duplicate.data = bytearray(self.data)
+        duplicate.channel = copy.deepcopy(self.channel, memo)
+        return duplicate
 
 
 class EncodeError(ValueError):
@@ -339,7 +359,7 @@ class Codec:
         data = bytearray(word.to_bytes(info.length, "little"))  # the CRC byte is still 0
         if info.has_crc:
             data[0] = _crc_register(data[1:8], spec.data_id_register) ^ _CRC_XOROUT
-        return can.Message(
+        return _CodecMessage(
             arbitration_id=info.frame_id,
             data=data,
             is_extended_id=False,
@@ -413,7 +433,7 @@ class Codec:
             raise ValueError(f"bit {bit_index} is outside a {len(msg.data)}-byte payload")
         data = bytearray(msg.data)
         data[bit_index // 8] ^= 1 << (bit_index % 8)
-        return can.Message(
+        return _CodecMessage(
             arbitration_id=msg.arbitration_id,
             data=bytes(data),
             is_extended_id=msg.is_extended_id,

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import copy
 import math
 import random
+import uuid
 
 import can
 import pytest
@@ -217,3 +219,47 @@ def test_decode_never_raises_even_on_garbage_objects() -> None:
 def test_corrupted_refuses_bits_outside_the_payload() -> None:
     with pytest.raises(ValueError, match="outside"):
         CODEC.corrupted(valid("SYNC"), bit_index=8)
+
+
+def _fields(msg: can.Message) -> dict[str, object]:
+    return {name: getattr(msg, name) for name in can.Message.__slots__ if name != "__weakref__"}
+
+
+@pytest.mark.parametrize("channel", [None, "vcan0", [0, 1]])
+def test_an_encoded_frame_deep_copies_as_python_can_copies_its_own(
+    channel: str | list[int] | None,
+) -> None:
+    """The codec's frames copy more cheaply on a virtual bus; the copy is the same."""
+    encoded = valid("WHEEL_STATUS_LF", 9)
+    encoded.channel = channel
+    plain = can.Message(**_fields(encoded))  # type: ignore[arg-type]  # the same fields
+    ours, theirs = copy.deepcopy(encoded), copy.deepcopy(plain)
+    assert type(ours) is can.Message
+    assert _fields(ours) == _fields(theirs) == _fields(encoded)
+    assert ours.data is not encoded.data
+    if isinstance(channel, list):
+        assert ours.channel is not channel
+    ours.data[0] ^= 0xFF
+    assert encoded.data[0] != ours.data[0]
+
+
+def test_encoded_frames_cross_a_virtual_bus_unchanged() -> None:
+    channel = f"codec-{uuid.uuid4().hex[:8]}"
+    with (
+        can.Bus(interface="virtual", channel=channel) as sender,
+        can.Bus(interface="virtual", channel=channel) as receiver,
+    ):
+        sent = [valid(name, 5) for name in NAMES]
+        for msg in sent:
+            sender.send(msg)
+        for msg in sent:
+            got = receiver.recv(timeout=1.0)
+            assert got is not None
+            assert (got.arbitration_id, got.data, got.is_rx) == (
+                msg.arbitration_id,
+                msg.data,
+                True,
+            )
+            frame = CODEC.decode(got)
+            assert isinstance(frame, Frame)
+            assert frame.frame_id == msg.arbitration_id
