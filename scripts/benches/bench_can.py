@@ -9,6 +9,9 @@ queues its answers before the timed part, so only pilot-side work is timed.
 
 Baseline, in the same run: raw cantools ``decode_message`` of the same answer frames and
 ``encode_message`` of the same 9 command frames, without bus, E2E check or assembly.
+``codec_cycle_ms_median`` is the codec's share of the worst cycle: ``Codec.decode`` of the
+16 answers and ``Codec.encode`` of the 9 commands (E2E and range checks included), beside
+the same raw cantools baseline.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ if str(ROOT) not in sys.path:
 from benches.figure import Figure  # noqa: E402
 from drivers.bus_config import BusConfig, open_bus  # noqa: E402
 from drivers.bus_stats import nominal_load  # noqa: E402
-from drivers.codec import Codec  # noqa: E402
+from drivers.codec import Codec, Frame  # noqa: E402
 from drivers.protocol import diag_due  # noqa: E402
 from drivers.rover_bus import RoverBus  # noqa: E402
 from pilot.types import Setpoints  # noqa: E402
@@ -45,8 +48,12 @@ def _percentile(values: list[float], fraction: float) -> float:
     return ordered[min(len(ordered) - 1, int(fraction * len(ordered)))]
 
 
-def _measure(codec: Codec) -> tuple[list[float], list[float], list[float]]:
-    """(worst-cycle ms, other-cycle ms, cantools baseline of the worst cycle, ms)."""
+Measured = tuple[list[float], list[float], list[float], list[float]]
+"""ms per worst cycle, per other cycle, of the worst cycle's cantools baseline, and of the
+codec's own work in the worst cycle."""
+
+
+def _measure(codec: Codec) -> Measured:
     channel = f"bench-{uuid.uuid4().hex[:8]}"
     pilot_bus = open_bus(BusConfig("virtual", channel))
     node_bus = open_bus(BusConfig("virtual", channel))
@@ -55,6 +62,7 @@ def _measure(codec: Codec) -> tuple[list[float], list[float], list[float]]:
     worst: list[float] = []
     other: list[float] = []
     baseline: list[float] = []
+    codec_only: list[float] = []
     try:
         rover = RoverBus(pilot_bus, codec=codec)
         rover.configure()
@@ -84,6 +92,7 @@ def _measure(codec: Codec) -> tuple[list[float], list[float], list[float]]:
                     raise RuntimeError(f"cycle {cycle}: {len(answers)} answers, expected 16")
                 worst.append(elapsed_ms)
                 baseline.append(_cantools_cycle_ms(database, answers, commands))
+                codec_only.append(_codec_cycle_ms(codec, answers, commands))
             else:
                 other.append(elapsed_ms)
         if rover.statistics().rejected:
@@ -91,7 +100,7 @@ def _measure(codec: Codec) -> tuple[list[float], list[float], list[float]]:
     finally:
         node_bus.shutdown()
         pilot_bus.shutdown()
-    return worst, other, baseline
+    return worst, other, baseline, codec_only
 
 
 def _cantools_cycle_ms(
@@ -109,9 +118,23 @@ def _cantools_cycle_ms(
     return (time.perf_counter_ns() - start) / 1e6
 
 
+def _codec_cycle_ms(codec: Codec, answers: list[can.Message], commands: list[can.Message]) -> float:
+    frames = [codec.decode(m) for m in commands]
+    encodes = [(f.name, f.signals, f.sequence) for f in frames if isinstance(f, Frame)]
+    if len(encodes) != len(commands):
+        raise RuntimeError("the benchmark's commands do not decode")
+    decode, encode = codec.decode, codec.encode
+    start = time.perf_counter_ns()
+    for msg in answers:
+        decode(msg)
+    for name, values, sequence in encodes:
+        encode(name, values, sequence=sequence)
+    return (time.perf_counter_ns() - start) / 1e6
+
+
 def run() -> list[Figure]:
     codec = Codec.load()
-    worst, other, baseline = _measure(codec)
+    worst, other, baseline, codec_only = _measure(codec)
     base = statistics.median(baseline)
     return [
         Figure(
@@ -129,6 +152,14 @@ def run() -> list[Figure]:
             target="16 answers + 9 commands",
             baseline=_percentile(baseline, 0.99),
             baseline_name="raw cantools decode 16 + encode 9, p99",
+        ),
+        Figure(
+            "codec_cycle_ms_median",
+            statistics.median(codec_only),
+            "ms",
+            target="the codec's share of can_cycle_ms_median (16 decodes + 9 encodes)",
+            baseline=base,
+            baseline_name="raw cantools decode 16 + encode 9",
         ),
         Figure(
             "can_cycle_ms_median_10_answers",
