@@ -50,6 +50,9 @@ MAX_TERRAIN_CELLS = 4_000_000
 """Most grid cells of a terrain (the plant samples every layer onto the whole grid, in
 memory: 200 × 200 m at 0.1 m); also refuses positions so far out that the extent's
 margin vanishes in floating point."""
+MAX_OCTAVES = 16
+"""Most roughness octaves: the plant samples each onto the whole grid, and the 16th has
+1/65,536 of the first one's amplitude (at most 1 m): 15 µm, below any grid's detail."""
 MAX_FIELD_ROCKS = 500
 """Most rocks a ``rock_field`` may ask for: placement tries up to 200 candidates a rock,
 each checked against every rock placed, so the loader's time grows with the square of
@@ -680,7 +683,7 @@ def _read_terrain(
         roughness = Roughness(
             amplitude_m=rough_table.number("amplitude_m", positive=True, maximum=1.0),
             wavelength_m=rough_table.number("wavelength_m", positive=True),
-            octaves=rough_table.integer("octaves", 3, minimum=1),
+            octaves=rough_table.integer("octaves", 3, minimum=1, maximum=MAX_OCTAVES),
         )
         rough_table.finish()
     slopes = tuple(_read_slope(t) for t in table.tables("slopes"))

@@ -164,3 +164,12 @@ def test_scenario_rock_field_errors_name_the_file() -> None:
         parse_scenario(base + "[-1e308, -1, 1e308, 1]\n", source="s.toml")
     with pytest.raises(ScenarioError, match=r"^s\.toml: rock_field\.count: could place only"):
         parse_scenario(base.replace("3", "400") + "[1, 1, 2, 2]\n", source="s.toml")
+
+
+def test_scenario_roughness_octaves_are_bounded() -> None:
+    """Found by test_fuzz_scenario: ``octaves`` had no maximum and the plant samples
+    every octave onto the whole grid (2,000 octaves on marsyard: 6 s; 10^12 never
+    ended), so a mistyped count hung ``morca sim`` before the first step."""
+    text = "[terrain.roughness]\namplitude_m = 0.1\nwavelength_m = 2.0\noctaves = 1000000000000\n"
+    with pytest.raises(ScenarioError, match=r"terrain\.roughness\.octaves: must be <= 16"):
+        parse_scenario(text, source="s.toml")
