@@ -275,3 +275,58 @@ def test_rock_fields_of_any_size_load_quickly_or_are_refused(
     result = parsed(toml_text({"rock_field": field}))
     if isinstance(result, Scenario):
         assert len([r for r in result.rocks if r.name.startswith("field-")]) == count
+
+
+_GRID_CELLS_BUILT = 300_000
+"""Largest terrain grid built here per example (marsyard's is 68,000 cells, 20 ms)."""
+
+
+@fuzz(150)
+@given(mutated_scenarios())
+def test_a_loaded_scenario_builds_its_terrain_grid(data: dict[str, Any]) -> None:
+    """What the loader accepts, the plant can build: the height grid of every layer
+    (roughness octaves, slopes) comes out finite within the deadline."""
+    terrain = pytest.importorskip("vcan_sim.terrain", reason="the terrain needs the sim extra")
+    result = parsed(toml_text(data))
+    if not isinstance(result, Scenario):
+        return
+    spec = result.terrain
+    x0, y0, x1, y1 = spec.extent_m
+    cells = ((x1 - x0) / spec.cell_m + 1) * ((y1 - y0) / spec.cell_m + 1)
+    if cells > _GRID_CELLS_BUILT:
+        event("grid too large to build here")
+        return
+    grid = terrain.build_height_grid(spec, seed=result.seed)
+    assert np.all(np.isfinite(grid.heights))
+    assert min(grid.heights.shape) >= 2
+
+
+_layer_numbers = st.one_of(st.floats(0.01, 5.0), st.integers(1, 20), _numbers)
+
+
+@fuzz(150)
+@given(
+    amplitude=_layer_numbers,
+    wavelength=_layer_numbers,
+    octaves=st.one_of(st.integers(1, 8), st.integers(-2, 10**12), _numbers),
+    angle=_layer_numbers,
+    cell=st.one_of(st.sampled_from([0.05, 0.1, 0.5]), _numbers),
+)
+def test_terrain_layers_of_any_value_build_or_are_refused(
+    amplitude: Any, wavelength: Any, octaves: Any, angle: Any, cell: Any
+) -> None:
+    """Roughness and slope parameters of any value: refused by the loader, or a terrain
+    the plant builds within the deadline (a 10 × 10 m yard)."""
+    terrain = pytest.importorskip("vcan_sim.terrain", reason="the terrain needs the sim extra")
+    data = {
+        "terrain": {
+            "extent_m": [-5.0, -5.0, 5.0, 5.0],
+            "cell_m": cell,
+            "roughness": {"amplitude_m": amplitude, "wavelength_m": wavelength, "octaves": octaves},
+            "slopes": [{"heading_deg": 30.0, "angle_deg": angle, "length_m": 3.0}],
+        }
+    }
+    result = parsed(toml_text(data))
+    if isinstance(result, Scenario):
+        grid = terrain.build_height_grid(result.terrain, seed=result.seed)
+        assert np.all(np.isfinite(grid.heights))
