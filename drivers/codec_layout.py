@@ -1,12 +1,11 @@
 """Signal layouts compiled once from the cantools database: physical values <-> a payload int.
 
-cantools' ``Message.encode`` / ``decode`` work out per call what they could know at load
-time: each signal's conversion, its place in the frame and the dicts of raw values in
-between. ``drivers.codec`` calls them once or twice per frame on both sides of the bus,
-so here each signal is turned once into a ``SignalLayout`` (bit position, width,
-signedness, scale and offset, all taken from the cantools signal) and a payload is one
-little-endian integer (``int.from_bytes(data, "little")``), packed and unpacked with
-shifts and masks.
+cantools' ``Message.encode`` / ``decode`` work out on every call what is known at load
+time (each signal's conversion and place in the frame) and build dicts of raw values in
+between; the codec encodes or decodes every frame on both sides of the bus. Here each
+signal is turned once into a ``SignalLayout`` (bit position, width, signedness, scale
+and offset, all taken from the cantools signal) and a payload is one little-endian
+integer (``int.from_bytes(data, "little")``), packed and unpacked with shifts and masks.
 
 The arithmetic is cantools' own, so the results are the same values and bytes:
 
@@ -20,8 +19,8 @@ The arithmetic is cantools' own, so the results are the same values and bytes:
 
 ``tests/unit/test_codec_layout.py`` proves it against cantools' encode and decode for
 every message of the DBC. The layouts cover what the protocol uses: little-endian
-integer signals in plain frames. A DBC with big-endian, float, multiplexed or container
-signals is refused at load (``ValueError``; ``drivers.codec`` reports it as a DbcError).
+integer signals. A big-endian, float or multiplexed signal is a ``ValueError`` here, which
+``drivers.codec`` reports as a ``DbcError`` when it loads the DBC.
 
 >>> import cantools
 >>> db = cantools.database.load_string(
@@ -57,7 +56,7 @@ class SignalLayout:
     shift: int
     """Bit position of the signal's least significant bit (the DBC start bit)."""
     mask: int
-    """``width`` one bits."""
+    """As many one bits as the signal is wide."""
     sign_bit: int
     """0 for an unsigned signal; else its top bit, set in negative raw values."""
     raw_min: int
