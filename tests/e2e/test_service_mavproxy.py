@@ -1,0 +1,200 @@
+"""Stock MAVProxy flies a mission against the running service and the plant (DESIGN §6).
+
+MAVProxy is not a project dependency: the test runs the ``mavproxy.py`` named by
+``MORCA_MAVPROXY`` or found on ``PATH`` and skips, saying so, when there is none. It is
+driven through its standard input with its stock commands, each sent once MAVProxy has
+printed the answer to the previous one: ``signing key`` (when the service requires
+signing), ``set wp_use_mission_int 0`` (local-frame waypoints in metres, see
+``docs/mavlink.md``), ``wp load``, ``mode AUTO``, ``arm throttle``, ``disarm``.
+
+The service and the plant run lockstep on their own threads in this process; MAVProxy
+talks to the service's UDP port on loopback. The rover's position is the plant's ground
+truth, recorded on the service's thread after each cycle.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+import shutil
+import subprocess
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import can
+import pytest
+
+from gateway.config import load_config
+from gateway.cycle_clock import Tick
+from gateway.mavlink.model import MissionState
+from gateway.runtime import PilotService
+from pilot.commands import MoveTo
+from pilot.piloting import CycleOutput
+from vcan_sim.plant import Plant
+from vcan_sim.scenario import load_scenario
+
+pytestmark = pytest.mark.sim
+
+PASSPHRASE = "morca-test-passphrase"
+MISSION = "QGC WPL 110\n0\t1\t1\t16\t0\t0\t0\t0\t0.6\t0.0\t0\t1\n"  # LOCAL_NED, 0.6 m north
+
+
+def mavproxy() -> str | None:
+    return os.environ.get("MORCA_MAVPROXY") or shutil.which("mavproxy.py")
+
+
+class MavProxy:
+    """A MAVProxy process whose printed lines are collected by a reader thread."""
+
+    def __init__(self, executable: str, port: int, cwd: Path) -> None:
+        self.process = subprocess.Popen(
+            [
+                executable,
+                f"--master=udpout:127.0.0.1:{port}",
+                "--nowait",
+                "--no-state",
+                "--default-modules=wp,mode,arm,signing",
+            ],
+            cwd=cwd,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        self.lines: list[str] = []
+        self._lock = threading.Lock()
+        self._reader = threading.Thread(target=self._read, name="mavproxy-reader")
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            with self._lock:
+                self.lines.append(line.rstrip())
+
+    def send(self, command: str) -> None:
+        assert self.process.stdin is not None
+        self.process.stdin.write(command + "\n")
+        self.process.stdin.flush()
+
+    def wait_for(self, text: str, *, after: int = 0, timeout_s: float = 60.0) -> int:
+        """Index of the first printed line from ``after`` on containing ``text``."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            with self._lock:
+                for i in range(after, len(self.lines)):
+                    if text in self.lines[i]:
+                        return i
+            assert self.process.poll() is None, "MAVProxy exited:\n" + "\n".join(self.lines)
+            assert time.monotonic() < deadline, f"MAVProxy never printed {text!r}:\n" + "\n".join(
+                self.lines[-40:]
+            )
+            threading.Event().wait(0.02)
+
+    def command(self, command: str, answer: str) -> int:
+        mark = len(self.lines)
+        self.send(command)
+        return self.wait_for(answer, after=mark)
+
+    def close(self) -> None:
+        if self.process.poll() is None:
+            self.process.terminate()
+            try:
+                self.process.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                self.process.kill()
+                self.process.wait()
+        self._reader.join(timeout=10)
+        if self.process.stdin is not None:
+            self.process.stdin.close()
+
+
+@contextmanager
+def running_service(
+    overrides: list[str],
+) -> Iterator[tuple[PilotService, list[tuple[float, float]]]]:
+    channel = f"mavproxy-test-{os.getpid()}-{len(overrides)}"
+    plant = Plant.create(
+        load_scenario("fig11"),
+        bus=can.Bus(interface="virtual", channel=channel),
+        stereo_period_s=None,
+        owns_bus=True,
+    )
+    service_bus = can.Bus(interface="virtual", channel=channel)
+    config = load_config(
+        None,
+        overrides=[
+            'mavlink.address="udpin:127.0.0.1:0"',
+            'cycle.clock="lockstep"',
+            "cycle.answer_timeout_s=5.0",
+            *overrides,
+        ],
+    )
+    stop = threading.Event()
+    path: list[tuple[float, float]] = []
+    threads: list[threading.Thread] = []
+    try:
+        service = PilotService(config, bus=service_bus, zenoh=False)
+
+        def record(_tick: Tick, _out: CycleOutput) -> None:
+            pose = plant.truth().pose  # on the service's thread: the plant is idle
+            path.append((pose.x_m, pose.y_m))
+
+        service.on_cycle = record
+        threads = [
+            threading.Thread(target=plant.run, args=(stop,), name="plant"),
+            threading.Thread(target=service.run, args=(stop,), name="service"),
+        ]
+        for thread in threads:
+            thread.start()
+        yield service, path
+    finally:
+        stop.set()
+        for thread in threads:
+            thread.join(timeout=20)
+        plant.close()
+        service_bus.shutdown()
+
+
+@pytest.mark.parametrize("signing", ["off", "required"])
+def test_mavproxy_flies_a_mission_with_its_stock_commands(tmp_path: Path, signing: str) -> None:
+    executable = mavproxy()
+    if executable is None:
+        pytest.skip("MAVProxy is not installed (set MORCA_MAVPROXY to a mavproxy.py to run)")
+    overrides = [f'mavlink.signing="{signing}"']
+    if signing != "off":
+        key = tmp_path / "mavlink.key"  # MAVProxy's `signing key` hashes the passphrase
+        key.write_text(hashlib.sha256(PASSPHRASE.encode()).hexdigest() + "\n")
+        key.chmod(0o600)
+        overrides += [f'mavlink.key_file="{key}"', f'state.dir="{tmp_path}"']
+    mission = tmp_path / "mission.txt"
+    mission.write_text(MISSION)
+    with running_service(overrides) as (service, path):
+        proxy = MavProxy(executable, service.mavlink.local_address[1], tmp_path)
+        try:
+            proxy.command("module list", "signing")  # its modules are loaded
+            if signing != "off":
+                proxy.send(f"signing key {PASSPHRASE}")
+            proxy.wait_for("online system 1")
+            proxy.send("set wp_use_mission_int 0")
+            proxy.command(f"wp load {mission}", "MISSION_ACK: TYPE_MISSION: ACCEPTED")
+            assert service.pilot.mission == (MoveTo(0.6, 0.0, seq=0),)
+            proxy.command("mode AUTO", "DO_SET_MODE: ACCEPTED")
+            proxy.command("arm throttle", "COMPONENT_ARM_DISARM: ACCEPTED")
+            deadline = time.monotonic() + 60.0
+            while service.vehicle.telemetry().mission_state is not MissionState.COMPLETE:
+                assert time.monotonic() < deadline, f"mission not complete; at {path[-1]}"
+                threading.Event().wait(0.05)
+            x, y = path[-1]
+            assert math.hypot(x - 0.6, y) < 0.15
+            proxy.command("disarm", "COMPONENT_ARM_DISARM: ACCEPTED")
+            assert service.mavlink.stats.handler_errors == 0
+            if signing != "off":
+                assert service.mavlink.stats.refused_unauthenticated == 0
+                assert service.mavlink.stats.bad_signature == 0
+        finally:
+            proxy.close()
