@@ -1,8 +1,11 @@
 """``morca pilot``: the rover service (run under systemd as ``morca-pilot.service``).
 
 ``--check-config FILE`` validates and exits (0 valid, 2 invalid: one line per problem,
-naming the key). SIGTERM and SIGINT stop the cycle; the service then commands zero,
-disables the drives and sends NMT STOP before it exits.
+naming the key). A valid configuration the service still cannot start with (a port or
+endpoint in use, a CAN interface that is not there, an unreadable signing state file) is
+one line too, and exit status 1. SIGTERM and SIGINT stop the cycle: the service disarms,
+brakes the wheels to rest, commands idle, disables the drives and sends NMT STOP before
+it exits (``docs/deployment.md``).
 """
 
 from __future__ import annotations
@@ -16,8 +19,15 @@ from collections.abc import Callable
 from pathlib import Path
 from types import FrameType
 
+import zenoh
+
 from gateway.config import ConfigError, ServiceConfig, load_config
+from gateway.mavlink.signing import SigningError
 from gateway.runtime import PilotService
+
+CANNOT_START = (OSError, ValueError, SigningError, zenoh.ZError)
+"""What opening the bus and the links raises for a cause outside the program (a port or
+endpoint in use, no CAN interface, an unreadable signing state file): one line, exit 1."""
 
 
 def _load(args: argparse.Namespace) -> ServiceConfig | None:
@@ -62,7 +72,7 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
         signal.signal(signal.SIGINT, on_signal)
         try:
             service = PilotService(config)
-        except (OSError, ValueError) as exc:
+        except CANNOT_START as exc:
             print(f"morca pilot: cannot start: {exc}", file=sys.stderr)
             return 1
         service.run(stop, max_cycles=args.max_cycles)

@@ -251,6 +251,33 @@ class PilotService:
                 )
             )
         )
+        try:
+            self._build(config, zenoh=zenoh)
+        except BaseException:
+            if self._owns_bus:  # release the bus opened above, then report why
+                self.bus.shutdown()
+            raise
+        self.notifier = notifier if notifier is not None else Notifier()
+        self.telemetry = TelemetryBuilder()
+        rate = config.zenoh.telemetry_rate_hz
+        self._telemetry_every = max(1, round(cycle.rate_hz / rate))
+        self._answer_timeout_s = cycle.answer_timeout_s
+        self._last_watchdog_s = float("-inf")
+        self._status: dict[str, Any] = {}
+        self.last_health: dict[str, NodeHealth] = {}
+        self.cycles = 0
+        self.last_output: CycleOutput | None = None
+        self.on_cycle: Callable[[Tick, CycleOutput], None] | None = None
+        self._braking_since_s: float | None = None
+        self._at_rest_since_s: float | None = None
+        self._last_steer_rad: tuple[float, ...] = (0.0,) * len(self.rover.steers)
+        self._started = False
+        self._stopping = False
+        self._stopped = False
+
+    def _build(self, config: ServiceConfig, *, zenoh: bool) -> None:
+        """Everything after the bus; the MAVLink socket is closed again if zenoh fails."""
+        cycle = config.cycle
         codec = Codec.load(Path(config.can.dbc) if config.can.dbc else None)
         self.rover = RoverBus(
             self.bus,
@@ -275,26 +302,13 @@ class PilotService:
             frame_timeout_s=config.perception.frame_timeout_s,
         )
         self.mavlink = MavlinkVehicle(self.vehicle, link_settings(config))
-        self.zenoh: ZenohLink | None = (
-            ZenohLink.open(config.zenoh, config.rover.id) if zenoh else None
-        )
-        self.notifier = notifier if notifier is not None else Notifier()
-        self.telemetry = TelemetryBuilder()
-        rate = config.zenoh.telemetry_rate_hz
-        self._telemetry_every = max(1, round(cycle.rate_hz / rate))
-        self._answer_timeout_s = cycle.answer_timeout_s
-        self._last_watchdog_s = float("-inf")
-        self._status: dict[str, Any] = {}
-        self.last_health: dict[str, NodeHealth] = {}
-        self.cycles = 0
-        self.last_output: CycleOutput | None = None
-        self.on_cycle: Callable[[Tick, CycleOutput], None] | None = None
-        self._braking_since_s: float | None = None
-        self._at_rest_since_s: float | None = None
-        self._last_steer_rad: tuple[float, ...] = (0.0,) * len(self.rover.steers)
-        self._started = False
-        self._stopping = False
-        self._stopped = False
+        try:
+            self.zenoh: ZenohLink | None = (
+                ZenohLink.open(config.zenoh, config.rover.id) if zenoh else None
+            )
+        except BaseException:
+            self.mavlink.close()
+            raise
 
     # -- life cycle ----------------------------------------------------------------
 

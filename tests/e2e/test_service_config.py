@@ -5,11 +5,14 @@ problem naming the key, exit status 2, no traceback, and nothing started.
 runs the installed console script as systemd would (``--config``) and as an operator
 does (``--check-config``), for the files a deployment gets wrong: a DBC that is not a
 DBC, a DBC without the protocol's messages, a key file readable by others, a missing
-key file, a state directory that is a file, and several problems at once.
+key file, a state directory that is a file, and several problems at once. A valid
+configuration the service cannot start with (a zenoh endpoint or MAVLink port in use, an
+unreadable signing state file) is one line too, exit status 1, with the bus released.
 """
 
 from __future__ import annotations
 
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -141,3 +144,40 @@ def test_an_override_naming_no_key_and_a_missing_config_file(tmp_path: Path) -> 
     found = problems(morca_pilot("--config", str(tmp_path / "nope.toml"), cwd=tmp_path))
     assert len(found) == 1
     assert "nope.toml: cannot read: No such file or directory" in found[0]
+
+
+def cannot_start(result: subprocess.CompletedProcess[str]) -> str:
+    assert result.returncode == 1, result
+    assert "Traceback" not in result.stderr, result.stderr
+    assert "not properly shut down" not in result.stderr  # the bus was released
+    [line] = result.stderr.splitlines()
+    assert line.startswith("morca pilot: cannot start: "), line
+    return line
+
+
+def test_a_zenoh_endpoint_in_use_is_one_line_and_exit_1(tmp_path: Path) -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        endpoint = f"tcp/127.0.0.1:{taken.getsockname()[1]}"
+        config = deployment(tmp_path, **{"zenoh.listen": f'["{endpoint}"]'})
+        line = cannot_start(morca_pilot("--config", str(config), "--max-cycles", "1", cwd=tmp_path))
+    assert endpoint in line
+    assert "Address already in use" in line
+
+
+def test_a_mavlink_port_in_use_is_one_line_and_exit_1(tmp_path: Path) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        address = f"udpin:127.0.0.1:{taken.getsockname()[1]}"
+        config = deployment(tmp_path, **{"mavlink.address": f'"{address}"'})
+        line = cannot_start(morca_pilot("--config", str(config), "--max-cycles", "1", cwd=tmp_path))
+    assert address in line
+
+
+def test_an_unreadable_signing_state_file_is_one_line_and_exit_1(tmp_path: Path) -> None:
+    config = deployment(tmp_path)
+    (tmp_path / "state" / "mavlink-signing.json").write_text("{not json")
+    line = cannot_start(morca_pilot("--config", str(config), "--max-cycles", "1", cwd=tmp_path))
+    assert "signing state file" in line
+    assert "fix or remove it deliberately" in line
