@@ -20,7 +20,7 @@ Configure = Callable[[argparse.ArgumentParser], Run]
 GROUP = "morca.commands"
 
 
-def _unavailable(name: str, exc: ImportError) -> Configure:
+def _unavailable(name: str, exc: Exception) -> Configure:
     """A stand-in for a subcommand whose module cannot be imported: it says why."""
     reason = f"{type(exc).__name__}: {exc}"
 
@@ -44,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
         try:
             configure: Configure = ep.load()
-        except ImportError as exc:
+        except Exception as exc:  # a broken plugin must not take morca pilot down with it
             configure = _unavailable(ep.name, exc)
         summary = (configure.__doc__ or "").strip().split("\n")[0] or None
         sp = sub.add_parser(ep.name, help=summary, description=summary)

@@ -54,6 +54,10 @@ def test_reinstall_keeps_the_operators_files(installed: Path) -> None:
     key = installed / "etc/morca/mavlink.key"
     config.write_text("[rover]\nid = 'rocky8'\n")
     before = key.read_bytes()
+    # An installed module changed behind pip's back stands for an older build of the
+    # same version: a re-install must replace it.
+    (installed_module,) = (installed / "opt/morca/venv/lib").glob("python3*/site-packages/dbc")
+    (installed_module / "__init__.py").write_text("raise RuntimeError('stale build')\n")
     subprocess.run(
         [
             str(ROOT / "scripts" / "install"),
@@ -69,6 +73,7 @@ def test_reinstall_keeps_the_operators_files(installed: Path) -> None:
     )
     assert config.read_text() == "[rover]\nid = 'rocky8'\n"
     assert key.read_bytes() == before
+    assert "stale build" not in (installed_module / "__init__.py").read_text()
 
 
 def test_the_wheel_finds_its_dbc_outside_the_checkout(installed: Path, tmp_path: Path) -> None:
