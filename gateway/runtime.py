@@ -153,7 +153,7 @@ class Perception:
         deadline = time.monotonic() + self._timeout_s
         while taken not in self._pending:
             remaining = deadline - time.monotonic()
-            if remaining <= 0 or not self._receive(remaining, events, now_s):
+            if remaining <= 0 or not self._receive(remaining, events, now_s, cycle=cycle):
                 self.missing += 1
                 events.append(
                     Event(
@@ -181,7 +181,7 @@ class Perception:
             except queue.Empty:
                 return
 
-    def _receive(self, timeout_s: float, events: list[Event], now_s: float) -> bool:
+    def _receive(self, timeout_s: float, events: list[Event], now_s: float, *, cycle: int) -> bool:
         try:
             payload = self._frames.get(timeout=timeout_s)
         except queue.Empty:
@@ -190,6 +190,13 @@ class Perception:
             frame = stereo_wire.decode(payload)
         except stereo_wire.StereoWireError as exc:
             self._reject(exc, events, now_s)
+            return True
+        if frame.cycle > cycle:  # the plant renders at a SYNC it got: this one is not sent yet
+            self._reject(
+                ValueError(f"stereo frame from SYNC {frame.cycle}, after this cycle's {cycle}"),
+                events,
+                now_s,
+            )
             return True
         self._pending[frame.cycle] = frame
         return True

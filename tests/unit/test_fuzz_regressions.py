@@ -9,6 +9,10 @@ from pathlib import Path
 import pytest
 
 from gateway.config import ConfigError, load_config
+from gateway.runtime import Perception
+from pilot.elevation.mapper import ElevationMapper
+from pilot.types import Event
+from tests.unit.test_fuzz_stereo import _valid_for
 from vcan_sim.scenario import ScenarioError, parse_scenario
 
 
@@ -173,3 +177,26 @@ def test_scenario_roughness_octaves_are_bounded() -> None:
     text = "[terrain.roughness]\namplitude_m = 0.1\nwavelength_m = 2.0\noctaves = 1000000000000\n"
     with pytest.raises(ScenarioError, match=r"terrain\.roughness\.octaves: must be <= 16"):
         parse_scenario(text, source="s.toml")
+
+
+# -- gateway.runtime ----------------------------------------------------------------------
+
+
+def test_lockstep_perception_rejects_frames_from_a_sync_not_sent() -> None:
+    """Found by test_fuzz_stereo: in lockstep, a well-formed frame tagged with a cycle
+    beyond the one being run (a wrong or hostile publisher) was kept in memory until a
+    later frame was used, so cycles no SYNC ever reaches were held for good, uncounted
+    (50 such frames: 50 kept, each with its two images). Now each is rejected."""
+    perception = Perception(
+        ElevationMapper(), lockstep=True, latency_cycles=0, stereo_period_s=0.02, dt_s=0.02
+    )
+    for cycle in range(3):
+        perception.submit(_valid_for(10**9 + cycle, seed=cycle))
+        perception.submit(_valid_for(cycle, seed=cycle))
+        events: list[Event] = []
+        result = perception.for_cycle(cycle, events, now_s=cycle * 0.02)
+        assert result is not None
+        assert result.cycle == cycle
+        assert [e.kind for e in events] == ["perception.frame_rejected"]
+        assert f"SYNC {10**9 + cycle}" in events[0].message
+    assert perception.rejected == 3

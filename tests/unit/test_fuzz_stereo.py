@@ -308,7 +308,12 @@ def _valid_for(cycle: int, seed: int) -> bytes:
     return encode(frame)
 
 
-_junk_payloads = st.one_of(mutated_payloads().filter(lambda p: not spec_valid(p)), st.binary())
+_junk_payloads = st.one_of(
+    mutated_payloads().filter(lambda p: not spec_valid(p)),
+    st.binary(),
+    # well formed, but from a SYNC the pilot has not sent: no correct plant sends it
+    st.integers(10, 2**64 - 1).map(lambda cycle: _valid_for(cycle, seed=cycle % 7)),
+)
 
 
 @fuzz(60, io=True)
@@ -316,9 +321,10 @@ _junk_payloads = st.one_of(mutated_payloads().filter(lambda p: not spec_valid(p)
 def test_lockstep_perception_rejects_the_junk_and_uses_every_frame(
     junk_per_cycle: list[list[bytes]],
 ) -> None:
-    """The runtime's lockstep path: the plant's frame of each cycle arrives among junk;
-    each junk payload is one ``perception.frame_rejected`` event and the counter, each
-    cycle still gets its own frame's map, and nothing escapes ``for_cycle``."""
+    """The runtime's lockstep path: the plant's frame of each cycle arrives among junk
+    (malformed payloads, and frames tagged with a SYNC not sent yet); each junk payload
+    is one ``perception.frame_rejected`` event and the counter, each cycle still gets
+    its own frame's map, and nothing escapes ``for_cycle``."""
     perception = Perception(
         ElevationMapper(),
         lockstep=True,
