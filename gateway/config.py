@@ -29,6 +29,8 @@ from typing import Any
 from drivers.codec import Codec
 from gateway.mavlink.signing import SigningError, load_key
 from gateway.mavlink.streams import STREAM_IDS
+from gateway.mavlink.transport import AddressError, UdpAddress
+from gateway.zenoh_keys import rover_key
 
 _BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
@@ -298,6 +300,41 @@ def _check_dbc(path: str) -> str | None:
     return None
 
 
+_ZENOH_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/\S+$")
+
+
+def _check_consistency(config: ServiceConfig, problems: list[str]) -> None:
+    """Problems only visible across keys, or that would otherwise surface only at start."""
+    try:
+        rover_key(config.rover.id, "status")
+    except ValueError as exc:
+        problems.append(f"rover.id: {exc}")
+    try:
+        UdpAddress.parse(config.mavlink.address)
+    except AddressError as exc:
+        problems.append(f"mavlink.address: {exc}")
+    for key, endpoints in (("listen", config.zenoh.listen), ("connect", config.zenoh.connect)):
+        for endpoint in endpoints:
+            if not _ZENOH_ENDPOINT.match(endpoint):
+                problems.append(
+                    f"zenoh.{key}: {endpoint!r} is not a zenoh endpoint like tcp/127.0.0.1:7447"
+                )
+    if config.zenoh.mode == "client" and not config.zenoh.connect:
+        problems.append("zenoh.connect: client mode needs the endpoint of a zenoh router")
+    cycle = config.cycle
+    period_s = 1.0 / cycle.rate_hz
+    if cycle.clock == "wall" and cycle.answer_timeout_s > period_s / 2:
+        problems.append(
+            f"cycle.answer_timeout_s: {cycle.answer_timeout_s} s leaves no time for the cycle "
+            f"at {cycle.rate_hz} Hz in wall mode (at most half the period, {period_s / 2:.4f} s)"
+        )
+    if config.zenoh.telemetry_rate_hz > cycle.rate_hz:
+        problems.append(
+            f"zenoh.telemetry_rate_hz: {config.zenoh.telemetry_rate_hz} Hz is above the cycle "
+            f"rate {cycle.rate_hz} Hz"
+        )
+
+
 def _check_files(config: ServiceConfig, problems: list[str]) -> None:
     if config.can.dbc and (problem := _check_dbc(config.can.dbc)) is not None:
         problems.append(problem)
@@ -353,6 +390,7 @@ def load_config(
         _apply_override(data, override, problems)
     config = _build(ServiceConfig, data, "", problems)
     if not problems and check_files:
+        _check_consistency(config, problems)
         _check_files(config, problems)
     if problems:
         raise ConfigError(problems)

@@ -19,6 +19,7 @@ from typing import Any
 import zenoh
 
 from gateway.config import ZenohSection
+from gateway.zenoh_keys import rover_key
 
 JsonObject = Mapping[str, Any]
 TELEMETRY_TOPICS = ("pose", "wheels", "imu", "state", "elevation")
@@ -32,13 +33,6 @@ def session_config(section: ZenohSection) -> zenoh.Config:
     conf.insert_json5("listen/endpoints", json.dumps(list(section.listen)))
     conf.insert_json5("connect/endpoints", json.dumps(list(section.connect)))
     return conf
-
-
-def rover_key(rover_id: str, suffix: str) -> str:
-    """``rover/<rover_id>/<suffix>``; rejects ids that would break the key expression."""
-    if not rover_id or any(c in rover_id for c in "/*$?#"):
-        raise ValueError(f"rover id {rover_id!r} cannot be used in a zenoh key")
-    return f"rover/{rover_id}/{suffix}"
 
 
 class ZenohLink:
@@ -130,3 +124,6 @@ class ZenohLink:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+__all__ = ["TELEMETRY_TOPICS", "ZenohLink", "rover_key", "session_config"]

@@ -126,3 +126,31 @@ def test_the_configuration_page_lists_every_key() -> None:
     page = (EXAMPLE.parents[1] / "docs" / "configuration.md").read_text()
     for key, _type, _default, _doc in describe():
         assert f"`{key}`" in page, f"{key} missing from docs/configuration.md"
+
+
+@pytest.mark.parametrize(
+    ("override", "expected"),
+    [
+        ('rover.id="a/b"', "rover.id: rover id 'a/b' cannot be used in a zenoh key"),
+        ('mavlink.address="tcp:nowhere"', "mavlink.address:"),
+        ('zenoh.listen=["bogus"]', "zenoh.listen: 'bogus' is not a zenoh endpoint"),
+        ('zenoh.mode="client"', "zenoh.connect: client mode needs the endpoint of a zenoh router"),
+        (
+            "cycle.answer_timeout_s=0.5",
+            "cycle.answer_timeout_s: 0.5 s leaves no time for the cycle",
+        ),
+        ("zenoh.telemetry_rate_hz=80", "zenoh.telemetry_rate_hz: 80.0 Hz is above the cycle rate"),
+    ],
+)
+def test_values_that_would_only_fail_at_start_are_refused_now(override: str, expected: str) -> None:
+    with pytest.raises(ConfigError) as info:
+        load_config(None, overrides=['mavlink.signing="off"', override])
+    assert any(p.startswith(expected) for p in info.value.problems), info.value.problems
+
+
+def test_lockstep_may_wait_long_for_the_plant() -> None:
+    config = load_config(
+        None,
+        overrides=['mavlink.signing="off"', 'cycle.clock="lockstep"', "cycle.answer_timeout_s=5.0"],
+    )
+    assert config.cycle.answer_timeout_s == 5.0
