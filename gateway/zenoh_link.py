@@ -7,12 +7,16 @@ zenoh router puts a fleet and its ground segment on one zenoh infrastructure.
 
 Telemetry is published with congestion control DROP (a slow subscriber must never stall
 the control cycle; the next sample supersedes a dropped one); events use BLOCK with
-reliable delivery, because an event is not repeated.
+reliable delivery, because an event is not repeated — from a sender thread of their own,
+behind a bounded queue, so a congested link delays events but never the cycle (a full
+queue is counted in ``events_overflowed``).
 """
 
 from __future__ import annotations
 
 import json
+import queue
+import threading
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -22,6 +26,42 @@ from gateway.config import ZenohSection
 from gateway.zenoh_keys import rover_key
 
 JsonObject = Mapping[str, Any]
+EVENT_QUEUE_CAPACITY = 1024
+
+
+class _ReliableSender:
+    """Puts payloads with BLOCK congestion control on its own thread, in order."""
+
+    def __init__(self) -> None:
+        self._queue: queue.Queue[tuple[zenoh.Publisher, str] | None] = queue.Queue(
+            maxsize=EVENT_QUEUE_CAPACITY
+        )
+        self._thread = threading.Thread(target=self._run, name="morca-events", daemon=True)
+        self._thread.start()
+        self.overflowed = 0
+        self.failed = 0
+
+    def submit(self, publisher: zenoh.Publisher, payload: str) -> None:
+        try:
+            self._queue.put_nowait((publisher, payload))
+        except queue.Full:
+            self.overflowed += 1
+
+    def _run(self) -> None:
+        while (item := self._queue.get()) is not None:
+            publisher, payload = item
+            try:
+                publisher.put(payload)
+            except zenoh.ZError:
+                self.failed += 1
+
+    def close(self, timeout_s: float = 5.0) -> None:
+        """Send what is queued (up to ``timeout_s``), then stop (idempotent)."""
+        if self._thread.is_alive():
+            self._queue.put(None, timeout=timeout_s)
+            self._thread.join(timeout_s)
+
+
 TELEMETRY_TOPICS = ("pose", "wheels", "imu", "state", "elevation")
 
 
@@ -44,6 +84,7 @@ class ZenohLink:
         self._publishers: dict[str, zenoh.Publisher] = {}
         self._subscribers: list[zenoh.Subscriber[None]] = []
         self._queryables: list[zenoh.Queryable[None]] = []
+        self._events = _ReliableSender()
         self.published = 0
 
     @classmethod
@@ -68,9 +109,18 @@ class ZenohLink:
             self._publishers[suffix] = publisher
         return publisher
 
+    @property
+    def events_overflowed(self) -> int:
+        """Events not sent because the sender's queue was full (a congested link)."""
+        return self._events.overflowed
+
     def publish_json(self, suffix: str, message: JsonObject) -> None:
-        """Publish ``message`` as JSON on ``rover/<id>/<suffix>``."""
-        self._publisher(suffix).put(json.dumps(message, separators=(",", ":")))
+        """Publish ``message`` as JSON on ``rover/<id>/<suffix>``; never blocks."""
+        payload = json.dumps(message, separators=(",", ":"))
+        if suffix == "events":
+            self._events.submit(self._publisher(suffix), payload)
+        else:
+            self._publisher(suffix).put(payload)
         self.published += 1
 
     def publish_bytes(self, suffix: str, payload: bytes) -> None:
@@ -106,7 +156,8 @@ class ZenohLink:
         self._queryables.append(self._session.declare_queryable(key, handler))
 
     def close(self) -> None:
-        """Undeclare everything and close the session (idempotent)."""
+        """Send queued events, undeclare everything and close the session (idempotent)."""
+        self._events.close()
         for subscriber in self._subscribers:
             subscriber.undeclare()
         self._subscribers.clear()
