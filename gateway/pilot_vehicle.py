@@ -41,6 +41,7 @@ class PilotVehicle:
         self._last: PilotTelemetry | None = None
         self._imu: ImuSample | None = None
         self._complete = False
+        self._started = False
         self._arming_refused: str | None = None
         self._tunables = {t.name: t for t in pilot_tunables(pilot)}
 
@@ -51,6 +52,8 @@ class PilotVehicle:
         self._last = telemetry
         if imu is not None:
             self._imu = imu
+        if telemetry.mode == PilotMode.AUTO.value and telemetry.command is not None:
+            self._started = True  # the pilot has dispatched a mission item
 
     def refuse_arming(self, reason: str) -> None:
         """From now on, arm requests are refused with ``reason`` (the service is stopping)."""
@@ -65,7 +68,8 @@ class PilotVehicle:
     def telemetry(self) -> Telemetry:
         pilot, last, imu = self._pilot, self._last, self._imu
         pose = last.pose if last is not None else Pose2D(0.0, 0.0, 0.0)  # before a cycle
-        speed = last.motion.speed_m_s if last is not None else 0.0
+        estimate = last.estimate if last is not None else None
+        speed = estimate.speed_m_s if estimate is not None else 0.0  # measured, not commanded
         return Telemetry(
             mode=Mode(pilot.mode.value),
             armed=pilot.armed,
@@ -97,11 +101,10 @@ class PilotVehicle:
             return MissionState.NO_MISSION
         if self._complete:
             return MissionState.COMPLETE
-        if pilot.mode is PilotMode.AUTO and pilot.armed:
-            return MissionState.ACTIVE
-        last = self._last
-        started = last is not None and last.mission_index not in (None, 0)
-        return MissionState.PAUSED if started else MissionState.NOT_STARTED
+        if not self._started:
+            return MissionState.NOT_STARTED
+        running = pilot.mode is PilotMode.AUTO and pilot.armed and pilot.state != "SAFE_STOP"
+        return MissionState.ACTIVE if running else MissionState.PAUSED
 
     def arm(self, armed: bool) -> Outcome:
         if armed and self._arming_refused is not None:
@@ -120,7 +123,7 @@ class PilotVehicle:
             )
         reply = pilot.load_mission(commands) if commands else pilot.clear_mission()
         if reply.accepted:
-            self._complete = False
+            self._complete = self._started = False
         return _outcome(reply)
 
     def start_mission(self, first_index: int) -> Outcome:
