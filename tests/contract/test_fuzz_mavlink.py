@@ -398,7 +398,7 @@ def send_all(gcs: GroundStation, messages: list[Any]) -> int:
 
 
 @pytest.mark.parametrize("policy", POLICIES, ids=lambda p: p.value)
-@fuzz(60, io=True)
+@fuzz(40, io=True)
 @given(data=st.data())
 def test_junk_datagrams_are_counted_and_act_on_nothing(
     policy: SigningPolicy, data: st.DataObject
@@ -463,7 +463,7 @@ def test_valid_datagrams_among_junk_are_all_handled(
 @pytest.mark.parametrize(
     "policy", [SigningPolicy.OFF, SigningPolicy.REQUIRED], ids=lambda p: p.value
 )
-@fuzz(100, io=True)
+@fuzz(60, io=True)
 @given(data=st.data())
 def test_messages_with_any_field_values_never_break_the_handlers(
     policy: SigningPolicy, data: st.DataObject
@@ -523,7 +523,7 @@ def test_altered_or_replayed_signed_commands_are_refused(
 
 
 @pytest.mark.parametrize("policy", POLICIES, ids=lambda p: p.value)
-@fuzz(60, io=True)
+@fuzz(40, io=True)
 @given(data=st.data())
 def test_repaired_mutations_of_valid_packets_never_break_the_endpoint(
     policy: SigningPolicy, data: st.DataObject

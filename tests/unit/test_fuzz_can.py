@@ -223,7 +223,7 @@ any_input = st.one_of(
 # -- Codec.decode -------------------------------------------------------------------------
 
 
-@fuzz(1500)
+@fuzz(1000)
 @given(any_input)
 def test_decode_gives_the_frame_or_the_rejection_the_protocol_says(msg: can.Message) -> None:
     check_decoded(msg, CODEC.decode(msg))

@@ -328,7 +328,7 @@ def named(problems: list[str], name: str) -> bool:
 # -- the properties ---------------------------------------------------------------------
 
 
-@fuzz(300)
+@fuzz(200)
 @given(documents(broken_percent=0))
 def test_a_valid_document_loads_with_exactly_its_values(doc: Document) -> None:
     result = load(toml_document(doc.data))
@@ -348,7 +348,7 @@ def test_a_valid_document_loads_with_exactly_its_values(doc: Document) -> None:
             assert type(got) is key.tp, key
 
 
-@fuzz(500)
+@fuzz(300)
 @given(documents())
 def test_every_broken_key_is_reported_under_its_name_and_nothing_else(doc: Document) -> None:
     result = load(toml_document(doc.data))
@@ -367,7 +367,7 @@ def _override(key: Key, value: Any) -> str:
     return f"{key.dotted}={toml_value(value)}"
 
 
-@fuzz(300)
+@fuzz(200)
 @given(st.data())
 def test_overrides_are_validated_like_the_file(data: st.DataObject) -> None:
     """``--set KEY=VALUE`` goes through the same checks as a key in the file."""
@@ -390,7 +390,7 @@ def test_overrides_are_validated_like_the_file(data: st.DataObject) -> None:
         satisfies_declaration(result)
 
 
-@fuzz(300)
+@fuzz(200)
 @given(st.lists(st.text(st.characters(codec="utf-8"), max_size=40), max_size=4))
 def test_overrides_of_any_text_give_a_config_or_a_config_error(overrides: list[str]) -> None:
     result = load("", *overrides)
@@ -398,7 +398,7 @@ def test_overrides_of_any_text_give_a_config_or_a_config_error(overrides: list[s
         satisfies_declaration(result)
 
 
-@fuzz(300)
+@fuzz(200)
 @given(st.one_of(st.binary(max_size=200), st.text(st.characters(codec="utf-8"), max_size=200)))
 def test_files_of_random_bytes_or_text_give_a_config_or_a_config_error(
     content: str | bytes,

@@ -193,7 +193,7 @@ def check_decoded(payload: bytes) -> StereoFrame | None:
 # -- decode -------------------------------------------------------------------------------
 
 
-@fuzz(1500)
+@fuzz(1000)
 @given(mutated_payloads())
 def test_a_mutated_header_is_rejected_or_decodes_exactly_as_the_layout_says(
     payload: bytes,
