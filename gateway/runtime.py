@@ -27,6 +27,7 @@ DISABLE_DRIVES, then NMT STOP as the last frames.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import queue
@@ -64,6 +65,17 @@ from pilot.types import Event, NodeHealth, Samples, Setpoints, Severity
 log = logging.getLogger(__name__)
 
 SIGNING_STATE_FILE = "mavlink-signing.json"
+_LOG_LEVELS = {
+    Severity.EMERGENCY: logging.CRITICAL,
+    Severity.ALERT: logging.CRITICAL,
+    Severity.CRITICAL: logging.CRITICAL,
+    Severity.ERROR: logging.ERROR,
+    Severity.WARNING: logging.WARNING,
+    Severity.NOTICE: logging.INFO,
+    Severity.INFO: logging.INFO,
+    Severity.DEBUG: logging.DEBUG,
+}
+"""Every event also goes to the journal (systemd), at the level of its severity."""
 
 WHEEL_REST_RAD_S = 0.05
 """A wheel turning slower than this (about 3 mm/s at the rim) counts as stopped."""
@@ -170,7 +182,7 @@ class Perception:
             del self._pending[old]
         try:
             return self._mapper.process(frame)
-        except ValueError as exc:
+        except Exception as exc:  # a frame the mapper cannot take is skipped, never fatal
             self._reject(exc, events, now_s)
             return None
 
@@ -345,6 +357,9 @@ class PilotService:
                 ):
                     break
                 self.run_cycle()
+        except Exception:
+            log.exception("the cycle failed: braking the rover and stopping the service")
+            raise
         finally:
             self.stop()
 
@@ -369,14 +384,17 @@ class PilotService:
         if setpoints is not None:
             rover.send_setpoints(setpoints)
         self.vehicle.update(out.telemetry, samples.imu)
-        events = [*out.events, *extra, *rover.drain_events(), *self.mavlink.drain_events()]
+        # One time base for every event of the cycle: the drivers and the endpoint stamp
+        # theirs on clocks of their own.
+        links = [*rover.drain_events(), *self.mavlink.drain_events()]
+        events = [*out.events, *extra, *(dataclasses.replace(e, time_s=tick.now_s) for e in links)]
         self._report(events)
         self.last_health = samples.node_health
         if k % self._telemetry_every == 0:
             self._status = self.telemetry.state(out.telemetry, self)
         if self.zenoh is not None:
             self._publish(out, samples, setpoints or out.setpoints, elevation, k)
-        self.mavlink.poll(tick.now_s if self.lockstep else time.monotonic())
+        self.mavlink.poll(tick.now_s)
         self._watchdog()
         self.cycles += 1
         self.last_output = out
@@ -393,6 +411,7 @@ class PilotService:
             self.notifier.stopping()
         try:
             if self.rover.state is LifecycleState.ACTIVE:
+                self._brake_to_rest()
                 self.rover.deactivate()
             else:
                 self.rover.send_setpoints(
@@ -409,6 +428,33 @@ class PilotService:
             if self._owns_bus:
                 self.bus.shutdown()
             self.notifier.close()
+
+    def _brake_to_rest(self) -> None:
+        """Zero velocity with the drives on until the wheels rest (``stop`` after a failed
+        cycle, or at ``max_cycles``): a released drive would let a moving rover coast.
+
+        Bounded by ``STOP_TIMEOUT_S`` of wall time whatever the bus does; any failure here
+        ends the braking and the caller releases the drives.
+        """
+        rover = self.rover
+        hold = Setpoints((0.0,) * len(rover.wheels), self._last_steer_rad, drive_enabled=True)
+        hold_cycles = max(1, round(BRAKE_HOLD_S / self.clock.period_s))
+        deadline_s = time.monotonic() + STOP_TIMEOUT_S
+        at_rest = 0
+        try:
+            while at_rest < hold_cycles and (remaining := deadline_s - time.monotonic()) > 0:
+                k = rover.send_sync()
+                samples = rover.collect(k, timeout_s=min(self._answer_timeout_s, remaining))
+                rover.send_setpoints(hold)
+                wheels = [w for w in samples.wheels if w.valid]
+                still = bool(wheels) and all(
+                    abs(w.velocity_rad_s) < WHEEL_REST_RAD_S for w in wheels
+                )
+                at_rest = at_rest + 1 if still else 0
+                if not self.lockstep:
+                    time.sleep(self.clock.period_s)  # pace the SYNCs; the answers bound nothing
+        except Exception:
+            log.exception("braking before stop failed; releasing the drives")
 
     # -- parts of the cycle --------------------------------------------------------
 
@@ -447,6 +493,9 @@ class PilotService:
 
     def _report(self, events: list[Event]) -> None:
         for event in events:
+            log.log(
+                _LOG_LEVELS.get(event.severity, logging.INFO), "%s: %s", event.kind, event.message
+            )
             if event.kind == pilot_events.COMMAND_DONE.kind and isinstance(
                 event.data.get("seq"), int
             ):

@@ -23,6 +23,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from drivers.codec import Codec, Frame
 from drivers.lifecycle import LifecycleState
 from drivers.protocol import NmtCommand, WheelMode
+from gateway.runtime import WHEEL_REST_RAD_S
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_service_plant import Rig, service_rig
 
@@ -142,3 +143,36 @@ def test_stopping_the_service_brakes_then_leaves_zero_commands_and_nmt_stop_last
             wait_for(lambda: rig.plant.sim_time_s >= start_s + 0.99)
             later = rig.plant.truth().pose
             assert math.hypot(later.x_m - at_stop.x_m, later.y_m - at_stop.y_m) < 0.002
+
+
+def test_a_cycle_that_fails_mid_drive_still_brakes_before_the_drives_are_released(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Any exception in a cycle (a pilot bug, a link error) ends the service: the wheels
+    must be brought to rest on the way out, not released to coast (found in review)."""
+    with service_rig("fig11") as rig:
+        driving(rig)
+        service = rig.service
+
+        def broken(*args: object, **kwargs: object) -> object:
+            raise RuntimeError("injected pilot failure")
+
+        monkeypatch.setattr(service.pilot, "step", broken)
+        with recorder(rig) as bus:
+            with pytest.raises(RuntimeError, match="injected pilot failure"):
+                service.run(threading.Event())
+            assert service.rover.state is LifecycleState.FINALIZED
+            sent = frames(bus)
+        disable = next(i for i, f in enumerate(sent) if nmt(f) is NmtCommand.DISABLE_DRIVES)
+        wheel_commands = [f for f in sent[:disable] if f.name.startswith("WHEEL_CMD")]
+        *braking, released = chunks(wheel_commands, 6)
+        assert {f.signals["mode"] for f in released} == {WheelMode.IDLE}
+        assert braking, "no braking cycle before the drives were released"
+        assert {(f.signals["mode"], f.signals["velocity_target"]) for c in braking for f in c} == {
+            (WheelMode.VELOCITY, 0.0)
+        }
+        assert nmt(sent[-1]) is NmtCommand.STOP
+        # The drives' own measurements: every wheel at rest when they were released.
+        last_status = [f for f in sent[:disable] if f.name.startswith("WHEEL_STATUS")][-6:]
+        assert len(last_status) == 6
+        assert all(abs(f.signals["velocity"]) < WHEEL_REST_RAD_S for f in last_status)
