@@ -112,6 +112,12 @@ class PerceptionSection:
     frame_timeout_s: float = _key(
         10.0, "lockstep: longest wait for an expected stereo frame", min_value=0.1, max_value=600.0
     )
+    max_map_age_s: float = _key(
+        0.0,
+        "driving with no new elevation map for this long holds the rover (0: not checked)",
+        min_value=0.0,
+        max_value=600.0,
+    )
 
 
 @dataclass(frozen=True)

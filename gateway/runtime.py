@@ -60,6 +60,7 @@ from pilot.estimation import PositionEstimator
 from pilot.geometry import ROCKY7
 from pilot.motion import WheelCoordinator
 from pilot.piloting import CycleOutput, Pilot, PilotParams
+from pilot.piloting import Mode as PilotMode
 from pilot.types import Event, NodeHealth, Samples, Setpoints, Severity
 
 log = logging.getLogger(__name__)
@@ -290,6 +291,9 @@ class PilotService:
         self._braking_since_s: float | None = None
         self._at_rest_since_s: float | None = None
         self._last_steer_rad: tuple[float, ...] = (0.0,) * len(self.rover.steers)
+        self._map_seen_s = float("-inf")
+        self._driving_since_s: float | None = None
+        self._perception_stale = False
         self._started = False
         self._stopping = False
         self._stopped = False
@@ -379,6 +383,7 @@ class PilotService:
         samples = rover.collect(k, timeout_s=self._answer_timeout_s)
         extra: list[Event] = []
         elevation = self.perception.for_cycle(k, extra, tick.now_s)
+        self._guard_perception(tick.now_s, elevation, extra)
         out = self.pilot.step(tick.now_s, tick.dt_s, samples, elevation=elevation)
         setpoints = self._drive(out.setpoints, samples, tick.now_s)
         if setpoints is not None:
@@ -490,6 +495,52 @@ class PilotService:
         return Setpoints(  # brake: zero velocity, drives on, steering held where it was
             (0.0,) * len(wanted.wheel_velocity_rad_s), self._last_steer_rad, drive_enabled=True
         )
+
+    def _guard_perception(
+        self, now_s: float, elevation: ElevationMap | None, events: list[Event]
+    ) -> None:
+        """Hold the rover when it would drive blind (``perception.max_map_age_s``).
+
+        The paper's 10 cm/s was set so the rover never outruns its 1.5 m of stereo: a dead
+        camera, a broken zenoh link or a mapper refusing every frame must not leave it
+        driving on with obstacle detection silently off. While armed in AUTO or GUIDED with
+        no new map for longer than the limit (counted from the later of the last map and
+        the start of driving), the pilot is put in HOLD and ``perception.stale`` raised;
+        the next map raises ``perception.restored`` and the operator resumes.
+        """
+        max_age_s = self.config.perception.max_map_age_s
+        if elevation is not None:
+            self._map_seen_s = now_s
+            if self._perception_stale:
+                self._perception_stale = False
+                events.append(
+                    Event(
+                        "perception.restored",
+                        Severity.NOTICE,
+                        now_s,
+                        "elevation maps arrive again; resume with AUTO or GUIDED",
+                    )
+                )
+        pilot = self.pilot
+        driving = pilot.armed and pilot.mode is not PilotMode.HOLD
+        if max_age_s <= 0 or not driving:
+            self._driving_since_s = None
+            return
+        if self._driving_since_s is None:
+            self._driving_since_s = now_s
+        age_s = now_s - max(self._map_seen_s, self._driving_since_s)
+        if age_s > max_age_s and not self._perception_stale:
+            self._perception_stale = True
+            pilot.set_mode(PilotMode.HOLD)
+            events.append(
+                Event(
+                    "perception.stale",
+                    Severity.WARNING,
+                    now_s,
+                    f"no map for {age_s:.1f} s: holding, blind",
+                    {"age_s": age_s, "max_map_age_s": max_age_s},
+                )
+            )
 
     def _report(self, events: list[Event]) -> None:
         for event in events:
