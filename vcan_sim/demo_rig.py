@@ -170,7 +170,7 @@ class DemoRig:
             outputs=[plant_recorder, zenoh_output],
             owns_bus=True,
         )
-        plant_recorder.model = self.plant.model
+        plant_recorder.attach(self.plant.model)
         self._closers.append(("plant", self.plant.close))
 
         config = service_config(settings, zenoh_endpoint=endpoint, key_file=key_file, state_dir=tmp)
@@ -253,4 +253,11 @@ def _matching(status: object) -> bool:
     return bool(getattr(status, "matching", status))
 
 
-__all__ = ["DemoRig", "RigError", "RigSettings", "free_tcp_port", "service_config", "write_key"]
+__all__ = [
+    "DemoRig",
+    "RigError",
+    "RigSettings",
+    "free_tcp_port",
+    "service_config",
+    "write_key",
+]

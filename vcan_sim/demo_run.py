@@ -13,7 +13,8 @@ AUTO and arm, and then cycles until the first of:
 
 It then disarms, tears the rig down (drives off first) and writes ``report.json``
 (``vcan_sim.report``), ``trajectory.png`` (``vcan_sim.plots``) and ``trajectory.csv``
-(truth and estimate at 10 Hz) into the output directory. The wall time and the real-time
+(truth and estimate at 10 Hz) into the output directory, where ``demo.log`` holds the
+run's log records (the service's journal of events). The wall time and the real-time
 factor count from the first cycle to the end condition (set-up is ``setup_wall_s``);
 ``cpu_s`` is the process's CPU time (all threads) over the same span.
 """
@@ -22,8 +23,11 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -37,6 +41,7 @@ from vcan_sim.plots import plot_trajectory
 from vcan_sim.report import RunFacts, Track, build_report
 from vcan_sim.scenario import Scenario
 
+LOG_FILE = "demo.log"
 REPORT_FILE = "report.json"
 PLOT_FILE = "trajectory.png"
 CSV_FILE = "trajectory.csv"
@@ -102,9 +107,14 @@ def run_demo(options: DemoOptions) -> DemoResult:
         scenario=scenario, rate_hz=options.rate_hz, latency_cycles=options.latency_cycles
     )
     bar = ProgressBar(scenario.name, time_limit_s=limit_s, stream=options.progress)
+    options.out_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     try:
-        with mavlink2_common(), DemoRig(settings, recording) as rig:
+        with (
+            _log_to(options.out_dir / LOG_FILE),
+            mavlink2_common(),
+            DemoRig(settings, recording) as rig,
+        ):
             outcome.setup_wall_s = time.perf_counter() - started
             gcs = GroundStation(
                 rig.mavlink_port, key=rig.key, cycle=rig.cycle, clock=lambda: rig.sim_time_s
@@ -133,6 +143,24 @@ def run_demo(options: DemoOptions) -> DemoResult:
     return _write_outputs(
         options=options, recording=recording, outcome=outcome, link=link, frame=frame
     )
+
+
+@contextmanager
+def _log_to(path: Path) -> Iterator[None]:
+    """Send the run's log records (the service's journal of events, warnings) to
+    ``path`` for the duration, so that they do not break the progress bar."""
+    root = logging.getLogger()
+    handler = logging.FileHandler(path, mode="w", encoding="utf-8")
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    saved_level = root.level
+    root.addHandler(handler)
+    root.setLevel(min(saved_level, logging.INFO) if saved_level else logging.INFO)
+    try:
+        yield
+    finally:
+        root.removeHandler(handler)
+        root.setLevel(saved_level)
+        handler.close()
 
 
 def _fly(

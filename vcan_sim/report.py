@@ -15,11 +15,13 @@ Definitions (the thresholds are the module constants):
   ``STOP_MIN_S`` — between the moment it first moved and the end of the mission, outside
   a backup manoeuvre (the pilot driving a BACKUP or BACK_DOWN item). Standing still at
   the goal, and before the first motion, are not stops; never moving at all is one.
-- ``collisions``: contacts (pybullet contact points between the rover and a rock, from
-  ``RoverModel.contact_with_rocks``), one per rock per episode (an episode ends after
-  ``CONTACT_MERGE_S`` without contact), with rocks taller than the pilot's obstacle
-  height (``ElevationParams.elevation_threshold_m``, 8 cm: lower rocks are meant to be
-  climbed by the rocker-bogie); contacts with lower rocks are ``pebble_contacts``.
+- ``collisions``: contacts (pybullet contact points between the rover and a rock), one
+  per rock per episode (an episode ends after ``CONTACT_MERGE_S`` without contact), with
+  rocks taller than the pilot's obstacle height (``ElevationParams.elevation_threshold_m``,
+  8 cm: lower rocks are meant to be climbed by the rocker-bogie, taller ones avoided);
+  contacts with lower rocks are ``pebble_contacts``. Each episode says whether only the
+  wheels touched the rock (``"wheels"``: the rover rolled onto or over it) or another part
+  did (``"body"``); ``body_collisions`` counts the latter, whatever the rock's height.
 - ``min_clearance_m``: the smallest distance between the rover's footprint and an obstacle
   rock's footprint (``demo_geometry``) over the run; 0 means they overlapped.
 - ``avoidance_manoeuvres``: the avoidance expert system's decisions (``avoidance_planned``
@@ -91,7 +93,8 @@ class Track:
             true_yaw=np.array([t.yaw_rad for t, _ in pairs], dtype=np.float64),
             est_xy=np.array(est, dtype=np.float64).reshape(-1, 2),
             est_heading=np.array(
-                [frame.heading_to_world(p.heading_rad) for _, p in pairs], dtype=np.float64
+                [frame.heading_to_world(p.heading_rad) for _, p in pairs],
+                dtype=np.float64,
             ),
             odometer_m=np.array([p.odometer_m for _, p in pairs], dtype=np.float64),
             activity=[p.activity for _, p in pairs],
@@ -153,6 +156,7 @@ def build_report(recording: Recording, facts: RunFacts, frame: PilotFrame) -> di
         "goal_reached": facts.goal_reached,
         "end_reason": facts.end_reason,
         "collisions": len(collisions),
+        "body_collisions": sum(e["parts"] == "body" for e in [*collisions, *pebbles]),
         "pebble_contacts": len(pebbles),
         "min_clearance_m": clearance,
         "min_clearance_rock": clearance_rock,
@@ -196,7 +200,11 @@ def build_report(recording: Recording, facts: RunFacts, frame: PilotFrame) -> di
 def _pose(xy: FloatArray, yaw: FloatArray, i: int) -> dict[str, float] | None:
     if not len(xy):
         return None
-    return {"x_m": float(xy[i, 0]), "y_m": float(xy[i, 1]), "heading_deg": math.degrees(yaw[i])}
+    return {
+        "x_m": float(xy[i, 0]),
+        "y_m": float(xy[i, 1]),
+        "heading_deg": math.degrees(yaw[i]),
+    }
 
 
 def _event_json(event: Event) -> dict[str, Any]:
@@ -234,6 +242,7 @@ def _collisions(
 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Contact episodes per rock (see the module docstring): (obstacles, pebbles)."""
     episodes: dict[int, list[list[float]]] = {}
+    """Per rock: [start_s, end_s, body touched (0/1)] per episode."""
     touching: tuple[int, ...] = ()
     for change in changes:
         for rock in set(change.rocks) - set(touching):
@@ -241,20 +250,23 @@ def _collisions(
             if spans and change.sim_time_s - spans[-1][1] <= CONTACT_MERGE_S:
                 spans[-1][1] = math.inf  # the same episode, resumed
             else:
-                spans.append([change.sim_time_s, math.inf])
+                spans.append([change.sim_time_s, math.inf, 0.0])
         for rock in set(touching) - set(change.rocks):
             episodes[rock][-1][1] = change.sim_time_s
+        for rock in change.body_rocks:
+            episodes[rock][-1][2] = 1.0
         touching = change.rocks
     obstacles: list[dict[str, Any]] = []
     pebbles: list[dict[str, Any]] = []
     for index, spans in sorted(episodes.items()):
         stone = scenario.rocks[index]
-        for start_s, end_s in spans:
+        for start_s, end_s, body in spans:
             entry = {
                 "rock": stone.name,
                 "height_m": stone.size_m[2],
                 "start_s": start_s,
                 "end_s": None if math.isinf(end_s) else end_s,
+                "parts": "body" if body else "wheels",
             }
             (obstacles if stone.size_m[2] > OBSTACLE_HEIGHT_M else pebbles).append(entry)
     obstacles.sort(key=lambda e: e["start_s"])
@@ -344,7 +356,8 @@ def _stops(track: Track, run: slice) -> list[dict[str, float]]:
     window = indices[indices >= moving[0]]
     still = (speed[window] < STILL_SPEED_M_S) & (yaw_rate[window] < STILL_YAW_RATE_RAD_S)
     backing = np.array(
-        [(track.activity[i] or "").startswith(BACKUP_ACTIVITIES) for i in window], dtype=bool
+        [(track.activity[i] or "").startswith(BACKUP_ACTIVITIES) for i in window],
+        dtype=bool,
     )
     standing = still & ~backing
     stops: list[dict[str, float]] = []
@@ -353,7 +366,10 @@ def _stops(track: Track, run: slice) -> list[dict[str, float]]:
         if flag and start is None:
             start = k
         elif not flag and start is not None:
-            t0, t1 = float(track.time_s[window[start]]), float(track.time_s[window[k - 1]])
+            t0, t1 = (
+                float(track.time_s[window[start]]),
+                float(track.time_s[window[k - 1]]),
+            )
             if t1 - t0 >= STOP_MIN_S:
                 stops.append({"start_s": t0, "duration_s": t1 - t0})
             start = None

@@ -95,6 +95,7 @@ def test_fig11_reaches_the_goal_and_exits_0(
     assert report["link"]["mavlink_signed_by_vehicle"] == report["link"]["mavlink_received_by_gcs"]
     assert report["link"]["stereo_frames_missing"] == 0
     assert report["stereo_frames"] >= report["sim_s"] / 2.0 - 1
+    assert "mission_complete" in (out / "demo.log").read_text()
 
 
 def test_fig11_path_turns_hard_then_runs_straight(

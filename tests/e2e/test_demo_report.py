@@ -32,6 +32,8 @@ from vcan_sim.scenario import (
     scenario_dir,
 )
 
+pytestmark = pytest.mark.sim  # the footprints come from the plant's rock meshes
+
 DT_S = 0.02
 SCENARIO = parse_scenario(
     """
@@ -174,6 +176,22 @@ def test_contacts_count_per_episode_and_pebbles_apart() -> None:
     first, second = report["collision_list"]
     assert (first["start_s"], first["end_s"]) == (1.0, 1.6)
     assert second["rock"] == "tall"
+    assert report["body_collisions"] == 0
+    assert {e["parts"] for e in report["collision_list"]} == {"wheels"}
+
+
+def test_a_rock_touching_more_than_the_wheels_is_a_body_collision() -> None:
+    rec = recording_of([0.1] * seconds(20))
+    rec.contacts = [
+        ContactChange(50, 1.0, (1,)),  # a wheel rolls onto the pebble
+        ContactChange(60, 1.2, (1,), (1,)),  # and the bogie scrapes it
+        ContactChange(75, 1.5, ()),
+    ]
+    report = report_of(rec)
+    assert report["collisions"] == 0
+    assert report["body_collisions"] == 1
+    [pebble] = report["pebble_contact_list"]
+    assert (pebble["rock"], pebble["parts"]) == ("pebble", "body")
 
 
 def test_min_clearance_is_the_gap_to_the_tall_rock_only() -> None:
