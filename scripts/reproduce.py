@@ -17,6 +17,9 @@ read back; nothing is estimated. The targets are the issue's ("End to end", item
 - marsyard, seeds 1-10 at 0.1 m/s: at least 9 of 10 reach the goal with no collision; the
   same table at 0.2 and 0.3 m/s.
 
+``--reuse`` tabulates the reports a previous run left in ``OUT`` (after a change to the
+tables, not to what is measured) instead of running again.
+
 Writes ``OUT/results.md`` (the tables, with the command and the date) and
 ``OUT/results.json``; ``--write-docs`` replaces the block between the ``reproduce``
 markers of ``docs/experiments.md`` with the same tables. Exit status 0 when every target
@@ -78,12 +81,20 @@ class Run:
         return shlex.join(["morca", "demo", *self.args])
 
 
-def demo(name: str, args: Sequence[str], out_root: Path) -> Run:
-    """Run ``morca demo ARGS --out OUT/name`` and read its report."""
+def demo(name: str, args: Sequence[str], out_root: Path, *, reuse: bool = False) -> Run:
+    """Run ``morca demo ARGS --out OUT/name`` and read its report; with ``reuse``, read
+    the report a previous run left there instead (its exit status follows from it)."""
     out = out_root / name
     run = Run(
         name, [*args, "--out", str(out.relative_to(ROOT) if out.is_relative_to(ROOT) else out)], out
     )
+    report_path = out / "report.json"
+    if reuse:
+        if not report_path.is_file():
+            raise SystemExit(f"--reuse: {report_path} does not exist (run without --reuse)")
+        run.report = json.loads(report_path.read_text())
+        run.exit_status = 0 if succeeded(run) else 1
+        return run
     print(f"# {run.command}", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     done = subprocess.run(
@@ -97,7 +108,6 @@ def demo(name: str, args: Sequence[str], out_root: Path) -> Run:
     run.wall_total_s = time.perf_counter() - t0
     run.exit_status = done.returncode
     print(done.stdout.strip() or done.stderr.strip()[-500:], file=sys.stderr, flush=True)
-    report_path = out / "report.json"
     if report_path.is_file():
         run.report = json.loads(report_path.read_text())
     return run
@@ -156,7 +166,7 @@ def fig11_checks(run: Run) -> list[Check]:
             (r.get("goal_error_m") or math.inf) <= 0.10,
             _fmt(r.get("goal_error_m"), ".3f", " m"),
         ),
-        Check("no collision", r.get("collisions") == 0, str(r.get("collisions"))),
+        Check("no collision", r.get("collisions") == 0, _collisions_text(r)),
         Check("no stop", r.get("stops") == 0, str(r.get("stops"))),
         Check("turns hard, then straight", shape_ok, shape),
     ]
@@ -173,7 +183,7 @@ def fig13_checks(run: Run) -> list[Check]:
             str(r.get("avoidance_manoeuvres")),
         ),
         Check(">= 1 backup", (r.get("backups") or 0) >= 1, str(r.get("backups"))),
-        Check("no collision", r.get("collisions") == 0, str(r.get("collisions"))),
+        Check("no collision", r.get("collisions") == 0, _collisions_text(r)),
         Check("no stop", r.get("stops") == 0, str(r.get("stops"))),
         Check(
             "estimator error <= 1 % after 20 m",
@@ -186,6 +196,23 @@ def fig13_checks(run: Run) -> list[Check]:
             "n/a" if at100 is None else f"{at100['error_pct']:.2f} % ({at100['error_m']:.2f} m)",
         ),
     ]
+
+
+def _collisions_text(report: Report) -> str:
+    """``2 (rock-2 25 cm, body; …)``: each collision's rock, height and what touched it."""
+    found = report.get("collision_list", [])
+    if not found:
+        return str(report.get("collisions"))
+    detail = "; ".join(
+        f"{c['rock']} {100 * c['height_m']:.0f} cm at {c['start_s']:.0f} s, {c.get('parts', '?')}"
+        for c in found
+    )
+    return f"{len(found)} ({detail})"
+
+
+def _body_collisions(run: Run) -> int:
+    """Collisions in which more than the wheels touched the rock."""
+    return sum(c.get("parts") == "body" for c in run.report.get("collision_list", []))
 
 
 def succeeded(run: Run) -> bool:
@@ -219,6 +246,7 @@ MARSYARD_COLUMNS: tuple[tuple[str, Callable[[Run], str]], ...] = (
         lambda run: "yes" if run.report.get("goal_reached") else str(run.report.get("end_reason")),
     ),
     ("collisions", lambda run: str(run.report.get("collisions"))),
+    ("of which body", lambda run: str(_body_collisions(run))),
     ("stops", lambda run: str(run.report.get("stops"))),
     (
         "manoeuvres (backups)",
@@ -260,6 +288,10 @@ def parse_seeds(text: str) -> list[int]:
     return seeds
 
 
+def _utc(stamp_s: float) -> str:
+    return datetime.datetime.fromtimestamp(stamp_s, datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
+
+
 def write_docs(block: str) -> None:
     text = DOCS.read_text()
     if BEGIN not in text or END not in text:
@@ -282,6 +314,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--write-docs", action="store_true", help=f"update {DOCS.relative_to(ROOT)}"
     )
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="tabulate the reports a previous run left in OUT instead of running again",
+    )
     args = parser.parse_args(argv)
     out_root: Path = args.out.resolve()
     out_root.mkdir(parents=True, exist_ok=True)
@@ -290,7 +327,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     results: dict[str, Any] = {}
     all_met = True
     if "fig11" in args.only:
-        run = demo("fig11", ["--scenario", "fig11"], out_root)
+        run = demo("fig11", ["--scenario", "fig11"], out_root, reuse=args.reuse)
         checks = fig11_checks(run)
         all_met &= all(c.met for c in checks)
         lines += checks_table(
@@ -298,7 +335,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         results["fig11"] = {"command": run.command, "checks": [c.__dict__ for c in checks]}
     if "fig13" in args.only:
-        run = demo("fig13", ["--scenario", "fig13", "--speed", "0.1"], out_root)
+        run = demo("fig13", ["--scenario", "fig13", "--speed", "0.1"], out_root, reuse=args.reuse)
         checks = fig13_checks(run)
         all_met &= all(c.met for c in checks)
         lines += checks_table("fig13 at 0.1 m/s (Fig. 13: 100 m past two rocks)", run, checks)
@@ -311,6 +348,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     f"marsyard-{speed:g}-seed{seed}",
                     ["--scenario", "marsyard", "--seed", str(seed), "--speed", f"{speed:g}"],
                     out_root,
+                    reuse=args.reuse,
                 )
                 for seed in seeds
             ]
@@ -325,12 +363,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                     for r in runs
                 ],
             }
-    when = datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")
-    head = (
-        f"Measured {when} on a {os.cpu_count()}-core {platform.machine()} machine (Python "
-        f"{platform.python_version()}) by `scripts/reproduce {shlex.join(argv or sys.argv[1:])}`"
-        f" in {time.perf_counter() - started:.0f} s.\n"
-    )
+    command = f"`scripts/reproduce {shlex.join(argv or sys.argv[1:])}`"
+    machine = f"a {os.cpu_count()}-core {platform.machine()} machine"
+    if args.reuse:
+        stamps = sorted(p.stat().st_mtime for p in out_root.glob("*/report.json"))
+        span = " to ".join(_utc(t) for t in (stamps[0], stamps[-1])) if stamps else "?"
+        head = f"Measured {span} on {machine}; tabulated from those reports by {command}.\n"
+    else:
+        head = (
+            f"Measured {_utc(time.time())} on {machine} (Python {platform.python_version()}) "
+            f"by {command} in {time.perf_counter() - started:.0f} s.\n"
+        )
     block = head + "\n" + "\n".join(lines)
     (out_root / "results.md").write_text(block)
     (out_root / "results.json").write_text(json.dumps(results, indent=2) + "\n")
