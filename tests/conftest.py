@@ -9,6 +9,8 @@ from collections.abc import Iterator
 
 import pytest
 
+from tests.contract.bus_pairs import PrivateNetns, can_create_netns
+
 # Threads owned by libraries for the life of the process, not by a test.
 _PROCESS_THREADS = ("pyo3", "zenoh", "tokio", "rx-", "tx-", "acc-", "net-", "app-")
 
@@ -32,3 +34,17 @@ def no_leaked_threads() -> Iterator[None]:
             t.join(timeout=0.1)
         leaked = {t for t in leaked if t.is_alive()}
     assert not leaked, f"test leaked threads: {sorted(t.name for t in leaked)}"
+
+
+@pytest.fixture(scope="module")
+def netns() -> Iterator[PrivateNetns]:
+    """A private network namespace (lo with multicast) for ``udp_multicast`` tests; the
+    test skips, saying why, where one cannot be made (not root, no ``unshare``)."""
+    reason = can_create_netns()
+    if reason is not None:
+        pytest.skip(reason)
+    namespace = PrivateNetns()
+    try:
+        yield namespace
+    finally:
+        namespace.close()

@@ -16,21 +16,9 @@ import pytest
 
 from drivers.bus_config import UDP_MULTICAST_GROUP
 from drivers.rover_bus import RoverBus
-from tests.contract.bus_pairs import BusPair, PrivateNetns, can_create_netns, netns_udp_bus_pair
+from tests.contract.bus_pairs import BusPair, PrivateNetns, netns_udp_bus_pair
 from tests.contract.driver_contract import DriverContract
 from tests.contract.responder import ResponderSpec
-
-
-@pytest.fixture(scope="module")
-def netns() -> Iterator[PrivateNetns]:
-    reason = can_create_netns()
-    if reason is not None:
-        pytest.skip(reason)
-    namespace = PrivateNetns()
-    try:
-        yield namespace
-    finally:
-        namespace.close()
 
 
 @pytest.mark.netns

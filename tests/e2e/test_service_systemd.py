@@ -21,7 +21,6 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -33,24 +32,12 @@ from pymavlink.dialects.v20 import common as mavlink
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
 from drivers.codec import Codec, Frame
 from drivers.protocol import NmtCommand
-from tests.contract.bus_pairs import PrivateNetns, can_create_netns
+from tests.contract.bus_pairs import PrivateNetns
 
 ROOT = Path(__file__).resolve().parents[2]
 MORCA = Path(sys.executable).with_name("morca")
 BUS = f"udp_multicast:{UDP_MULTICAST_GROUP}"
 WATCHDOG_USEC = 400_000  # WATCHDOG=1 is due every 0.2 s
-
-
-@pytest.fixture(scope="module")
-def netns() -> Iterator[PrivateNetns]:
-    reason = can_create_netns()
-    if reason is not None:
-        pytest.skip(reason)
-    namespace = PrivateNetns()
-    try:
-        yield namespace
-    finally:
-        namespace.close()
 
 
 class Recorder:

@@ -13,7 +13,6 @@ import socket
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -24,7 +23,7 @@ from gateway import stereo_wire
 from gateway.cli import main
 from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink
-from tests.contract.bus_pairs import PrivateNetns, can_create_netns
+from tests.contract.bus_pairs import PrivateNetns
 
 pytestmark = pytest.mark.sim
 
@@ -91,18 +90,6 @@ def test_bad_arguments_are_refused_with_the_reason(
 ) -> None:
     assert main(["sim", *argv, "--no-zenoh"]) == 2
     assert message in capsys.readouterr().err
-
-
-@pytest.fixture(scope="module")
-def netns() -> Iterator[PrivateNetns]:
-    reason = can_create_netns()
-    if reason is not None:
-        pytest.skip(reason)
-    namespace = PrivateNetns()
-    try:
-        yield namespace
-    finally:
-        namespace.close()
 
 
 @pytest.mark.netns
