@@ -13,7 +13,6 @@ This module also holds the helpers the other ``test_mavlink_*`` contract tests i
 from __future__ import annotations
 
 import dataclasses
-import os
 import select
 import time
 from collections.abc import Callable, Iterator
@@ -29,6 +28,7 @@ from gateway.mavlink import AddressError, LinkSettings, MavlinkVehicle, Mode, Si
 from gateway.mavlink.memory_model import InMemoryVehicle
 from gateway.mavlink.mission_codec import WireItem
 from pilot.commands import MoveTo
+from vcan_sim.demo_gcs import mavlink2_common
 
 GCS_SYSTEM = 255
 GCS_COMPONENT = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -44,23 +44,6 @@ class SimClock:
     def __call__(self) -> float:
         self.now_s += self.step_s
         return self.now_s
-
-
-@contextmanager
-def mavlink2_common() -> Iterator[None]:
-    """mavutil speaking MAVLink 2 / common, restoring its process-wide choice after."""
-    saved_env = os.environ.get("MAVLINK20")
-    saved_dialect = mavutil.current_dialect
-    os.environ["MAVLINK20"] = "1"
-    mavutil.set_dialect("common")
-    try:
-        yield
-    finally:
-        if saved_env is None:
-            os.environ.pop("MAVLINK20", None)
-        else:
-            os.environ["MAVLINK20"] = saved_env
-        mavutil.set_dialect(saved_dialect)
 
 
 class GroundStation:

@@ -22,11 +22,11 @@ from gateway.mavlink import LinkSettings, MavlinkVehicle, SigningError, SigningP
 from gateway.mavlink.memory_model import InMemoryVehicle
 from tests.contract.test_mavlink_gcs import (
     GroundStation,
-    mavlink2_common,
     open_link,
     waypoints,
     write_key,
 )
+from vcan_sim.demo_gcs import mavlink2_common
 
 KEY = bytes(range(32))
 OTHER_KEY = bytes(range(1, 33))
