@@ -4,8 +4,9 @@
 The rig is ``load_rig.py``'s: the plant (fig11's flat ground, no stereo, wall clock) and
 ``PilotService`` (``cycle.clock = "wall"``, 50 Hz, zenoh on a loopback endpoint, signing
 required, as deployed) on threads of this process on one python-can ``virtual`` channel;
-a signed pymavlink ground station uploads a MOVE_TO straight along +x, sets 0.1 m/s,
-AUTO, and arms, before any load. Then, in one run and one mission:
+the process at the unit's ``Nice=`` as systemd runs the service (root; the figure says
+which nice value the run had); a signed pymavlink ground station uploads a MOVE_TO
+straight along +x, sets 0.1 m/s, AUTO, and arms, before any load. Then, in one run and one mission:
 
 1. Quiet window (the baseline), ``MORCA_BENCH_LOAD_S`` seconds (60 by default).
 2. Load window: ``load_subscribers.py`` (10 zenoh sessions in another process) on
@@ -79,6 +80,7 @@ class Run(NamedTuple):
     subscribed_s: float
     completed: bool
     loadavg: str
+    nice: int
 
 
 @contextmanager
@@ -124,6 +126,7 @@ def drive(duration_s: float = DURATION_S) -> Run:
         subscribed_s,
         completed,
         Path("/proc/loadavg").read_text().strip(),
+        rig.nice,
     )
 
 
@@ -177,7 +180,10 @@ def figures(run: Run) -> list[Figure]:
             "cycle_overruns_under_load",
             float(load.overruns),
             "cycles",
-            target=f"0 in {load.cycles} cycles ({load.seconds:.0f} s, loadavg {loadavg})",
+            target=(
+                f"0 in {load.cycles} cycles ({load.seconds:.0f} s, loadavg {loadavg}, "
+                f"service at nice {run.nice})"
+            ),
             baseline=float(quiet.overruns),
             baseline_name=f"overruns of the quiet window ({quiet.cycles} cycles)",
         ),

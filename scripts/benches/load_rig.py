@@ -13,16 +13,23 @@ the plant, a signed ground station, and the load processes.
   did not end by itself (``safe_stop`` without ``safe_stop_over`` within a second).
 - The load: ``load_subscribers.py`` and ``load_flood.py`` in processes of their own
   (``Helper``), so their cost is not the service's.
+- Priority: the rig runs this process at the unit's ``Nice=`` (``scripts/morca-pilot.service``)
+  as systemd runs the service, when it may (root); otherwise at the priority it has, and
+  says so. The plant and the ground station share that priority here: on the rover they
+  are other machines, which the load processes cannot take the CPU from either.
 
 Every cycle is probed (``CycleProbe``): period, work, MAVLink poll time, thread CPU time.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import itertools
 import json
 import math
+import os
+import re
 import select
 import socket
 import subprocess
@@ -62,6 +69,42 @@ ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 PROBE_COMMAND = mavlink.MAV_CMD_GET_MESSAGE_INTERVAL
 """The command of the responsiveness probe: harmless, answered by ACK + MESSAGE_INTERVAL."""
 _channels = itertools.count()
+UNIT = ROOT / "scripts" / "morca-pilot.service"
+
+
+def unit_nice() -> int:
+    """The ``Nice=`` of the shipped systemd unit (0 if it sets none)."""
+    found = re.search(r"^Nice=(-?\d+)\s*$", UNIT.read_text(encoding="utf-8"), re.MULTILINE)
+    return int(found.group(1)) if found else 0
+
+
+def _set_nice(nice: int) -> None:
+    """Every thread of this process at ``nice`` (Linux keeps a nice value per thread)."""
+    for task in os.listdir("/proc/self/task"):
+        with contextlib.suppress(ProcessLookupError):  # a thread that ended meanwhile
+            os.setpriority(os.PRIO_PROCESS, int(task), nice)
+
+
+@contextmanager
+def unit_priority() -> Iterator[int]:
+    """This process at the unit's nice value for the block (restored after); yields the
+    nice value it runs at, which is the one it had when it may not raise its priority."""
+    before = os.getpriority(os.PRIO_PROCESS, 0)
+    wanted = unit_nice()
+    try:
+        _set_nice(wanted)
+    except PermissionError:
+        print(
+            f"load rig: may not run at the unit's Nice={wanted} (needs root); "
+            f"running at nice {before}",
+            file=sys.stderr,
+        )
+        yield before
+        return
+    try:
+        yield wanted
+    finally:
+        _set_nice(before)
 
 
 def free_endpoint() -> str:
@@ -157,6 +200,8 @@ class Rig:
     gcs: GroundStation
     failure: list[BaseException]
     resumes: int = 0
+    nice: int = 0
+    """The nice value this process ran the rig at."""
     _texts_seen: int = 0
 
     @property
@@ -275,8 +320,15 @@ def _published(service: PilotService) -> int:
 def load_rig(
     directory: Path, *, scenario: str = "fig11", overrides: Sequence[str] = ()
 ) -> Iterator[Rig]:
-    """Plant and service on threads, a signed ground station (see the module docstring);
-    ``overrides`` are ``--set`` lines applied after the rig's own."""
+    """Plant and service on threads, a signed ground station, at the unit's priority (see
+    the module docstring); ``overrides`` are ``--set`` lines applied after the rig's own."""
+    with unit_priority() as nice, _threads(directory, scenario, overrides) as rig:
+        rig.nice = nice
+        yield rig
+
+
+@contextmanager
+def _threads(directory: Path, scenario: str, overrides: Sequence[str]) -> Iterator[Rig]:
     channel = f"load-rig-{next(_channels)}"
     key, key_file = write_key(directory)
     config = load_config(
