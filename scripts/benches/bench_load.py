@@ -1,9 +1,10 @@
 """The service under load (issue #7): ten telemetry subscribers and a MAVLink flood of
 10,000 garbage datagrams a second while the rover drives, ``wall`` clock at 50 Hz.
 
-The rig is ``load_rig.py``'s: the plant (fig11's flat ground, no stereo, wall clock) and
-``PilotService`` (``cycle.clock = "wall"``, 50 Hz, zenoh on a loopback endpoint, signing
-required, as deployed) on threads of this process on one python-can ``virtual`` channel;
+The rig is ``load_rig.py``'s: the plant (``morca sim``, fig11's flat ground, no stereo,
+wall clock) in a process of its own on ``udp_multicast`` inside a private network
+namespace (root), and ``PilotService`` (``cycle.clock = "wall"``, 50 Hz, zenoh on a
+loopback endpoint, signing required, as deployed) on a thread of this process;
 the process at the unit's ``Nice=`` as systemd runs the service (root; the figure says
 which nice value the run had); a signed pymavlink ground station uploads a MOVE_TO
 straight along +x, sets 0.1 m/s, AUTO, and arms, before any load. Then, in one run and one mission:
@@ -22,7 +23,12 @@ service's own clock: the period is ``Tick.dt_s``, the work the time from the tic
 end of the cycle. ``cycle_overruns_under_load`` is ``WallClock.overruns`` over the load
 window (a cycle whose work ran past its period; the schedule then skips ahead).
 
+Beside each window, ``load_ticker.py`` runs a bare 50 Hz loop in a process of its own at
+the same nice value: its wake-ups later than 18 ms (the period less the cycle's work)
+are overruns any 50 Hz loop would have had then, the machine's share of the figure.
+
 Figures (``…_under_load`` with the quiet window as baseline where it has one): overruns,
+the bare loop's late wake-ups and latest one,
 cycle period p99 / max, cycle work p99, the service thread's CPU time per cycle (the
 cost of the load, whatever the machine's scheduling), the MAVLink poll's p99, the
 plant's own overruns (it shares the
@@ -44,7 +50,7 @@ import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -56,7 +62,15 @@ for entry in (str(HERE.parent), str(ROOT)):
         sys.path.insert(0, entry)
 
 from benches.figure import Figure  # noqa: E402
-from benches.load_rig import RESEND_S, Window, load, load_rig  # noqa: E402
+from benches.load_rig import (  # noqa: E402
+    RESEND_S,
+    Helper,
+    PlantProcess,
+    Window,
+    load,
+    load_rig,
+)
+from vcan_sim.demo_netns import netns_unavailable  # noqa: E402
 
 DURATION_S = float(os.environ.get("MORCA_BENCH_LOAD_S", "60"))
 SUBSCRIBERS = 10
@@ -81,6 +95,9 @@ class Run(NamedTuple):
     completed: bool
     loadavg: str
     nice: int
+    ticker_quiet: dict[str, Any]
+    ticker_load: dict[str, Any]
+    plant: PlantProcess
 
 
 @contextmanager
@@ -106,13 +123,19 @@ def drive(duration_s: float = DURATION_S) -> Run:
         gcs = rig.gcs
         rig.fly((goal_x_m, 0.0), speed_m_s=CRUISE_M_S)
         rig.window(WARMUP_S)
-        quiet = rig.window(duration_s)
-        with load(rig, subscribers=SUBSCRIBERS, flood_rate_per_s=FLOOD_RATE_PER_S) as (
-            subs,
-            flood,
+        with ticker(rig.nice, pump=gcs.step) as bare:
+            quiet = rig.window(duration_s)
+            ticker_quiet = bare.finish()
+        with (
+            load(rig, subscribers=SUBSCRIBERS, flood_rate_per_s=FLOOD_RATE_PER_S) as (
+                subs,
+                flood,
+            ),
+            ticker(rig.nice, pump=gcs.step) as bare,
         ):
             subscribed_at = time.monotonic()
             loaded = rig.window(duration_s, until=lambda: 0 in gcs.reached)
+            ticker_load = bare.finish()
             flood_result = flood.finish()
             subscribers = subs.finish()
             subscribed_s = time.monotonic() - subscribed_at
@@ -127,7 +150,22 @@ def drive(duration_s: float = DURATION_S) -> Run:
         completed,
         Path("/proc/loadavg").read_text().strip(),
         rig.nice,
+        ticker_quiet,
+        ticker_load,
+        rig.plant,
     )
+
+
+@contextmanager
+def ticker(nice: int, *, pump: Callable[[], None]) -> Iterator[Helper]:
+    """``load_ticker.py`` at ``nice`` (ready: ticking); killed if still running after."""
+    bare = Helper("load_ticker.py", "--nice", str(nice))
+    try:
+        if bare.line(30.0, pump=pump) != "ready":
+            raise RuntimeError("the bare 50 Hz loop did not get ready")
+        yield bare
+    finally:
+        bare.kill()
 
 
 def p99(values: list[float]) -> float:
@@ -188,6 +226,26 @@ def figures(run: Run) -> list[Figure]:
             baseline_name=f"overruns of the quiet window ({quiet.cycles} cycles)",
         ),
         Figure(
+            "bare_loop_late_wakeups_under_load",
+            float(run.ticker_load["late_over_ms"]["18"]),
+            "ticks",
+            target=(
+                f"wake-ups > 18 ms late of a bare 50 Hz loop at nice {run.ticker_load['nice']} "
+                f"in its own process, same window ({run.ticker_load['ticks']} ticks): "
+                "what the machine costs any 50 Hz loop"
+            ),
+            baseline=float(run.ticker_quiet["late_over_ms"]["18"]),
+            baseline_name="the same beside the quiet window",
+        ),
+        Figure(
+            "bare_loop_late_ms_max_under_load",
+            float(run.ticker_load["late_ms_max"]),
+            "ms",
+            target="the bare loop's latest wake-up",
+            baseline=float(run.ticker_quiet["late_ms_max"]),
+            baseline_name="the same beside the quiet window",
+        ),
+        Figure(
             "cycle_period_ms_p99_under_load",
             p99(load.periods_ms),
             "ms",
@@ -228,12 +286,10 @@ def figures(run: Run) -> list[Figure]:
             baseline_name="quiet window",
         ),
         Figure(
-            "plant_overruns_under_load",
-            float(load.plant_overruns),
+            "plant_overruns_whole_run",
+            math.nan if run.plant.overruns is None else float(run.plant.overruns),
             "steps",
-            target="0 (the plant shares the process)",
-            baseline=float(quiet.plant_overruns),
-            baseline_name="quiet window",
+            target="0: the plant (its own process) kept its 50 Hz physics",
         ),
         Figure(
             "telemetry_received_per_s_per_subscriber_min",
@@ -314,6 +370,14 @@ def figures(run: Run) -> list[Figure]:
 
 
 def run() -> list[Figure]:
+    """The figures, or none (saying why on stderr) where the rig cannot be built."""
+    reason = netns_unavailable()
+    if reason is not None:
+        print(
+            f"# bench_load: skipped, the rig's plant runs in a network namespace: {reason}",
+            file=sys.stderr,
+        )
+        return []
     return figures(drive())
 
 

@@ -1,10 +1,14 @@
 """The rig of the load benchmark and test (issue #7): the service in ``wall`` mode against
 the plant, a signed ground station, and the load processes.
 
-- The plant (``vcan_sim.plant``, wall clock, no stereo) runs its loop on a thread and
-  ``PilotService`` (``cycle.clock = "wall"``, 50 Hz, zenoh listening on a free loopback
-  endpoint, MAVLink on a free loopback port, signing required, as deployed) cycles on
-  another, both on one python-can ``virtual`` channel, so they share this process.
+- The plant is ``morca sim`` (wall clock, no stereo) in a process of its own, as the
+  rover's electronics are other hardware: inside a private network namespace
+  (``vcan_sim.demo_netns``, root) on python-can ``udp_multicast``, its truth published
+  on zenoh over a unix socket (``PlantProcess``). ``PilotService`` (``cycle.clock =
+  "wall"``, 50 Hz, zenoh listening on a free loopback endpoint, MAVLink on a free
+  loopback port, signing required, as deployed) cycles on a thread of this process; only
+  its CAN socket is made inside the namespace. Without root the rig cannot be built
+  (``RigUnavailableError`` says why).
 - The ground station is ``vcan_sim.demo_gcs.GroundStation`` (pymavlink, signed) on the
   test's or benchmark's thread; its waits select on its socket, sim time is wall time.
   ``command`` resends a COMMAND_LONG (confirmation + 1) every ``RESEND_S`` until its
@@ -15,8 +19,8 @@ the plant, a signed ground station, and the load processes.
   (``Helper``), so their cost is not the service's.
 - Priority: the rig runs this process at the unit's ``Nice=`` (``scripts/morca-pilot.service``)
   as systemd runs the service, when it may (root); otherwise at the priority it has, and
-  says so. The plant and the ground station share that priority here: on the rover they
-  are other machines, which the load processes cannot take the CPU from either.
+  says so. The plant process, started from here, inherits it: on the rover the drives
+  are other hardware, which the load processes cannot take the CPU from either.
 
 Every cycle is probed (``CycleProbe``): period, work, MAVLink poll time, thread CPU time.
 """
@@ -25,12 +29,12 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import itertools
 import json
 import math
 import os
 import re
 import select
+import signal
 import socket
 import subprocess
 import sys
@@ -48,17 +52,19 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 import can  # noqa: E402
+import zenoh  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from gateway.config import load_config  # noqa: E402
+from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus  # noqa: E402
+from gateway.config import ZenohSection, load_config  # noqa: E402
 from gateway.cycle_clock import Tick  # noqa: E402
 from gateway.runtime import PilotService  # noqa: E402
+from gateway.zenoh_link import rover_key, session_config  # noqa: E402
 from pilot.commands import MoveTo  # noqa: E402
 from pilot.piloting import CycleOutput  # noqa: E402
 from vcan_sim.demo_gcs import GroundStation, GroundStationError, mavlink2_common  # noqa: E402
+from vcan_sim.demo_netns import NetnsError, PrivateNetns, netns_unavailable  # noqa: E402
 from vcan_sim.demo_rig import write_key  # noqa: E402
-from vcan_sim.plant import Plant  # noqa: E402
-from vcan_sim.scenario import load_scenario  # noqa: E402
 
 ROVER = "rocky7"
 RESEND_S = 0.25
@@ -68,7 +74,11 @@ SAFE_STOP_WAIT_S = 1.0
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 PROBE_COMMAND = mavlink.MAV_CMD_GET_MESSAGE_INTERVAL
 """The command of the responsiveness probe: harmless, answered by ACK + MESSAGE_INTERVAL."""
-_channels = itertools.count()
+CAN_BUS = f"udp_multicast:{UDP_MULTICAST_GROUP}"
+PLANT_READY_TIMEOUT_S = 120.0
+"""Longest wait for ``morca sim`` to say it is ready (imports and the world, loaded machine)."""
+TRUTH_TIMEOUT_S = 10.0
+_OVERRUNS = re.compile(r"overruns (\d+)")
 UNIT = ROOT / "scripts" / "morca-pilot.service"
 
 
@@ -122,6 +132,117 @@ def kernel_drops(port: int) -> int:
         if fields[1] == local:
             return int(fields[-1])
     return 0
+
+
+class RigUnavailableError(RuntimeError):
+    """The rig cannot be built here (no private network namespace: not root, tools missing)."""
+
+
+class PlantProcess:
+    """``morca sim`` (wall clock, no stereo) in a private network namespace on
+    ``udp_multicast``; its truth read over zenoh on a unix socket (module docstring).
+
+    ``position()`` is the latest truth sample's (x, y) in m; ``close()`` stops it with
+    SIGINT and reads its overrun count from its last line (``overruns``).
+    """
+
+    def __init__(self, directory: Path, scenario: str) -> None:
+        reason = netns_unavailable()
+        if reason is not None:
+            raise RigUnavailableError(
+                f"the load rig runs the plant in a network namespace: {reason}"
+            )
+        self.overruns: int | None = None
+        self._latest: tuple[float, float] | None = None
+        self._seen = threading.Condition()
+        self._log_path = directory / "sim.log"
+        self._log = self._log_path.open("w", encoding="utf-8")
+        self._session: zenoh.Session | None = None
+        self.proc: subprocess.Popen[str] | None = None
+        try:
+            self.netns = PrivateNetns()
+        except NetnsError as exc:
+            self._log.close()
+            raise RigUnavailableError(str(exc)) from exc
+        try:
+            self._start(directory, scenario)
+        except BaseException:
+            self.close()
+            raise
+
+    def _start(self, directory: Path, scenario: str) -> None:
+        endpoint = f"unixsock-stream/{directory / 'plant.sock'}"
+        argv = [
+            *(sys.executable, "-m", "gateway.cli", "sim", "--scenario", scenario),
+            *("--can", CAN_BUS, "--clock", "wall", "--no-stereo", "--rover-id", ROVER),
+            *("--zenoh-listen", endpoint),
+        ]
+        self.proc = subprocess.Popen(
+            self.netns.command(argv),
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=self._log,
+            text=True,
+        )
+        assert self.proc.stdout is not None
+        readable, _, _ = select.select([self.proc.stdout], [], [], PLANT_READY_TIMEOUT_S)
+        line = self.proc.stdout.readline() if readable else ""
+        if not line.startswith("morca sim: ready"):
+            raise RuntimeError(f"morca sim did not start: {line.strip()!r}; see {self._log_path}")
+        self._session = zenoh.open(
+            session_config(ZenohSection(mode="peer", listen=(), connect=(endpoint,)))
+        )
+        self._session.declare_subscriber(rover_key(ROVER, "sim/truth"), self._on_truth)
+
+    def _on_truth(self, sample: zenoh.Sample) -> None:
+        try:
+            message = json.loads(sample.payload.to_bytes())
+            position = (float(message["x_m"]), float(message["y_m"]))
+        except (ValueError, KeyError, TypeError):
+            return  # the plant's own JSON: nothing else publishes there
+        with self._seen:
+            self._latest = position
+            self._seen.notify_all()
+
+    def open_bus(self) -> can.BusABC:
+        """A python-can bus on the plant's ``udp_multicast`` group (socket in the namespace)."""
+        with self.netns.entered():
+            return open_bus(BusConfig.parse(CAN_BUS))
+
+    def position(self) -> tuple[float, float]:
+        """The latest true (x, y) of the rover, m (waits for the first sample)."""
+        with self._seen:
+            if not self._seen.wait_for(lambda: self._latest is not None, TRUTH_TIMEOUT_S):
+                raise RuntimeError(f"no truth from morca sim within {TRUTH_TIMEOUT_S:g} s")
+            assert self._latest is not None
+            return self._latest
+
+    def check(self) -> None:
+        """Raise if ``morca sim`` has exited."""
+        if self.proc is not None and self.proc.poll() is not None:
+            raise RuntimeError(
+                f"morca sim exited with {self.proc.returncode}; see {self._log_path}"
+            )
+
+    def close(self) -> None:
+        """Stop ``morca sim`` (SIGINT), read its overruns, close the session and namespace."""
+        if self.proc is not None:
+            if self.proc.poll() is None:
+                self.proc.send_signal(signal.SIGINT)
+                try:
+                    self.proc.wait(timeout=20.0)
+                except subprocess.TimeoutExpired:
+                    self.proc.kill()
+                    self.proc.wait()
+            if self.proc.stdout is not None:
+                self.proc.stdout.close()
+            self.proc = None
+        self._log.close()
+        found = _OVERRUNS.findall(self._log_path.read_text(encoding="utf-8"))
+        self.overruns = int(found[-1]) if found else None
+        if self._session is not None and not self._session.is_closed():
+            self._session.close()
+        self.netns.close()
 
 
 class CycleProbe:
@@ -185,7 +306,6 @@ class Window:
     published: int = 0
     link: dict[str, int] = field(default_factory=dict)
     kernel_drops: int = 0
-    plant_overruns: int = 0
 
     @property
     def answered(self) -> list[CommandResult]:
@@ -194,7 +314,7 @@ class Window:
 
 @dataclass
 class Rig:
-    plant: Plant
+    plant: PlantProcess
     service: PilotService
     probe: CycleProbe
     gcs: GroundStation
@@ -214,9 +334,10 @@ class Rig:
         return self.service.config.zenoh.listen[0]
 
     def check(self) -> None:
-        """Raise if the service's cycle thread failed."""
+        """Raise if the service's cycle thread failed or the plant's process ended."""
         if self.failure:
             raise RuntimeError("the service's cycle failed") from self.failure[0]
+        self.plant.check()
 
     def command(self, command: int, *params: float) -> CommandResult:
         """COMMAND_LONG to the vehicle, resent every ``RESEND_S`` until acknowledged."""
@@ -277,11 +398,10 @@ class Rig:
         service, probe = self.service, self.probe
         first, first_poll, cpu = len(probe.periods_s), len(probe.polls_s), probe.thread_cpu_s
         overruns, published = service.clock.overruns, _published(service)
-        plant_overruns = self.plant.counters.overruns
         link = dataclasses.asdict(service.mavlink.stats)
         drops = kernel_drops(self.port)
         resumes = self.resumes
-        start = self.plant.truth().pose
+        start = self.plant.position()
         out = Window()
         t0 = time.monotonic()
         next_probe = t0
@@ -295,7 +415,7 @@ class Rig:
                 out.probes.append(self.command(PROBE_COMMAND, mavlink.MAVLINK_MSG_ID_ATTITUDE))
             self.gcs.step()
             self._resume_after_safe_stop()
-        end = self.plant.truth().pose
+        end = self.plant.position()
         out.seconds = time.monotonic() - t0
         out.periods_ms = [p * 1e3 for p in probe.periods_s[first:]]
         out.works_ms = [w * 1e3 for w in probe.works_s[first:]]
@@ -303,11 +423,10 @@ class Rig:
         out.thread_cpu_s = probe.thread_cpu_s - cpu
         out.cycles = len(out.periods_ms)
         out.overruns = service.clock.overruns - overruns
-        out.plant_overruns = self.plant.counters.overruns - plant_overruns
         out.published = _published(service) - published
         out.link = {k: v - link[k] for k, v in dataclasses.asdict(service.mavlink.stats).items()}
         out.kernel_drops = kernel_drops(self.port) - drops
-        out.driven_m = math.hypot(end.x_m - start.x_m, end.y_m - start.y_m)
+        out.driven_m = math.hypot(end[0] - start[0], end[1] - start[1])
         out.resumes = self.resumes - resumes
         return out
 
@@ -320,8 +439,9 @@ def _published(service: PilotService) -> int:
 def load_rig(
     directory: Path, *, scenario: str = "fig11", overrides: Sequence[str] = ()
 ) -> Iterator[Rig]:
-    """Plant and service on threads, a signed ground station, at the unit's priority (see
-    the module docstring); ``overrides`` are ``--set`` lines applied after the rig's own."""
+    """The plant's process, the service on a thread, a signed ground station, at the
+    unit's priority (see the module docstring); ``overrides`` are ``--set`` lines applied
+    after the rig's own. Raises ``RigUnavailableError`` where no network namespace can be made."""
     with unit_priority() as nice, _threads(directory, scenario, overrides) as rig:
         rig.nice = nice
         yield rig
@@ -329,7 +449,6 @@ def load_rig(
 
 @contextmanager
 def _threads(directory: Path, scenario: str, overrides: Sequence[str]) -> Iterator[Rig]:
-    channel = f"load-rig-{next(_channels)}"
     key, key_file = write_key(directory)
     config = load_config(
         None,
@@ -347,52 +466,47 @@ def _threads(directory: Path, scenario: str, overrides: Sequence[str]) -> Iterat
             *overrides,
         ],
     )
-    plant = Plant.create(
-        load_scenario(scenario),
-        bus=can.Bus(interface="virtual", channel=channel),
-        clock="wall",
-        stereo_period_s=None,
-        owns_bus=True,
-    )
-    service_bus = can.Bus(interface="virtual", channel=channel)
+    plant = PlantProcess(directory, scenario)
     stop = threading.Event()
     failure: list[BaseException] = []
     try:
-        plant.start()
-        with mavlink2_common():
-            service = PilotService(config, bus=service_bus)
-            probe = CycleProbe(service)
+        service_bus = plant.open_bus()
+        try:
+            with mavlink2_common():
+                service = PilotService(config, bus=service_bus)
+                probe = CycleProbe(service)
 
-            def cycle() -> None:
+                def cycle() -> None:
+                    try:
+                        service.run(stop)
+                    except BaseException as exc:
+                        failure.append(exc)
+
+                thread = threading.Thread(target=cycle, name="pilot-service")
+                thread.start()
+                gcs: GroundStation | None = None
                 try:
-                    service.run(stop)
-                except BaseException as exc:
-                    failure.append(exc)
 
-            thread = threading.Thread(target=cycle, name="pilot-service")
-            thread.start()
-            gcs: GroundStation | None = None
-            try:
+                    def wait_for_data() -> None:
+                        assert gcs is not None
+                        select.select([gcs.conn.port.fileno()], [], [], 0.01)
 
-                def wait_for_data() -> None:
-                    assert gcs is not None
-                    select.select([gcs.conn.port.fileno()], [], [], 0.01)
-
-                gcs = GroundStation(
-                    service.mavlink.local_address[1],
-                    key=key,
-                    cycle=wait_for_data,
-                    clock=time.monotonic,
-                )
-                yield Rig(plant, service, probe, gcs, failure)
-            finally:
-                stop.set()
-                thread.join(15.0)
-                if gcs is not None:
-                    gcs.close()
+                    gcs = GroundStation(
+                        service.mavlink.local_address[1],
+                        key=key,
+                        cycle=wait_for_data,
+                        clock=time.monotonic,
+                    )
+                    yield Rig(plant, service, probe, gcs, failure)
+                finally:
+                    stop.set()
+                    thread.join(15.0)
+                    if gcs is not None:
+                        gcs.close()
+        finally:
+            service_bus.shutdown()
     finally:
         plant.close()
-        service_bus.shutdown()
 
 
 class Helper:
@@ -473,7 +587,9 @@ __all__ = [
     "CommandResult",
     "CycleProbe",
     "Helper",
+    "PlantProcess",
     "Rig",
+    "RigUnavailableError",
     "Window",
     "free_endpoint",
     "kernel_drops",

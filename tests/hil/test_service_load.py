@@ -2,9 +2,10 @@
 ten telemetry subscribers and a flood of 10,000 garbage MAVLink datagrams a second while
 a ground station's mission is driven.
 
-Everything is real: the plant and the service share this process on a python-can
-``virtual`` channel (each on its own thread, both paced by the monotonic clock); the
-ground station is pymavlink, signed, on loopback UDP; the subscribers are ten zenoh
+Everything is real: the plant is ``morca sim`` in a process of its own on python-can
+``udp_multicast`` inside a private network namespace (root: skipped elsewhere, saying
+why), the service runs on a thread of this process (both paced by the monotonic clock);
+the ground station is pymavlink, signed, on loopback UDP; the subscribers are ten zenoh
 sessions and the flood is random bytes and mutated MAVLink messages, each in a process
 of its own (``scripts/benches/load_subscribers.py``, ``load_flood.py``). The rig is the
 load benchmark's (``scripts/benches/load_rig.py``), which measures what this test must
@@ -14,7 +15,7 @@ every telemetry sample the service publishes at its rate (every 5th cycle: 10 Hz
 50 Hz cycle), the overrun counter is reported, and the garbage is counted.
 
 The node silence monitor is given 1 s (``cycle.silent_cycles = 50``) instead of 60 ms:
-on a shared machine the plant's thread can be descheduled for a few hundred ms, and a
+on a shared machine the plant's process can be descheduled for a few hundred ms, and a
 safe stop for that is the monitor's own business (its tests), not this one's. Should a
 safe stop happen anyway, the ground station re-arms as an operator would.
 """
@@ -36,7 +37,13 @@ if SCRIPTS not in sys.path:  # the benchmark's rig: scripts/benches/load_rig.py
 
 from benches.load_rig import PROBE_COMMAND, Helper, Rig, load, load_rig  # noqa: E402
 
-pytestmark = pytest.mark.sim
+from vcan_sim.demo_netns import netns_unavailable  # noqa: E402
+
+NO_NETNS = netns_unavailable()
+pytestmark = [
+    pytest.mark.sim,
+    pytest.mark.skipif(NO_NETNS is not None, reason=f"the load rig's plant: {NO_NETNS}"),
+]
 
 GOAL = (1.8, 0.0)
 """About 20 s at the paper's 0.1 m/s, straight ahead on fig11's flat ground."""
@@ -80,7 +87,7 @@ def test_under_load_the_mission_is_driven_commands_answered_and_telemetry_flows(
             subscribed_by = telemetry_cycle(rig)
             first = rig.command(PROBE_COMMAND, mavlink.MAVLINK_MSG_ID_ATTITUDE)
             driven = rig.window(0.0, until=lambda: 0 in rig.gcs.reached)
-            end = rig.plant.truth().pose
+            end = rig.plant.position()
             summaries = caught_up(subs, rig, telemetry_cycle(rig) - EVERY)
             flooded = flood.finish()
             rig.check()
@@ -89,8 +96,8 @@ def test_under_load_the_mission_is_driven_commands_answered_and_telemetry_flows(
             overruns = rig.service.clock.overruns
 
     # The mission was driven to its end under the load.
-    assert 0 in rig.gcs.reached, f"not reached; at ({end.x_m:.2f}, {end.y_m:.2f})"
-    assert math.hypot(end.x_m - GOAL[0], end.y_m - GOAL[1]) < 0.2
+    assert 0 in rig.gcs.reached, f"not reached; at ({end[0]:.2f}, {end[1]:.2f})"
+    assert math.hypot(end[0] - GOAL[0], end[1] - GOAL[1]) < 0.2
     # Every command among the flood was answered (a ground station resends until then).
     for probe in [first, *driven.probes]:
         assert probe.ack is not None, "a COMMAND_LONG was never answered under the flood"
