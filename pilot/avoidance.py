@@ -43,6 +43,7 @@ occupied.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -107,6 +108,11 @@ class AvoidanceParams:
       origin for the sweep check (Rocky 7: wheels reach x = ±0.315 m, y = ±0.205 m), grown
       by ``sweep_clearance_m`` on every side for the pose estimate's and the arcs' errors
       (2 cm: with 5 cm no cell was left for passes the arcs clear by 10–15 cm).
+    - ``gate_clearance_m``: the same growth for the goal-seeking gate
+      (``gated_curvature_1_m``), which steers the rover past remembered obstacles every
+      cycle: 5 cm, since a remembered point is a fine cell's centre, up to ~3 cm inside
+      the rock's edge (with 2 cm, marsyard rocks beside the path were scraped by wheels
+      the check passed 1–2 cm clear of them).
     """
 
     very_close_m: float = 0.30
@@ -117,13 +123,16 @@ class AvoidanceParams:
     body_half_length_m: float = 0.32
     body_half_width_m: float = 0.21
     sweep_clearance_m: float = 0.02
+    gate_clearance_m: float = 0.05
 
     def __post_init__(self) -> None:
         if self.very_close_m < 0 or self.backup_m <= 0 or self.grid_width_m <= 0:
             raise ValueError(f"avoidance: distances must be positive: {self}")
         if not 0 < self.speed_fraction <= 1:
             raise ValueError(f"avoidance: speed_fraction must be in (0, 1]: {self}")
-        if min(self.body_half_length_m, self.body_half_width_m) <= 0 or self.sweep_clearance_m < 0:
+        if min(self.body_half_length_m, self.body_half_width_m) <= 0 or (
+            min(self.sweep_clearance_m, self.gate_clearance_m) < 0
+        ):
             raise ValueError(f"avoidance: the footprint must be positive: {self}")
         # The largest shift is two cell widths; two arcs of radius r shift at most 2 r.
         if self.turn_radius_m < self.grid_width_m / 3.0:
@@ -364,18 +373,24 @@ def gated_curvature_1_m(
     lookahead_m: float = 0.5,
     steps: int = 3,
     min_fraction: float = 0.0,
-) -> float:
-    """The goal-seeking curvature (1/m, + left) gated by the remembered obstacles.
+    turn_away: bool = False,
+) -> float | None:
+    """The goal-seeking curvature (1/m, + left) gated by the remembered obstacles, or
+    None when no candidate is clear.
 
     After a manoeuvre the goal-seeking controller turns the rover back toward the goal,
     and that turn can swing its side into a rock that has left the cameras' view. The arc
     of ``curvature_1_m`` followed for ``lookahead_m`` from ``pose_xyh`` is checked against
     ``obstacles_xy`` (world, N × 2) with ``arcs_are_clear``; when it is not clear, the
     turn is eased toward straight ahead in ``steps`` equal steps, down to ``min_fraction``
-    of it (the return arc of a manoeuvre keeps turning: a third of its curvature at least,
-    so it ends within its timeout), and the first clear one is returned. When none is
-    clear the obstacle is in front, where the cameras see it and the three rules act:
-    ``curvature_1_m`` is returned unchanged.
+    of it (the return arc of a manoeuvre keeps turning: a third of its curvature at least),
+    and the first clear one is returned. With ``turn_away`` (MOVE_TO's steering), when
+    even the least of them is blocked — the rock is beside the rover's front, on the side
+    it turns to, or beside a straight path — turns the other way are tried next (away
+    from the turn, or for a straight command away from the side the blocking points are
+    on), a ``steps``-th of the manoeuvre curvature (``1 / params.turn_radius_m``) at a
+    time up to all of it: the rover swings off the rock and the goal-seeking turns it
+    back once it is passed. The footprint is grown by ``params.gate_clearance_m``.
     """
     if lookahead_m <= 0 or steps < 1 or not 0.0 <= min_fraction <= 1.0:
         raise ValueError(
@@ -383,25 +398,35 @@ def gated_curvature_1_m(
             f"{lookahead_m}, {steps}, {min_fraction}"
         )
     points = np.asarray(obstacles_xy, dtype=np.float64).reshape(-1, 2)
-    x0, y0, _ = pose_xyh
+    x0, y0, h0 = pose_xyh
     reach_m = lookahead_m + pivot_x_m + params.body_half_length_m + params.body_half_width_m
     points = points[np.hypot(points[:, 0] - x0, points[:, 1] - y0) <= reach_m]
     if not len(points):
         return curvature_1_m
-    for k in range(steps, -1, -1):
-        if k < min_fraction * steps - 1e-9:
-            break
-        candidate = curvature_1_m * k / steps
+    gate = dataclasses.replace(params, sweep_clearance_m=params.gate_clearance_m)
+    candidates = [
+        curvature_1_m * k / steps for k in range(steps, -1, -1) if k >= min_fraction * steps - 1e-9
+    ]
+    if turn_away:
+        side = math.copysign(1.0, curvature_1_m) if abs(curvature_1_m) > 1e-6 else 0.0
+        if side == 0.0:
+            across = -math.sin(h0) * (points[:, 0] - x0) + math.cos(h0) * (points[:, 1] - y0)
+            mean = float(np.mean(across))
+            side = 0.0 if abs(mean) < 1e-3 else math.copysign(1.0, mean)
+        away = -side / params.turn_radius_m
+        if away != 0.0:
+            candidates += [away * k / steps for k in range(1, steps + 1)]
+    for candidate in candidates:
         if _arc_is_clear(
             candidate,
             lookahead_m,
             pose_xyh=pose_xyh,
             points=points,
-            params=params,
+            params=gate,
             pivot_x_m=pivot_x_m,
         ):
             return candidate
-    return curvature_1_m
+    return None
 
 
 def _arc_is_clear(

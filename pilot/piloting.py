@@ -820,9 +820,19 @@ class Pilot:
             running = front is not None and self.fsm.state != IDLE
             self._motion = front.motion(ctx) if running and front else BodyMotion.stop()
             if running and isinstance(front, MoveToCommand):
-                self._motion = self._gate_goal_seeking(self._motion)
+                steered = self._gate_goal_seeking(self._motion, turn_away=True)
+                if steered is not None:  # else blocked every way: the rules act on the maps
+                    self._motion = steered
             elif running and isinstance(front, ArcTurn) and self._is_return_arc(front):
-                self._motion = self._gate_goal_seeking(self._motion, min_fraction=1.0 / 3.0)
+                gated = self._gate_goal_seeking(self._motion, min_fraction=1.0 / 3.0)
+                if gated is None:
+                    # Even a third of the turn back sweeps into a remembered rock: the
+                    # return arc is given up and MOVE_TO's gated steering takes over.
+                    queue = self._active_queue()
+                    if queue is not None:
+                        self._complete(queue, front, how="given up: a remembered rock ahead")
+                    gated = BodyMotion(self._motion.speed_m_s, 0.0)
+                self._motion = gated
             setpoints = self._coordinator.setpoints(self._motion, dt_s=dt_s, drive_enabled=True)
         self._last_steer_cmd = setpoints.steer_angle_rad
         self._last_drive_enabled = setpoints.drive_enabled
@@ -1078,10 +1088,13 @@ class Pilot:
             pivot_x_m=self._coordinator.geometry.pivot_x_m,
         )
 
-    def _gate_goal_seeking(self, motion: BodyMotion, *, min_fraction: float = 0.0) -> BodyMotion:
+    def _gate_goal_seeking(
+        self, motion: BodyMotion, *, min_fraction: float = 0.0, turn_away: bool = False
+    ) -> BodyMotion | None:
         """The turn back toward the goal (MOVE_TO's, or a manoeuvre's return arc), eased
-        where it would swing the rover into a remembered obstacle (``gated_curvature_1_m``;
-        ``docs/piloting.md`` §4)."""
+        — or, with ``turn_away``, turned the other way — where it would swing the rover
+        into a remembered obstacle (``gated_curvature_1_m``; ``docs/piloting.md`` §4);
+        None when no candidate is clear."""
         curvature = gated_curvature_1_m(
             motion.curvature_1_m,
             pose_xyh=(self._pose.x_m, self._pose.y_m, self._pose.heading_rad),
@@ -1089,7 +1102,10 @@ class Pilot:
             params=self.params.avoidance,
             pivot_x_m=self._coordinator.geometry.pivot_x_m,
             min_fraction=min_fraction,
+            turn_away=turn_away,
         )
+        if curvature is None:
+            return None
         if curvature == motion.curvature_1_m:
             return motion
         return BodyMotion(motion.speed_m_s, curvature)

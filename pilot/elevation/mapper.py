@@ -8,7 +8,9 @@
 4. the local ground plane, fitted robustly to the points in the grid (``ground``);
 5. binning into the fine grid (elevation above that plane) and counting, per coarse cell,
    the fine cells holding "high elevations"; a coarse cell is occupied when that count is
-   bigger than ``occupied_count_threshold`` (``grid``).
+   bigger than ``occupied_count_threshold`` (``grid``);
+6. the same test in the side bands beside the grid (``side``), whose obstacles are only
+   remembered (``ObstacleMemory``), never given to the rules.
 
 It is pure computation on the frame it is given (no clock, no I/O); the only state kept
 between frames is the SGBM matcher and the per-pixel rays of the last calibration seen.
@@ -25,6 +27,7 @@ import numpy.typing as npt
 from pilot.elevation.grid import CELL_LABELS, bin_points, fine_indices, per_coarse_cell
 from pilot.elevation.ground import GroundPlane, fit_ground
 from pilot.elevation.params import ElevationParams
+from pilot.elevation.side import side_obstacle_points
 from pilot.elevation.stereo import DisparityMatcher, PixelRays, points_from_disparity, prepare
 from pilot.stereo_frame import StereoFrame
 
@@ -50,6 +53,8 @@ class ElevationMap:
     - ``cell_nearest_m``: 3×3, the same distance per occupied cell (inf for a free one);
       None when the map was made without it (then ``nearest_in_m`` falls back on
       ``nearest_obstacle_m``).
+    - ``side_obstacles_xy``: body-frame centres (N × 2, m) of the obstacle fine cells seen
+      in the side bands beside the grid (``pilot.elevation.side``); None when not mapped.
     """
 
     cycle: int
@@ -63,6 +68,7 @@ class ElevationMap:
     ground: GroundPlane
     valid_disparity_fraction: float
     cell_nearest_m: npt.NDArray[np.float64] | None = None
+    side_obstacles_xy: npt.NDArray[np.float64] | None = None
 
     def nearest_in_m(self, labels: tuple[str, ...]) -> float | None:
         """Distance to the closest obstacle among the occupied cells ``labels`` (from the
@@ -138,13 +144,17 @@ class ElevationMapper:
         if self._rays is None or self._rays.key != key:
             self._rays = PixelRays.build(pair.intrinsics, frame.camera_pose)
         half_width = p.grid_width_m / 2.0
-        points = points_from_disparity(
+        reach = half_width + p.side_width_m
+        seen = points_from_disparity(
             disparity,
             self._rays,
             fx_baseline_px_m=pair.intrinsics.fx_px * frame.baseline_m,
             x_range_m=(p.grid_near_x_m, p.grid_near_x_m + p.grid_length_m),
-            y_range_m=(-half_width, half_width),
+            y_range_m=(-reach, reach),
         )
+        in_grid = (seen[:, 1] >= -half_width) & (seen[:, 1] < half_width)
+        points = seen[in_grid]
+        side_obstacles = side_obstacle_points(seen[~in_grid], p)
         flat = fine_indices(points, p)
         ground = fit_ground(points, p)
         heights = ground.height_m(points)
@@ -184,4 +194,5 @@ class ElevationMapper:
             ground=ground,
             valid_disparity_fraction=float(np.count_nonzero(disparity > 0)) / disparity.size,
             cell_nearest_m=cell_nearest,
+            side_obstacles_xy=side_obstacles,
         )

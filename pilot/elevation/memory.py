@@ -2,11 +2,12 @@
 
 One map sees 1.5 m × 1 m in front of the rover; once the rover turns or drives on, an
 obstacle it saw leaves the grid although it is still there, beside or under the front of
-the rover. The memory keeps, for each of the last ``maps_kept`` maps (8: 16 s at the 2 s
+the rover. The memory keeps, for each of the last ``maps_kept`` maps (12: 24 s at the 2 s
 frame period, ``docs/elevation-map.md``), the centres of the fine cells counted as
 obstacles (high fine cells inside an occupied coarse cell: the same filter as the 3×3
 occupancy), placed in the world frame with the pose the pilot had when the map was
-applied. The avoidance manoeuvre is checked against them
+applied, and those the cameras saw in the side bands beside the grid
+(``ElevationMap.side_obstacles_xy``). The avoidance manoeuvre is checked against them
 (``pilot.avoidance.sweep_is_clear``), so a turn does not swing the rover into a rock that
 has left the cameras' view.
 
@@ -31,7 +32,7 @@ FloatArray = npt.NDArray[np.float64]
 class ObstacleMemory:
     """The obstacle points of the last ``maps_kept`` maps (world frame, N × 2, m)."""
 
-    def __init__(self, params: ElevationParams | None = None, *, maps_kept: int = 8) -> None:
+    def __init__(self, params: ElevationParams | None = None, *, maps_kept: int = 12) -> None:
         if maps_kept < 1:
             raise ValueError(f"maps_kept must be >= 1, got {maps_kept}")
         self.params = params or ElevationParams()
@@ -59,7 +60,8 @@ class ObstacleMemory:
         return np.vstack(list(self._maps))
 
     def obstacle_points_body(self, elevation_map: ElevationMap) -> FloatArray:
-        """Body-frame centres (N × 2, m) of the map's fine cells counted as obstacles."""
+        """Body-frame centres (N × 2, m) of the map's fine cells counted as obstacles: in
+        its occupied cells, then in the side bands beside the grid."""
         p = self.params
         fx, fy = p.fine_cells_per_coarse_x, p.fine_cells_per_coarse_y
         high = elevation_map.high_fine_cells
@@ -72,7 +74,11 @@ class ObstacleMemory:
         cell_x, cell_y = p.fine_cell_m
         x = p.grid_near_x_m + (rows + 0.5) * cell_x
         y = p.grid_width_m / 2.0 - (cols + 0.5) * cell_y
-        return np.column_stack([x, y]).astype(np.float64)
+        in_grid = np.column_stack([x, y]).astype(np.float64)
+        side = elevation_map.side_obstacles_xy
+        if side is None or not len(side):
+            return in_grid
+        return np.vstack([in_grid, np.asarray(side, dtype=np.float64).reshape(-1, 2)])
 
 
 def _rotation(pose: Pose2D) -> FloatArray:

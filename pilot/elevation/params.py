@@ -38,6 +38,9 @@ class ElevationParams:
     - ``fine_cells_per_coarse_x`` × ``fine_cells_per_coarse_y``: the fine elevation grid
       inside each of the 3×3 coarse cells; 10 × 6 gives 5.0 cm × 5.6 cm fine cells (the
       coarse cells are 0.5 m × 1/3 m, so square fine cells would not tile them).
+    - ``side_columns``: columns of coarse cells of the same size mapped on each side of
+      the grid, for the obstacle memory only (``pilot.elevation.side``): 3 reach ±1.5 m,
+      beyond what the cameras see (±1.3 m at the far edge); 0 maps the grid alone.
 
     Obstacles:
 
@@ -84,6 +87,7 @@ class ElevationParams:
     grid_width_m: float = 1.0
     fine_cells_per_coarse_x: int = 10
     fine_cells_per_coarse_y: int = 6
+    side_columns: int = 3
 
     elevation_threshold_m: float = 0.08
     detection_margin_m: float = 0.03
@@ -107,6 +111,7 @@ class ElevationParams:
             "grid_width_m": self.grid_width_m > 0.0,
             "fine_cells_per_coarse_x": self.fine_cells_per_coarse_x >= 1,
             "fine_cells_per_coarse_y": self.fine_cells_per_coarse_y >= 1,
+            "side_columns": self.side_columns >= 0,
             "elevation_threshold_m": self.elevation_threshold_m > 0.0,
             "detection_margin_m": 0.0 <= self.detection_margin_m < self.elevation_threshold_m,
             "min_high_points_per_fine_cell": self.min_high_points_per_fine_cell >= 1,
@@ -126,6 +131,11 @@ class ElevationParams:
     def high_elevation_m(self) -> float:
         """Height above the ground plane over which a point is a high elevation."""
         return self.elevation_threshold_m - self.detection_margin_m
+
+    @property
+    def side_width_m(self) -> float:
+        """Width of each side band beside the grid (``side_columns`` thirds of its width)."""
+        return self.side_columns * self.grid_width_m / 3.0
 
     @property
     def fine_shape(self) -> tuple[int, int]:

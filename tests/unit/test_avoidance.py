@@ -294,14 +294,17 @@ def test_the_turn_back_to_the_goal_is_eased_off_a_remembered_rock_beside() -> No
     left of the rover's side near its front: the full turn and the 2/3 one swing the
     front-left corner into it; the third of it does not, and that is what is driven.
     With nothing remembered, a rock far away, or the rock on the right, the turn is
-    kept; a rock straight ahead (the cameras' business) leaves the turn unchanged too.
+    kept; with a rock straight ahead (the cameras' business) nothing is clear: None.
     Measured cause: marsyard seeds 6 and 9 of round 1 (docs/piloting.md §4)."""
     heading = 0.7
     c, s = math.cos(heading), math.sin(heading)
 
     def gated(
-        curvature_1_m: float, *points_body: tuple[float, float], min_fraction: float = 0.0
-    ) -> float:
+        curvature_1_m: float,
+        *points_body: tuple[float, float],
+        min_fraction: float = 0.0,
+        turn_away: bool = False,
+    ) -> float | None:
         world = np.array([(1.0 + c * x - s * y, 2.0 + s * x + c * y) for x, y in points_body])
         return gated_curvature_1_m(
             curvature_1_m,
@@ -310,23 +313,45 @@ def test_the_turn_back_to_the_goal_is_eased_off_a_remembered_rock_beside() -> No
             params=PARAMS,
             pivot_x_m=PIVOT_X_M,
             min_fraction=min_fraction,
+            turn_away=turn_away,
         )
 
     beside_left = (0.45, 0.45)
     eased = gated(2.0, beside_left)
+    assert eased is not None
     assert 0.0 < eased < 2.0
     assert eased == pytest.approx(2.0 / 3.0)
     assert gated(-2.0, beside_left) == -2.0  # turning away from it
     assert gated(2.0) == 2.0
     assert gated(2.0, (5.0, 5.0)) == 2.0
     assert gated(2.0, (0.45, -0.45)) == 2.0
-    assert gated(2.0, (0.6, 0.0), (0.6, 0.1), (0.6, -0.1)) == 2.0
+    ahead = ((0.6, 0.0), (0.6, 0.1), (0.6, -0.1))
+    assert gated(2.0, *ahead) is None
+    assert gated(2.0, *ahead, turn_away=True) is None  # no way round within 0.5 m
     # Closer beside: only straight ahead clears it; a return arc (which must keep
-    # turning, at a third of its curvature at least) finds nothing clear and is kept.
+    # turning, at a third of its curvature at least) finds nothing clear.
     close_left = (0.55, 0.30)
     assert gated(2.0, close_left) == 0.0
-    assert gated(2.0, close_left, min_fraction=1.0 / 3.0) == 2.0
+    assert gated(2.0, close_left, min_fraction=1.0 / 3.0) is None
     assert gated(2.0, beside_left, min_fraction=1.0 / 3.0) == pytest.approx(2.0 / 3.0)
+    # Against the front-left corner: straight on scrapes it too; MOVE_TO's steering
+    # (turn_away) swings right, by thirds of the manoeuvre's curvature (two here).
+    corner_left = (0.5, 0.2)
+    assert gated(2.0, corner_left) is None
+    away = gated(2.0, corner_left, turn_away=True)
+    assert away == pytest.approx(-2.0 / (3.0 * PARAMS.turn_radius_m))
+    assert gated(-2.0, corner_left, turn_away=True) == -2.0  # already turning away
+    # Driving straight along a rock just inside the grown width ahead on the left: the
+    # blocking points are on the left, so the straight command turns right off them;
+    # mirrored, left. Without turn_away nothing is clear.
+    along_left = (0.7, 0.25)
+    assert gated(0.0, along_left) is None
+    right = gated(0.0, along_left, turn_away=True)
+    assert right is not None
+    assert right < 0.0
+    left = gated(0.0, (0.7, -0.25), turn_away=True)
+    assert left is not None
+    assert left > 0.0
     with pytest.raises(ValueError, match="lookahead_m"):
         gated_curvature_1_m(
             1.0,

@@ -249,6 +249,35 @@ def test_invalid_parameters_are_refused(changes: dict[str, float]) -> None:
 # --- obstacle memory -------------------------------------------------------------------
 
 
+def test_rocks_beside_the_grid_are_remembered_from_the_side_bands() -> None:
+    """The cameras see beside the 1 m grid: the rocks 0.68 m left and right come out in
+    the side bands (body frame, near their centres) and so in the memory, never in the
+    nine cells; the one beyond the far edge does not; flat ground gives nothing there;
+    with no side columns the bands are not mapped. Measured cause: marsyard seeds 2 and
+    6 at 0.1 m/s, a first right turn into a rock that was only ever seen beside the grid."""
+    rocks = (Rock(2.05, 0.0, 0.1, 0.15), Rock(1.55, 0.68, 0.1, 0.15), Rock(1.55, -0.68, 0.1, 0.15))
+    frame = frame_of(Scene(rocks=rocks))
+    result = mapper().process(frame)
+    assert result.occupied_labels == ()
+    side = result.side_obstacles_xy
+    assert side is not None
+    assert len(side) >= 6
+    for y_m in (0.68, -0.68):
+        near = side[np.hypot(side[:, 0] - 1.55, side[:, 1] - y_m) < 0.12]
+        assert len(near) >= 3
+    assert np.all(np.abs(side[:, 1]) >= 0.5)
+    assert np.all(side[:, 0] <= 1.8)
+    body = ObstacleMemory().obstacle_points_body(result)
+    assert len(body) == len(side)
+    for seed in (3, 11):
+        flat = elevation(Scene(), seed).side_obstacles_xy
+        assert flat is not None
+        assert flat.shape == (0, 2)
+    narrow = ElevationMapper(ElevationParams(side_columns=0)).process(frame)
+    assert narrow.side_obstacles_xy is not None
+    assert narrow.side_obstacles_xy.shape == (0, 2)
+
+
 def test_the_memory_places_obstacles_in_the_world_and_keeps_only_the_last_maps() -> None:
     """A rock seen in MF from a pose turned 90° left lands at its world position; maps
     without obstacles push it out after ``maps_kept`` of them; free cells' high points
