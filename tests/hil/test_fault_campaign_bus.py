@@ -18,6 +18,7 @@ answer (counted), never as a wrong value.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import socket
@@ -220,6 +221,11 @@ def campaign(
 def _answers(session: zenoh.Session) -> bool:
     replies = session.get(rover_key(ROVER, "status"), timeout=1.0)
     return any(r.ok is not None for r in replies)
+
+
+def _handled(rejected: Mapping[str, int], on_wire: int) -> bool:
+    """Whether a drive has rejected every corrupted command the wire carried."""
+    return rejected["bad_crc"] >= on_wire
 
 
 def fly(c: Campaign, items: list[WireItem]) -> None:
@@ -494,6 +500,9 @@ def test_corrupted_commands_are_rejected_by_the_drives_and_nothing_moves(
             ecu = nodes.by_name(node)
             on_wire = len(c.frames(command))
             assert on_wire > 0
+            # The plant's thread may still hold the last cycle's commands (nothing cycles
+            # now, so the count on the wire is final): wait until it has handled them.
+            wait_for(functools.partial(_handled, ecu.rejected, on_wire))
             assert ecu.rejected["bad_crc"] == on_wire, node
             # Only NMT (ENABLE_DRIVES, then DISABLE_DRIVES) was acted on, no command.
             assert ecu.accepted - accepted_before[node] == len(c.frames("NMT")), node
