@@ -18,9 +18,11 @@ the plant, a signed ground station, and the load processes.
 - The load: ``load_subscribers.py`` and ``load_flood.py`` in processes of their own
   (``Helper``), so their cost is not the service's.
 - Priority: the rig runs this process at the unit's ``Nice=`` (``scripts/morca-pilot.service``)
-  as systemd runs the service, when it may (root); otherwise at the priority it has, and
-  says so. The plant process, started from here, inherits it: on the rover the drives
-  are other hardware, which the load processes cannot take the CPU from either.
+  as systemd runs the service, and its session's autogroup at the same value (the part
+  the unit's ``CPUWeight`` plays between cgroups), when it may (root); otherwise at the
+  priority it has, and says so. The plant process, started from here, inherits it: on
+  the rover the drives are other hardware, which the load processes cannot take the CPU
+  from either.
 
 Every cycle is probed (``CycleProbe``): period, work, MAVLink poll time, thread CPU time.
 """
@@ -95,15 +97,37 @@ def _set_nice(nice: int) -> None:
             os.setpriority(os.PRIO_PROCESS, int(task), nice)
 
 
+AUTOGROUP = Path("/proc/self/autogroup")
+
+
+def _autogroup_nice() -> int | None:
+    """The nice value of this session's autogroup, None without autogroups."""
+    try:
+        enabled = Path("/proc/sys/kernel/sched_autogroup_enabled").read_text().strip() == "1"
+        return int(AUTOGROUP.read_text().split()[-1]) if enabled else None
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 @contextmanager
 def unit_priority() -> Iterator[int]:
     """This process at the unit's nice value for the block (restored after); yields the
-    nice value it runs at, which is the one it had when it may not raise its priority."""
+    nice value it runs at, which is the one it had when it may not raise its priority.
+
+    With the kernel's autogroups the session's group gets the same nice value: between
+    sessions only the groups' weights count (as cgroups' do under systemd, where the
+    unit's ``CPUWeight`` plays that part), so another session's work would otherwise
+    share the CPU with the rig as an equal whatever the threads' nice values.
+    """
     before = os.getpriority(os.PRIO_PROCESS, 0)
+    group_before = _autogroup_nice()
     wanted = unit_nice()
     try:
         _set_nice(wanted)
+        if group_before is not None:
+            AUTOGROUP.write_text(str(wanted))
     except PermissionError:
+        _set_nice(before)
         print(
             f"load rig: may not run at the unit's Nice={wanted} (needs root); "
             f"running at nice {before}",
@@ -115,6 +139,8 @@ def unit_priority() -> Iterator[int]:
         yield wanted
     finally:
         _set_nice(before)
+        if group_before is not None:
+            AUTOGROUP.write_text(str(group_before))
 
 
 def free_endpoint() -> str:
