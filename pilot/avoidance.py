@@ -43,7 +43,6 @@ occupied.
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -254,19 +253,10 @@ def arcs_are_clear(
     points = points[~_inside_footprint(np.array([[x0, y0, h0]]), points, params)[0]]
     if not len(points):
         return True
-    px, py, h = x0 + pivot_x_m * math.cos(h0), y0 + pivot_x_m * math.sin(h0), h0
-    poses = []
-    for curvature, turn_rad in arcs:
-        length_m = abs(turn_rad / curvature)
-        steps = max(1, math.ceil(length_m / step_m))
-        ds = length_m / steps
-        for _ in range(steps):
-            mid = h + 0.5 * curvature * ds
-            px, py, h = px + ds * math.cos(mid), py + ds * math.sin(mid), h + curvature * ds
-            poses.append((px - pivot_x_m * math.cos(h), py - pivot_x_m * math.sin(h), h))
-    if not poses:
+    poses = _poses_along(arcs, pose_xyh=pose_xyh, pivot_x_m=pivot_x_m, step_m=step_m)
+    if not len(poses):
         return True
-    return not bool(_inside_footprint(np.array(poses), points, params).any())
+    return not bool(_inside_footprint(poses, points, params).any())
 
 
 def clear_backup_m(
@@ -390,7 +380,11 @@ def gated_curvature_1_m(
     from the turn, or for a straight command away from the side the blocking points are
     on), a ``steps``-th of the manoeuvre curvature (``1 / params.turn_radius_m``) at a
     time up to all of it: the rover swings off the rock and the goal-seeking turns it
-    back once it is passed. The footprint is grown by ``params.gate_clearance_m``.
+    back once it is passed. A candidate is clear when its ``arc_clearance_m`` is at least
+    ``params.gate_clearance_m``: points within that of the rover's side at the start
+    count (only those under the footprint itself are left out), so a rock the rover is
+    already brushing blocks every candidate; then, with ``turn_away``, the candidate that
+    keeps the most clearance is returned if it keeps more than the command's own.
     """
     if lookahead_m <= 0 or steps < 1 or not 0.0 <= min_fraction <= 1.0:
         raise ValueError(
@@ -403,7 +397,6 @@ def gated_curvature_1_m(
     points = points[np.hypot(points[:, 0] - x0, points[:, 1] - y0) <= reach_m]
     if not len(points):
         return curvature_1_m
-    gate = dataclasses.replace(params, sweep_clearance_m=params.gate_clearance_m)
     candidates = [
         curvature_1_m * k / steps for k in range(steps, -1, -1) if k >= min_fraction * steps - 1e-9
     ]
@@ -416,20 +409,27 @@ def gated_curvature_1_m(
         away = -side / params.turn_radius_m
         if away != 0.0:
             candidates += [away * k / steps for k in range(1, steps + 1)]
+    clearances = []
     for candidate in candidates:
-        if _arc_is_clear(
+        clearance_m = arc_clearance_m(
             candidate,
             lookahead_m,
             pose_xyh=pose_xyh,
             points=points,
-            params=gate,
+            params=params,
             pivot_x_m=pivot_x_m,
-        ):
+        )
+        if clearance_m >= params.gate_clearance_m:
             return candidate
+        clearances.append(clearance_m)
+    if turn_away:
+        best = int(np.argmax(clearances))
+        if clearances[best] > clearances[0] + 1e-3:
+            return candidates[best]  # nothing keeps the clearance: the most that can be kept
     return None
 
 
-def _arc_is_clear(
+def arc_clearance_m(
     curvature_1_m: float,
     length_m: float,
     *,
@@ -437,14 +437,60 @@ def _arc_is_clear(
     points: npt.NDArray[np.float64],
     params: AvoidanceParams,
     pivot_x_m: float,
-) -> bool:
-    """``arcs_are_clear`` for one arc given by its length (straight when the curvature is
-    ~0: a straight line is an arc of a tiny curvature, turning by a tiny angle)."""
+    step_m: float = 0.02,
+) -> float:
+    """The least distance (m) between the rover's footprint (not grown) and the points
+    (world, N × 2) while its pivot point at ``pivot_x_m`` follows an arc of
+    ``curvature_1_m`` (1/m, + left; ~0 is straight) for ``length_m`` from ``pose_xyh``;
+    0 for a collision, inf with no point. Points already under the footprint at the
+    start are left out, as in ``arcs_are_clear``."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    pts = pts[_footprint_distance_m(np.array([pose_xyh]), pts, params)[0] > 0.0]
+    if not len(pts):
+        return math.inf
     curvature = curvature_1_m if abs(curvature_1_m) > 1e-6 else 1e-6
-    return arcs_are_clear(
+    poses = _poses_along(
         ((curvature, abs(curvature) * length_m),),
         pose_xyh=pose_xyh,
-        obstacles_xy=points,
-        params=params,
         pivot_x_m=pivot_x_m,
+        step_m=step_m,
     )
+    if not len(poses):
+        return math.inf
+    return float(_footprint_distance_m(poses, pts, params).min())
+
+
+def _poses_along(
+    arcs: Sequence[tuple[float, float]],
+    *,
+    pose_xyh: tuple[float, float, float],
+    pivot_x_m: float,
+    step_m: float,
+) -> npt.NDArray[np.float64]:
+    """Body poses (M × 3: x, y, heading) every ``step_m`` along ``arcs`` (curvature,
+    heading change ≥ 0) of the pivot point, from ``pose_xyh`` (the start left out)."""
+    x0, y0, h0 = pose_xyh
+    px, py, h = x0 + pivot_x_m * math.cos(h0), y0 + pivot_x_m * math.sin(h0), h0
+    poses = []
+    for curvature, turn_rad in arcs:
+        length_m = abs(turn_rad / curvature)
+        steps = max(1, math.ceil(length_m / step_m))
+        ds = length_m / steps
+        for _ in range(steps):
+            mid = h + 0.5 * curvature * ds
+            px, py, h = px + ds * math.cos(mid), py + ds * math.sin(mid), h + curvature * ds
+            poses.append((px - pivot_x_m * math.cos(h), py - pivot_x_m * math.sin(h), h))
+    return np.array(poses, dtype=np.float64).reshape(-1, 3)
+
+
+def _footprint_distance_m(
+    poses: npt.NDArray[np.float64], points: npt.NDArray[np.float64], params: AvoidanceParams
+) -> npt.NDArray[np.float64]:
+    """M × N: distance from point n to the (not grown) footprint at pose m, 0 inside."""
+    c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+    dx = points[None, :, 0] - poses[:, 0:1]
+    dy = points[None, :, 1] - poses[:, 1:2]
+    out_along = np.maximum(np.abs(c * dx + s * dy) - params.body_half_length_m, 0.0)
+    out_across = np.maximum(np.abs(-s * dx + c * dy) - params.body_half_width_m, 0.0)
+    distance: npt.NDArray[np.float64] = np.hypot(out_along, out_across)
+    return distance

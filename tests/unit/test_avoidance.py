@@ -30,6 +30,7 @@ from pilot.avoidance import (
     Action,
     AvoidanceParams,
     Decision,
+    arc_clearance_m,
     check_occupancy,
     clear_backup_m,
     decide,
@@ -235,6 +236,29 @@ def test_a_rock_beside_the_rover_blocks_the_turn_toward_it_only(heading_rad: flo
     assert clear(BACKUP, beside_right, heading_rad=heading_rad)
 
 
+def test_arc_clearance_is_the_least_distance_from_the_footprint() -> None:
+    """A point 0.1 m beside the left side, driving straight: 0.1 m all along; turning
+    left toward it the side closes in (less), turning right it opens (more); a point
+    ahead on the path is hit (0); a point under the rover is left out (inf)."""
+
+    def clearance(curvature_1_m: float, x_m: float, y_m: float) -> float:
+        return arc_clearance_m(
+            curvature_1_m,
+            0.5,
+            pose_xyh=(0.0, 0.0, 0.0),
+            points=np.array([[x_m, y_m]]),
+            params=PARAMS,
+            pivot_x_m=PIVOT_X_M,
+        )
+
+    side_m = PARAMS.body_half_width_m + 0.1
+    assert clearance(0.0, 0.0, side_m) == pytest.approx(0.1, abs=1e-6)
+    assert clearance(1.0, 0.3, side_m) < 0.1
+    assert clearance(-1.0, 0.3, side_m) > 0.1
+    assert clearance(0.0, 0.6, 0.0) == 0.0
+    assert clearance(0.0, 0.0, 0.0) == math.inf
+
+
 def test_a_rock_far_enough_ahead_of_the_sweep_is_clear() -> None:
     """Two arcs of 0.5 m shifting 0.67 m end ~0.94 m further on: a rock 2 m ahead on the
     rover's line is beyond them, one 1 m ahead on the new line is not."""
@@ -352,6 +376,15 @@ def test_the_turn_back_to_the_goal_is_eased_off_a_remembered_rock_beside() -> No
     left = gated(0.0, (0.7, -0.25), turn_away=True)
     assert left is not None
     assert left > 0.0
+    # Already brushing a rock beside the front-left (3 cm off the side, inside the 5 cm
+    # gate clearance): no candidate keeps 5 cm, so MOVE_TO's steering takes the one that
+    # keeps the most, away to the right; without turn_away nothing is clear. Measured
+    # cause: marsyard seed 10, a 9 cm rock the rover's side ran along at 2-3 cm.
+    brushing = (0.2, 0.24)
+    assert gated(0.0, brushing) is None
+    swerve = gated(0.0, brushing, turn_away=True)
+    assert swerve is not None
+    assert swerve < 0.0
     with pytest.raises(ValueError, match="lookahead_m"):
         gated_curvature_1_m(
             1.0,

@@ -469,6 +469,25 @@ def test_a_remembered_rock_out_of_view_steers_rule_2_to_a_cell_it_can_reach() ->
     assert decision_with([]) == "CR"
 
 
+def test_a_return_arc_into_a_remembered_rock_is_given_up_for_the_gated_steering() -> None:
+    """A rock ahead in MF gives CR: a right arc, then the arc back left. A second rock,
+    seen on the left while the first arc turns, is where that return arc's next 0.5 m
+    would take the rover: not even a third of its curvature keeps 5 cm off it, so the arc
+    is given up (``command_done``, how "given up") and MOVE_TO's gated steering drives
+    on; the rover touches neither rock and goes on to the goal. Measured cause: marsyard
+    seed 1, a full return arc into a 21 cm rock at the turn's inner side."""
+    loop = started([MoveTo(5.0, 0.0)])
+    loop.rocks = [Rock(1.45, 0.0, 0.12), Rock(1.7, -0.5, 0.1)]
+    loop.run_until(lambda o: any(e.kind == "mission_complete" for e in o.events), max_s=90)
+    done = loop.events("command_done")
+    given_up = [e for e in done if str(e.data["how"]).startswith("given up")]
+    assert len(given_up) == 1
+    assert str(given_up[0].data["command"]).startswith("TURN left")
+    assert loop.events("avoidance_planned")[0].data["cell"] == "CR"
+    assert loop.min_clearance_m > 0.05
+    assert loop.events("mission_complete")
+
+
 def test_a_stereo_frame_goes_through_the_real_mapper_into_the_manoeuvre() -> None:
     """The lockstep path: a rendered pair (rock in MF) given to ``step``; a bad frame is
     skipped with an event and the rover keeps driving."""
