@@ -41,6 +41,12 @@ class ElevationParams:
     - ``side_columns``: columns of coarse cells of the same size mapped on each side of
       the grid, for the obstacle memory only (``pilot.elevation.side``): 3 reach ±1.5 m,
       beyond what the cameras see (±1.3 m at the far edge); 0 maps the grid alone.
+    - ``side_occupied_count_threshold``: the side bands' filter, as
+      ``occupied_count_threshold`` for the grid: a side cell holds obstacles when more
+      of its fine cells than this are high. 1 (two fine cells): a rock beside the grid is
+      seen obliquely, at the field's edge, often in part; with the grid's 2, marsyard
+      seed 9 (0.1 m/s) ran a wheel onto a 15 cm rock beside its path, with 1 it did not
+      (and seeds 1–10 went from 7 to 8 without contact, ``docs/elevation-map.md`` §5b).
 
     Obstacles:
 
@@ -88,6 +94,7 @@ class ElevationParams:
     fine_cells_per_coarse_x: int = 10
     fine_cells_per_coarse_y: int = 6
     side_columns: int = 3
+    side_occupied_count_threshold: int = 1
 
     elevation_threshold_m: float = 0.08
     detection_margin_m: float = 0.03
@@ -112,6 +119,7 @@ class ElevationParams:
             "fine_cells_per_coarse_x": self.fine_cells_per_coarse_x >= 1,
             "fine_cells_per_coarse_y": self.fine_cells_per_coarse_y >= 1,
             "side_columns": self.side_columns >= 0,
+            "side_occupied_count_threshold": self.side_occupied_count_threshold >= 0,
             "elevation_threshold_m": self.elevation_threshold_m > 0.0,
             "detection_margin_m": 0.0 <= self.detection_margin_m < self.elevation_threshold_m,
             "min_high_points_per_fine_cell": self.min_high_points_per_fine_cell >= 1,

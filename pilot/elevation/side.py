@@ -8,9 +8,10 @@ the wheels into it. The side bands keep what the cameras saw there: on each side
 grid, ``ElevationParams.side_columns`` more columns of coarse cells of the grid's own size
 (a third of its width × half a metre along x), with their own local ground plane (a plane
 fitted to the band's points: a plane fitted in the grid and extrapolated a metre sideways
-would be off by the terrain's roll), the same high-elevation test and the same occupancy
-filter as the grid's cells. Only their obstacle fine cells are returned; they go to the
-obstacle memory (``pilot.elevation.ObstacleMemory``), never to the rules.
+would be off by the terrain's roll), the same high-elevation test and the grid's
+occupancy filter with one fine cell less (``side_occupied_count_threshold``). Only their
+obstacle fine cells are returned; they go to the obstacle memory
+(``pilot.elevation.ObstacleMemory``), never to the rules.
 
 Frames: body (x forward, y left), m.
 """
@@ -62,7 +63,7 @@ def _band_obstacles(
     high_counts = np.bincount(flat[high], minlength=rows * cols).reshape(rows, cols)
     high_fine = high_counts >= params.min_high_points_per_fine_cell
     counts = high_fine.reshape(3, fx, params.side_columns, fy).sum(axis=(1, 3))
-    occupied = counts > params.occupied_count_threshold
+    occupied = counts > params.side_occupied_count_threshold
     in_occupied = np.repeat(np.repeat(occupied, fx, axis=0), fy, axis=1)
     r, c = np.nonzero(high_fine & in_occupied)
     x = params.grid_near_x_m + (r + 0.5) * cell_x

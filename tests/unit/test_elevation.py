@@ -273,6 +273,11 @@ def test_rocks_beside_the_grid_are_remembered_from_the_side_bands() -> None:
         flat = elevation(Scene(), seed).side_obstacles_xy
         assert flat is not None
         assert flat.shape == (0, 2)
+    # The side filter is its own: no side cell has more than its 60 fine cells high.
+    strict = ElevationMapper(ElevationParams(side_occupied_count_threshold=60)).process(frame)
+    assert strict.side_obstacles_xy is not None
+    assert strict.side_obstacles_xy.shape == (0, 2)
+    assert strict.occupied_labels == ()
     narrow = ElevationMapper(ElevationParams(side_columns=0)).process(frame)
     assert narrow.side_obstacles_xy is not None
     assert narrow.side_obstacles_xy.shape == (0, 2)
