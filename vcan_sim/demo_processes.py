@@ -309,10 +309,7 @@ class ProcessRig:
         self._wait_ready(self.plant)
 
     def _wait_ready(self, process: subprocess.Popen[str]) -> None:
-        stdout = process.stdout
-        assert stdout is not None
-        readable, _, _ = select.select([stdout], [], [], READY_TIMEOUT_S)
-        line = stdout.readline() if readable else ""
+        line = sim_ready_line(process)
         if not line.startswith("morca sim: ready"):
             raise RigError(f"morca sim did not start: {line.strip()!r}; {self._tail('sim')}")
 
@@ -479,6 +476,15 @@ class ProcessRig:
             found = _STEREO_FRAMES.findall(text)
             if found:
                 self.recording.stereo_frames = int(found[-1])
+
+
+def sim_ready_line(process: subprocess.Popen[str]) -> str:
+    """The first line ``morca sim`` prints on its standard output (a pipe): ``morca sim:
+    ready …`` once it runs; "" when nothing came within ``READY_TIMEOUT_S``."""
+    stdout = process.stdout
+    assert stdout is not None
+    readable, _, _ = select.select([stdout], [], [], READY_TIMEOUT_S)
+    return stdout.readline() if readable else ""
 
 
 def _signal_and_wait(process: subprocess.Popen[str] | None, signum: int) -> None:

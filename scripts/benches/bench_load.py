@@ -28,14 +28,14 @@ the same nice value: its wake-ups later than 18 ms (the period less the cycle's 
 are overruns any 50 Hz loop would have had then, the machine's share of the figure.
 
 Figures (``…_under_load`` with the quiet window as baseline where it has one): overruns,
-the bare loop's late wake-ups and latest one,
-cycle period p99 / max, cycle work p99, the service thread's CPU time per cycle (the
-cost of the load, whatever the machine's scheduling), the MAVLink poll's p99, the
-plant's own overruns (it shares the
-process), telemetry received per subscriber (baseline: what the service published) and
-samples missed, flood rate achieved, flood datagrams dropped by the kernel (the socket
-was full), read by the service and counted as bad, the command round trip and its
-sends, operator re-arms, distance driven, and whether the mission was completed.
+the bare loop's late wake-ups and latest one, cycle period p99 / max, cycle work p99,
+the service thread's CPU time per cycle (the cost of the load, whatever the machine's
+scheduling), the MAVLink poll's p99, the plant's own overruns over the whole run
+(``morca sim``'s last line), telemetry received per subscriber (baseline: what the
+service published) and samples missed, flood rate achieved, flood datagrams dropped by
+the kernel (the socket was full), read by the service and counted as bad, the command
+round trip and its sends, operator re-arms, distance driven, and whether the mission was
+completed.
 
     MORCA_BENCH_LOAD_S=10 .venv/bin/python scripts/benches/bench_load.py   # a quick run
     scripts/bench --only load
@@ -65,12 +65,11 @@ from benches.figure import Figure  # noqa: E402
 from benches.load_rig import (  # noqa: E402
     RESEND_S,
     Helper,
-    PlantProcess,
+    RigUnavailableError,
     Window,
     load,
     load_rig,
 )
-from vcan_sim.demo_netns import netns_unavailable  # noqa: E402
 
 DURATION_S = float(os.environ.get("MORCA_BENCH_LOAD_S", "60"))
 SUBSCRIBERS = 10
@@ -97,7 +96,8 @@ class Run(NamedTuple):
     nice: int
     ticker_quiet: dict[str, Any]
     ticker_load: dict[str, Any]
-    plant: PlantProcess
+    plant_overruns: int | None
+    """From ``morca sim``'s last line (None if it printed none)."""
 
 
 @contextmanager
@@ -152,7 +152,7 @@ def drive(duration_s: float = DURATION_S) -> Run:
         rig.nice,
         ticker_quiet,
         ticker_load,
-        rig.plant,
+        rig.plant.overruns,
     )
 
 
@@ -287,7 +287,7 @@ def figures(run: Run) -> list[Figure]:
         ),
         Figure(
             "plant_overruns_whole_run",
-            math.nan if run.plant.overruns is None else float(run.plant.overruns),
+            math.nan if run.plant_overruns is None else float(run.plant_overruns),
             "steps",
             target="0: the plant (its own process) kept its 50 Hz physics",
         ),
@@ -371,14 +371,11 @@ def figures(run: Run) -> list[Figure]:
 
 def run() -> list[Figure]:
     """The figures, or none (saying why on stderr) where the rig cannot be built."""
-    reason = netns_unavailable()
-    if reason is not None:
-        print(
-            f"# bench_load: skipped, the rig's plant runs in a network namespace: {reason}",
-            file=sys.stderr,
-        )
+    try:
+        return figures(drive())
+    except RigUnavailableError as exc:
+        print(f"# bench_load: skipped: {exc}", file=sys.stderr)
         return []
-    return figures(drive())
 
 
 if __name__ == "__main__":

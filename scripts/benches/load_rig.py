@@ -57,7 +57,7 @@ import can  # noqa: E402
 import zenoh  # noqa: E402
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
-from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus  # noqa: E402
+from drivers.bus_config import BusConfig, open_bus  # noqa: E402
 from gateway.config import ZenohSection, load_config  # noqa: E402
 from gateway.cycle_clock import Tick  # noqa: E402
 from gateway.runtime import PilotService  # noqa: E402
@@ -66,6 +66,7 @@ from pilot.commands import MoveTo  # noqa: E402
 from pilot.piloting import CycleOutput  # noqa: E402
 from vcan_sim.demo_gcs import GroundStation, GroundStationError, mavlink2_common  # noqa: E402
 from vcan_sim.demo_netns import NetnsError, PrivateNetns, netns_unavailable  # noqa: E402
+from vcan_sim.demo_processes import CAN_BUS, sim_ready_line  # noqa: E402
 from vcan_sim.demo_rig import write_key  # noqa: E402
 
 ROVER = "rocky7"
@@ -76,9 +77,6 @@ SAFE_STOP_WAIT_S = 1.0
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 PROBE_COMMAND = mavlink.MAV_CMD_GET_MESSAGE_INTERVAL
 """The command of the responsiveness probe: harmless, answered by ACK + MESSAGE_INTERVAL."""
-CAN_BUS = f"udp_multicast:{UDP_MULTICAST_GROUP}"
-PLANT_READY_TIMEOUT_S = 120.0
-"""Longest wait for ``morca sim`` to say it is ready (imports and the world, loaded machine)."""
 TRUTH_TIMEOUT_S = 10.0
 _OVERRUNS = re.compile(r"overruns (\d+)")
 UNIT = ROOT / "scripts" / "morca-pilot.service"
@@ -210,9 +208,7 @@ class PlantProcess:
             stderr=self._log,
             text=True,
         )
-        assert self.proc.stdout is not None
-        readable, _, _ = select.select([self.proc.stdout], [], [], PLANT_READY_TIMEOUT_S)
-        line = self.proc.stdout.readline() if readable else ""
+        line = sim_ready_line(self.proc)
         if not line.startswith("morca sim: ready"):
             raise RuntimeError(f"morca sim did not start: {line.strip()!r}; see {self._log_path}")
         self._session = zenoh.open(

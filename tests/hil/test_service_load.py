@@ -39,11 +39,16 @@ from benches.load_rig import PROBE_COMMAND, Helper, Rig, load, load_rig  # noqa:
 
 from vcan_sim.demo_netns import netns_unavailable  # noqa: E402
 
-NO_NETNS = netns_unavailable()
-pytestmark = [
-    pytest.mark.sim,
-    pytest.mark.skipif(NO_NETNS is not None, reason=f"the load rig's plant: {NO_NETNS}"),
-]
+pytestmark = [pytest.mark.sim, pytest.mark.netns]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def needs_netns() -> None:
+    """The rig's plant runs in a private network namespace (root)."""
+    reason = netns_unavailable()
+    if reason is not None:
+        pytest.skip(reason)
+
 
 GOAL = (1.8, 0.0)
 """About 20 s at the paper's 0.1 m/s, straight ahead on fig11's flat ground."""
