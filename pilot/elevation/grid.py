@@ -83,7 +83,17 @@ def bin_points(
 
 
 def per_coarse_cell(fine: npt.NDArray[np.int64], params: ElevationParams) -> npt.NDArray[np.int64]:
-    """Sum a fine-grid array over each of the 3×3 coarse cells."""
+    """Sum a fine-grid array over each coarse cell (3×3 for the grid; a side band's
+    fine array of ``side_columns`` coarse columns gives 3 × ``side_columns``)."""
     fx, fy = params.fine_cells_per_coarse_x, params.fine_cells_per_coarse_y
-    result: npt.NDArray[np.int64] = fine.reshape(3, fx, 3, fy).sum(axis=(1, 3))
+    rows, cols = fine.shape
+    result: npt.NDArray[np.int64] = fine.reshape(rows // fx, fx, cols // fy, fy).sum(axis=(1, 3))
+    return result
+
+
+def per_fine_cell(coarse: npt.NDArray[np.bool_], params: ElevationParams) -> npt.NDArray[np.bool_]:
+    """A coarse-cell array spread over the fine cells each coarse cell holds (the inverse
+    layout of ``per_coarse_cell``)."""
+    fx, fy = params.fine_cells_per_coarse_x, params.fine_cells_per_coarse_y
+    result: npt.NDArray[np.bool_] = np.repeat(np.repeat(coarse, fx, axis=0), fy, axis=1)
     return result

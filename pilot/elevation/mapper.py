@@ -24,7 +24,13 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from pilot.elevation.grid import CELL_LABELS, bin_points, fine_indices, per_coarse_cell
+from pilot.elevation.grid import (
+    CELL_LABELS,
+    bin_points,
+    fine_indices,
+    per_coarse_cell,
+    per_fine_cell,
+)
 from pilot.elevation.ground import GroundPlane, fit_ground
 from pilot.elevation.params import ElevationParams
 from pilot.elevation.side import side_obstacle_points
@@ -167,12 +173,7 @@ class ElevationMapper:
         occupied = counts > p.occupied_count_threshold
 
         # High fine cells that belong to an occupied coarse cell: the obstacles proper.
-        in_occupied = np.repeat(
-            np.repeat(occupied, p.fine_cells_per_coarse_x, axis=0),
-            p.fine_cells_per_coarse_y,
-            axis=1,
-        )
-        obstacle = high_fine & in_occupied
+        obstacle = high_fine & per_fine_cell(occupied, p)
         nearest: float | None = None
         if obstacle.any():
             nearest = max(0.0, float(binned.nearest_high_x_m[obstacle].min()) - p.grid_near_x_m)

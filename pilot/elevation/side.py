@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from pilot.elevation.grid import per_coarse_cell, per_fine_cell
 from pilot.elevation.ground import fit_ground
 from pilot.elevation.params import ElevationParams
 
@@ -62,10 +63,9 @@ def _band_obstacles(
     flat = ix * cols + iy
     high_counts = np.bincount(flat[high], minlength=rows * cols).reshape(rows, cols)
     high_fine = high_counts >= params.min_high_points_per_fine_cell
-    counts = high_fine.reshape(3, fx, params.side_columns, fy).sum(axis=(1, 3))
+    counts = per_coarse_cell(high_fine.astype(np.int64), params)
     occupied = counts > params.side_occupied_count_threshold
-    in_occupied = np.repeat(np.repeat(occupied, fx, axis=0), fy, axis=1)
-    r, c = np.nonzero(high_fine & in_occupied)
+    r, c = np.nonzero(high_fine & per_fine_cell(occupied, params))
     x = params.grid_near_x_m + (r + 0.5) * cell_x
     y = side * (half + (c + 0.5) * cell_y)
     return np.column_stack([x, y]).astype(np.float64)
