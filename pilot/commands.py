@@ -25,6 +25,7 @@ import abc
 import dataclasses
 import enum
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -718,33 +719,102 @@ def _directive_timeout_s(path_m: float, speed_m_s: float) -> float:
 
 
 class Backup(QueuedCommand):
-    """Drive straight backwards ``distance_m`` at ``speed_fraction`` of cruise (rule 1).
+    """Drive backwards ``distance_m`` at ``speed_fraction`` of cruise (rule 1).
 
-    Done when the estimated position is ``distance_m`` from where it started.
+    Straight back, done when the estimated position is ``distance_m`` from where it
+    started; or, given ``track_xy`` (world x, y of the reference point at ``pivot_x_m``
+    along the path the rover drove forward to where it is, the nearest point first, every
+    few cm), back along that path — ground the rover has just covered, hence free — done
+    after ``distance_m`` of travel. The path is followed by pure pursuit of the point
+    ``lookahead_m`` back along it, and straight on along its last direction beyond its end.
     """
 
     kind = CommandKind.AVOIDANCE
 
     def __init__(
-        self, *, distance_m: float, speed_fraction: float, cruise_speed_m_s: float
+        self,
+        *,
+        distance_m: float,
+        speed_fraction: float,
+        cruise_speed_m_s: float,
+        track_xy: Sequence[tuple[float, float]] = (),
+        pivot_x_m: float = 0.0,
+        lookahead_m: float = 0.2,
+        max_curvature_1_m: float = 2.5,
     ) -> None:
-        _positive(self, distance_m=distance_m, speed_fraction=speed_fraction)
+        _positive(
+            self,
+            distance_m=distance_m,
+            speed_fraction=speed_fraction,
+            lookahead_m=lookahead_m,
+            max_curvature_1_m=max_curvature_1_m,
+        )
+        if not all(math.isfinite(v) for xy in track_xy for v in xy) or not math.isfinite(pivot_x_m):
+            raise ValueError(f"{type(self).__name__}: the track must be finite")
         super().__init__(
             timeout_s=_directive_timeout_s(distance_m, speed_fraction * cruise_speed_m_s)
         )
         self.distance_m = distance_m
         self.speed_fraction = speed_fraction
+        self.track_xy = tuple((float(x), float(y)) for x, y in track_xy)
+        self.pivot_x_m = pivot_x_m
+        self.lookahead_m = lookahead_m
+        self.max_curvature_1_m = max_curvature_1_m
+        self._start_odometer_m = 0.0
+        self._index = 0
 
     def describe(self) -> str:
-        return f"BACKUP {self.distance_m:.2f} m"
+        how = " along the track" if self.track_xy else ""
+        return f"BACKUP {self.distance_m:.2f} m{how}"
+
+    def _start(self, ctx: CommandContext) -> None:
+        self._start_odometer_m = ctx.odometer_m
+        self._index = 0
 
     def _verify(self, ctx: CommandContext) -> Status:
         assert self.start_pose is not None
-        moved = math.hypot(ctx.pose.x_m - self.start_pose.x_m, ctx.pose.y_m - self.start_pose.y_m)
+        if self.track_xy:
+            moved = ctx.odometer_m - self._start_odometer_m
+        else:
+            start = self.start_pose
+            moved = math.hypot(ctx.pose.x_m - start.x_m, ctx.pose.y_m - start.y_m)
         return Status.DONE if moved >= self.distance_m else Status.RUNNING
 
     def _motion(self, ctx: CommandContext) -> BodyMotion:
-        return BodyMotion(-ctx.cruise_speed_m_s * self.speed_fraction, 0.0)
+        speed_m_s = -ctx.cruise_speed_m_s * self.speed_fraction
+        if not self.track_xy:
+            return BodyMotion(speed_m_s, 0.0)
+        return BodyMotion(speed_m_s, self._pursuit_curvature_1_m(ctx.pose))
+
+    def _pursuit_curvature_1_m(self, pose: Pose2D) -> float:
+        """The curvature of the arc from the reference point, tangent to the body axis,
+        through the point ``lookahead_m`` back along the track (+ left, as for driving
+        forward: the same arc is retraced)."""
+        c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+        ref_x, ref_y = pose.x_m + self.pivot_x_m * c, pose.y_m + self.pivot_x_m * s
+        track = self.track_xy
+        while self._index < len(track) - 1:
+            x, y = track[self._index]
+            ahead = c * (x - ref_x) + s * (y - ref_y) > 0.0  # passed going back
+            if not ahead and math.hypot(x - ref_x, y - ref_y) >= self.lookahead_m:
+                break
+            self._index += 1
+        target_x, target_y = track[self._index]
+        if self._index == len(track) - 1:
+            # Beyond the track's end: straight on along its last direction.
+            before_x, before_y = track[-2] if len(track) > 1 else (ref_x, ref_y)
+            dx, dy = target_x - before_x, target_y - before_y
+            norm = math.hypot(dx, dy)
+            if norm > 1e-9:
+                target_x += self.lookahead_m * dx / norm
+                target_y += self.lookahead_m * dy / norm
+        dx, dy = target_x - ref_x, target_y - ref_y
+        along, across = c * dx + s * dy, -s * dx + c * dy
+        distance_sq = along * along + across * across
+        if distance_sq < 1e-9:
+            return 0.0
+        curvature = 2.0 * across / distance_sq
+        return max(-self.max_curvature_1_m, min(self.max_curvature_1_m, curvature))
 
 
 class BackDown(Backup):

@@ -39,6 +39,7 @@ from pilot.avoidance import (
     Action,
     AvoidanceParams,
     Decision,
+    DrivenTrack,
     clear_backup_m,
     decide,
     gated_curvature_1_m,
@@ -352,6 +353,7 @@ class Pilot:
             raise ValueError("the forward tuning and the wheel coordinator disagree on geometry")
         self._mapper = mapper
         self._memory = ObstacleMemory(mapper.params if mapper is not None else None)
+        self._track = DrivenTrack()
         self._n_wheels = len(WHEEL_NAMES)
         self._n_steers = len(STEER_NAMES)
 
@@ -452,6 +454,7 @@ class Pilot:
             return self._refuse_arm(f"nodes not healthy: {', '.join(unhealthy)}")
         self._coordinator.reset()  # the drives start from rest, steering straight
         self._memory.clear()  # the rover may have been moved while disarmed
+        self._track.clear()
         self._fire("arm")
         self._note("armed")
         return Reply(True)
@@ -719,6 +722,9 @@ class Pilot:
             if isinstance(item, _PoseUpdate):
                 est = item.estimate
                 self._pose, self._odometer_m = est.pose, est.distance_m
+                self._track.update(
+                    self._tuning.reference_xy(est.pose), est.pose.heading_rad, est.speed_m_s
+                )
                 self._roll_rad, self._pitch_rad = est.roll_rad, est.pitch_rad
             else:
                 self._new_maps.append(item.map)
@@ -965,20 +971,29 @@ class Pilot:
             return
         self._last_decision_cycle = self._cycle
         params = self.params.avoidance
+        ref_xy = self._tuning.reference_xy(self._pose)
+        track: tuple[tuple[float, float], ...] = ()
         if decision.action is Action.BACKUP:
-            # Straight back only as far as the remembered obstacles allow (a rock passed
-            # in a turn can be behind); at least one step, so the next map decides again.
-            clear_m = clear_backup_m(
-                pose_xyh=(self._pose.x_m, self._pose.y_m, self._pose.heading_rad),
-                obstacles_xy=self._memory.points(),
-                params=params,
-            )
-            params = dataclasses.replace(params, backup_m=max(clear_m, _MIN_BACKUP_M))
+            if self._track.length_m(ref_xy) >= params.backup_m:
+                # Back along the path just driven: ground the body has covered.
+                track = self._track.behind(ref_xy)
+            else:
+                # Straight back only as far as the remembered obstacles allow (a rock
+                # passed in a turn can be behind); at least one step, so that the next
+                # map decides again.
+                clear_m = clear_backup_m(
+                    pose_xyh=(self._pose.x_m, self._pose.y_m, self._pose.heading_rad),
+                    obstacles_xy=self._memory.points(),
+                    params=params,
+                )
+                params = dataclasses.replace(params, backup_m=max(clear_m, _MIN_BACKUP_M))
         items = manoeuvre(
             decision,
             heading_rad=self._pose.heading_rad,
             cruise_speed_m_s=self.cruise_speed_m_s,
             params=params,
+            track_xy=track,
+            pivot_x_m=self._coordinator.geometry.pivot_x_m,
         )
         self._insert_in_front((CommandKind.AVOIDANCE,), items)
         self._emit(
@@ -1074,7 +1089,7 @@ class Pilot:
         if self._mapper is not None:
             self._memory.params = self._mapper.params
         try:
-            self._memory.add(elevation_map, self._pose)
+            self._memory.add(elevation_map, self._pose, odometer_m=self._odometer_m)
         except ValueError:
             self._memory.clear()  # a map of another grid: what was kept no longer fits
 

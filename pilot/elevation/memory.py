@@ -2,8 +2,9 @@
 
 One map sees 1.5 m × 1 m in front of the rover; once the rover turns or drives on, an
 obstacle it saw leaves the grid although it is still there, beside or under the front of
-the rover. The memory keeps, for each of the last ``maps_kept`` maps (12: 24 s at the 2 s
-frame period, ``docs/elevation-map.md``), the centres of the fine cells counted as
+the rover. The memory keeps, for each of the maps seen within the last
+``keep_distance_m`` of travel (4 m; at most ``maps_kept``, 30: 60 s at the 2 s frame
+period, ``docs/elevation-map.md``), the centres of the fine cells counted as
 obstacles (high fine cells inside an occupied coarse cell: the same filter as the 3×3
 occupancy), placed in the world frame with the pose the pilot had when the map was
 applied, and those the cameras saw in the side bands beside the grid
@@ -30,13 +31,23 @@ FloatArray = npt.NDArray[np.float64]
 
 
 class ObstacleMemory:
-    """The obstacle points of the last ``maps_kept`` maps (world frame, N × 2, m)."""
+    """The obstacle points of the last ``maps_kept`` maps (world frame, N × 2, m), of
+    those seen within the last ``keep_distance_m`` of travel."""
 
-    def __init__(self, params: ElevationParams | None = None, *, maps_kept: int = 12) -> None:
+    def __init__(
+        self,
+        params: ElevationParams | None = None,
+        *,
+        maps_kept: int = 30,
+        keep_distance_m: float = 4.0,
+    ) -> None:
         if maps_kept < 1:
             raise ValueError(f"maps_kept must be >= 1, got {maps_kept}")
+        if not keep_distance_m > 0.0:
+            raise ValueError(f"keep_distance_m must be > 0, got {keep_distance_m}")
         self.params = params or ElevationParams()
-        self._maps: deque[FloatArray] = deque(maxlen=maps_kept)
+        self.keep_distance_m = keep_distance_m
+        self._maps: deque[tuple[float, FloatArray]] = deque(maxlen=maps_kept)
 
     @property
     def maps_kept(self) -> int:
@@ -45,9 +56,14 @@ class ObstacleMemory:
         assert maxlen is not None
         return maxlen
 
-    def add(self, elevation_map: ElevationMap, pose: Pose2D) -> None:
-        """Remember ``elevation_map``'s obstacle cells, seen from ``pose`` (world frame)."""
-        self._maps.append(self.obstacle_points_body(elevation_map) @ _rotation(pose).T + _xy(pose))
+    def add(self, elevation_map: ElevationMap, pose: Pose2D, *, odometer_m: float = 0.0) -> None:
+        """Remember ``elevation_map``'s obstacle cells, seen from ``pose`` (world frame)
+        with ``odometer_m`` driven (forward and back, m); maps seen more than
+        ``keep_distance_m`` of travel before it are forgotten."""
+        points = self.obstacle_points_body(elevation_map) @ _rotation(pose).T + _xy(pose)
+        while self._maps and odometer_m - self._maps[0][0] > self.keep_distance_m:
+            self._maps.popleft()
+        self._maps.append((odometer_m, points))
 
     def clear(self) -> None:
         """Forget everything (the rover was moved by hand, or its estimate reset)."""
@@ -57,7 +73,7 @@ class ObstacleMemory:
         """Every remembered obstacle point, world frame (N × 2, m)."""
         if not self._maps:
             return np.zeros((0, 2))
-        return np.vstack(list(self._maps))
+        return np.vstack([points for _, points in self._maps])
 
     def obstacle_points_body(self, elevation_map: ElevationMap) -> FloatArray:
         """Body-frame centres (N × 2, m) of the map's fine cells counted as obstacles: in

@@ -32,6 +32,7 @@ from pilot.estimation.heading import (
     yaw_rate_from_body_rates,
 )
 from pilot.estimation.params import EstimatorParams
+from pilot.estimation.slip import SlipAction, SlipDetector, SlipState
 from pilot.estimation.stuck_wheels import StuckWheelMonitor
 from pilot.estimation.wheel_odometry import WheelOdometry
 from pilot.geometry import STEER_NAMES, WHEEL_NAMES, RoverGeometry
@@ -117,6 +118,20 @@ def _wrap_rad(angle: float) -> float:
     return math.atan2(math.sin(angle), math.cos(angle))
 
 
+def _advance(
+    state: tuple[float, float, float], horizontal_m: float, turn_rad: float
+) -> tuple[float, float, float]:
+    """The reference point (x, y) and heading after ``horizontal_m`` along the mid-cycle
+    heading and a turn of ``turn_rad``."""
+    x_m, y_m, heading_rad = state
+    mid_heading = heading_rad + 0.5 * turn_rad
+    return (
+        x_m + horizontal_m * math.cos(mid_heading),
+        y_m + horizontal_m * math.sin(mid_heading),
+        _wrap_rad(heading_rad + turn_rad),
+    )
+
+
 def _imu_usable(imu: ImuSample | None) -> bool:
     if imu is None or not imu.valid:
         return False
@@ -136,6 +151,9 @@ class PositionEstimator:
         self._stuck = StuckWheelMonitor(self.params)
         self._bias = GyroBiasEstimator(self.params)
         self._turn_filter = LowPass(self.params.turn_rate_filter_s)
+        self._slip = SlipDetector(self.params)
+        self._slip_pose: tuple[float, float, float] | None = None
+        """During a slip episode: reference point and heading with the gyro's yaw."""
         self._ref_x_m = 0.0
         self._ref_y_m = 0.0
         self._heading_rad = 0.0
@@ -165,6 +183,8 @@ class PositionEstimator:
         self._straight_s = 0.0
         self._odometry.forget()
         self._turn_filter.reset()
+        self._slip.reset()
+        self._slip_pose = None
 
     @property
     def pose(self) -> Pose2D:
@@ -236,9 +256,24 @@ class PositionEstimator:
             )
         w_gyro = gyro_weight(turn_rate, p, gyro_available=gyro_trusted)
         turn = (1.0 - w_gyro) * odometric_turn + w_gyro * gyro_rate * dt_s
-
-        # Gyro bias, from this cycle's evidence (used from the next cycle on).
+        # Wheel slip: a gyro and wheels that disagree for a moment are slip, and the
+        # gyro's yaw is the true one. That hypothesis is integrated beside the pose
+        # until the episode is over: taken if it ends in time, dropped if it turns out
+        # to be a bias step (``slip``), so that the pose never follows a stepped gyro.
         still = bool(measured) and all(abs(m) <= p.rest_speed_m_s * dt_s for m in measured)
+        comparable = False
+        residual = 0.0
+        if imu is not None and imu_ok and healthy and not still and p.heading_source == "blend":
+            comparable = True
+            residual = imu.rate_z_rad_s - bias[2] - odometric_body_rate
+        verdict = self._slip.update(residual, dt_s, comparable=comparable)
+        if verdict.action is SlipAction.BEGIN:
+            self._slip_pose = (self._ref_x_m, self._ref_y_m, self._heading_rad)
+        w_slip = max(w_gyro, verdict.gyro_weight_floor)
+        turn_slip = (1.0 - w_slip) * odometric_turn + w_slip * gyro_rate * dt_s
+
+        # Gyro bias, from this cycle's evidence (used from the next cycle on); a slip
+        # episode's samples are a turn the wheels missed, not bias: only watched.
         self._still_s = self._still_s + dt_s if still else 0.0
         straight = not still and all(abs(a) <= p.straight_steer_rad for a in steer_angles_rad)
         self._straight_s = self._straight_s + dt_s if straight else 0.0
@@ -253,7 +288,11 @@ class PositionEstimator:
                 bias_update = "rest"
             elif still:
                 pass  # settling: neither at rest nor moving
-            elif p.update_bias_while_straight and self._straight_s >= p.straight_settle_s:
+            elif (
+                p.update_bias_while_straight
+                and self._straight_s >= p.straight_settle_s
+                and self._slip.state is not SlipState.SLIP
+            ):
                 fate = self._bias.update_straight(imu.rate_z_rad_s, odometric_body_rate, dt_s)
                 bias_update = "straight"
             else:
@@ -263,14 +302,21 @@ class PositionEstimator:
                 bias_update = None
             if fate == "reacquired":
                 events.append(self._bias_event(previous_bias, now_s, moving=not at_rest))
+                if self._slip.state is SlipState.SLIP:
+                    verdict = self._slip.revert()  # a bias step after all
 
         # Position of the reference point: horizontal projection, mid-cycle heading.
         distance = increment.distance_m
-        mid_heading = self._heading_rad + 0.5 * turn
         horizontal = distance * math.cos(pitch)
-        self._ref_x_m += horizontal * math.cos(mid_heading)
-        self._ref_y_m += horizontal * math.sin(mid_heading)
-        self._heading_rad = _wrap_rad(self._heading_rad + turn)
+        self._ref_x_m, self._ref_y_m, self._heading_rad = _advance(
+            (self._ref_x_m, self._ref_y_m, self._heading_rad), horizontal, turn
+        )
+        if self._slip_pose is not None:
+            self._slip_pose = _advance(self._slip_pose, horizontal, turn_slip)
+            if verdict.action is SlipAction.ACCEPT:
+                self._ref_x_m, self._ref_y_m, self._heading_rad = self._slip_pose
+            if verdict.action in (SlipAction.REVERT, SlipAction.ACCEPT):
+                self._slip_pose = None
         self._distance_m += abs(distance)
 
         excluded = {i for i in range(6) if not usable[i]} | set(increment.outliers)

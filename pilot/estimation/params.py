@@ -85,6 +85,24 @@ class EstimatorParams:
       is raised.
     - ``update_bias_while_straight``: False leaves only the at-rest updates (a baseline).
 
+    Wheel slip (``pilot.estimation.slip``): the gyro's yaw over the odometry's when they
+    disagree.
+
+    - ``slip_filter_s``: the gyro-minus-odometry yaw residual is low-passed with this
+      time constant (0.1 s: ±0.2 °/s on a calm marsyard leg, a 5 °/s spin seen in 2
+      cycles).
+    - ``slip_rate_low_rad_s`` (1 °/s) / ``slip_rate_high_rad_s`` (2 °/s): the fuzzy set
+      "the wheels slip": from the first the gyro's weight is raised, from the second the
+      gyro alone gives the heading.
+    - ``slip_agree_rad_s`` (0.5 °/s): an episode is over when the low-passed residual is
+      back under this (the wheels and the gyro agree again, as after a spin): its
+      heading is then taken. A residual that stays between this and the slip threshold
+      is a bias error, not slip.
+    - ``slip_max_s``: an episode longer than this (6 s; marsyard's spins last 0.5–1.6 s,
+      its skids against a rock in a turn up to 3 s) is a bias step, not slip: its
+      heading is dropped, and no episode starts until the two agree again. 0: slip is
+      ignored (the former design, a baseline).
+
     Events:
 
     - ``event_debounce_cycles``: the IMU-lost / odometry-degraded events (and their
@@ -121,6 +139,12 @@ class EstimatorParams:
     bias_reacquire_moving_s: float = 3.0
     update_bias_while_straight: bool = True
 
+    slip_filter_s: float = 0.1
+    slip_rate_low_rad_s: float = math.radians(1.0)
+    slip_rate_high_rad_s: float = math.radians(2.0)
+    slip_agree_rad_s: float = math.radians(0.5)
+    slip_max_s: float = 6.0
+
     event_debounce_cycles: int = 5
 
     def __post_init__(self) -> None:
@@ -147,6 +171,11 @@ class EstimatorParams:
             "turn_skid_fraction": 0.0 <= self.turn_skid_fraction < 1.0,
             "bias_reacquire_s": self.bias_reacquire_s > 0.0,
             "bias_reacquire_moving_s": self.bias_reacquire_moving_s > 0.0,
+            "slip_filter_s": self.slip_filter_s >= 0.0,
+            "slip_rate_low_rad_s": self.slip_rate_low_rad_s > 0.0,
+            "slip_rate_high_rad_s": self.slip_rate_high_rad_s > self.slip_rate_low_rad_s,
+            "slip_agree_rad_s": 0.0 < self.slip_agree_rad_s < self.slip_rate_low_rad_s,
+            "slip_max_s": self.slip_max_s >= 0.0,
             "event_debounce_cycles": self.event_debounce_cycles >= 1,
         }
         bad = [name for name, ok in checks.items() if not ok]

@@ -306,6 +306,25 @@ def test_the_memory_places_obstacles_in_the_world_and_keeps_only_the_last_maps()
     assert memory.obstacle_points_body(lone).shape == (0, 2)  # no occupied cell
 
 
+def test_the_memory_forgets_what_was_seen_more_than_its_distance_ago() -> None:
+    """Maps are kept by travel, not by count alone: a rock seen 3.9 m of driving ago is
+    still remembered (the rover dawdled beside it, backing up and turning), one seen
+    4.1 m ago is not (the estimate's drift grows with the distance)."""
+    rock = Rock(*CELL_CENTRES["MF"], ROCK_RADIUS_M, ROCK_HEIGHT_M)
+    seen = elevation(Scene(rocks=(rock,)))
+    empty = elevation(Scene())
+    memory = ObstacleMemory(keep_distance_m=4.0)
+    memory.add(seen, Pose2D(0.0, 0.0, 0.0), odometer_m=10.0)
+    count = len(memory.points())
+    assert count >= 3
+    memory.add(empty, Pose2D(1.0, 0.0, 0.0), odometer_m=13.9)
+    assert len(memory.points()) == count
+    memory.add(empty, Pose2D(1.0, 0.0, 0.0), odometer_m=14.1)
+    assert len(memory.points()) == 0
+    with pytest.raises(ValueError, match="keep_distance_m"):
+        ObstacleMemory(keep_distance_m=0.0)
+
+
 def test_the_memory_refuses_a_map_of_another_grid() -> None:
     memory = ObstacleMemory(ElevationParams(fine_cells_per_coarse_x=5))
     with pytest.raises(ValueError, match="fine grid"):

@@ -72,6 +72,9 @@ class World:
     heading_ramp_rad_s2: float = 0.2
     straight_drift_rad_s: float = 0.0
     drift_seen_by_wheels: float = 1.0
+    spins: tuple[tuple[float, float, float], ...] = ()
+    """(start s, duration s, yaw rate rad/s): the rover spun by the ground (a rock under
+    one side) while its wheels roll as commanded, so they do not see it."""
 
 
 @dataclass(slots=True)
@@ -173,7 +176,8 @@ def stream(path: Sequence[Segment], world: World = World()) -> Iterator[Step]:
             sharp = abs(commanded_rate) > w.slip_above_curvature_1_m * abs(v)
             true_rate = commanded_rate * (1.0 - w.turn_slip) if sharp else commanded_rate
             drift = w.straight_drift_rad_s if commanded_rate == 0.0 and v > 0.0 else 0.0
-            true_rate += drift
+            spin = sum(r for t0, d, r in w.spins if t0 <= now_s < t0 + d) if v else 0.0
+            true_rate += drift + spin
 
             rot0 = attitude(plant.heading_rad, w.slope_x, w.slope_y)
             mid_heading = plant.heading_rad + 0.5 * true_rate * DT_S
@@ -191,7 +195,8 @@ def stream(path: Sequence[Segment], world: World = World()) -> Iterator[Step]:
             # drift while steered straight is rolled by the wheels (left/right unequal),
             # as far as ``drift_seen_by_wheels`` says, and not by the steering.
             drift_body = drift * rates[2] / true_rate if true_rate else 0.0
-            body_rate_cmd = rates[2] - drift_body
+            spin_body = spin * rates[2] / true_rate if true_rate else 0.0
+            body_rate_cmd = rates[2] - drift_body - spin_body
             body_rate_cmd = body_rate_cmd / (1.0 - w.turn_slip) if sharp else body_rate_cmd
             rolled_rate = body_rate_cmd + w.drift_seen_by_wheels * drift_body
             if int(now_s / w.slip_episode_s) % 2 == 1:
@@ -438,6 +443,50 @@ def test_a_gyro_bias_step_in_a_fast_turn_is_reacquired_without_losing_the_headin
     heading_error = outputs[at_90_s].pose.heading_rad - steps[at_90_s].truth.heading_rad
     assert abs(heading_error) < 0.15 * math.radians(32.0)
     assert position_error_m(outputs[-1], steps[-1]) <= 0.05 * steps[-1].truth_distance_m
+
+
+def test_spins_the_wheels_do_not_see_are_taken_from_the_gyro() -> None:
+    """Steered straight over rough ground, a rock under one side spins the rover by
+    3–6 °/s for 0.5–1.6 s at a time while every wheel rolls as commanded (marsyard seed 8:
+    12° of heading lost in 10 s, 2 m after 20 m). The gyro and the wheels disagree beyond
+    the gyro's noise for less than ``slip_max_s``: slip, so the gyro's yaw is kept, and
+    the heading stays within a degree; the former design (``slip_max_s`` 0) followed the
+    wheels and lost the spins' 10°. A spin beyond the bias gate is not a bias step either:
+    no event."""
+    spins = ((40.0, 1.0, -0.07), (45.0, 0.8, 0.05), (52.0, 1.6, -0.08), (60.0, 0.5, -0.06))
+    net_rad = sum(d * r for _, d, r in spins)
+    assert math.degrees(net_rad) < -9.0
+    for seed in (1, 2):
+        world = World(seed=seed, spins=spins)
+        steps = list(stream(STRAIGHT_200_M_S, world))
+        travelled = steps[-1].truth_distance_m
+        out = run(steps)
+        assert all(not o.events for o in out)
+        heading_error = out[-1].pose.heading_rad - steps[-1].truth.heading_rad
+        assert abs(heading_error) < math.radians(1.0), seed
+        # The same ground without spins ends 0.1 m off (2 % wheel noise): within 1.5 %.
+        assert position_error_m(out[-1], steps[-1]) <= 0.015 * travelled, seed
+        former = run(steps, EstimatorParams(slip_max_s=0.0))[-1]
+        assert former.pose.heading_rad - steps[-1].truth.heading_rad > 0.9 * -net_rad
+        assert position_error_m(former, steps[-1]) > 5 * position_error_m(out[-1], steps[-1])
+
+
+def test_a_disagreement_that_lasts_is_not_slip() -> None:
+    """A z bias step of 2 °/s, under the 3 °/s gate, while driving straight: the gyro and
+    the wheels disagree beyond the slip threshold, but for longer than ``slip_max_s``, so
+    it is not slip and the gyro's heading over it is dropped: the heading is odometry's,
+    as without the slip rule, and the bias follows the step by the straight-driving
+    average."""
+    world = World(seed=5, gyro_bias_step_rad_s=math.radians(2.0), gyro_bias_step_at_s=40.0)
+    steps = list(stream(STRAIGHT_200_M_S, world))
+    out = run(steps)
+    assert all(not o.events for o in out)
+    for o, step in zip(out[::50], steps[::50], strict=True):
+        heading_error = o.pose.heading_rad - step.truth.heading_rad
+        assert abs(heading_error) < math.radians(0.5), step.now_s
+    assert out[-1].gyro_bias_rad_s == pytest.approx(
+        steps[-1].gyro_bias_z_rad_s, abs=math.radians(0.1)
+    )
 
 
 STRAIGHT_200_M_S: tuple[Segment, ...] = (Segment(15.0, 0.0), Segment(200.0, V), Segment(2.0, 0.0))
