@@ -195,6 +195,22 @@ def _max_attempts(window: Window) -> float:
     return float(max((p.attempts for p in window.answered), default=0))
 
 
+def not_machine(window: Window, bare: dict[str, Any]) -> int:
+    """Overruns of ``window`` with no stall of the bare loop (``load_ticker.py``) within
+    their span: the ones the machine does not explain.
+
+    An overrun's span runs from one period before the overrunning cycle's tick (its due
+    time, or earlier when it woke late) to the moment the clock counted it. A stalled
+    tick at ``t`` covers ``[t - period - late, t]``: it woke ``late`` after its due time,
+    and steal time seen at ``t`` accrued since the previous tick."""
+    period_s = 1.0 / 50.0
+    stalls = [(t - period_s - late_ms / 1e3, t) for t, late_ms, _ in bare["stalls"]]
+    return sum(
+        not any(lo <= end and hi >= start - period_s for lo, hi in stalls)
+        for start, end in window.overrun_spans
+    )
+
+
 def figures(run: Run) -> list[Figure]:
     quiet, load = run.quiet, run.load
     per_subscriber = [telemetry_counts(s) for s in run.subscribers]
@@ -224,6 +240,25 @@ def figures(run: Run) -> list[Figure]:
             ),
             baseline=float(quiet.overruns),
             baseline_name=f"overruns of the quiet window ({quiet.cycles} cycles)",
+        ),
+        Figure(
+            "cycle_overruns_not_machine_under_load",
+            float(not_machine(load, run.ticker_load)),
+            "cycles",
+            target=(
+                "0: overruns with no stall of the machine within their span (a bare "
+                "loop's wake-up > 5 ms late, or vCPU steal time)"
+            ),
+            baseline=float(not_machine(quiet, run.ticker_quiet)),
+            baseline_name="the same in the quiet window",
+        ),
+        Figure(
+            "vcpu_steal_ms_under_load",
+            float(run.ticker_load["steal_ms"]),
+            "ms",
+            target="time the hypervisor took from this machine's vCPUs in the window",
+            baseline=float(run.ticker_quiet["steal_ms"]),
+            baseline_name="the same in the quiet window",
         ),
         Figure(
             "bare_loop_late_wakeups_under_load",
@@ -381,6 +416,12 @@ def run() -> list[Figure]:
 if __name__ == "__main__":
     result = drive()
     print(f"# loadavg {result.loadavg}; flood {result.flood}", file=sys.stderr)
+    for name, window, bare in (
+        ("quiet", result.quiet, result.ticker_quiet),
+        ("load", result.load, result.ticker_load),
+    ):
+        spans = [f"{a:.3f}-{b:.3f}" for a, b in window.overrun_spans]
+        print(f"# {name}: overruns at {spans}; bare-loop stalls {bare['stalls']}", file=sys.stderr)
     for figure in figures(result):
         base = "" if figure.baseline is None else f"  (baseline {figure.baseline:.4g})"
         print(f"{figure.name:44} {figure.value:10.4g} {figure.unit}{base}")

@@ -16,7 +16,11 @@ the plant, a signed ground station, and the load processes.
   ``window`` runs it for a while and, like an operator, re-arms after a safe stop that
   did not end by itself (``safe_stop`` without ``safe_stop_over`` within a second).
 - The load: ``load_subscribers.py`` and ``load_flood.py`` in processes of their own
-  (``Helper``), so their cost is not the service's.
+  (``Helper``), so their cost is not the service's. They stand for other machines (the
+  network a flood comes from, remote subscribers), so they run outside the rig's
+  priority: in a session of their own (their own autogroup) at nice 0, as other units'
+  processes under systemd's default ``CPUWeight``. What they cost the service (reading
+  the datagrams, zenoh sending to ten sessions) stays in the service.
 - Priority: the rig runs this process at the unit's ``Nice=`` (``scripts/morca-pilot.service``)
   as systemd runs the service, and its session's autogroup at the same value (the part
   the unit's ``CPUWeight`` plays between cgroups), when it may (root); otherwise at the
@@ -269,20 +273,30 @@ class PlantProcess:
 
 class CycleProbe:
     """Records each cycle's period (``Tick.dt_s``), work (tick to end of the cycle) and
-    MAVLink poll time, and the CPU time of the service's thread (``thread_time``: what
-    the cycle costs, whatever the machine's scheduling does to its timing)."""
+    MAVLink poll time, the CPU time of the service's thread (``thread_time``: what the
+    cycle costs, whatever the machine's scheduling does to its timing) and, for each
+    overrun, its span on ``CLOCK_MONOTONIC``: from the overrunning cycle's tick to the
+    moment the clock counted it."""
 
     def __init__(self, service: PilotService) -> None:
         self.periods_s: list[float] = []
         self.works_s: list[float] = []
         self.polls_s: list[float] = []
+        self.overrun_spans: list[tuple[float, float]] = []
         self.thread_cpu_s = 0.0
         self._tick_at = 0.0
-        next_tick = service.clock.next_tick
+        self._tick_monotonic_s = time.monotonic()
+        clock = service.clock
+        next_tick = clock.next_tick
         poll = service.mavlink.poll
 
         def probed_tick() -> Tick:
+            overruns = clock.overruns
             tick = next_tick()
+            now = time.monotonic()
+            if clock.overruns > overruns:
+                self.overrun_spans.append((self._tick_monotonic_s, now))
+            self._tick_monotonic_s = now
             self._tick_at = time.perf_counter()
             return tick
 
@@ -317,6 +331,8 @@ class Window:
     seconds: float = 0.0
     cycles: int = 0
     overruns: int = 0
+    overrun_spans: list[tuple[float, float]] = field(default_factory=list)
+    """``CycleProbe.overrun_spans`` of the window."""
     periods_ms: list[float] = field(default_factory=list)
     works_ms: list[float] = field(default_factory=list)
     polls_ms: list[float] = field(default_factory=list)
@@ -419,6 +435,7 @@ class Rig:
         more), probing the command round trip every ``PROBE_EVERY_S``."""
         service, probe = self.service, self.probe
         first, first_poll, cpu = len(probe.periods_s), len(probe.polls_s), probe.thread_cpu_s
+        first_overrun = len(probe.overrun_spans)
         overruns, published = service.clock.overruns, _published(service)
         link = dataclasses.asdict(service.mavlink.stats)
         drops = kernel_drops(self.port)
@@ -445,6 +462,7 @@ class Rig:
         out.thread_cpu_s = probe.thread_cpu_s - cpu
         out.cycles = len(out.periods_ms)
         out.overruns = service.clock.overruns - overruns
+        out.overrun_spans = probe.overrun_spans[first_overrun:]
         out.published = _published(service) - published
         out.link = {k: v - link[k] for k, v in dataclasses.asdict(service.mavlink.stats).items()}
         out.kernel_drops = kernel_drops(self.port) - drops
@@ -532,16 +550,27 @@ def _threads(directory: Path, scenario: str, overrides: Sequence[str]) -> Iterat
 
 
 class Helper:
-    """A load process (``load_flood.py`` or ``load_subscribers.py``) on pipes."""
+    """A benchmark process (``load_flood.py``, ``load_subscribers.py``, ``load_ticker.py``)
+    on pipes.
 
-    def __init__(self, script: str, *args: str) -> None:
+    ``outside``: it stands for other machines' work (the network a flood arrives from,
+    remote subscribers), so it runs outside the rig's priority: in a session of its own
+    (so its own autogroup) at nice 0, as another unit's processes would under systemd's
+    default ``CPUWeight``. Otherwise it inherits this process's priority and autogroup.
+    """
+
+    def __init__(self, script: str, *args: str, outside: bool = False) -> None:
         self.script = script
         self.proc = subprocess.Popen(
             [sys.executable, str(HERE / script), *args],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
+            start_new_session=outside,
         )
+        if outside:
+            # Before the interpreter starts its threads, which would inherit the nice value.
+            os.setpriority(os.PRIO_PROCESS, self.proc.pid, 0)
 
     def line(self, timeout_s: float, *, pump: Callable[[], None]) -> str:
         """Its next output line, calling ``pump`` (the ground station) while waiting."""
@@ -587,12 +616,19 @@ def load(rig: Rig, *, subscribers: int, flood_rate_per_s: float) -> Iterator[tup
     helpers: list[Helper] = []
     try:
         subs = Helper(
-            "load_subscribers.py", "--connect", rig.zenoh_endpoint, "--sessions", str(subscribers)
+            "load_subscribers.py",
+            "--connect",
+            rig.zenoh_endpoint,
+            "--sessions",
+            str(subscribers),
+            outside=True,
         )
         helpers.append(subs)
         if subs.line(60.0, pump=rig.gcs.step) != "ready":
             raise RuntimeError("the subscribers did not get ready")
-        flood = Helper("load_flood.py", "--port", str(rig.port), "--rate", f"{flood_rate_per_s}")
+        flood = Helper(
+            "load_flood.py", "--port", str(rig.port), "--rate", f"{flood_rate_per_s}", outside=True
+        )
         helpers.append(flood)
         if flood.line(30.0, pump=rig.gcs.step) != "ready":
             raise RuntimeError("the flood did not get ready")

@@ -8,9 +8,17 @@ the service would have overrun on, whatever its code: what the machine's schedul
 in a VM, the hypervisor's) costs a 50 Hz loop at that moment. The benchmark runs one beside
 the service's quiet window and one beside its load window.
 
+At each wake-up it also reads the vCPUs' steal time (``/proc/stat``, the time the
+hypervisor ran something else while this machine's vCPUs wanted to run; 0 on bare
+metal). A tick that woke more than ``STALL_LATE_MS`` late, or during which steal time
+advanced, is a *stall* of the machine: the benchmark blames a service overrun on the
+machine only when a stall falls within it.
+
 It runs until its standard input closes, then prints one JSON line: ``ticks``,
 ``nice``, ``late_ms_max``, ``late_ms_p99``, ``late_over_ms`` (wake-ups later than 5, 10
-and 18 ms). It prints ``ready`` first.
+and 18 ms), ``steal_ms`` (all vCPUs over the run) and ``stalls`` (``[monotonic_s,
+late_ms, steal_ms]`` per stalled tick, ``monotonic_s`` its wake-up on the machine's
+``CLOCK_MONOTONIC``, which every process shares). It prints ``ready`` first.
 
     load_ticker.py [--rate 50] [--nice -10]
 """
@@ -23,27 +31,55 @@ import os
 import select
 import sys
 import time
+from dataclasses import dataclass, field
+from pathlib import Path
 
 THRESHOLDS_MS = (5.0, 10.0, 18.0)
+STALL_LATE_MS = 5.0
+"""A wake-up this late is a stall (a quiet machine wakes a 50 Hz loop within ~1 ms)."""
+PROC_STAT = Path("/proc/stat")
 
 
-def run(rate_hz: float) -> list[float]:
-    """Wake-up lateness (ms) of each tick until standard input closes."""
+def steal_ms() -> float:
+    """Steal time of all vCPUs so far (``/proc/stat``'s 8th field, in USER_HZ ticks)."""
+    fields = PROC_STAT.read_text().split("\n", 1)[0].split()
+    return int(fields[8]) * 1e3 / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+
+
+@dataclass
+class Ticks:
+    """What ``run`` recorded."""
+
+    late_ms: list[float] = field(default_factory=list)
+    stalls: list[tuple[float, float, float]] = field(default_factory=list)
+    steal_ms: float = 0.0
+
+
+def run(rate_hz: float) -> Ticks:
+    """Wake-up lateness (ms) of each tick and the stalls, until standard input closes."""
     period_s = 1.0 / rate_hz
-    late_ms: list[float] = []
+    ticks = Ticks()
+    first_steal = last_steal = steal_ms()
     start = time.monotonic()
     k = 1
     while True:
         due = start + k * period_s
         wait_s = max(0.0, due - time.monotonic())
         if select.select([sys.stdin], [], [], wait_s)[0]:
-            return late_ms
-        late_ms.append(max(0.0, time.monotonic() - due) * 1e3)
+            ticks.steal_ms = last_steal - first_steal
+            return ticks
+        now = time.monotonic()
+        late = max(0.0, now - due) * 1e3
+        steal = steal_ms()
+        ticks.late_ms.append(late)
+        if late > STALL_LATE_MS or steal > last_steal:
+            ticks.stalls.append((round(now, 4), round(late, 2), steal - last_steal))
+        last_steal = steal
         k += 1
 
 
-def summary(late_ms: list[float], *, nice: int) -> dict[str, object]:
-    ordered = sorted(late_ms)
+def summary(ticks: Ticks, *, nice: int) -> dict[str, object]:
+    ordered = sorted(ticks.late_ms)
     p99 = ordered[int(0.99 * (len(ordered) - 1))] if ordered else 0.0
     return {
         "ticks": len(ordered),
@@ -51,6 +87,8 @@ def summary(late_ms: list[float], *, nice: int) -> dict[str, object]:
         "late_ms_max": ordered[-1] if ordered else 0.0,
         "late_ms_p99": p99,
         "late_over_ms": {f"{t:g}": sum(v > t for v in ordered) for t in THRESHOLDS_MS},
+        "steal_ms": ticks.steal_ms,
+        "stalls": ticks.stalls,
     }
 
 
