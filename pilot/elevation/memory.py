@@ -3,7 +3,7 @@
 One map sees 1.5 m × 1 m in front of the rover; once the rover turns or drives on, an
 obstacle it saw leaves the grid although it is still there, beside or under the front of
 the rover. The memory keeps, for each of the maps seen within the last
-``keep_distance_m`` of travel (4 m; at most ``maps_kept``, 30: 60 s at the 2 s frame
+``keep_distance_m`` of travel (6 m; at most ``maps_kept``, 40: 80 s at the 2 s frame
 period, ``docs/elevation-map.md``), the centres of the fine cells counted as
 obstacles (high fine cells inside an occupied coarse cell: the same filter as the 3×3
 occupancy), placed in the world frame with the pose the pilot had when the map was
@@ -38,8 +38,8 @@ class ObstacleMemory:
         self,
         params: ElevationParams | None = None,
         *,
-        maps_kept: int = 30,
-        keep_distance_m: float = 4.0,
+        maps_kept: int = 40,
+        keep_distance_m: float = 6.0,
     ) -> None:
         if maps_kept < 1:
             raise ValueError(f"maps_kept must be >= 1, got {maps_kept}")

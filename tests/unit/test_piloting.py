@@ -426,6 +426,34 @@ def test_a_started_backup_is_completed_before_the_next_decision() -> None:
     assert second.time_s > done_s
 
 
+def test_rule_1_backs_up_along_the_path_the_rover_came() -> None:
+    """Turning toward a goal off to the left, the rover meets a very close rock: its
+    backup retraces the curved path it came along (ground its body has just covered, where
+    a straight line back would leave it for the outside of the turn), and is done after
+    0.4 m of travel."""
+    loop = started([MoveTo(1.5, 3.0)], cruise_speed_m_s=0.2)
+    loop.run_for(4.0)
+    start = loop.rover.pose
+    assert start.heading_rad > math.radians(30.0)  # in the turn
+    loop.rocks = [rock_at_body(start, 0.30 + 0.15 + 0.12, 0.05, 0.12)]
+    loop.run_until(lambda o: loop.pilot.state == AVOIDING, max_s=5)
+    (backup, _) = list(loop.pilot.mission_queue)
+    assert isinstance(backup, Backup)
+    assert backup.track_xy
+    begin = len(loop.outputs)
+    came = [reference_xy(o.telemetry.pose) for o in loop.outputs]
+    loop.run_until(backup_done, max_s=20)
+    path = [reference_xy(o.telemetry.pose) for o in loop.outputs[begin:]]
+    # The wheels first decelerate from 0.2 m/s (~8 cm on along the turn); from where the
+    # rover is back at its decision point, it is on the path it came along.
+    ahead = max(range(len(path) // 2), key=lambda k: math.dist(path[k], path[0]))
+    back = next(k for k in range(ahead, len(path)) if math.dist(path[k], path[0]) < 0.01)
+    off_m = max(min(math.dist(p, q) for q in came) for p in path[back:])
+    assert off_m < 0.02
+    assert math.dist(path[0], path[-1]) > 0.15  # 0.4 m of travel, out and back included
+    assert loop.rover.pose.heading_rad < start.heading_rad - math.radians(5.0)
+
+
 def test_a_running_two_turn_is_kept_unless_a_danger_appears_in_its_sweep() -> None:
     """While the first (right) arc runs, a very close rock on the left — outside what a
     right arc sweeps — changes nothing; one very close in CR, where the arc turns the
