@@ -17,7 +17,6 @@ optical axis (from the depth buffer) and which pixels see ground tiles or rocks.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -33,6 +32,16 @@ Quat = tuple[float, float, float, float]
 
 _LIGHT_DIRECTION = (0.4, 0.3, 1.0)  # towards the sun, world frame
 _VIEW_CENTRE_AHEAD_M = 1.0
+
+
+@dataclass(frozen=True, slots=True)
+class EyeView:
+    """Where one camera is and how it looks, in the world frame: what a render needs
+    besides the world itself (``StereoRig.render_eye``)."""
+
+    eye: Vec3
+    forward: Vec3
+    up: Vec3
 
 
 @dataclass(frozen=True)
@@ -121,23 +130,10 @@ class StereoRig:
         rock_bodies: frozenset[int] = frozenset(),
     ) -> StereoTruth:
         """Render the pair for the body pose; truth arrays only when ``with_truth``."""
-        eye, orn = self.camera_world_pose(body_position, body_orientation)
-        m = pb.getMatrixFromQuaternion(orn)
-        forward = (m[0], m[3], m[6])
-        left = (m[1], m[4], m[7])
-        up = (m[2], m[5], m[8])
-        b = self._params.baseline_m
-        eye_right = (eye[0] - b * left[0], eye[1] - b * left[1], eye[2] - b * left[2])
-        left_img, depth, seg = self._render_one(eye, forward, up, with_truth=with_truth)
-        right_img, _, _ = self._render_one(eye_right, forward, up, with_truth=False)
-        frame = StereoFrame(
-            cycle=cycle,
-            stamp_s=stamp_s,
-            left=left_img,
-            right=right_img,
-            intrinsics=self.intrinsics,
-            baseline_m=b,
-            camera_pose=self.pose,
+        left_view, right_view = self.eye_views(body_position, body_orientation)
+        left_img, depth, seg = self._render_one(left_view, with_truth=with_truth)
+        frame = self.frame(
+            cycle=cycle, stamp_s=stamp_s, left=left_img, right=self.render_eye(right_view)
         )
         if not with_truth or depth is None or seg is None:
             empty_f = np.zeros((0, 0), dtype=np.float32)
@@ -152,22 +148,54 @@ class StereoRig:
         rocks = np.isin(seg, np.fromiter(rock_bodies, dtype=np.int64, count=len(rock_bodies)))
         return StereoTruth(frame, z, terrain, rocks)
 
-    def _render_one(
+    def eye_views(self, body_position: Vec3, body_orientation: Quat) -> tuple[EyeView, EyeView]:
+        """The left and the right camera's views for a body pose."""
+        eye, orn = self.camera_world_pose(body_position, body_orientation)
+        m = pb.getMatrixFromQuaternion(orn)
+        forward = (m[0], m[3], m[6])
+        left = (m[1], m[4], m[7])
+        up = (m[2], m[5], m[8])
+        b = self._params.baseline_m
+        eye_right = (eye[0] - b * left[0], eye[1] - b * left[1], eye[2] - b * left[2])
+        return EyeView(eye, forward, up), EyeView(eye_right, forward, up)
+
+    def render_eye(self, view: EyeView) -> npt.NDArray[np.uint8]:
+        """One camera's grey image (height × width) of what this client draws now."""
+        return self._render_one(view, with_truth=False)[0]
+
+    def frame(
         self,
-        eye: Vec3,
-        forward: Sequence[float],
-        up: Sequence[float],
         *,
-        with_truth: bool,
+        cycle: int,
+        stamp_s: float,
+        left: npt.NDArray[np.uint8],
+        right: npt.NDArray[np.uint8],
+    ) -> StereoFrame:
+        """The pair as the pilot gets it: images with this rig's calibration."""
+        return StereoFrame(
+            cycle=cycle,
+            stamp_s=stamp_s,
+            left=left,
+            right=right,
+            intrinsics=self.intrinsics,
+            baseline_m=self._params.baseline_m,
+            camera_pose=self.pose,
+        )
+
+    def _render_one(
+        self, view: EyeView, *, with_truth: bool
     ) -> tuple[npt.NDArray[np.uint8], npt.NDArray[np.float64] | None, npt.NDArray[np.int64] | None]:
         p = self._params
+        eye, forward, up = view.eye, view.forward, view.up
         target = [eye[0] + forward[0], eye[1] + forward[1], eye[2] + forward[2]]
-        view = pb.computeViewMatrix(list(eye), target, list(up), physicsClientId=self._client)
+        view_matrix = pb.computeViewMatrix(
+            list(eye), target, list(up), physicsClientId=self._client
+        )
         flags = 0 if with_truth else pb.ER_NO_SEGMENTATION_MASK
         _, _, rgba, depth, seg = pb.getCameraImage(
             p.width_px,
             p.height_px,
-            viewMatrix=view,
+            viewMatrix=view_matrix,
             projectionMatrix=self._projection,
             lightDirection=list(_LIGHT_DIRECTION),
             lightColor=[1.0, 1.0, 1.0],

@@ -101,6 +101,11 @@ def configure(parser: argparse.ArgumentParser) -> Run:
     )
     parser.add_argument("--no-stereo", action="store_true", help="render no stereo frames")
     parser.add_argument(
+        "--stereo-in-process",
+        action="store_true",
+        help="render the stereo pair on the plant's own thread (default: two render processes)",
+    )
+    parser.add_argument(
         "--fault",
         action="append",
         default=[],
@@ -257,6 +262,7 @@ def _build(
             stereo_period_s=stereo,
             outputs=outputs,
             owns_bus=True,
+            stereo_workers=not args.stereo_in_process,
         )
     except BaseException:
         bus.shutdown()

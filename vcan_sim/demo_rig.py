@@ -180,6 +180,7 @@ class DemoRig:
             period_s=period_s,
             outputs=[plant_recorder, zenoh_output],
             owns_bus=True,
+            stereo_workers=True,
         )
         plant_recorder.attach(self.plant.model)
         self._closers.append(("plant", self.plant.close))

@@ -12,7 +12,8 @@ Time (DESIGN §3), one code path, two clocks:
 
 One cycle of physics: node faults for the current time → every node ``actuate`` →
 ``RoverModel.step`` → every node ``after_step`` → stereo (when the scenario's stereo
-period has elapsed, sim time) → truth. Frames the nodes queue go out in CAN id order
+period has elapsed, sim time; drawn here, or with ``stereo_workers`` handed to two
+render processes and delivered when back) → truth. Frames the nodes queue go out in CAN id order
 (what arbitration would do with frames queued together), through the fault plan.
 
 Outputs: every cycle a :class:`TruthSample`, and every stereo period a
@@ -49,6 +50,7 @@ from vcan_sim.faults import DelayLine, FaultPlan
 from vcan_sim.params import DEFAULT_PARAMS, RoverParams
 from vcan_sim.rover_model import RoverModel, TruthPose
 from vcan_sim.scenario import FaultSpec, Scenario
+from vcan_sim.stereo_workers import StereoWorkerError, StereoWorkers
 
 LOG = logging.getLogger(__name__)
 
@@ -209,6 +211,7 @@ class Plant:
         self._thread: threading.Thread | None = None
         self._closed = False
         self._powered = False
+        self._workers: StereoWorkers | None = None
 
     # ------------------------------------------------------------------ construction
 
@@ -226,13 +229,16 @@ class Plant:
         outputs: Sequence[PlantOutput] = (),
         encoder_offsets_ticks: Sequence[int] = (0, 0, 0, 0, 0, 0),
         owns_bus: bool = False,
+        stereo_workers: bool = False,
     ) -> Plant:
         """Build the world of ``scenario``, its nine nodes and its fault plan on ``bus``.
 
         The faults are the scenario's plus ``extra_faults`` (the command line's).
         ``stereo_period_s`` defaults to the scenario's (None when it disables stereo);
-        pass None for no stereo, or a period in seconds of sim time. The nodes boot at
-        once: their boot-up heartbeats are on the bus when this returns.
+        pass None for no stereo, or a period in seconds of sim time. ``stereo_workers``
+        renders the pair in two processes beside the plant (``vcan_sim.stereo_workers``:
+        the same images, delivered while the plant goes on). The nodes boot at once:
+        their boot-up heartbeats are on the bus when this returns.
         """
         codec = Codec.load()
         imu_seed, fault_seed = np.random.SeedSequence(scenario.seed).spawn(2)
@@ -264,6 +270,10 @@ class Plant:
                 outputs=outputs,
                 owns_bus=owns_bus,
             )
+            if stereo_workers and stereo_period_s is not None:
+                plant._workers = StereoWorkers(
+                    scenario, params, make_frame=model.stereo_frame, deliver=plant._deliver_stereo
+                )
         except BaseException:
             model.close()
             raise
@@ -281,6 +291,11 @@ class Plant:
     def cycle(self) -> int:
         """The extended counter of the last accepted SYNC (0 before the first)."""
         return self._cycle
+
+    @property
+    def stereo_workers(self) -> StereoWorkers | None:
+        """The render workers (``Plant.create(stereo_workers=True)``), else None."""
+        return self._workers
 
     def truth(self) -> TruthSample:
         """Ground truth now (for tests and reports; the pilot never sees it)."""
@@ -330,6 +345,8 @@ class Plant:
             if self._closed:
                 return
             self._closed = True
+            if self._workers is not None:
+                self._workers.close()
             self.model.close()
             if self._owns_bus:
                 self.bus.shutdown()
@@ -469,14 +486,29 @@ class Plant:
         if self.stereo_period_s is not None and now_s >= self._next_stereo_s - 1e-9:
             while self._next_stereo_s <= now_s + 1e-9:
                 self._next_stereo_s += self.stereo_period_s
-            frame = self.model.render_stereo(cycle=self._cycle, stamp_s=now_s)
-            self.counters.stereo_frames += 1
-            for output in self.outputs:
-                output.stereo(frame)
+            self._take_stereo(now_s)
         if self.outputs:
             sample = self.truth()
             for output in self.outputs:
                 output.truth(sample)
+
+    def _take_stereo(self, now_s: float) -> None:
+        """The pair at the pose of this SYNC: to the render workers, or drawn here."""
+        if self._workers is not None and self._workers.failed is None:
+            try:
+                self._workers.submit(
+                    cycle=self._cycle, stamp_s=now_s, views=self.model.stereo_views()
+                )
+                return
+            except StereoWorkerError:
+                pass  # said once by the workers; drawn here from now on
+        self._deliver_stereo(self.model.render_stereo(cycle=self._cycle, stamp_s=now_s))
+
+    def _deliver_stereo(self, frame: StereoFrame) -> None:
+        """A rendered pair to the outputs (from the render workers' collector thread)."""
+        self.counters.stereo_frames += 1
+        for output in self.outputs:
+            output.stereo(frame)
 
     def _flush(self, nodes: Sequence[EcuNode] | None = None) -> None:
         """Send what the nodes (default: all) queued, lowest id first, and what delays

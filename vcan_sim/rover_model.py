@@ -38,10 +38,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
+import numpy as np
+import numpy.typing as npt
 import pybullet as pb
 
 from pilot.stereo_frame import StereoFrame
-from vcan_sim.cameras import StereoRig, StereoTruth
+from vcan_sim.cameras import EyeView, StereoRig, StereoTruth
 from vcan_sim.params import DEFAULT_PARAMS, RoverParams
 from vcan_sim.scenario import Scenario
 from vcan_sim.terrain import GroundContact, Terrain
@@ -67,6 +69,15 @@ _STEER_VELOCITY_GAIN = 1.0
 
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class StereoViews:
+    """``RoverModel.stereo_views``: the cameras' views and the world (x, y) they look at."""
+
+    left: EyeView
+    right: EyeView
+    view_centre: tuple[float, float]
 
 
 @dataclass(frozen=True, slots=True)
@@ -371,6 +382,25 @@ class RoverModel:
     def render_stereo(self, *, cycle: int, stamp_s: float) -> StereoFrame:
         """Render the hazard stereo pair at the current pose (``pilot.stereo_frame``)."""
         return self.render_stereo_truth(cycle=cycle, stamp_s=stamp_s, with_truth=False).frame
+
+    def stereo_views(self) -> StereoViews:
+        """What rendering the pair at the current pose needs, for a renderer with a world
+        of its own (``vcan_sim.stereo_workers``): the two views and the point the
+        cameras look at (``Terrain.prepare_view``)."""
+        position, orientation = self._base_link_pose()
+        left, right = self._rig.eye_views(position, orientation)
+        return StereoViews(left, right, self._rig.view_centre(position, orientation))
+
+    def stereo_frame(
+        self,
+        *,
+        cycle: int,
+        stamp_s: float,
+        left: npt.NDArray[np.uint8],
+        right: npt.NDArray[np.uint8],
+    ) -> StereoFrame:
+        """A pair rendered elsewhere, with this rover's camera calibration (no pybullet)."""
+        return self._rig.frame(cycle=cycle, stamp_s=stamp_s, left=left, right=right)
 
     def render_stereo_truth(
         self, *, cycle: int, stamp_s: float, with_truth: bool = True

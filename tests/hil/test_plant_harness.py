@@ -130,6 +130,7 @@ def open_rig(
     faults: Sequence[FaultSpec] = (),
     stereo_period_s: float | None = None,
     encoder_offsets_ticks: Sequence[int] = (0, 0, 0, 0, 0, 0),
+    stereo_workers: bool = False,
 ) -> Rig:
     """The plant of ``scenario`` on a fresh ``virtual`` channel, and a MiniPilot on it."""
     channel = f"plant-test-{next(_channels)}"
@@ -146,6 +147,7 @@ def open_rig(
             outputs=[recorder],
             encoder_offsets_ticks=encoder_offsets_ticks,
             owns_bus=True,
+            stereo_workers=stereo_workers,
         )
     except BaseException:
         plant_bus.shutdown()
