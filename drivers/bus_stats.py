@@ -103,20 +103,25 @@ class BusStats:
         self.rejected_by_id: Counter[int] = Counter()
         self.accepted = 0
         self.ignored = 0
-        self._window: deque[tuple[float, int]] = deque()
+        self._window: deque[list[float]] = deque()
+        """``[time_s, bits]`` per distinct frame time (a lockstep cycle's frames share one)."""
         self._window_bits = 0
 
     def _observe(self, msg: can.Message, now_s: float) -> None:
         bits = frame_bits_worst_case(len(msg.data), extended_id=msg.is_extended_id)
-        self._window.append((now_s, bits))
         self._window_bits += bits
+        window = self._window
+        if window and window[-1][0] == now_s:
+            window[-1][1] += bits  # nothing new can have expired since that frame
+            return
+        window.append([now_s, bits])
         self._expire(now_s)
 
     def _expire(self, now_s: float) -> None:
         horizon = now_s - self.window_s
         window = self._window
         while window and window[0][0] < horizon:
-            self._window_bits -= window.popleft()[1]
+            self._window_bits -= int(window.popleft()[1])
 
     def record_rx(self, msg: can.Message, *, now_s: float) -> None:
         """A frame was received (before it is decoded)."""
