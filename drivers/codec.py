@@ -130,6 +130,10 @@ class Rejection:
     timestamp_s: float
 
 
+_IMMUTABLE_CHANNELS = (str, int, type(None))
+"""Channels a deep copy may share (python-can's are names, numbers or None)."""
+
+
 class _CodecMessage(can.Message):
     """The ``can.Message`` the codec builds: python-can's own, with a cheaper deep copy.
 
@@ -143,9 +147,10 @@ class _CodecMessage(can.Message):
     __slots__ = ()
 
     def __deepcopy__(self, memo: dict[int, Any] | None) -> can.Message:
-        duplicate = self.__copy__()  # shares data and channel with self: both replaced
+        duplicate = self.__copy__()  # shares data and channel with self
         duplicate.data = bytearray(self.data)
-        duplicate.channel = copy.deepcopy(self.channel, memo)
+        if not isinstance(self.channel, _IMMUTABLE_CHANNELS):
+            duplicate.channel = copy.deepcopy(self.channel, memo)
         return duplicate
 
 
