@@ -272,7 +272,10 @@ class Plant:
             )
             if stereo_workers and stereo_period_s is not None:
                 plant._workers = StereoWorkers(
-                    scenario, params, make_frame=model.stereo_frame, deliver=plant._deliver_stereo
+                    scenario,
+                    params,
+                    make_frame=model.stereo_rig.frame,
+                    deliver=plant._deliver_stereo,
                 )
         except BaseException:
             model.close()

@@ -38,8 +38,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
-import numpy as np
-import numpy.typing as npt
 import pybullet as pb
 
 from pilot.stereo_frame import StereoFrame
@@ -391,16 +389,10 @@ class RoverModel:
         left, right = self._rig.eye_views(position, orientation)
         return StereoViews(left, right, self._rig.view_centre(position, orientation))
 
-    def stereo_frame(
-        self,
-        *,
-        cycle: int,
-        stamp_s: float,
-        left: npt.NDArray[np.uint8],
-        right: npt.NDArray[np.uint8],
-    ) -> StereoFrame:
-        """A pair rendered elsewhere, with this rover's camera calibration (no pybullet)."""
-        return self._rig.frame(cycle=cycle, stamp_s=stamp_s, left=left, right=right)
+    @property
+    def stereo_rig(self) -> StereoRig:
+        """The rover's stereo pair (its calibration makes the frames drawn elsewhere)."""
+        return self._rig
 
     def render_stereo_truth(
         self, *, cycle: int, stamp_s: float, with_truth: bool = True

@@ -57,7 +57,7 @@ STOP_TIMEOUT_S = 5.0
 EYES = ("left", "right")
 
 MakeFrame = Callable[..., StereoFrame]
-"""``RoverModel.stereo_frame``: keyword ``cycle``, ``stamp_s``, ``left``, ``right``."""
+"""``StereoRig.frame`` of the plant's rover: keyword ``cycle``, ``stamp_s``, ``left``, ``right``."""
 
 
 class StereoWorkerError(RuntimeError):
