@@ -54,6 +54,9 @@ LOG = logging.getLogger(__name__)
 START_TIMEOUT_S = 120.0
 """A worker imports pybullet and builds the terrain (~2 s here; slow disks, big maps)."""
 STOP_TIMEOUT_S = 5.0
+RENDER_TIMEOUT_S = 30.0
+"""A camera answers in ~20 ms; one silent this long is stuck and counts as failed (so
+that stopping the plant, which waits for the frames in flight, is bounded)."""
 EYES = ("left", "right")
 
 MakeFrame = Callable[..., StereoFrame]
@@ -197,7 +200,7 @@ class StereoWorkers:
             try:
                 left, right = (self._image(conn) for conn in self._conns)
             except (EOFError, OSError) as exc:
-                self._fail(f"a render worker is gone ({exc}); frame of SYNC {cycle} lost")
+                self._fail(f"a render worker failed ({exc}); frame of SYNC {cycle} lost")
                 continue
             try:
                 frame = self._make_frame(cycle=cycle, stamp_s=stamp_s, left=left, right=right)
@@ -206,6 +209,8 @@ class StereoWorkers:
                 LOG.exception("plant: could not deliver the stereo frame of SYNC %d", cycle)
 
     def _image(self, conn: Connection) -> npt.NDArray[np.uint8]:
+        if not conn.poll(RENDER_TIMEOUT_S):
+            raise TimeoutError(f"no image within {RENDER_TIMEOUT_S:g} s")
         data = conn.recv_bytes()
         return np.frombuffer(data, dtype=np.uint8).reshape(self._shape).copy()
 
