@@ -237,7 +237,8 @@ class Plant:
         ``stereo_period_s`` defaults to the scenario's (None when it disables stereo);
         pass None for no stereo, or a period in seconds of sim time. ``stereo_workers``
         renders the pair in two processes beside the plant (``vcan_sim.stereo_workers``:
-        the same images, delivered while the plant goes on). The nodes boot at once:
+        the same images, delivered while the plant goes on); if they cannot start, the
+        plant says so in its log and draws the pairs itself. The nodes boot at once:
         their boot-up heartbeats are on the bus when this returns.
         """
         codec = Codec.load()
@@ -271,12 +272,15 @@ class Plant:
                 owns_bus=owns_bus,
             )
             if stereo_workers and stereo_period_s is not None:
-                plant._workers = StereoWorkers(
-                    scenario,
-                    params,
-                    make_frame=model.stereo_rig.frame,
-                    deliver=plant._deliver_stereo,
-                )
+                try:
+                    plant._workers = StereoWorkers(
+                        scenario,
+                        params,
+                        make_frame=model.stereo_rig.frame,
+                        deliver=plant._deliver_stereo,
+                    )
+                except StereoWorkerError as exc:  # the same images, drawn here
+                    LOG.warning("plant: %s; the plant renders the stereo pairs itself", exc)
         except BaseException:
             model.close()
             raise

@@ -1,6 +1,7 @@
 """The render workers (``vcan_sim/stereo_workers.py``): the stereo pairs a plant hands to
 its two render processes are the ones it would have drawn itself, byte for byte, tagged
-with the same cycles; a worker that exits is not waited for and no frame is lost to it.
+with the same cycles; a worker that exits is not waited for and no frame is lost to it;
+workers that cannot start leave the plant drawing the frames itself.
 
 Real plants on real ``virtual`` buses, real worker processes; ``marsyard`` for its rough
 ground and rocks, which the workers' own world must draw exactly as the plant's does."""
@@ -9,6 +10,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sys
 import time
 from collections.abc import Callable
 
@@ -59,7 +61,7 @@ def frames_of(
             wait_until(lambda: not killed.alive(), "the killed worker to exit")
             drive(rig, 6.0 - kill_after_s)
         pool = rig.plant.stereo_workers
-        failed = None if pool is None else pool.failed
+        failed = "no workers" if pool is None else pool.failed
     finally:
         close_rig(rig)  # delivers the frames still in flight
     return rig.recorder.frames, failed
@@ -79,6 +81,16 @@ def assert_same_frames(got: list[StereoFrame], expected: list[StereoFrame]) -> N
         assert mine.intrinsics == theirs.intrinsics
         assert mine.camera_pose == theirs.camera_pose
         assert mine.baseline_m == theirs.baseline_m
+
+
+def test_workers_that_cannot_start_leave_the_plant_drawing_the_same_frames(
+    drawn_here: list[StereoFrame], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # A worker command that exits at once (as a broken install would): no "ready".
+    monkeypatch.setattr(sys, "executable", "/bin/false")  # what the workers are started with
+    frames, failed = frames_of(workers=True)
+    assert failed == "no workers"
+    assert_same_frames(frames, drawn_here)
 
 
 def test_the_workers_draw_the_plants_own_images_byte_for_byte(
