@@ -63,6 +63,7 @@ for entry in (str(HERE.parent), str(ROOT)):
 
 from benches.figure import Figure  # noqa: E402
 from benches.load_rig import (  # noqa: E402
+    RATE_HZ,
     RESEND_S,
     Helper,
     RigUnavailableError,
@@ -159,7 +160,7 @@ def drive(duration_s: float = DURATION_S) -> Run:
 @contextmanager
 def ticker(nice: int, *, pump: Callable[[], None]) -> Iterator[Helper]:
     """``load_ticker.py`` at ``nice`` (ready: ticking); killed if still running after."""
-    bare = Helper("load_ticker.py", "--nice", str(nice))
+    bare = Helper("load_ticker.py", "--rate", str(RATE_HZ), "--nice", str(nice))
     try:
         if bare.line(30.0, pump=pump) != "ready":
             raise RuntimeError("the bare 50 Hz loop did not get ready")
@@ -203,7 +204,7 @@ def not_machine(window: Window, bare: dict[str, Any]) -> int:
     time, or earlier when it woke late) to the moment the clock counted it. A stalled
     tick at ``t`` covers ``[t - period - late, t]``: it woke ``late`` after its due time,
     and steal time seen at ``t`` accrued since the previous tick."""
-    period_s = 1.0 / 50.0
+    period_s = 1.0 / RATE_HZ
     stalls = [(t - period_s - late_ms / 1e3, t) for t, late_ms, _ in bare["stalls"]]
     return sum(
         not any(lo <= end and hi >= start - period_s for lo, hi in stalls)

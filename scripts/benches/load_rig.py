@@ -74,6 +74,8 @@ from vcan_sim.demo_processes import CAN_BUS, sim_ready_line  # noqa: E402
 from vcan_sim.demo_rig import write_key  # noqa: E402
 
 ROVER = "rocky7"
+RATE_HZ = 50.0
+"""The service's cycle rate in the rig (the bare loop beside it ticks at the same rate)."""
 RESEND_S = 0.25
 MAX_ATTEMPTS = 40
 PROBE_EVERY_S = 2.0
@@ -498,7 +500,7 @@ def _threads(directory: Path, scenario: str, overrides: Sequence[str]) -> Iterat
             f"state.dir={json.dumps(str(directory))}",
             'mavlink.address="udpin:127.0.0.1:0"',
             'cycle.clock="wall"',
-            "cycle.rate_hz=50.0",
+            f"cycle.rate_hz={RATE_HZ!r}",
             "cycle.answer_timeout_s=0.008",
             f"zenoh.listen={json.dumps([free_endpoint()])}",
             "zenoh.telemetry_rate_hz=10.0",
@@ -641,6 +643,7 @@ def load(rig: Rig, *, subscribers: int, flood_rate_per_s: float) -> Iterator[tup
 __all__ = [
     "ARM",
     "PROBE_COMMAND",
+    "RATE_HZ",
     "ROVER",
     "CommandResult",
     "CycleProbe",
