@@ -501,7 +501,7 @@ class Plant:
 
     def _take_stereo(self, now_s: float) -> None:
         """The pair at the pose of this SYNC: to the render workers, or drawn here."""
-        if self._workers is not None and self._workers.failed is None:
+        if self._workers is not None:
             try:
                 self._workers.submit(
                     cycle=self._cycle, stamp_s=now_s, views=self.model.stereo_views()
