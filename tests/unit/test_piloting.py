@@ -18,6 +18,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from pilot.commands import (
@@ -83,7 +84,7 @@ class KinematicRover:
         h = self.heading_rad
         return Pose2D(self.ref_x_m + ahead * math.cos(h), self.ref_y_m + ahead * math.sin(h), h)
 
-    def _rolling_matrix(self) -> np.ndarray:
+    def _rolling_matrix(self) -> npt.NDArray[np.float64]:
         """Wheel angular rate per unit (reference speed, yaw rate)."""
         rows = []
         for i in range(6):
@@ -91,7 +92,7 @@ class KinematicRover:
             delta = self.steer_rad[0] if i == 0 else self.steer_rad[1] if i == 3 else 0.0
             c, s = math.cos(delta), math.sin(delta)
             rows.append([c, -y * c + (x - self.g.pivot_x_m) * s])
-        return np.array(rows) / self.g.wheel_radius_m
+        return np.array(rows, dtype=np.float64) / self.g.wheel_radius_m
 
     def apply(self, setpoints: Setpoints, dt_s: float) -> None:
         wanted_steer = list(setpoints.steer_angle_rad)
