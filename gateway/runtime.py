@@ -55,6 +55,7 @@ from gateway.mavlink.signing import SigningPolicy
 from gateway.mavlink.vehicle import LinkSettings, MavlinkVehicle
 from gateway.pilot_vehicle import PilotVehicle
 from gateway.sd_notify import Notifier
+from gateway.stereo_schedule import frame_taken_at_sync
 from gateway.stereo_worker import StereoWorker
 from gateway.telemetry import TelemetryBuilder, event_message
 from gateway.zenoh_link import ZenohLink
@@ -91,20 +92,6 @@ BRAKE_TIMEOUT_S = 2.0
 """Longest braking (cycle time) before the drives are de-energised anyway."""
 STOP_TIMEOUT_S = 3.0
 """Longest wait (monotonic) for the brakes when the service is asked to stop."""
-
-
-def lockstep_frame_taken(cycle: int, *, dt_s: float, period_s: float) -> bool:
-    """Whether the plant renders a stereo frame at SYNC ``cycle`` in lockstep.
-
-    The contract (``vcan_sim.plant``): physics advances one period per SYNC, and a frame
-    is taken at the first SYNC whose sim time after the step reaches each multiple of the
-    stereo period (0, P, 2P …), tagged with that SYNC's counter.
-    """
-
-    def frames_by(c: int) -> int:
-        return int(((c + 1) * dt_s + 1e-9) // period_s) + 1 if c >= 0 else 0
-
-    return frames_by(cycle) > frames_by(cycle - 1)
 
 
 class Perception:
@@ -166,7 +153,7 @@ class Perception:
         taken = cycle - self._latency
         if taken < 0:  # a frame of SYNC 0 may already be queued: it is applied at cycle L
             return None
-        if not lockstep_frame_taken(taken, dt_s=self._dt_s, period_s=self._period_s):
+        if not frame_taken_at_sync(taken, dt_s=self._dt_s, period_s=self._period_s):
             return None
         deadline = time.monotonic() + self._timeout_s
         while taken not in self._pending:
@@ -723,5 +710,4 @@ __all__ = [
     "PilotService",
     "build_pilot",
     "link_settings",
-    "lockstep_frame_taken",
 ]

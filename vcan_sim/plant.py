@@ -42,6 +42,7 @@ from drivers.bus_stats import BusStats
 from drivers.codec import Codec, Frame, Rejection, RejectReason
 from drivers.protocol import PILOT_NODE, SYNC_MODULUS
 from drivers.sequence import SequenceChecker
+from gateway.stereo_schedule import frame_taken
 from gateway.zenoh_link import ZenohLink
 from pilot.stereo_frame import StereoFrame
 from vcan_sim.ecus.node import EcuNode
@@ -202,7 +203,6 @@ class Plant:
         self._steps = 0
         self._cycle = 0
         self._last_sync: int | None = None
-        self._next_stereo_s = 0.0
         self._delayed_tx = DelayLine()
         self._delayed_rx = DelayLine()
         self._releasing = False
@@ -490,9 +490,9 @@ class Plant:
         now_s = self.sim_time_s
         for node in self.nodes:
             node.after_step(now_s, dt_s)
-        if self.stereo_period_s is not None and now_s >= self._next_stereo_s - 1e-9:
-            while self._next_stereo_s <= now_s + 1e-9:
-                self._next_stereo_s += self.stereo_period_s
+        if self.stereo_period_s is not None and frame_taken(
+            self._steps, dt_s=dt_s, period_s=self.stereo_period_s
+        ):
             self._take_stereo(now_s)
         if self.outputs:
             sample = self.truth()
