@@ -25,7 +25,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from gateway.config import ZenohSection
-from gateway.runtime import Perception
+from gateway.perception import Perception
 from gateway.zenoh_link import ZenohLink
 from pilot.elevation.mapper import ElevationMapper
 from tests.fuzz_profiles import fuzz

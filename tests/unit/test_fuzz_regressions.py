@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from gateway.config import ConfigError, load_config
-from gateway.runtime import Perception
+from gateway.perception import Perception
 from pilot.elevation.mapper import ElevationMapper
 from pilot.types import Event
 from tests.unit.test_fuzz_stereo import _valid_for
@@ -179,7 +179,7 @@ def test_scenario_roughness_octaves_are_bounded() -> None:
         parse_scenario(text, source="s.toml")
 
 
-# -- gateway.runtime ----------------------------------------------------------------------
+# -- gateway.perception -----------------------------------------------------------------
 
 
 def test_lockstep_perception_rejects_frames_from_a_sync_not_sent() -> None:

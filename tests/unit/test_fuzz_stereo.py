@@ -31,7 +31,7 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from gateway.runtime import Perception
+from gateway.perception import Perception
 from gateway.stereo_wire import MAX_SIDE_PX, StereoWireError, decode, encode
 from pilot.elevation.mapper import ElevationMap, ElevationMapper
 from pilot.stereo_frame import CameraIntrinsics, CameraPose, StereoFrame
