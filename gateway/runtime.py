@@ -29,10 +29,8 @@ from __future__ import annotations
 
 import dataclasses
 import gc
-import json
 import logging
 import math
-import os
 import threading
 import time
 from collections.abc import Callable
@@ -48,9 +46,9 @@ from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
 from gateway.config import ServiceConfig
 from gateway.cycle_clock import LockstepClock, Tick, WallClock
-from gateway.mavlink.mission_codec import MissionItemError, WireItem, decode
 from gateway.mavlink.signing import SigningPolicy
 from gateway.mavlink.vehicle import LinkSettings, MavlinkVehicle
+from gateway.mission_store import MissionStore, restore_mission
 from gateway.perception import Perception
 from gateway.pilot_vehicle import PilotVehicle
 from gateway.sd_notify import Notifier
@@ -68,7 +66,6 @@ from pilot.types import Event, NodeHealth, Samples, Setpoints, Severity
 log = logging.getLogger(__name__)
 
 SIGNING_STATE_FILE = "mavlink-signing.json"
-MISSION_STATE_FILE = "mission.json"
 _LOG_LEVELS = {
     Severity.EMERGENCY: logging.CRITICAL,
     Severity.ALERT: logging.CRITICAL,
@@ -89,66 +86,6 @@ BRAKE_TIMEOUT_S = 2.0
 """Longest braking (cycle time) before the drives are de-energised anyway."""
 STOP_TIMEOUT_S = 3.0
 """Longest wait (monotonic) for the brakes when the service is asked to stop."""
-
-
-class MissionStore:
-    """The accepted mission, kept in ``state.dir`` so a restarted service still has it.
-
-    The file (``MISSION_STATE_FILE``) holds the items as the ground station uploaded them
-    (MISSION_ITEM_INT fields, so a download after a restart returns the same bytes); it is
-    written, whole and atomically (a temporary file renamed over it), each time the
-    endpoint's stored mission changes (an upload accepted, a MISSION_CLEAR_ALL). Nothing
-    is kept when ``state.dir`` is not an existing directory (the service never creates
-    it: on the rover systemd's ``StateDirectory=`` does). Only the items: a restarted
-    service comes up disarmed in HOLD, with the mission's first item current and its
-    position estimate at its own origin, wherever the rover stands.
-    """
-
-    def __init__(self, directory: Path) -> None:
-        self.path = directory / MISSION_STATE_FILE
-        self._enabled = directory.is_dir()
-        self._saved: tuple[WireItem, ...] | None = None
-        self.failures = 0
-
-    def load(self) -> tuple[WireItem, ...]:
-        """The kept items (none when there is no file); ValueError for a file that is not
-        one this class wrote (it is left as it is until a mission is accepted)."""
-        self._saved = ()  # what the service starts with: a bad file is not overwritten
-        if not self._enabled or not self.path.exists():
-            return ()
-        try:
-            data = json.loads(self.path.read_text(encoding="utf-8"))
-            items = tuple(WireItem(**item) for item in data["items"])
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            raise ValueError(f"{self.path}: not a kept mission: {exc}") from exc
-        return items
-
-    def restored(self, items: tuple[WireItem, ...]) -> None:
-        """``items`` (from ``load``) are the service's mission now: nothing to write."""
-        self._saved = items
-
-    def save_if_changed(self, items: tuple[WireItem, ...]) -> Event | None:
-        """Write ``items`` when they are not what was last loaded or written; an event
-        when writing fails (the service carries on: the mission is still loaded)."""
-        if not self._enabled or items is self._saved or items == self._saved:
-            self._saved = items
-            return None
-        self._saved = items
-        tmp = self.path.with_suffix(".tmp")
-        try:
-            tmp.write_text(
-                json.dumps({"items": [dataclasses.asdict(i) for i in items]}), encoding="utf-8"
-            )
-            os.replace(tmp, self.path)
-        except OSError as exc:
-            self.failures += 1
-            return Event(
-                "mission_save_failed",
-                Severity.WARNING,
-                0.0,
-                f"mission not kept for a restart: {exc}",
-            )
-        return None
 
 
 def build_pilot(config: ServiceConfig) -> tuple[Pilot, ElevationMapper]:
@@ -258,7 +195,12 @@ class PilotService:
         settings = link_settings(config)
         self.mavlink = MavlinkVehicle(self.vehicle, settings)
         self.mission_store = MissionStore(Path(config.state.dir))
-        self._pending_events = self._restore_mission(settings.max_distance_m)
+        self._pending_events = restore_mission(
+            self.mission_store,
+            self.vehicle,
+            self.mavlink.missions,
+            max_distance_m=settings.max_distance_m,
+        )
         try:
             self.zenoh: ZenohLink | None = (
                 ZenohLink.open(config.zenoh, config.rover.id) if zenoh else None
@@ -266,35 +208,6 @@ class PilotService:
         except BaseException:
             self.mavlink.close()
             raise
-
-    def _restore_mission(self, max_distance_m: float) -> list[Event]:
-        """Load the mission kept in ``state.dir`` (``MissionStore``); the events to report
-        at the first cycle. A kept mission that cannot be loaded leaves none loaded."""
-        try:
-            items = self.mission_store.load()
-            commands = [
-                decode(item, seq=seq, max_distance_m=max_distance_m)
-                for seq, item in enumerate(items)
-            ]
-        except (ValueError, MissionItemError) as exc:
-            return [Event("mission_restore_failed", Severity.WARNING, 0.0, str(exc))]
-        if not items:
-            return []
-        outcome = self.vehicle.load_mission(commands)
-        if not outcome.accepted:
-            text = f"kept mission refused: {outcome.reason}"
-            return [Event("mission_restore_failed", Severity.WARNING, 0.0, text)]
-        self.mavlink.missions.items = items
-        self.mission_store.restored(items)
-        return [
-            Event(
-                "mission_restored",
-                Severity.NOTICE,
-                0.0,
-                f"mission of {len(items)} items kept from before the restart; disarmed",
-                {"items": len(items)},
-            )
-        ]
 
     # -- life cycle ----------------------------------------------------------------
 
@@ -582,10 +495,8 @@ class PilotService:
 __all__ = [
     "BRAKE_HOLD_S",
     "BRAKE_TIMEOUT_S",
-    "MISSION_STATE_FILE",
     "STOP_TIMEOUT_S",
     "WHEEL_REST_RAD_S",
-    "MissionStore",
     "PilotService",
     "build_pilot",
     "link_settings",

@@ -41,7 +41,8 @@ from drivers.codec import Codec, Frame
 from drivers.protocol import EmcyCode, NmtCommand
 from gateway.config import load_config
 from gateway.mavlink.mission_codec import encode
-from gateway.runtime import MISSION_STATE_FILE, PilotService
+from gateway.mission_store import MISSION_STATE_FILE
+from gateway.runtime import PilotService
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7, WHEEL_NAMES
 from vcan_sim.demo_gcs import AUTO_MODE, GroundStation, mavlink2_common
