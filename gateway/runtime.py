@@ -9,15 +9,10 @@ runs the cycle of DESIGN §3 on one thread::
     elevation = perception.for_cycle(k)               # maps finished off-cycle (wall) or
                                                       # the frame of SYNC k - L (lockstep)
     out       = pilot.step(now_s, dt_s, samples, elevation=...)
-    rover.send_setpoints(out.setpoints)               # 6 WHEEL_CMD + 2 STEER_CMD
+    sent      = drive_power.setpoints(out.setpoints)  # energise, or brake then release
+    rover.send_setpoints(sent)                        # 6 WHEEL_CMD + 2 STEER_CMD
     events → zenoh ``events`` + MAVLink STATUSTEXT; telemetry at its rate; MAVLink poll;
     systemd watchdog
-
-Drives are energised (drivers ACTIVE, NMT ENABLE_DRIVES) only while the pilot's setpoints
-say so. When they stop saying so (disarm, SAFE_STOP) the runtime first brakes: zero
-velocity commands with the drives still energised, until every wheel that answers is at
-rest (or ``BRAKE_TIMEOUT_S``), and only then de-energises them. An idle (unpowered) drive
-lets its wheel coast, so de-energising a moving rover at once would let it roll on.
 
 Stopping (SIGTERM, ``run``'s ``stop`` event) goes through the same cycle: the pilot is
 disarmed, arming is refused, the cycle runs on until the drives are braked and off (at
@@ -41,6 +36,7 @@ import can
 
 from drivers.bus_config import BusConfig, open_bus
 from drivers.codec import Codec
+from drivers.drive_power import DrivePower
 from drivers.lifecycle import LifecycleState
 from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
@@ -78,12 +74,6 @@ _LOG_LEVELS = {
 }
 """Every event also goes to the journal (systemd), at the level of its severity."""
 
-WHEEL_REST_RAD_S = 0.05
-"""A wheel turning slower than this (about 3 mm/s at the rim) counts as stopped."""
-BRAKE_HOLD_S = 0.2
-"""How long every answering wheel must stay at rest before the drives are de-energised."""
-BRAKE_TIMEOUT_S = 2.0
-"""Longest braking (cycle time) before the drives are de-energised anyway."""
 STOP_TIMEOUT_S = 3.0
 """Longest wait (monotonic) for the brakes when the service is asked to stop."""
 
@@ -156,9 +146,6 @@ class PilotService:
         self.cycles = 0
         self.last_output: CycleOutput | None = None
         self.on_cycle: Callable[[Tick, CycleOutput], None] | None = None
-        self._braking_since_s: float | None = None
-        self._at_rest_since_s: float | None = None
-        self._last_steer_rad: tuple[float, ...] = (0.0,) * len(self.rover.steers)
         self._map_seen_s = float("-inf")
         self._driving_since_s: float | None = None
         self._perception_stale = False
@@ -178,6 +165,7 @@ class PilotService:
             ),
             bitrate_bit_s=config.can.bitrate,
         )
+        self.drive_power = DrivePower(self.rover)
         self.lockstep = cycle.clock == "lockstep"
         self.clock: WallClock | LockstepClock = (
             LockstepClock(cycle.rate_hz) if self.lockstep else WallClock(cycle.rate_hz)
@@ -278,7 +266,7 @@ class PilotService:
         elevation = self.perception.for_cycle(k, extra, tick.now_s)
         self._guard_perception(tick.now_s, elevation, extra)
         out = self.pilot.step(tick.now_s, tick.dt_s, samples, elevation=elevation)
-        setpoints = self._drive(out.setpoints, samples, tick.now_s)
+        setpoints = self.drive_power.setpoints(out.setpoints, samples, tick.now_s)
         if setpoints is not None:
             rover.send_setpoints(setpoints)
         self.vehicle.update(out.telemetry, samples.imu)
@@ -312,7 +300,12 @@ class PilotService:
             self.notifier.stopping()
         try:
             if self.rover.state is LifecycleState.ACTIVE:
-                self._brake_to_rest()
+                self.drive_power.brake_to_rest(
+                    period_s=self.clock.period_s,
+                    answer_timeout_s=self._answer_timeout_s,
+                    timeout_s=STOP_TIMEOUT_S,
+                    pace=not self.lockstep,
+                )
                 self.rover.deactivate()
             else:
                 self.rover.send_setpoints(
@@ -332,67 +325,7 @@ class PilotService:
             if self.config.cycle.clock == "wall":
                 gc.unfreeze()
 
-    def _brake_to_rest(self) -> None:
-        """Zero velocity with the drives on until the wheels rest (``stop`` after a failed
-        cycle, or at ``max_cycles``): a released drive would let a moving rover coast.
-
-        Bounded by ``STOP_TIMEOUT_S`` of wall time whatever the bus does; any failure here
-        ends the braking and the caller releases the drives.
-        """
-        rover = self.rover
-        hold = Setpoints((0.0,) * len(rover.wheels), self._last_steer_rad, drive_enabled=True)
-        hold_cycles = max(1, round(BRAKE_HOLD_S / self.clock.period_s))
-        deadline_s = time.monotonic() + STOP_TIMEOUT_S
-        at_rest = 0
-        try:
-            while at_rest < hold_cycles and (remaining := deadline_s - time.monotonic()) > 0:
-                k = rover.send_sync()
-                samples = rover.collect(k, timeout_s=min(self._answer_timeout_s, remaining))
-                rover.send_setpoints(hold)
-                wheels = [w for w in samples.wheels if w.valid]
-                still = bool(wheels) and all(
-                    abs(w.velocity_rad_s) < WHEEL_REST_RAD_S for w in wheels
-                )
-                at_rest = at_rest + 1 if still else 0
-                if not self.lockstep:
-                    time.sleep(self.clock.period_s)  # pace the SYNCs; the answers bound nothing
-        except Exception:
-            log.exception("braking before stop failed; releasing the drives")
-
     # -- parts of the cycle --------------------------------------------------------
-
-    def _drive(self, wanted: Setpoints, samples: Samples, now_s: float) -> Setpoints | None:
-        """The setpoints to send this cycle, energising or braking the drives as needed.
-
-        None when the drives were just de-energised (``deactivate`` sent the idle
-        commands itself).
-        """
-        rover = self.rover
-        active = rover.state is LifecycleState.ACTIVE
-        if wanted.drive_enabled:
-            self._braking_since_s = self._at_rest_since_s = None
-            if not active:
-                rover.activate()
-            self._last_steer_rad = wanted.steer_angle_rad
-            return wanted
-        if not active:
-            return wanted
-        if self._braking_since_s is None:
-            self._braking_since_s = now_s
-        answered = any(w.valid for w in samples.wheels)
-        turning = any(w.valid and abs(w.velocity_rad_s) >= WHEEL_REST_RAD_S for w in samples.wheels)
-        if not answered or turning:
-            self._at_rest_since_s = None
-        elif self._at_rest_since_s is None:
-            self._at_rest_since_s = now_s
-        held = self._at_rest_since_s is not None and now_s - self._at_rest_since_s >= BRAKE_HOLD_S
-        if held or now_s - self._braking_since_s >= BRAKE_TIMEOUT_S:
-            self._braking_since_s = self._at_rest_since_s = None
-            rover.deactivate()
-            return None
-        return Setpoints(  # brake: zero velocity, drives on, steering held where it was
-            (0.0,) * len(wanted.wheel_velocity_rad_s), self._last_steer_rad, drive_enabled=True
-        )
 
     def _guard_perception(
         self, now_s: float, elevation: ElevationMap | None, events: list[Event]
@@ -493,10 +426,7 @@ class PilotService:
 
 
 __all__ = [
-    "BRAKE_HOLD_S",
-    "BRAKE_TIMEOUT_S",
     "STOP_TIMEOUT_S",
-    "WHEEL_REST_RAD_S",
     "PilotService",
     "build_pilot",
     "link_settings",

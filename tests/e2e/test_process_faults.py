@@ -38,6 +38,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.codec import Codec, Frame
+from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.protocol import EmcyCode, NmtCommand
 from gateway.config import load_config
 from gateway.mavlink.mission_codec import encode
@@ -63,7 +64,6 @@ WALL_ANSWER_TIMEOUT_S = 0.01
 """The most wall mode allows at 50 Hz (half the period)."""
 WALL_SILENT_CYCLES = 10
 """On the wall clock a loaded machine delays answers now and then: 200 ms before silent."""
-WHEEL_REST_RAD_S = 0.05
 WALL_LIMIT_S = 30.0
 
 

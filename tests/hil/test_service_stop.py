@@ -22,10 +22,11 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.codec import Codec, Frame
+from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.lifecycle import LifecycleState
 from drivers.protocol import NmtCommand, WheelMode
 from gateway.config import load_config
-from gateway.runtime import WHEEL_REST_RAD_S, PilotService
+from gateway.runtime import PilotService
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_service_plant import Rig, service_rig
 
