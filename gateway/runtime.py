@@ -48,7 +48,7 @@ from gateway.mission_store import MissionStore, restore_mission
 from gateway.perception import Perception
 from gateway.pilot_vehicle import PilotVehicle
 from gateway.sd_notify import Notifier
-from gateway.telemetry import TelemetryBuilder, event_message
+from gateway.telemetry import ServiceHealth, TelemetryBuilder, event_message
 from gateway.zenoh_link import ZenohLink
 from pilot import events as pilot_events
 from pilot.elevation import ElevationMap, ElevationMapper
@@ -57,7 +57,7 @@ from pilot.geometry import ROCKY7
 from pilot.motion import WheelCoordinator
 from pilot.piloting import CycleOutput, Pilot, PilotParams
 from pilot.piloting import Mode as PilotMode
-from pilot.types import Event, NodeHealth, Samples, Setpoints, Severity
+from pilot.types import Event, Samples, Setpoints, Severity
 
 log = logging.getLogger(__name__)
 
@@ -142,7 +142,6 @@ class PilotService:
         self._answer_timeout_s = cycle.answer_timeout_s
         self._last_watchdog_s = float("-inf")
         self._status: dict[str, Any] = {}
-        self.last_health: dict[str, NodeHealth] = {}
         self.cycles = 0
         self.last_output: CycleOutput | None = None
         self.on_cycle: Callable[[Tick, CycleOutput], None] | None = None
@@ -275,9 +274,14 @@ class PilotService:
         links = [*rover.drain_events(), *self.mavlink.drain_events()]
         events = [*out.events, *extra, *(dataclasses.replace(e, time_s=tick.now_s) for e in links)]
         self._report(events)
-        self.last_health = samples.node_health
         if k % self._telemetry_every == 0:
-            self._status = self.telemetry.state(out.telemetry, self)
+            health = ServiceHealth(
+                cycle_overruns=self.clock.overruns,
+                bus=rover.statistics(),
+                nodes=samples.node_health,
+                answers=rover.node_counters,
+            )
+            self._status = self.telemetry.state(out.telemetry, health)
         if self.zenoh is not None:
             self._publish(out, samples, setpoints or out.setpoints, elevation, k)
         self.mavlink.poll(tick.now_s)

@@ -8,17 +8,30 @@ tests validate real publications against them). Values are SI, frames as in
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
 
+from drivers.bus_stats import StatsSnapshot
+from drivers.cycle import NodeCycleCounters
 from pilot.elevation import CELL_LABELS, ElevationMap
 from pilot.geometry import STEER_NAMES, WHEEL_NAMES
 from pilot.piloting import Telemetry
 from pilot.types import Event, ImuSample, NodeHealth, Samples, Setpoints, Severity
 
-if TYPE_CHECKING:
-    from gateway.runtime import PilotService
-
 JsonObject = dict[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class ServiceHealth:
+    """The service's side of ``telemetry/state`` at one cycle (built by the runtime)."""
+
+    cycle_overruns: int
+    bus: StatsSnapshot
+    nodes: Mapping[str, NodeHealth]
+    """Each node's health in this cycle's samples."""
+    answers: Mapping[str, NodeCycleCounters]
+    """Each node's answer counters since start."""
 
 
 def _finite(value: float | None) -> float | None:
@@ -108,10 +121,8 @@ class TelemetryBuilder:
             "valid": imu.valid,
         }
 
-    def state(self, tel: Telemetry, service: PilotService) -> JsonObject:
-        rover = service.rover
-        stats = rover.statistics()
-        health = {node: NodeHealth(h).value for node, h in service.last_health.items()}
+    def state(self, tel: Telemetry, health: ServiceHealth) -> JsonObject:
+        stats = health.bus
         return {
             **self._head(tel),
             "armed": tel.armed,
@@ -125,11 +136,11 @@ class TelemetryBuilder:
                 name: {"length": q.length, "capacity": q.capacity, "overflows": q.overflows}
                 for name, q in tel.queues.items()
             },
-            "cycle_overruns": service.clock.overruns,
-            "nodes": health,
+            "cycle_overruns": health.cycle_overruns,
+            "nodes": {node: NodeHealth(h).value for node, h in health.nodes.items()},
             "answers": {
                 node: {"missing": c.missing_answers, "late": c.late_answers}
-                for node, c in rover.node_counters.items()
+                for node, c in health.answers.items()
             },
             "bus": {
                 "rx_frames": stats.rx_frames,
