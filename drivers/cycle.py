@@ -6,7 +6,7 @@ cycle. An answer whose SYNC echo is k (mod 256) belongs to the cycle; one with a
 echo answers an older SYNC: it is *late*, counted and not used. An expected answer that
 has not arrived when the cycle is finished is *missing*. A node is *answered* in a cycle
 when all its per-SYNC frames arrived; ``stale_cycles`` counts the cycles since it last
-was (0: fresh this cycle), and is what the node monitor calls silent past a threshold.
+was (0: fresh this cycle), and is what ``RoverBus`` calls silent past a threshold.
 
 >>> asm = CycleAssembler(per_sync={0x181: "WD_LF"}, diagnostics={0x281: "WD_LF"})
 >>> asm.begin(1); asm.offer(0x181, "WD_LF", echo=1), asm.complete

@@ -34,7 +34,7 @@ from drivers.codec import Codec, Frame
 from drivers.cycle import CycleAssembler, NodeCycleCounters
 from drivers.imu import Imu
 from drivers.lifecycle import LifecycleState
-from drivers.node_monitor import EMITS, NodeMonitor
+from drivers.nmt_master import EMITS, NmtMaster
 from drivers.protocol import (
     ALL_NODES,
     IMU_NODE,
@@ -79,7 +79,7 @@ class RoverBus:
         self.wheels = tuple(WheelDrive(n, codec, config=config) for n in WHEEL_NODES)
         self.steers = tuple(SteeringDrive(n, codec, config=config) for n in STEER_NODES)
         self.imu = Imu(IMU_NODE)
-        self.monitor = NodeMonitor(
+        self.nmt_master = NmtMaster(
             codec,
             node_ids={n: codec.node_ids[n] for n in ALL_NODES},
             heartbeat_timeout_cycles=config.heartbeat_timeout_cycles,
@@ -119,12 +119,12 @@ class RoverBus:
     # -- lifecycle ------------------------------------------------------------------
 
     @property
-    def drivers(self) -> tuple[WheelDrive | SteeringDrive | Imu | NodeMonitor, ...]:
-        return (*self.wheels, *self.steers, self.imu, self.monitor)
+    def drivers(self) -> tuple[WheelDrive | SteeringDrive | Imu | NmtMaster, ...]:
+        return (*self.wheels, *self.steers, self.imu, self.nmt_master)
 
     @property
     def state(self) -> LifecycleState:
-        return self.monitor.state
+        return self.nmt_master.state
 
     def configure(self) -> None:
         """All drivers UNCONFIGURED -> INACTIVE (reads work, motion is refused)."""
@@ -199,8 +199,8 @@ class RoverBus:
             self._send(msg)
 
     def nmt(self, command: NmtCommand, *, node: str | None = None) -> None:
-        """Send NMT ``command`` to ``node`` (None: all nodes); see ``NodeMonitor``."""
-        self._send(self.monitor.nmt_command(command, node=node))
+        """Send NMT ``command`` to ``node`` (None: all nodes); see ``NmtMaster``."""
+        self._send(self.nmt_master.nmt_command(command, node=node))
         if command is NmtCommand.RESET_NODE:
             # A reset node restarts its counters: a repeat right after it is no fault.
             for nodes in ALL_NODES if node is None else (node,):
@@ -239,9 +239,9 @@ class RoverBus:
             return
         cycle = self.sync.last if self.sync.last is not None else 0
         if frame_id in self._heartbeat_ids:
-            self.monitor.on_heartbeat(frame, cycle=cycle)
+            self.nmt_master.on_heartbeat(frame, cycle=cycle)
         elif frame_id in self._emcy_ids:
-            self.monitor.on_emcy(frame, cycle=cycle)
+            self.nmt_master.on_emcy(frame, cycle=cycle)
 
     def _receive(self, timeout_s: float) -> can.Message | None:
         try:
@@ -284,7 +284,7 @@ class RoverBus:
                 break
             self._handle(msg)
         answered = cycle.finish()
-        for node in self.monitor.drain_restarts():  # rebooted: OPERATIONAL again, drives off
+        for node in self.nmt_master.drain_restarts():  # rebooted: OPERATIONAL again, drives off
             self.start_nodes(node=node)
         return self._samples(k, answered)
 
@@ -296,12 +296,12 @@ class RoverBus:
         silent_after = self.config.silent_after_cycles
         counters = self.cycle.counters
         for node in ALL_NODES:
-            fault = self.monitor.nodes[node].fault
+            fault = self.nmt_master.nodes[node].fault
             if fault is None and drive_faults.get(node, False):
                 fault = "drive reports a fault"
             if fault is not None:
                 faults[node] = fault
-            if counters[node].stale_cycles >= silent_after or self.monitor.heartbeat_silent(
+            if counters[node].stale_cycles >= silent_after or self.nmt_master.heartbeat_silent(
                 node, cycle=k
             ):
                 health[node] = NodeHealth.SILENT
@@ -309,7 +309,7 @@ class RoverBus:
                 health[node] = NodeHealth.FAULT
             else:
                 health[node] = NodeHealth.OK
-            self.monitor.note_health(node, health[node], cycle=k)
+            self.nmt_master.note_health(node, health[node], cycle=k)
         return Samples(
             cycle=k,
             wheels=tuple(w.sample(valid=w.node in answered) for w in self.wheels),
@@ -331,4 +331,4 @@ class RoverBus:
 
     def drain_events(self) -> list[Event]:
         """Non-nominal and notable CAN events since the last call (kinds in ``EMITS``)."""
-        return self.monitor.drain_events()
+        return self.nmt_master.drain_events()

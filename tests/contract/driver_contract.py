@@ -127,7 +127,7 @@ class DriverContract:
         self.run_until(  # the periodic heartbeats say why
             rover,
             lambda _: all(
-                rover.monitor.nodes[n].nmt_state == NmtState.PRE_OPERATIONAL for n in ALL_NODES
+                rover.nmt_master.nodes[n].nmt_state == NmtState.PRE_OPERATIONAL for n in ALL_NODES
             ),
             setpoints=drive,
         )
@@ -137,14 +137,14 @@ class DriverContract:
         self.run_until(
             rover,
             lambda _: all(
-                rover.monitor.nodes[n].nmt_state == NmtState.OPERATIONAL for n in ALL_NODES
+                rover.nmt_master.nodes[n].nmt_state == NmtState.OPERATIONAL for n in ALL_NODES
             ),
         )
-        assert not any(rover.monitor.nodes[n].drive_enabled for n in ALL_NODES)
+        assert not any(rover.nmt_master.nodes[n].drive_enabled for n in ALL_NODES)
         rover.activate()
         self.run_until(
             rover,
-            lambda _: all(rover.monitor.nodes[n].drive_enabled for n in ALL_NODES),
+            lambda _: all(rover.nmt_master.nodes[n].drive_enabled for n in ALL_NODES),
             setpoints=ZERO,
         )
 

@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from drivers.codec import Codec, Frame
 from drivers.imu import Imu
-from drivers.node_monitor import EMITS, NodeMonitor
+from drivers.nmt_master import EMITS, NmtMaster
 from drivers.protocol import NODE_IDS, DriveState, EmcyCode, NmtCommand, NmtState
 from drivers.rover_config import RoverBusConfig
 from drivers.wheel_drive import ENCODER_MODULUS, WheelDrive, unwrap_step
@@ -108,12 +108,10 @@ def test_imu_holds_the_last_trustworthy_tilt() -> None:
     assert imu.tilt_valid is False
 
 
-def monitor() -> NodeMonitor:
-    node_monitor = NodeMonitor(
-        CODEC, node_ids=NODE_IDS, heartbeat_timeout_cycles=30, cycle_period_s=0.02
-    )
-    node_monitor.configure()
-    return node_monitor
+def monitor() -> NmtMaster:
+    master = NmtMaster(CODEC, node_ids=NODE_IDS, heartbeat_timeout_cycles=30, cycle_period_s=0.02)
+    master.configure()
+    return master
 
 
 def heartbeat(node: str, state: int, sequence: int = 0) -> Frame:
@@ -165,7 +163,7 @@ def test_fault_and_unknown_nmt_states_are_faults() -> None:
     assert [e.kind for e in mon.drain_events()] == ["can_node_fault_state", "can_node_state"]
 
 
-def fault_of(mon: NodeMonitor, node: str = "WD_RM") -> str | None:
+def fault_of(mon: NmtMaster, node: str = "WD_RM") -> str | None:
     """The node's fault, read afresh (a function, so that no assert narrows it)."""
     return mon.nodes[node].fault
 

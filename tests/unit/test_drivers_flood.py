@@ -109,7 +109,7 @@ def test_a_flood_of_junk_is_rejected_counted_and_valid_traffic_survives() -> Non
     # The data went through too: the IMU values and the heartbeats.
     assert samples.imu is not None
     assert samples.imu.rate_z_rad_s == nodes.spec.imu_rate_rad_s[2]
-    assert all(rover.monitor.nodes[n].heartbeats == cycles // 10 for n in ALL_NODES)
+    assert all(rover.nmt_master.nodes[n].heartbeats == cycles // 10 for n in ALL_NODES)
 
 
 def test_collect_is_bounded_by_its_timeout_under_a_flood() -> None:

@@ -12,7 +12,7 @@ import pytest
 from drivers.bus_config import BusConfig, open_bus
 from drivers.codec import Codec, Frame
 from drivers.lifecycle import TRANSITIONS, Lifecycle, LifecycleError, LifecycleState, NotActiveError
-from drivers.node_monitor import NodeMonitor
+from drivers.nmt_master import NmtMaster
 from drivers.protocol import NODE_IDS, NmtCommand
 from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
@@ -122,9 +122,7 @@ def test_commands_are_clipped_to_the_limits_and_nan_refused() -> None:
 
 
 def test_nmt_enable_drives_needs_active_but_safe_commands_do_not() -> None:
-    monitor = NodeMonitor(
-        CODEC, node_ids=NODE_IDS, heartbeat_timeout_cycles=30, cycle_period_s=0.02
-    )
+    monitor = NmtMaster(CODEC, node_ids=NODE_IDS, heartbeat_timeout_cycles=30, cycle_period_s=0.02)
     monitor.configure()
     with pytest.raises(NotActiveError, match="NMT ENABLE_DRIVES refused"):
         monitor.nmt_command(NmtCommand.ENABLE_DRIVES)

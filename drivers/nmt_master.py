@@ -1,4 +1,5 @@
-"""Node monitor: HEARTBEAT and EMCY of every node in, NMT commands out.
+"""The pilot's NMT master (CANopen network management): NMT commands out, HEARTBEAT and
+EMCY of every node in.
 
 Per node it keeps the NMT state from the last heartbeat, whether the power stage is
 enabled, the active emergency (an EMCY with a non-zero code; an EMCY NO_ERROR clears
@@ -35,7 +36,7 @@ EMITS: dict[str, Severity] = {
     "can_node_answering": Severity.INFO,
     "can_node_left_state": Severity.ERROR,
 }
-"""Event kinds this monitor emits, with their severity."""
+"""Event kinds the NMT master emits, with their severity."""
 
 _COMMANDED_STATE = {
     NmtCommand.START: NmtState.OPERATIONAL,
@@ -65,7 +66,7 @@ def emcy_text(code: int) -> str:
 
 @dataclass(slots=True)
 class NodeStatus:
-    """What the monitor knows about one node."""
+    """What the NMT master knows about one node."""
 
     node_id: int
     nmt_state: int | None = None
@@ -94,8 +95,8 @@ class NodeStatus:
         return self.left_state
 
 
-class NodeMonitor(Lifecycle):
-    """Heartbeats, emergencies and NMT for the nodes ``node_ids`` (name -> id)."""
+class NmtMaster(Lifecycle):
+    """NMT commands, heartbeats and emergencies of the nodes ``node_ids`` (name -> id)."""
 
     def __init__(
         self,
@@ -105,7 +106,7 @@ class NodeMonitor(Lifecycle):
         heartbeat_timeout_cycles: int,
         cycle_period_s: float,
     ) -> None:
-        super().__init__("node_monitor")
+        super().__init__("nmt_master")
         self._codec = codec
         self._timeout_cycles = heartbeat_timeout_cycles
         self._period_s = cycle_period_s

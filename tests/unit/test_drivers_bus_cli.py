@@ -15,7 +15,7 @@ import can
 import pytest
 
 import dbc
-from drivers.bus_command import configure, monitor
+from drivers.bus_cli import configure, monitor
 from drivers.bus_config import BusConfig, open_bus
 from drivers.codec import Codec
 
