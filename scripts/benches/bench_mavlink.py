@@ -38,7 +38,7 @@ from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 from benches.figure import Figure  # noqa: E402
 from gateway.mavlink import LinkSettings, MavlinkVehicle, SigningPolicy  # noqa: E402
-from gateway.mavlink.memory_model import InMemoryVehicle  # noqa: E402
+from vcan_sim.harness.memory_vehicle import InMemoryVehicle  # noqa: E402
 
 ROUND_TRIPS = 400
 WARMUP = 40

@@ -41,7 +41,6 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import LinkStats, MavlinkVehicle, SigningPolicy
-from gateway.mavlink.memory_model import InMemoryVehicle
 from tests.contract.test_mavlink_gcs import (
     GroundStation,
     item_message,
@@ -50,6 +49,7 @@ from tests.contract.test_mavlink_gcs import (
     write_key,
 )
 from tests.fuzz_profiles import fuzz
+from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 KEY = bytes(range(32))
 POLICIES = [SigningPolicy.OFF, SigningPolicy.UNSIGNED_TELEMETRY, SigningPolicy.REQUIRED]

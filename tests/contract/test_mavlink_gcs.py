@@ -2,7 +2,7 @@
 
 The ground station is pymavlink's ``mavutil`` connection (MAVLink 2, common dialect), as
 a pymavlink script would use it. The vehicle side is ``MavlinkVehicle`` over
-``InMemoryVehicle`` (``gateway/mavlink/memory_model.py``): a ``VehicleModel`` without a
+``InMemoryVehicle`` (``vcan_sim/harness/memory_vehicle.py``): a ``VehicleModel`` without a
 pilot behind it that honours the model contract; these tests exercise the MAVLink
 surface, not the piloting. Every wait is for a condition, with a timeout; the endpoint
 is polled by the test's own loop (no thread), on the wall clock or on a simulated one.
@@ -25,10 +25,10 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import AddressError, LinkSettings, MavlinkVehicle, Mode, SigningPolicy
-from gateway.mavlink.memory_model import InMemoryVehicle
 from gateway.mavlink.mission_codec import WireItem
 from pilot.commands import MoveTo
 from vcan_sim.demo_gcs import mavlink2_common
+from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 GCS_SYSTEM = 255
 GCS_COMPONENT = mavlink.MAV_COMP_ID_MISSIONPLANNER

@@ -19,7 +19,6 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import LinkSettings, MavlinkVehicle, SigningError, SigningPolicy
-from gateway.mavlink.memory_model import InMemoryVehicle
 from tests.contract.test_mavlink_gcs import (
     GroundStation,
     open_link,
@@ -27,6 +26,7 @@ from tests.contract.test_mavlink_gcs import (
     write_key,
 )
 from vcan_sim.demo_gcs import mavlink2_common
+from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 KEY = bytes(range(32))
 OTHER_KEY = bytes(range(1, 33))

@@ -17,12 +17,12 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import Mode
-from gateway.mavlink.memory_model import InMemoryVehicle
 from gateway.mavlink.mission_codec import encode
 from pilot.commands import Border, Climb, Follow, Landmark, MoveTo, PlannerCommand, Reach
 from pilot.forward import Side
 from pilot.types import Event, Pose2D, Severity
 from tests.contract.test_mavlink_gcs import SimClock, moves, open_link, waypoints
+from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 

@@ -14,8 +14,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import LinkSettings, MavlinkVehicle, SigningPolicy
 from gateway.mavlink.datagrams import parse_datagram
-from gateway.mavlink.memory_model import InMemoryVehicle
 from tests.fuzz_profiles import fuzz
+from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 
 class _Sink:

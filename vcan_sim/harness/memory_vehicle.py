@@ -1,10 +1,9 @@
-"""``InMemoryVehicle``: a ``VehicleModel`` with no pilot behind it.
+"""``InMemoryVehicle``: a ``VehicleModel`` with no pilot behind it, for the MAVLink endpoint.
 
 It keeps the state a ground station can change (mode, armed, mission, speed, guided
-target, parameters) and answers with the rules the real model must also follow, so the
-endpoint can be exercised end to end over real sockets without the pilot: the tests and
-the benchmark use it, and it shows the runtime what the contract means. It does not
-drive: the pose changes only when its owner sets ``pose``.
+target, parameters) and answers with the rules the real model (``gateway.pilot_vehicle``)
+also follows, so the endpoint runs end to end over real sockets without a pilot (tests,
+``bench_mavlink``). It does not drive: the pose changes only when its owner sets ``pose``.
 
 Rules: a mission cannot be replaced while armed in AUTO (TEMPORARILY_REJECTED); AUTO
 makes a loaded mission ACTIVE, leaving AUTO pauses it; MISSION_START needs a mission and
