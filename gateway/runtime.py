@@ -42,8 +42,9 @@ from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
 from gateway.config import ServiceConfig
 from gateway.cycle_clock import LockstepClock, Tick, WallClock
+from gateway.mavlink.settings import LinkSettings
 from gateway.mavlink.signing import SigningPolicy
-from gateway.mavlink.vehicle import LinkSettings, MavlinkVehicle
+from gateway.mavlink.vehicle import MavlinkVehicle
 from gateway.mission_store import MissionStore, restore_mission
 from gateway.perception import Perception
 from gateway.pilot_vehicle import PilotVehicle

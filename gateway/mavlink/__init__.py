@@ -15,9 +15,10 @@ from gateway.mavlink.model import (
     Telemetry,
     VehicleModel,
 )
+from gateway.mavlink.settings import LinkSettings
 from gateway.mavlink.signing import SigningError, SigningPolicy
 from gateway.mavlink.transport import AddressError
-from gateway.mavlink.vehicle import EMITTED_EVENTS, LinkSettings, LinkStats, MavlinkVehicle
+from gateway.mavlink.vehicle import EMITTED_EVENTS, LinkStats, MavlinkVehicle
 
 __all__ = [
     "ACCEPTED",

@@ -25,9 +25,8 @@ from __future__ import annotations
 import collections
 import logging
 import time
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
-from pathlib import Path
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -38,7 +37,9 @@ from gateway.mavlink.datagrams import parse_datagram
 from gateway.mavlink.missions import MissionService
 from gateway.mavlink.model import VehicleModel
 from gateway.mavlink.params import ParamService, param_name
+from gateway.mavlink.settings import LinkSettings
 from gateway.mavlink.signing import Signing, SigningError, SigningPolicy, Verdict, load_key
+from gateway.mavlink.statustext import Text, TextQueue
 from gateway.mavlink.transport import Address, Peer, UdpAddress, UdpLink
 from pilot.types import Event, Severity
 
@@ -94,46 +95,8 @@ _COMMAND_TYPES = frozenset(
         "MISSION_SET_CURRENT",
     }
 )
-_STATUSTEXT_LEN = 50
 _NOTE_REPEAT_S = 1.0
 _URGENT_SAVE_GAP_S = 1.0
-
-
-@dataclass(frozen=True)
-class LinkSettings:
-    """Configuration of the endpoint (the runtime fills it from the service config).
-
-    ``key_file`` and ``state_file`` are needed unless ``signing`` is OFF. Stream rates
-    are per message name (``streams.STREAM_IDS``); missing names keep their defaults.
-    ``max_distance_m`` bounds every position in missions and guided targets.
-
-    Each ``poll`` reads at most ``max_datagrams_per_poll`` datagrams and stops reading
-    once it has spent ``receive_budget_s`` on them, so a flood costs the control cycle a
-    bounded time; what is left waits in the socket (the kernel drops what does not fit).
-    256 a poll keeps up with 10,000 datagrams a second at a 50 Hz cycle (issue #7), so a
-    ground station's command among them is not dropped; garbage costs ~4 µs a datagram,
-    a message that must be decoded and its signature checked ~20–30 µs, hence the budget.
-    """
-
-    address: str = "udpin:127.0.0.1:14550"
-    system_id: int = 1
-    component_id: int = mavlink.MAV_COMP_ID_AUTOPILOT1
-    signing: SigningPolicy = SigningPolicy.REQUIRED
-    key_file: Path | None = None
-    state_file: Path | None = None
-    link_id: int = 0
-    stream_rates_hz: Mapping[str, float] = field(default_factory=dict)
-    min_interval_s: float = 0.02
-    peer_timeout_s: float = 10.0
-    mission_max_items: int = 500
-    mission_timeout_s: float = 1.5
-    mission_max_retries: int = 5
-    max_distance_m: float = 1000.0
-    state_save_interval_s: float = 10.0
-    max_datagrams_per_poll: int = 256
-    receive_budget_s: float = 0.002
-    statustext_per_poll: int = 8
-    statustext_queue: int = 64
 
 
 @dataclass
@@ -165,13 +128,6 @@ class _Sink:
 
     def write(self, data: bytes | bytearray) -> None:
         self.data = bytes(data)
-
-
-@dataclass(frozen=True)
-class _Text:
-    severity: Severity
-    text: str
-    also_to: Address | None
 
 
 class MavlinkVehicle:
@@ -207,10 +163,11 @@ class MavlinkVehicle:
         if self._signing is not None:
             self._signing.attach(self._encoder)
         self.stats = LinkStats()
-        self._texts: collections.deque[_Text] = collections.deque()
+        self._texts = TextQueue(
+            capacity=settings.statustext_queue, per_poll=settings.statustext_per_poll
+        )
         self._events: collections.deque[Event] = collections.deque(maxlen=256)
         self._note_times: dict[tuple[str, str], float] = {}
-        self._statustext_id = 0
         self._now_s: float | None = None
         self._boot_s: float | None = None
         self._save_due_s: float | None = None
@@ -279,7 +236,7 @@ class MavlinkVehicle:
 
     def report_event(self, event: Event) -> None:
         """Send a pilot event to the operators as a STATUSTEXT (from the next poll)."""
-        self._queue_text(_Text(event.severity, f"{event.kind}: {event.message}", None))
+        self._queue_text(Text(event.severity, f"{event.kind}: {event.message}", None))
 
     def report_item_reached(self, index: int) -> None:
         """Tell the ground stations that mission item ``index`` was reached."""
@@ -331,7 +288,7 @@ class MavlinkVehicle:
         if len(self._note_times) > 256:
             self._note_times = {k: t for k, t in self._note_times.items() if now_s - t < 1.0}
         self._events.append(Event(f"mavlink.{kind}", severity, now_s, text))
-        self._queue_text(_Text(severity, text, also_to.address if also_to else None))
+        self._queue_text(Text(severity, text, also_to.address if also_to else None))
 
     # -- receive path -----------------------------------------------------------------
 
@@ -473,33 +430,17 @@ class MavlinkVehicle:
             self._send(msg, [peer.address] if peer else self._link.destinations())
         return True
 
-    def _queue_text(self, text: _Text) -> None:
-        if len(self._texts) >= self._settings.statustext_queue:
-            self._texts.popleft()
+    def _queue_text(self, text: Text) -> None:
+        if not self._texts.push(text):
             self.stats.statustext_dropped += 1
-        self._texts.append(text)
 
     def _flush_texts(self) -> None:
-        for _ in range(min(len(self._texts), self._settings.statustext_per_poll)):
-            item = self._texts.popleft()
+        for item in self._texts.take():
             destinations = self._link.destinations()
             if item.also_to is not None and item.also_to not in destinations:
                 destinations.append(item.also_to)
-            for msg in self._statustext(item.severity, item.text):
+            for msg in self._texts.messages(item):
                 self._send(msg, destinations)
-
-    def _statustext(self, severity: Severity, text: str) -> list[Any]:
-        data = text.encode("ascii", errors="replace")
-        if len(data) <= _STATUSTEXT_LEN:
-            return [mavlink.MAVLink_statustext_message(int(severity), data, 0, 0)]
-        self._statustext_id = self._statustext_id % 65535 + 1
-        chunks = [data[i : i + _STATUSTEXT_LEN] for i in range(0, len(data), _STATUSTEXT_LEN)]
-        if len(chunks[-1]) == _STATUSTEXT_LEN:
-            chunks.append(b"")  # the receiver needs a NUL to know the text ended
-        return [
-            mavlink.MAVLink_statustext_message(int(severity), chunk, self._statustext_id, seq)
-            for seq, chunk in enumerate(chunks)
-        ]
 
     # -- signing state ----------------------------------------------------------------
 
