@@ -137,11 +137,10 @@ _IMMUTABLE_CHANNELS = (str, int, type(None))
 class _CodecMessage(can.Message):
     """The ``can.Message`` the codec builds: python-can's own, with a cheaper deep copy.
 
-    python-can's ``virtual`` bus hands every receiver ``copy.deepcopy(msg)``, and
-    ``can.Message.__deepcopy__`` copies the bytearray payload through deepcopy's generic
-    reduce path: about 3 µs a frame, more than encoding it. A payload holds only bytes, so
-    ``bytearray(data)`` is a complete deep copy of it. The copy is a plain ``can.Message``
-    with the fields python-can's deep copy gives (``__copy__`` lists them).
+    python-can's ``virtual`` bus hands every receiver ``copy.deepcopy(msg)``; a payload
+    holds only bytes, so ``bytearray(data)`` is a complete deep copy of it. The copy is a
+    plain ``can.Message`` with the fields python-can's deep copy gives (``__copy__`` lists
+    them). Why: ``docs/can-protocol.md``, "Codec speed".
     """
 
     __slots__ = ()

@@ -1,11 +1,9 @@
 """Signal layouts compiled once from the cantools database: physical values <-> a payload int.
 
-cantools' ``Message.encode`` / ``decode`` work out on every call what is known at load
-time (each signal's conversion and place in the frame) and build dicts of raw values in
-between; the codec encodes or decodes every frame on both sides of the bus. Here each
-signal is turned once into a ``SignalLayout`` (bit position, width, signedness, scale
+Each signal is turned once into a ``SignalLayout`` (bit position, width, signedness, scale
 and offset, all taken from the cantools signal) and a payload is one little-endian
-integer (``int.from_bytes(data, "little")``), packed and unpacked with shifts and masks.
+integer (``int.from_bytes(data, "little")``), packed and unpacked with shifts and masks
+(why: ``docs/can-protocol.md``, "Codec speed").
 
 The arithmetic is cantools' own, so the results are the same values and bytes:
 

@@ -14,32 +14,26 @@ from pilot.geometry import ROCKY7
 
 @dataclass(frozen=True, slots=True)
 class RoverBusConfig:
-    """Drive parameters and monitoring thresholds of the CAN side.
-
-    - ``encoder_ticks_per_wheel_rev``: encoder counts per wheel revolution. Default
-      9 600 = a 16-line encoder read in quadrature (64 counts per motor turn) behind a
-      150:1 gearhead, as ``vcan_sim/params.py`` assumes. One tick is 0.65 mrad; the
-      32-bit count wraps after 447 392 wheel turns.
-    - ``max_wheel_velocity_rad_s``: wheel command saturation (10 rad/s; the WHEEL_STATUS
-      velocity signal reaches only 10.235 rad/s, WHEEL_CMD allows 20).
-    - ``max_steer_angle_rad``: steering command saturation (``pilot.geometry`` limit).
-    - ``cycle_rate_hz``: the SYNC rate (10..100 Hz; heartbeats are timed against it).
-    - ``silent_after_cycles``: a node that misses this many SYNC answers in a row is
-      SILENT (3 cycles = 60 ms at 50 Hz, before the drives' 200 ms command timeout).
-    - ``heartbeat_period_s`` / ``heartbeat_timeout_s``: nodes send HEARTBEAT every 0.2 s
-      (5 Hz); one not heard for 0.6 s (three periods) is SILENT.
-    - ``command_timeout_s``: a drive that receives no valid command for this long stops
-      and sends EMCY COMMAND_TIMEOUT (a drive-side number, here so both sides share it).
-    """
+    """Drive parameters and monitoring thresholds of the CAN side (why each default:
+    ``docs/can-protocol.md``, "Drive numbers")."""
 
     encoder_ticks_per_wheel_rev: int = 9_600
+    """Encoder counts per wheel revolution (one tick 0.65 mrad)."""
     max_wheel_velocity_rad_s: float = 10.0
+    """Wheel command saturation (the WHEEL_STATUS velocity signal reaches 10.235 rad/s)."""
     max_steer_angle_rad: float = ROCKY7.steer_limit_rad
+    """Steering command saturation."""
     cycle_rate_hz: float = 50.0
+    """The SYNC rate (10..100 Hz); heartbeats are timed against it."""
     silent_after_cycles: int = 3
+    """A node that misses this many SYNC answers in a row is SILENT."""
     heartbeat_period_s: float = 0.2
+    """Nodes send a HEARTBEAT this often."""
     heartbeat_timeout_s: float = 0.6
+    """A node not heard (heartbeat or EMCY) for this long is SILENT."""
     command_timeout_s: float = 0.2
+    """A drive with no valid command for this long stops and sends EMCY COMMAND_TIMEOUT
+    (a drive-side number, here so that both sides share it)."""
 
     def __post_init__(self) -> None:
         if self.encoder_ticks_per_wheel_rev <= 0:

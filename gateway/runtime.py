@@ -214,13 +214,9 @@ class PilotService:
 
     @staticmethod
     def _freeze_heap() -> None:
-        """Move everything set up so far out of the garbage collector's sight.
-
-        A full (generation 2) collection walks every object the process holds; with the
-        links, codec and pilot set up that took 40-135 ms on the 2-core machine, so each
-        one the allocations of a MAVLink flood triggered was a cycle overrun at 50 Hz.
-        Frozen objects are still freed by reference counting; only their cycles wait for
-        ``stop`` (which unfreezes them). Wall clock only: lockstep has no deadline.
+        """Move everything set up so far out of the garbage collector's sight, so that a
+        full collection does not overrun a wall-clock cycle (``docs/deployment.md``, "Cycle
+        timing"). Frozen objects are still freed by reference counting; ``stop`` unfreezes.
         """
         gc.collect()
         gc.freeze()

@@ -2,8 +2,8 @@
 
 pymavlink's robust parser (``parse_buffer`` with ``robust_parsing``) steps over bytes that
 cannot start a message one at a time in Python, so a datagram of random bytes costs tens
-of microseconds, and a flood of them eats the control cycle's time (issue #7: 10,000
-garbage datagrams a second). Here each candidate message start (a MAVLink 1 or 2 magic
+of microseconds, and a flood of them eats the control cycle's time (``docs/mavlink.md``,
+"Floods"). Here each candidate message start (a MAVLink 1 or 2 magic
 byte) is found with ``bytes.find``, and pymavlink parses one candidate from there with a
 fresh parser. The result is what ``parse_buffer`` gives for the same bytes:
 
