@@ -18,7 +18,8 @@ class RoverBusConfig:
     ``docs/can-protocol.md``, "Drive numbers")."""
 
     encoder_ticks_per_wheel_rev: int = 9_600
-    """Encoder counts per wheel revolution (one tick 0.65 mrad)."""
+    """Encoder counts per wheel revolution (one tick 0.65 mrad; the 32-bit count wraps after
+    447 392 wheel turns)."""
     max_wheel_velocity_rad_s: float = 10.0
     """Wheel command saturation (the WHEEL_STATUS velocity signal reaches 10.235 rad/s)."""
     max_steer_angle_rad: float = ROCKY7.steer_limit_rad

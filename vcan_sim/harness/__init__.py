@@ -1,1 +1,3 @@
-"""What runs the product against something other than a rover: stand-ins and rigs."""
+"""The harness: rigs that wire the plant and ``morca pilot`` together (in one process or
+as processes in a private network namespace), one ground station, and the recording of
+a run."""
