@@ -53,7 +53,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from pilot.commands import ArcTurn, Backup, QueuedCommand
+from pilot.commands import ArcTurn, ObstacleBackup, QueuedCommand
 from pilot.forward import wrap_angle_rad
 
 ROWS: tuple[str, ...] = ("C", "M", "F")
@@ -374,7 +374,7 @@ def manoeuvre(
 ) -> list[QueuedCommand]:
     """The directives of a decision, to insert in front of the current command.
 
-    Rule 1: one ``Backup`` of ``params.backup_m``, along ``track_xy`` when given (the
+    Rule 1: one ``ObstacleBackup`` of ``params.backup_m``, along ``track_xy`` when given (the
     reference point's driven path, nearest first: ``DrivenTrack.behind``), else straight.
     Rules 2 and 3: two ``ArcTurn``s of radius ``params.turn_radius_m`` — toward
     ``decision.side`` by ``turn_angle_rad``, then back to ``heading_rad`` (the heading at
@@ -383,7 +383,7 @@ def manoeuvre(
     """
     if decision.action is Action.BACKUP:
         return [
-            Backup(
+            ObstacleBackup(
                 distance_m=params.backup_m,
                 speed_fraction=params.speed_fraction,
                 cruise_speed_m_s=cruise_speed_m_s,
@@ -405,6 +405,7 @@ def manoeuvre(
             target_heading_rad=wrap_angle_rad(heading_rad),
             curvature_1_m=-curvature,
             turn_rad=angle,
+            returning=True,
             **common,
         ),
     ]

@@ -272,7 +272,7 @@ PILOT_STATES: tuple[State, ...] = (
 # Which dispatch trigger leads to which state: the state always names the kind of the
 # item at the front of the active command queue.
 DISPATCH_TRIGGERS: dict[str, str] = {
-    "dispatch_command": DRIVING,
+    "dispatch_planner": DRIVING,
     "dispatch_avoidance": AVOIDING,
     "dispatch_recovery": RECOVERING,
     "dispatch_cooling": COOLING,

@@ -49,9 +49,6 @@ from pilot.avoidance import (
     sweep_is_clear,
 )
 from pilot.commands import (
-    ArcTurn,
-    BackDown,
-    ClimbCommand,
     CommandContext,
     CommandKind,
     ForwardTuning,
@@ -59,8 +56,8 @@ from pilot.commands import (
     MoveToCommand,
     PlannerCommand,
     QueuedCommand,
+    SlopeBackDown,
     Status,
-    TunedCommand,
     WaitCool,
     build,
 )
@@ -504,25 +501,20 @@ class Pilot:
 
         From the next cycle the running planner command, every queued one (mission and
         GUIDED) and every one built later steer with ``tuning``; each keeps its progress
-        (``pilot.commands.TunedCommand``: a FOLLOW its start point, a BORDER its swept
+        (``pilot.commands.QueuedPlannerCommand``: a FOLLOW its start point, a BORDER its swept
         angle, a MOVE_TO its goal, all their start time). Refused, nothing changed, if
         the geometry is not the wheel coordinator's or a queued command cannot run with
         it. ``tuning`` is validated when it is built (``ForwardTuning``, the params).
         """
         if tuning.geometry != self._coordinator.geometry:
             return Reply(False, "the forward tuning must keep the wheel coordinator's geometry")
-        planners = [
-            c
-            for queue in (self.mission_queue, self.guided_queue)
-            for c in queue
-            if isinstance(c, TunedCommand)
-        ]
+        queued = [c for queue in (self.mission_queue, self.guided_queue) for c in queue]
         try:
-            for command in planners:  # all or nothing: check every one first
-                command.controller_for(tuning)
+            for command in queued:  # all or nothing: check every one first
+                command.check_tuning(tuning)
         except ValueError as exc:
             return Reply(False, f"tuning refused: {exc}")
-        for command in planners:
+        for command in queued:
             command.retune(tuning)
         self._tuning = tuning
         self._note("forward tuning changed")
@@ -793,16 +785,16 @@ class Pilot:
             return []
         very_close_m = self.params.avoidance.very_close_m
         running = self._running_manoeuvre_item()
-        if isinstance(running, ArcTurn):
+        if running is not None:
             # A started manoeuvre is completed (paper §5: the same procedure is repeated
             # when an obstacle is detected *again*, after it) unless a new danger appears:
-            # an obstacle very close in the cells the arc now sweeps the front across.
-            near = elevation_map.nearest_in_m(_cells_swept_by(running))
+            # an obstacle very close in the cells the arc now sweeps the front across (a
+            # backup, away from what the cameras see, has none).
+            danger = running.danger_cells()
+            near = elevation_map.nearest_in_m(danger) if danger else None
             if near is None or near > very_close_m:
                 return []
             nearest: float | None = near
-        elif running is not None:
-            return []  # backing up, away from what the cameras see: finish it first
         else:
             nearest = elevation_map.nearest_obstacle_m
         very_close = nearest is not None and nearest <= very_close_m
@@ -825,20 +817,20 @@ class Pilot:
         else:
             running = front is not None and self.fsm.state != IDLE
             self._motion = front.motion(ctx) if running and front else BodyMotion.stop()
-            if running and isinstance(front, MoveToCommand):
-                steered = self._gate_goal_seeking(self._motion, turn_away=True)
-                if steered is not None:  # else blocked every way: the rules act on the maps
-                    self._motion = steered
-            elif running and isinstance(front, ArcTurn) and self._is_return_arc(front):
-                gated = self._gate_goal_seeking(self._motion, min_fraction=1.0 / 3.0)
-                if gated is None:
-                    # Even a third of the turn back sweeps into a remembered rock: the
-                    # return arc is given up and MOVE_TO's gated steering takes over.
+            gate = front.obstacle_gate() if running and front else None
+            if front is not None and gate is not None:
+                gated = self._gate_goal_seeking(
+                    self._motion, min_fraction=gate.min_fraction, turn_away=gate.turn_away
+                )
+                if gated is None and gate.give_up_when_blocked:
+                    # Even the least of the turn sweeps into a remembered rock: the item
+                    # is given up and MOVE_TO's gated steering takes over.
                     queue = self._active_queue()
                     if queue is not None:
                         self._complete(queue, front, how="given up: a remembered rock ahead")
                     gated = BodyMotion(self._motion.speed_m_s, 0.0)
-                self._motion = gated
+                if gated is not None:  # else blocked every way: the rules act on the maps
+                    self._motion = gated
             setpoints = self._coordinator.setpoints(self._motion, dt_s=dt_s, drive_enabled=True)
         self._last_steer_cmd = setpoints.steer_angle_rad
         self._last_drive_enabled = setpoints.drive_enabled
@@ -1012,11 +1004,9 @@ class Pilot:
         planner = self._current_planner()
         if planner is not None:
             self._tilt_recoveries[planner] = self._tilt_recoveries.get(planner, 0) + 1
-        if isinstance(planner, ClimbCommand):
-            # Backing down off the slope levels the rover: that is not the crest, so the
-            # climb must see the slope again before it can be done.
-            planner.on_slope = False
-        item = BackDown(
+        if planner is not None:
+            planner.on_back_down()
+        item = SlopeBackDown(
             distance_m=self.params.back_down_m,
             speed_fraction=self.params.back_down_speed_fraction,
             cruise_speed_m_s=self.cruise_speed_m_s,
@@ -1125,16 +1115,6 @@ class Pilot:
             return motion
         return BodyMotion(motion.speed_m_s, curvature)
 
-    def _is_return_arc(self, turn: ArcTurn) -> bool:
-        """Whether ``turn`` is the last avoidance directive queued: the arc back to the
-        heading the manoeuvre started from."""
-        queue = self._active_queue()
-        if queue is None:
-            return False
-        index = queue.index_of(lambda c: c is turn)
-        after = queue.peek(index + 1) if index is not None else None
-        return index is not None and (after is None or after.kind is not CommandKind.AVOIDANCE)
-
     def _running_manoeuvre_item(self) -> QueuedCommand | None:
         """The avoidance directive at the front of the active queue, if one runs."""
         front = self._active_queue_front()
@@ -1204,11 +1184,6 @@ class Pilot:
             },
             estimate=self._estimate,
         )
-
-
-def _cells_swept_by(turn: ArcTurn) -> tuple[str, ...]:
-    """The close cells an arc sweeps the rover's front across: ahead and on its side."""
-    return ("CF", "CL") if turn.curvature_1_m > 0 else ("CF", "CR")
 
 
 def _is_planner(item: QueuedCommand) -> bool:

@@ -41,7 +41,7 @@ from pilot.avoidance import (
     sweep_is_clear,
     turn_angle_rad,
 )
-from pilot.commands import ArcTurn, Backup
+from pilot.commands import ArcTurn, ObstacleBackup
 from pilot.geometry import ROCKY7
 
 # The picture of Fig. 9: top row far, bottom row close; columns left, front, right.
@@ -175,7 +175,7 @@ def test_rule_1_backs_up_a_bit() -> None:
     assert decision is not None
     assert decision.rule == 1
     (item,) = manoeuvre(decision, heading_rad=0.0, cruise_speed_m_s=0.1, params=params)
-    assert isinstance(item, Backup)
+    assert isinstance(item, ObstacleBackup)
     assert item.distance_m == 0.4
 
 

@@ -1,5 +1,5 @@
 """The rover's own track, and rule 1's backup along it (``pilot.avoidance.DrivenTrack``,
-``pilot.commands.Backup`` with ``track_xy``).
+``pilot.commands.ObstacleBackup`` with ``track_xy``).
 
 Closed loop on the kinematic rover of ``tests/unit/kinematic_model.py`` through the real
 wheel coordinator (steering slew and wheel limits included): a fake plant honest to the
@@ -14,7 +14,7 @@ import math
 import pytest
 
 from pilot.avoidance import DrivenTrack
-from pilot.commands import Backup, CommandContext, Status
+from pilot.commands import CommandContext, ObstacleBackup, Status
 from pilot.forward import reference_point_m
 from pilot.geometry import ROCKY7
 from pilot.motion import BodyMotion, WheelCoordinator
@@ -61,7 +61,7 @@ class Loop:
         for _ in range(round(seconds / DT_S)):
             self.cycle(motion)
 
-    def back_up(self, item: Backup) -> list[tuple[float, float]]:
+    def back_up(self, item: ObstacleBackup) -> list[tuple[float, float]]:
         """Run ``item`` to its end; the reference point's positions on the way."""
         item.start(self.ctx())
         path: list[tuple[float, float]] = []
@@ -94,7 +94,7 @@ def test_a_backup_along_the_track_retraces_the_turn_a_straight_one_leaves() -> N
     start = loop.rover.pose
     ref = reference_point_m(start, ROCKY7)
     assert loop.track.length_m(ref) > 1.0
-    along = Backup(
+    along = ObstacleBackup(
         distance_m=0.6,
         speed_fraction=1.0,
         cruise_speed_m_s=SPEED_M_S,
@@ -111,7 +111,9 @@ def test_a_backup_along_the_track_retraces_the_turn_a_straight_one_leaves() -> N
 
     straight = Loop()
     left_turn_then_straight(straight)
-    path = straight.back_up(Backup(distance_m=0.6, speed_fraction=1.0, cruise_speed_m_s=SPEED_M_S))
+    path = straight.back_up(
+        ObstacleBackup(distance_m=0.6, speed_fraction=1.0, cruise_speed_m_s=SPEED_M_S)
+    )
     assert distance_to_path_m(path[-1], forward) > 0.2
 
 
@@ -122,9 +124,9 @@ def test_backing_up_consumes_the_track_so_a_second_backup_goes_on_along_it() -> 
     loop = Loop()
     forward = left_turn_then_straight(loop)
 
-    def along() -> Backup:
+    def along() -> ObstacleBackup:
         ref = reference_point_m(loop.rover.pose, ROCKY7)
-        return Backup(
+        return ObstacleBackup(
             distance_m=0.4,
             speed_fraction=1.0,
             cruise_speed_m_s=SPEED_M_S,
@@ -168,7 +170,7 @@ def test_the_track_keeps_forward_motion_only_and_its_last_metres() -> None:
 
 def test_a_backup_refuses_a_track_that_is_not_finite() -> None:
     with pytest.raises(ValueError, match="finite"):
-        Backup(
+        ObstacleBackup(
             distance_m=0.4,
             speed_fraction=1.0,
             cruise_speed_m_s=0.1,

@@ -14,8 +14,6 @@ import pytest
 
 from pilot.commands import (
     ArcTurn,
-    BackDown,
-    Backup,
     Border,
     Cardinal,
     Climb,
@@ -25,8 +23,10 @@ from pilot.commands import (
     ForwardTuning,
     Landmark,
     MoveTo,
+    ObstacleBackup,
     QueuedCommand,
     Reach,
+    SlopeBackDown,
     Status,
     WaitCool,
     build,
@@ -213,9 +213,9 @@ def test_border_refuses_a_clearance_the_controller_cannot_hold() -> None:
 
 
 def test_backup_drives_straight_back_its_distance() -> None:
-    item = Backup(distance_m=0.4, speed_fraction=0.5, cruise_speed_m_s=0.2)
+    item = ObstacleBackup(distance_m=0.4, speed_fraction=0.5, cruise_speed_m_s=0.2)
     assert item.kind is CommandKind.AVOIDANCE
-    assert BackDown(distance_m=0.4, speed_fraction=0.5, cruise_speed_m_s=0.2).kind is (
+    assert SlopeBackDown(distance_m=0.4, speed_fraction=0.5, cruise_speed_m_s=0.2).kind is (
         CommandKind.RECOVERY
     )
     status, pose, _, t = run(item, Pose2D(1.0, 1.0, math.pi / 4))

@@ -23,12 +23,12 @@ import pytest
 
 from pilot.commands import (
     ArcTurn,
-    BackDown,
-    Backup,
     Cardinal,
     Follow,
     MoveTo,
     MoveToCommand,
+    ObstacleBackup,
+    SlopeBackDown,
     WaitCool,
 )
 from pilot.elevation import ElevationMap, ElevationMapper, ElevationParams
@@ -384,7 +384,7 @@ def test_a_very_close_obstacle_backs_up_first() -> None:
     out = loop.run_until(lambda o: loop.pilot.state == AVOIDING, max_s=5)
     (planned,) = [e for e in out.events if e.kind == "avoidance_planned"]
     assert (planned.data["rule"], planned.data["action"]) == (1, "backup")
-    assert [type(c) for c in loop.pilot.mission_queue] == [Backup, MoveToCommand]
+    assert [type(c) for c in loop.pilot.mission_queue] == [ObstacleBackup, MoveToCommand]
     loop.run_until(lambda o: any(e.kind == "command_done" for e in o.events), max_s=20)
     backed = x0 - min(o.telemetry.pose.x_m for o in loop.outputs[-400:])
     assert backed > 0.0
@@ -439,7 +439,7 @@ def test_rule_1_backs_up_along_the_path_the_rover_came() -> None:
     loop.rocks = [rock_at_body(start, 0.30 + 0.15 + 0.12, 0.05, 0.12)]
     loop.run_until(lambda o: loop.pilot.state == AVOIDING, max_s=5)
     (backup, _) = list(loop.pilot.mission_queue)
-    assert isinstance(backup, Backup)
+    assert isinstance(backup, ObstacleBackup)
     assert backup.track_xy
     begin = len(loop.outputs)
     came = [reference_xy(o.telemetry.pose) for o in loop.outputs]
@@ -472,7 +472,7 @@ def test_a_running_two_turn_is_kept_unless_a_danger_appears_in_its_sweep() -> No
     loop.rocks = [ahead, rock_at_body(loop.rover.pose, 0.30 + 0.12 + 0.08, -0.36, 0.08)]
     loop.run_until(lambda o: any(e.kind == "avoidance_planned" for e in o.events), max_s=1)
     assert loop.events("avoidance_planned")[-1].data["rule"] == 1
-    assert [type(c) for c in loop.pilot.mission_queue] == [Backup, MoveToCommand]
+    assert [type(c) for c in loop.pilot.mission_queue] == [ObstacleBackup, MoveToCommand]
 
 
 def test_a_remembered_rock_out_of_view_steers_rule_2_to_a_cell_it_can_reach() -> None:
@@ -547,7 +547,7 @@ def test_large_tilt_backs_down_then_a_second_one_holds_the_mission() -> None:
     loop.pitch = lambda t: math.radians(-30.0) if 2.0 <= t < 2.5 or 10.0 <= t < 10.5 else 0.0
     out = loop.run_until(lambda o: loop.pilot.state == RECOVERING, max_s=5)
     assert "large_tilt" in [e.kind for e in out.events]
-    assert [type(c) for c in loop.pilot.mission_queue] == [BackDown, MoveToCommand]
+    assert [type(c) for c in loop.pilot.mission_queue] == [SlopeBackDown, MoveToCommand]
     x_before = out.telemetry.pose.x_m
     loop.run_until(lambda o: loop.pilot.state == DRIVING, max_s=10)
     assert loop.outputs[-1].telemetry.pose.x_m == pytest.approx(x_before - 0.5, abs=0.05)
@@ -610,7 +610,7 @@ def test_diagnosis_takes_the_most_urgent_event_of_a_cycle_first() -> None:
     loop.temperature = lambda t: 80.0 if t >= 2.0 else 40.0
     out = loop.run_until(lambda o: loop.pilot.state == COOLING, max_s=5)
     assert {"large_tilt", "motor_overtemp"} <= {e.kind for e in out.events}
-    assert [type(c) for c in loop.pilot.mission_queue] == [WaitCool, BackDown, MoveToCommand]
+    assert [type(c) for c in loop.pilot.mission_queue] == [WaitCool, SlopeBackDown, MoveToCommand]
     changes = [
         (e.data["source"], e.data["target"]) for e in out.events if e.kind == "state_changed"
     ]

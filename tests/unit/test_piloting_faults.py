@@ -21,7 +21,7 @@ from collections.abc import Callable
 
 import pytest
 
-from pilot.commands import BackDown, Climb, ClimbCommand, MoveTo
+from pilot.commands import Climb, ClimbCommand, MoveTo, SlopeBackDown
 from pilot.fsm import DRIVING, RECOVERING, SAFE_STOP
 from pilot.piloting import PilotParams
 from pilot.types import NodeHealth, Setpoints, Severity
@@ -86,7 +86,7 @@ def test_a_climb_goes_on_after_backing_down_from_a_large_tilt() -> None:
     loop = started([Climb(0.0, 3.0)], cruise_speed_m_s=0.2)  # type: ignore[list-item]
     loop.pitch = lambda t: math.radians(-10.0 if t < 2.0 else -30.0) if 1.5 <= t < 3.0 else 0.0
     loop.run_until(lambda o: loop.pilot.state == RECOVERING, max_s=5)
-    assert [type(c) for c in loop.pilot.mission_queue] == [BackDown, ClimbCommand]
+    assert [type(c) for c in loop.pilot.mission_queue] == [SlopeBackDown, ClimbCommand]
     loop.run_until(lambda o: loop.pilot.state == DRIVING, max_s=15)
     assert [type(c) for c in loop.pilot.mission_queue] == [ClimbCommand]
     loop.run_for(1.0)

@@ -23,9 +23,9 @@ from pilot.commands import (
     Landmark,
     MoveTo,
     MoveToCommand,
+    QueuedPlannerCommand,
     Reach,
     ReachCommand,
-    TunedCommand,
     build,
 )
 from pilot.forward import (
@@ -57,7 +57,7 @@ def command_done(loop: Loop) -> bool:
     return any(e.kind == "command_done" for e in loop.outputs[-1].events)
 
 
-def controller_of(command: TunedCommand) -> ForwardController | None:
+def controller_of(command: QueuedPlannerCommand) -> ForwardController | None:
     """The command's controller now (a call, so each read is fresh for the type checker)."""
     return command.controller
 
@@ -182,7 +182,9 @@ def test_queued_and_later_commands_use_the_new_tuning() -> None:
 
     # Built after the retune: a restarted mission and a GUIDED target.
     assert loop.pilot.set_current(0).accepted
-    assert all(isinstance(c, TunedCommand) and c.tuning is tuning for c in loop.pilot.mission_queue)
+    assert all(
+        isinstance(c, QueuedPlannerCommand) and c.tuning is tuning for c in loop.pilot.mission_queue
+    )
     assert loop.pilot.set_mode(Mode.GUIDED).accepted
     assert loop.pilot.set_guided_target(0.0, 2.0).accepted
     (guided,) = list(loop.pilot.guided_queue)
@@ -218,7 +220,9 @@ def test_a_retune_that_changes_the_geometry_is_refused_and_changes_nothing() -> 
     assert not reply.accepted
     assert "geometry" in reply.reason
     assert loop.pilot.tuning is before
-    assert all(isinstance(c, TunedCommand) and c.tuning is before for c in loop.pilot.mission_queue)
+    assert all(
+        isinstance(c, QueuedPlannerCommand) and c.tuning is before for c in loop.pilot.mission_queue
+    )
     # The same guard on one command alone.
     command = front(loop.pilot)
     assert isinstance(command, FollowCommand)

@@ -23,13 +23,13 @@ import pytest
 
 from pilot.commands import (
     ArcTurn,
-    Backup,
     Border,
     BorderCommand,
     Follow,
     FollowCommand,
     Landmark,
     MoveTo,
+    ObstacleBackup,
     PlannerCommand,
     Reach,
     ReachCommand,
@@ -422,7 +422,7 @@ def test_a_larger_very_close_distance_backs_up_from_a_farther_obstacle() -> None
         _rock_ahead(loop, 0.45)
     assert _planned(default)["rule"] == 2
     assert _planned(cautious)["rule"] == 1
-    assert isinstance(cautious.pilot.mission_queue.peek(), Backup)
+    assert isinstance(cautious.pilot.mission_queue.peek(), ObstacleBackup)
 
 
 def test_the_backup_length_is_how_far_rule_one_backs_up() -> None:
@@ -437,7 +437,7 @@ def test_the_backup_length_is_how_far_rule_one_backs_up() -> None:
         _rock_ahead(loop, 0.15)
         assert _planned(loop)["rule"] == 1
         backup = loop.pilot.mission_queue.peek()
-        assert isinstance(backup, Backup)
+        assert isinstance(backup, ObstacleBackup)
         x0 = loop.outputs[-1].telemetry.pose.x_m
         loop.run_until(lambda o: "command_done" in kinds(o), max_s=20)
         backed.append((backup.distance_m, x0 - loop.outputs[-1].telemetry.pose.x_m))
