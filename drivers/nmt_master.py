@@ -12,8 +12,8 @@ PRE_OPERATIONAL with its power stage off) is faulty until it is back in the comm
 state, and ``drain_restarts`` names it so that the bus sends it NMT START again (it
 comes back with its drives disabled: only an operator's re-arm energises them).
 
-It emits ``pilot.types.Event`` records, declared in ``EMITS``; ``time_s`` of an event is
-its SYNC cycle times the cycle period.
+It emits the events of ``drivers.events`` (``EMITS``); ``time_s`` of an event is its SYNC
+cycle times the cycle period.
 """
 
 from __future__ import annotations
@@ -22,21 +22,14 @@ from dataclasses import dataclass
 
 import can
 
+from drivers import events as driver_events
 from drivers.codec import Codec, Frame
 from drivers.lifecycle import Lifecycle
 from drivers.protocol import ALL_NODES_ID, EmcyCode, NmtCommand, NmtState
-from pilot.types import Event, NodeHealth, Severity
+from pilot.types import Event, EventSpec, EventValue, NodeHealth
 
-EMITS: dict[str, Severity] = {
-    "can_emcy": Severity.ERROR,
-    "can_emcy_cleared": Severity.NOTICE,
-    "can_node_state": Severity.INFO,
-    "can_node_fault_state": Severity.ERROR,
-    "can_node_silent": Severity.WARNING,
-    "can_node_answering": Severity.INFO,
-    "can_node_left_state": Severity.ERROR,
-}
-"""Event kinds the NMT master emits, with their severity."""
+EMITS = driver_events.ALL
+"""The events the NMT master emits."""
 
 _COMMANDED_STATE = {
     NmtCommand.START: NmtState.OPERATIONAL,
@@ -117,8 +110,8 @@ class NmtMaster(Lifecycle):
         self._silent: dict[str, bool] = {}
         self._restarts: list[str] = []
 
-    def _emit(self, kind: str, cycle: int, message: str, **data: float | int | str | bool) -> None:
-        self._events.append(Event(kind, EMITS[kind], cycle * self._period_s, message, dict(data)))
+    def _emit(self, spec: EventSpec, cycle: int, message: str, **data: EventValue) -> None:
+        self._events.append(spec.make(cycle * self._period_s, message, **data))
 
     def drain_events(self) -> list[Event]:
         """Events since the last call, oldest first."""
@@ -137,15 +130,19 @@ class NmtMaster(Lifecycle):
         state = int(frame.signals["nmt_state"])
         known = NmtState(state).name if state in NmtState._value2member_map_ else str(state)
         if state != status.nmt_state:
-            kind = "can_node_fault_state" if state == NmtState.FAULT else "can_node_state"
-            self._emit(kind, cycle, f"{node} is {known}", node=node)
+            spec = (
+                driver_events.NODE_FAULT_STATE
+                if state == NmtState.FAULT
+                else driver_events.NODE_STATE
+            )
+            self._emit(spec, cycle, f"{node} is {known}", node=node)
         wanted = status.commanded_state
         if wanted is not None and state == wanted:
             status.left_state = None
         elif wanted is not None and status.nmt_state == wanted and status.left_state is None:
             status.left_state = f"NMT state {known} unbidden (commanded {wanted.name})"
             self._emit(
-                "can_node_left_state",
+                driver_events.NODE_LEFT_STATE,
                 cycle,
                 f"{node} left {wanted.name} for {known} unbidden (rebooted?)",
                 node=node,
@@ -165,12 +162,12 @@ class NmtMaster(Lifecycle):
         status.last_heard_cycle = cycle
         if code == EmcyCode.NO_ERROR:
             if status.active_emcy is not None:
-                self._emit("can_emcy_cleared", cycle, f"{frame.node}: emergency cleared")
+                self._emit(driver_events.EMCY_CLEARED, cycle, f"{frame.node}: emergency cleared")
             status.active_emcy = None
         else:
             status.active_emcy = code
             self._emit(
-                "can_emcy",
+                driver_events.EMCY,
                 cycle,
                 f"{frame.node}: {emcy_text(code)}",
                 node=str(frame.node),
@@ -179,12 +176,12 @@ class NmtMaster(Lifecycle):
             )
 
     def note_health(self, node: str, health: NodeHealth, *, cycle: int) -> None:
-        """Emit ``can_node_silent`` / ``can_node_answering`` when a node's silence changes."""
+        """Emit ``can.node_silent`` / ``can.node_answering`` when a node's silence changes."""
         silent = health is NodeHealth.SILENT
         if silent != self._silent.get(node, False):
-            kind = "can_node_silent" if silent else "can_node_answering"
+            spec = driver_events.NODE_SILENT if silent else driver_events.NODE_ANSWERING
             text = "silent" if silent else "answering again"
-            self._emit(kind, cycle, f"{node} is {text}", node=node)
+            self._emit(spec, cycle, f"{node} is {text}", node=node)
         self._silent[node] = silent
 
     def heartbeat_silent(self, node: str, *, cycle: int) -> bool:

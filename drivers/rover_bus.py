@@ -330,5 +330,5 @@ class RoverBus:
         return self.cycle.counters
 
     def drain_events(self) -> list[Event]:
-        """Non-nominal and notable CAN events since the last call (kinds in ``EMITS``)."""
+        """Non-nominal and notable CAN events since the last call (``EMITS``)."""
         return self.nmt_master.drain_events()

@@ -12,10 +12,11 @@ import json
 import os
 from pathlib import Path
 
+from gateway import events as service_events
 from gateway.mavlink.mission_codec import MissionItemError, WireItem, decode
 from gateway.mavlink.missions import MissionService
 from gateway.mavlink.model import VehicleModel
-from pilot.types import Event, Severity
+from pilot.types import Event
 
 MISSION_STATE_FILE = "mission.json"
 
@@ -62,11 +63,8 @@ class MissionStore:
             os.replace(tmp, self.path)
         except OSError as exc:
             self.failures += 1
-            return Event(
-                "mission_save_failed",
-                Severity.WARNING,
-                0.0,
-                f"mission not kept for a restart: {exc}",
+            return service_events.MISSION_SAVE_FAILED.make(
+                0.0, f"mission not kept for a restart: {exc}"
             )
         return None
 
@@ -86,21 +84,19 @@ def restore_mission(
             decode(item, seq=seq, max_distance_m=max_distance_m) for seq, item in enumerate(items)
         ]
     except (ValueError, MissionItemError) as exc:
-        return [Event("mission_restore_failed", Severity.WARNING, 0.0, str(exc))]
+        return [service_events.MISSION_RESTORE_FAILED.make(0.0, str(exc))]
     if not items:
         return []
     outcome = model.load_mission(commands)
     if not outcome.accepted:
         text = f"kept mission refused: {outcome.reason}"
-        return [Event("mission_restore_failed", Severity.WARNING, 0.0, text)]
+        return [service_events.MISSION_RESTORE_FAILED.make(0.0, text)]
     missions.items = items
     store.restored(items)
     return [
-        Event(
-            "mission_restored",
-            Severity.NOTICE,
+        service_events.MISSION_RESTORED.make(
             0.0,
             f"mission of {len(items)} items kept from before the restart; disarmed",
-            {"items": len(items)},
+            items=len(items),
         )
     ]

@@ -5,12 +5,13 @@ from __future__ import annotations
 import queue
 import time
 
+from gateway import events as service_events
 from gateway import stereo_wire
 from gateway.stereo_schedule import frame_taken_at_sync
 from gateway.stereo_worker import StereoWorker
 from pilot.elevation import ElevationMap, ElevationMapper
 from pilot.stereo_frame import StereoFrame
-from pilot.types import Event, Severity
+from pilot.types import Event
 
 
 class Perception:
@@ -80,12 +81,8 @@ class Perception:
             if remaining <= 0 or not self._receive(remaining, events, now_s, cycle=cycle):
                 self.missing += 1
                 events.append(
-                    Event(
-                        "perception.frame_missing",
-                        Severity.WARNING,
-                        now_s,
-                        f"no stereo frame from SYNC {taken}",
-                        {"cycle": taken},
+                    service_events.FRAME_MISSING.make(
+                        now_s, f"no stereo frame from SYNC {taken}", cycle=taken
                     )
                 )
                 return None
@@ -128,7 +125,7 @@ class Perception:
     def _reject(self, exc: Exception, events: list[Event], now_s: float) -> None:
         self.rejected += 1
         self.last_error = str(exc)
-        events.append(Event("perception.frame_rejected", Severity.WARNING, now_s, str(exc)))
+        events.append(service_events.FRAME_REJECTED.make(now_s, str(exc)))
 
 
 __all__ = ["Perception"]

@@ -21,9 +21,11 @@ from gateway.mavlink.model import (
     Telemetry,
 )
 from pilot.commands import PlannerCommand
-from pilot.piloting import Mode as PilotMode
-from pilot.piloting import Pilot, Reply
-from pilot.piloting import Telemetry as PilotTelemetry
+from pilot.layer import PilotingLayer
+from pilot.outputs import Mode as PilotMode
+from pilot.outputs import Reply
+from pilot.outputs import Telemetry as PilotTelemetry
+from pilot.reaction_table import ReactionState
 from pilot.tunables import pilot_tunables
 from pilot.types import ImuSample, Pose2D
 
@@ -33,9 +35,9 @@ def _outcome(reply: Reply, *, refused: Result = Result.DENIED) -> Outcome:
 
 
 class PilotVehicle:
-    """``VehicleModel`` over a ``Pilot`` (called from the service loop's thread only)."""
+    """``VehicleModel`` over a ``PilotingLayer`` (called from the service loop's thread only)."""
 
-    def __init__(self, pilot: Pilot) -> None:
+    def __init__(self, pilot: PilotingLayer) -> None:
         self._pilot = pilot
         self._default_speed_m_s = pilot.params.cruise_speed_m_s
         self._last: PilotTelemetry | None = None
@@ -52,7 +54,7 @@ class PilotVehicle:
         self._last = telemetry
         if imu is not None:
             self._imu = imu
-        if telemetry.mode == PilotMode.AUTO.value and telemetry.command is not None:
+        if telemetry.mode is PilotMode.AUTO and telemetry.command is not None:
             self._started = True  # the pilot has dispatched a mission item
 
     def refuse_arming(self, reason: str) -> None:
@@ -84,7 +86,7 @@ class PilotVehicle:
             mission_index=self._mission_index(),
             mission_state=self._mission_state(),
             distance_to_goal_m=last.distance_to_goal_m if last is not None else None,
-            healthy=pilot.state != "SAFE_STOP",
+            healthy=pilot.state is not ReactionState.SAFE_STOP,
         )
 
     def _mission_index(self) -> int | None:
@@ -103,7 +105,11 @@ class PilotVehicle:
             return MissionState.COMPLETE
         if not self._started:
             return MissionState.NOT_STARTED
-        running = pilot.mode is PilotMode.AUTO and pilot.armed and pilot.state != "SAFE_STOP"
+        running = (
+            pilot.mode is PilotMode.AUTO
+            and pilot.armed
+            and pilot.state is not ReactionState.SAFE_STOP
+        )
         return MissionState.ACTIVE if running else MissionState.PAUSED
 
     def arm(self, armed: bool) -> Outcome:

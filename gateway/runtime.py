@@ -55,9 +55,11 @@ from pilot import events as pilot_events
 from pilot.elevation import ElevationMap, ElevationMapper
 from pilot.estimation import PositionEstimator
 from pilot.geometry import ROCKY7
+from pilot.layer import PilotingLayer
 from pilot.motion import WheelCoordinator
-from pilot.piloting import CycleOutput, Pilot, PilotParams
-from pilot.piloting import Mode as PilotMode
+from pilot.outputs import CycleOutput
+from pilot.outputs import Mode as PilotMode
+from pilot.params import PilotParams
 from pilot.types import Event, Samples, Setpoints, Severity
 
 log = logging.getLogger(__name__)
@@ -79,10 +81,10 @@ STOP_TIMEOUT_S = 3.0
 """Longest wait (monotonic) for the brakes when the service is asked to stop."""
 
 
-def build_pilot(config: ServiceConfig) -> tuple[Pilot, ElevationMapper]:
+def build_pilot(config: ServiceConfig) -> tuple[PilotingLayer, ElevationMapper]:
     """The pilot with its components, from the configuration."""
     mapper = ElevationMapper()
-    pilot = Pilot(
+    pilot = PilotingLayer(
         estimator=PositionEstimator(ROCKY7),
         coordinator=WheelCoordinator(ROCKY7),
         mapper=mapper,
@@ -346,11 +348,8 @@ class PilotService:
             if self._perception_stale:
                 self._perception_stale = False
                 events.append(
-                    Event(
-                        "perception.restored",
-                        Severity.NOTICE,
-                        now_s,
-                        "elevation maps arrive again; resume with AUTO or GUIDED",
+                    pilot_events.PERCEPTION_RESTORED.make(
+                        now_s, "elevation maps arrive again; resume with AUTO or GUIDED"
                     )
                 )
         pilot = self.pilot
@@ -365,12 +364,11 @@ class PilotService:
             self._perception_stale = True
             pilot.set_mode(PilotMode.HOLD)
             events.append(
-                Event(
-                    "perception.stale",
-                    Severity.WARNING,
+                pilot_events.PERCEPTION_STALE.make(
                     now_s,
                     f"no map for {age_s:.1f} s: holding, blind",
-                    {"age_s": age_s, "max_map_age_s": max_age_s},
+                    age_s=age_s,
+                    max_map_age_s=max_age_s,
                 )
             )
 
@@ -379,17 +377,12 @@ class PilotService:
             log.log(
                 _LOG_LEVELS.get(event.severity, logging.INFO), "%s: %s", event.kind, event.message
             )
-            if event.kind == pilot_events.COMMAND_DONE.kind and isinstance(
-                event.data.get("seq"), int
-            ):
-                seq = event.data["seq"]
-                assert isinstance(seq, int)
+            seq = event.data.get("seq")
+            if event.spec is pilot_events.COMMAND_DONE and isinstance(seq, int):
                 self.mavlink.report_item_reached(seq)
-            elif event.kind == pilot_events.MISSION_COMPLETE.kind:
+            elif event.spec is pilot_events.MISSION_COMPLETE:
                 self.vehicle.mission_complete()
-            if event.kind.startswith("mavlink."):
-                pass  # the endpoint already sent its own STATUSTEXT
-            elif event.severity <= Severity.NOTICE:
+            if not event.spec.texted_by_endpoint and event.severity <= Severity.NOTICE:
                 self.mavlink.report_event(event)
             if self.zenoh is not None:
                 self.zenoh.publish_json("events", event_message(event))

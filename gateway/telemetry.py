@@ -16,7 +16,7 @@ from drivers.bus_stats import StatsSnapshot
 from drivers.cycle import NodeCycleCounters
 from pilot.elevation import CELL_LABELS, ElevationMap
 from pilot.geometry import STEER_NAMES, WHEEL_NAMES
-from pilot.piloting import Telemetry
+from pilot.outputs import Telemetry
 from pilot.types import Event, ImuSample, NodeHealth, Samples, Setpoints, Severity
 
 JsonObject = dict[str, Any]
@@ -126,8 +126,8 @@ class TelemetryBuilder:
         return {
             **self._head(tel),
             "armed": tel.armed,
-            "mode": tel.mode,
-            "fsm_state": tel.fsm_state,
+            "mode": tel.mode.value,
+            "fsm_state": tel.fsm_state.value,
             "command": tel.command,
             "mission_index": tel.mission_index,
             "mission_count": tel.mission_count,

@@ -9,27 +9,42 @@ wires the guard and action names to callables given explicitly in two dictionari
 a name in the table without a callable, or a callable that no transition names, is an
 error at construction (a misspelt name never goes silently unused).
 
-Both render to Mermaid (``to_mermaid``) and Graphviz DOT (``to_dot``) text, which is how
-``docs/fsm.md`` shows the pilot's reaction FSM (``PILOT_TABLE`` below).
+States are any hashable values — enum members for a real machine (the pilot's
+``pilot.reaction_table.ReactionState``), rendered by member name. Both render to Mermaid
+(``to_mermaid``) and Graphviz DOT (``to_dot``) text, which is how ``docs/fsm.md`` shows
+the pilot's reaction FSM.
 
+>>> class Switch(enum.Enum):
+...     OFF = "OFF"
+...     ON = "ON"
 >>> table = TransitionTable(
-...     states=[State("OFF", initial=True), State("ON")],
-...     transitions=[Transition("OFF", "press", "ON"), Transition("ON", "press", "OFF")],
+...     states=[State(Switch.OFF, initial=True), State(Switch.ON)],
+...     transitions=[
+...         Transition(Switch.OFF, "press", Switch.ON),
+...         Transition(Switch.ON, "press", Switch.OFF),
+...     ],
 ... )
->>> machine: StateMachine[None] = StateMachine(table, guards={}, actions={})
+>>> machine: StateMachine[Switch, None] = StateMachine(table, guards={}, actions={})
 >>> machine.fire("press", None).target
-'ON'
+<Switch.ON: 'ON'>
 >>> machine.state
-'ON'
+<Switch.ON: 'ON'>
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+import enum
+from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Generic, TypeVar
 
+S = TypeVar("S", bound=Hashable)
 C = TypeVar("C")
+
+
+def state_name(state: Hashable) -> str:
+    """How a state is written in messages and diagrams: an enum member by its name."""
+    return state.name if isinstance(state, enum.Enum) else str(state)
 
 
 class TableError(ValueError):
@@ -37,22 +52,22 @@ class TableError(ValueError):
 
 
 @dataclass(frozen=True, slots=True)
-class State:
+class State(Generic[S]):
     """One state; ``final`` states may have no way out (none in the pilot's table)."""
 
-    name: str
+    name: S
     description: str = ""
     initial: bool = False
     final: bool = False
 
 
 @dataclass(frozen=True, slots=True)
-class Transition:
+class Transition(Generic[S]):
     """``source --trigger [guard] / action--> target``; guard and action are names."""
 
-    source: str
+    source: S
     trigger: str
-    target: str
+    target: S
     guard: str | None = None
     action: str | None = None
 
@@ -65,23 +80,23 @@ class Transition:
         return text
 
 
-class TransitionTable:
+class TransitionTable(Generic[S]):
     """A validated transition table. Raises ``TableError`` when the graph is wrong."""
 
-    def __init__(self, *, states: Sequence[State], transitions: Sequence[Transition]) -> None:
-        self.states: tuple[State, ...] = tuple(states)
-        self.transitions: tuple[Transition, ...] = tuple(transitions)
+    def __init__(self, *, states: Sequence[State[S]], transitions: Sequence[Transition[S]]) -> None:
+        self.states: tuple[State[S], ...] = tuple(states)
+        self.transitions: tuple[Transition[S], ...] = tuple(transitions)
         self._by_name = {s.name: s for s in self.states}
         self._validate()
-        self.initial: str = next(s.name for s in self.states if s.initial)
-        self._outgoing: dict[tuple[str, str], tuple[Transition, ...]] = {}
+        self.initial: S = next(s.name for s in self.states if s.initial)
+        self._outgoing: dict[tuple[S, str], tuple[Transition[S], ...]] = {}
         for t in self.transitions:
             key = (t.source, t.trigger)
             self._outgoing[key] = (*self._outgoing.get(key, ()), t)
 
     # --- queries ------------------------------------------------------------------------
     @property
-    def state_names(self) -> tuple[str, ...]:
+    def state_names(self) -> tuple[S, ...]:
         return tuple(s.name for s in self.states)
 
     @property
@@ -89,7 +104,7 @@ class TransitionTable:
         """Every trigger, in order of first appearance."""
         return tuple(dict.fromkeys(t.trigger for t in self.transitions))
 
-    def candidates(self, state: str, trigger: str) -> tuple[Transition, ...]:
+    def candidates(self, state: S, trigger: str) -> tuple[Transition[S], ...]:
         """Transitions for ``trigger`` out of ``state``, in table order."""
         return self._outgoing.get((state, trigger), ())
 
@@ -99,7 +114,7 @@ class TransitionTable:
     def action_names(self) -> set[str]:
         return {t.action for t in self.transitions if t.action}
 
-    def reachable_from(self, start: str) -> set[str]:
+    def reachable_from(self, start: S) -> set[S]:
         """States reachable from ``start`` (guards ignored), ``start`` included."""
         seen = {start}
         frontier = [start]
@@ -116,39 +131,43 @@ class TransitionTable:
         names = [s.name for s in self.states]
         if not names:
             raise TableError("a state machine needs at least one state")
-        duplicates = sorted({n for n in names if names.count(n) > 1})
+        duplicates = sorted({state_name(n) for n in names if names.count(n) > 1})
         if duplicates:
             raise TableError(f"duplicate states: {duplicates}")
         initials = [s.name for s in self.states if s.initial]
         if len(initials) != 1:
-            raise TableError(f"exactly one initial state is required, got {initials or 'none'}")
+            got = [state_name(n) for n in initials] or "none"
+            raise TableError(f"exactly one initial state is required, got {got}")
         for t in self.transitions:
             for end in (t.source, t.target):
                 if end not in self._by_name:
                     raise TableError(
-                        f"transition {t.source} --{t.trigger}--> {t.target}: unknown state {end!r}"
+                        f"transition {state_name(t.source)} --{t.trigger}--> "
+                        f"{state_name(t.target)}: unknown state {state_name(end)!r}"
                     )
         self._check_shadowing()
         initial = initials[0]
-        unreachable = [n for n in names if n not in self.reachable_from(initial)]
+        unreachable = [state_name(n) for n in names if n not in self.reachable_from(initial)]
         if unreachable:
-            raise TableError(f"states unreachable from {initial}: {unreachable}")
+            raise TableError(f"states unreachable from {state_name(initial)}: {unreachable}")
         exits = {initial} | {s.name for s in self.states if s.final}
-        traps = [n for n in names if not (self.reachable_from(n) & exits)]
+        traps = [state_name(n) for n in names if not (self.reachable_from(n) & exits)]
         if traps:
             raise TableError(
-                f"trap states (neither {initial} nor a final state is reachable): {traps}"
+                f"trap states (neither {state_name(initial)} nor a final state is reachable): "
+                f"{traps}"
             )
 
     def _check_shadowing(self) -> None:
-        seen_unguarded: dict[tuple[str, str], Transition] = {}
+        seen_unguarded: dict[tuple[S, str], Transition[S]] = {}
         for t in self.transitions:
             key = (t.source, t.trigger)
             if key in seen_unguarded:
                 first = seen_unguarded[key]
                 raise TableError(
-                    f"{t.source} --{t.trigger}--> {t.target} can never fire: the unguarded "
-                    f"{first.source} --{first.trigger}--> {first.target} comes before it"
+                    f"{state_name(t.source)} --{t.trigger}--> {state_name(t.target)} can never "
+                    f"fire: the unguarded {state_name(first.source)} --{first.trigger}--> "
+                    f"{state_name(first.target)} comes before it"
                 )
             if t.guard is None:
                 seen_unguarded[key] = t
@@ -156,25 +175,27 @@ class TransitionTable:
     # --- rendering ----------------------------------------------------------------------
     def to_mermaid(self) -> str:
         """Mermaid ``stateDiagram-v2`` text (parallel edges merged into one label)."""
-        lines = ["stateDiagram-v2", f"    [*] --> {self.initial}"]
+        lines = ["stateDiagram-v2", f"    [*] --> {state_name(self.initial)}"]
         for s in self.states:
             if s.description:
-                lines.append(f"    {s.name} : {s.name} — {s.description}")
+                name = state_name(s.name)
+                lines.append(f"    {name} : {name} — {s.description}")
         for (source, target), labels in self._edges().items():
             lines.append(f"    {source} --> {target} : {'<br/>'.join(labels)}")
         for s in self.states:
             if s.final:
-                lines.append(f"    {s.name} --> [*]")
+                lines.append(f"    {state_name(s.name)} --> [*]")
         return "\n".join(lines) + "\n"
 
     def to_dot(self) -> str:
         """Graphviz DOT text (parallel edges merged into one label)."""
         lines = ["digraph fsm {", "    rankdir=LR;", "    node [shape=box, style=rounded];"]
         lines.append('    __start [shape=point, label=""];')
-        lines.append(f"    __start -> {self.initial};")
+        lines.append(f"    __start -> {state_name(self.initial)};")
         for s in self.states:
             shape = ", peripheries=2" if s.final else ""
-            lines.append(f'    {s.name} [label="{s.name}"{shape}];')
+            name = state_name(s.name)
+            lines.append(f'    {name} [label="{name}"{shape}];')
         for (source, target), labels in self._edges().items():
             label = "\\n".join(labels).replace('"', '\\"')
             lines.append(f'    {source} -> {target} [label="{label}"];')
@@ -184,11 +205,12 @@ class TransitionTable:
     def _edges(self) -> dict[tuple[str, str], list[str]]:
         edges: dict[tuple[str, str], list[str]] = {}
         for t in self.transitions:
-            edges.setdefault((t.source, t.target), []).append(t.label())
+            key = (state_name(t.source), state_name(t.target))
+            edges.setdefault(key, []).append(t.label())
         return edges
 
 
-class StateMachine(Generic[C]):
+class StateMachine(Generic[S, C]):
     """Runs a ``TransitionTable`` with guards and actions wired explicitly by name.
 
     Guards are ``Callable[[C], bool]``, actions ``Callable[[C], None]``, where ``C`` is
@@ -198,7 +220,7 @@ class StateMachine(Generic[C]):
 
     def __init__(
         self,
-        table: TransitionTable,
+        table: TransitionTable[S],
         *,
         guards: Mapping[str, Callable[[C], bool]],
         actions: Mapping[str, Callable[[C], None]],
@@ -208,14 +230,14 @@ class StateMachine(Generic[C]):
         self.table = table
         self._guards = dict(guards)
         self._actions = dict(actions)
-        self.state = table.initial
+        self.state: S = table.initial
         self._firing = False
 
     def can_fire(self, trigger: str) -> bool:
         """Whether some transition for ``trigger`` leaves the current state (guards aside)."""
         return bool(self.table.candidates(self.state, trigger))
 
-    def fire(self, trigger: str, payload: C) -> Transition | None:
+    def fire(self, trigger: str, payload: C) -> Transition[S] | None:
         """Take the first transition whose guard holds; None when the trigger is ignored."""
         if self._firing:
             raise RuntimeError(f"fire({trigger!r}) from inside an action is not allowed")
@@ -243,91 +265,3 @@ def _check_wiring(what: str, named: set[str], given: Iterable[str]) -> None:
         raise TableError(f"{what}s named in the table but not wired: {missing}")
     if unused:
         raise TableError(f"{what}s wired but named by no transition: {unused}")
-
-
-# --- the pilot's reaction FSM -----------------------------------------------------------
-
-DISARMED = "DISARMED"
-IDLE = "IDLE"
-DRIVING = "DRIVING"
-AVOIDING = "AVOIDING"
-RECOVERING = "RECOVERING"
-COOLING = "COOLING"
-SAFE_STOP = "SAFE_STOP"
-
-PILOT_STATES: tuple[State, ...] = (
-    State(DISARMED, "drives disabled, nothing runs", initial=True),
-    State(IDLE, "armed, holding still: nothing queued, held, or a command failed"),
-    State(DRIVING, "executing a planner command (MOVE_TO, FOLLOW, BORDER, REACH, CLIMB)"),
-    State(AVOIDING, "executing the avoidance manoeuvre inserted in front of the command"),
-    State(RECOVERING, "executing a monitor's recovery (back down after a large tilt)"),
-    State(COOLING, "paused, drives enabled at zero speed, until the motors cool"),
-    State(
-        SAFE_STOP,
-        "drives disabled after a silent/faulty node; only disarm leaves, or every silent "
-        "node answering again within silent_resume_s",
-    ),
-)
-
-# Which dispatch trigger leads to which state: the state always names the kind of the
-# item at the front of the active command queue.
-DISPATCH_TRIGGERS: dict[str, str] = {
-    "dispatch_planner": DRIVING,
-    "dispatch_avoidance": AVOIDING,
-    "dispatch_recovery": RECOVERING,
-    "dispatch_cooling": COOLING,
-}
-_RUNNING = (DRIVING, AVOIDING, RECOVERING, COOLING)
-_ARMED = (IDLE, *_RUNNING)
-
-
-def _pilot_transitions() -> list[Transition]:
-    t: list[Transition] = [Transition(DISARMED, "arm", IDLE)]
-    # Dispatch: start the item at the front of the active queue.
-    for source in _ARMED:
-        for trigger, target in DISPATCH_TRIGGERS.items():
-            t.append(Transition(source, trigger, target, action="start_front"))
-    for source in _RUNNING:
-        t.append(Transition(source, "queue_empty", IDLE))
-        t.append(Transition(source, "hold", IDLE))
-    # Non-nominal diagnosis and recovery by queue manipulation.
-    for source in (DRIVING, AVOIDING):
-        t.append(Transition(source, "obstacle", AVOIDING, action="insert_avoidance"))
-    for source in (DRIVING, AVOIDING):
-        t.append(
-            Transition(
-                source, "large_tilt", RECOVERING, guard="tilt_retry_left", action="insert_back_down"
-            )
-        )
-        t.append(Transition(source, "large_tilt", IDLE, action="hold_after_tilt"))
-    t.append(Transition(RECOVERING, "large_tilt", IDLE, action="hold_after_tilt"))
-    for source in (DRIVING, AVOIDING, RECOVERING):
-        t.append(Transition(source, "overtemp", COOLING, action="insert_wait_cool"))
-    t.append(Transition(DRIVING, "passed_goal", DRIVING, action="complete_goal_command"))
-    for source in _RUNNING:
-        t.append(Transition(source, "command_failed", IDLE, action="fail_front"))
-    for source in _ARMED:
-        t.append(Transition(source, "node_lost", SAFE_STOP, action="safe_stop"))
-        t.append(Transition(source, "queue_full", SAFE_STOP, action="safe_stop"))
-    # A further cause while stopped is noted (it rules out resuming by itself).
-    t.append(Transition(SAFE_STOP, "node_lost", SAFE_STOP, action="note_stop_cause"))
-    t.append(Transition(SAFE_STOP, "queue_full", SAFE_STOP, action="note_stop_cause"))
-    # A stop caused only by silent nodes that all answer again at once (a few lost
-    # frames, not a lost node) resumes; anything else waits for the operator.
-    t.append(
-        Transition(SAFE_STOP, "node_back", IDLE, guard="silence_was_brief", action="end_safe_stop")
-    )
-    for source in (*_ARMED, SAFE_STOP):
-        t.append(Transition(source, "disarm", DISARMED))
-    return t
-
-
-PILOT_TABLE = TransitionTable(states=PILOT_STATES, transitions=_pilot_transitions())
-"""The reaction FSM of ``pilot.piloting.Pilot`` (rendered in ``docs/fsm.md``)."""
-
-
-if __name__ == "__main__":  # pragma: no cover - documentation helper
-    import sys
-
-    fmt = sys.argv[1] if len(sys.argv) > 1 else "mermaid"
-    sys.stdout.write(PILOT_TABLE.to_dot() if fmt == "dot" else PILOT_TABLE.to_mermaid())

@@ -3,8 +3,8 @@
 Each monitor is a small object updated once per cycle with that cycle's data; it returns
 the events it raises *on a change of condition* (edge-triggered, with hysteresis where a
 value is noisy), declares them in ``EMITS``, and reports its state in ``telemetry()``.
-The recovery each event leads to is applied by the reaction FSM (``pilot.fsm``,
-``pilot.piloting``) and is listed with each monitor below and in ``docs/piloting.md``.
+The recovery each event leads to is applied by the reaction FSM (``pilot.reactions``)
+and is listed with each monitor below and in ``docs/piloting.md``.
 """
 
 from __future__ import annotations
@@ -14,8 +14,18 @@ from collections.abc import Sequence
 from typing import ClassVar
 
 from pilot import events
-from pilot.events import EventSpec, EventValue
-from pilot.types import Event, ImuSample, NodeHealth, Pose2D, Samples, SteerSample, WheelSample
+from pilot.params import PilotParams
+from pilot.types import (
+    Event,
+    EventSpec,
+    EventValue,
+    ImuSample,
+    NodeHealth,
+    Pose2D,
+    Samples,
+    SteerSample,
+    WheelSample,
+)
 
 
 class TiltMonitor:
@@ -293,3 +303,106 @@ class SteeringJamMonitor:
 
     def telemetry(self) -> dict[str, EventValue]:
         return {"jammed": len(self._jammed)}
+
+
+class PerceptionMonitor:
+    """Driving blind: no new elevation map for longer than ``max_map_age_s`` while driving.
+
+    While driving (armed, in AUTO or GUIDED) with no new map for longer than
+    ``max_map_age_s`` — counted from the later of the last map and the start of driving —
+    raises ``perception.stale``; the next map raises ``perception.restored``.
+    ``max_map_age_s`` 0 disables it.
+
+    Recovery: the mission is held (mode HOLD); the operator resumes with AUTO or GUIDED.
+    """
+
+    EMITS: ClassVar[tuple[EventSpec, ...]] = (
+        events.PERCEPTION_STALE,
+        events.PERCEPTION_RESTORED,
+    )
+
+    def __init__(self, *, max_map_age_s: float = 0.0) -> None:
+        if not (math.isfinite(max_map_age_s) and max_map_age_s >= 0):
+            raise ValueError(f"perception monitor: max_map_age_s must be >= 0, got {max_map_age_s}")
+        self.max_map_age_s = max_map_age_s
+        self.stale = False
+        self._map_seen_s = -math.inf
+        self._driving_since_s: float | None = None
+
+    def update(self, now_s: float, *, new_map: bool, driving: bool) -> list[Event]:
+        out: list[Event] = []
+        if new_map:
+            self._map_seen_s = now_s
+            if self.stale:
+                self.stale = False
+                out.append(
+                    events.PERCEPTION_RESTORED.make(
+                        now_s, "elevation maps arrive again; resume with AUTO or GUIDED"
+                    )
+                )
+        max_age_s = self.max_map_age_s
+        if max_age_s <= 0 or not driving:
+            self._driving_since_s = None
+            return out
+        if self._driving_since_s is None:
+            self._driving_since_s = now_s
+        age_s = now_s - max(self._map_seen_s, self._driving_since_s)
+        if age_s > max_age_s and not self.stale:
+            self.stale = True
+            out.append(
+                events.PERCEPTION_STALE.make(
+                    now_s,
+                    f"no map for {age_s:.1f} s: holding, blind",
+                    age_s=age_s,
+                    max_map_age_s=max_age_s,
+                )
+            )
+        return out
+
+    def telemetry(self) -> dict[str, EventValue]:
+        return {"stale": self.stale, "max_map_age_s": self.max_map_age_s}
+
+
+class Monitors:
+    """The monitors of one pilot, with their thresholds from ``PilotParams``."""
+
+    EMITS: ClassVar[tuple[EventSpec, ...]] = (
+        *TiltMonitor.EMITS,
+        *OverTemperatureMonitor.EMITS,
+        *PassedGoalMonitor.EMITS,
+        *NodeMonitor.EMITS,
+        *SteeringJamMonitor.EMITS,
+        *PerceptionMonitor.EMITS,
+    )
+
+    def __init__(self, p: PilotParams) -> None:
+        self.tilt = TiltMonitor(limit_rad=p.tilt_limit_rad, clear_rad=p.tilt_clear_rad)
+        self.temperature = OverTemperatureMonitor(hot_c=p.hot_c, resume_c=p.resume_c)
+        self.passed_goal = PassedGoalMonitor(
+            radius_m=p.passed_goal_radius_m, enabled=p.final_condition_enabled
+        )
+        self.nodes = NodeMonitor()
+        self.steering = SteeringJamMonitor(
+            tolerance_rad=p.steer_jam_tolerance_rad, timeout_s=p.steer_jam_timeout_s
+        )
+        self.perception = PerceptionMonitor(max_map_age_s=p.max_map_age_s)
+
+    def configure(self, p: PilotParams) -> None:
+        """New thresholds from ``p`` (validated by ``PilotParams``); states are kept."""
+        self.tilt.limit_rad, self.tilt.clear_rad = p.tilt_limit_rad, p.tilt_clear_rad
+        self.temperature.hot_c, self.temperature.resume_c = p.hot_c, p.resume_c
+        self.passed_goal.radius_m = p.passed_goal_radius_m
+        self.passed_goal.enabled = p.final_condition_enabled
+        self.steering.tolerance_rad = p.steer_jam_tolerance_rad
+        self.steering.timeout_s = p.steer_jam_timeout_s
+        self.perception.max_map_age_s = p.max_map_age_s
+
+    def telemetry(self) -> dict[str, dict[str, EventValue]]:
+        return {
+            "tilt": self.tilt.telemetry(),
+            "temperature": self.temperature.telemetry(),
+            "passed_goal": self.passed_goal.telemetry(),
+            "nodes": self.nodes.telemetry(),
+            "steering": self.steering.telemetry(),
+            "perception": self.perception.telemetry(),
+        }

@@ -11,7 +11,7 @@ Both queues keep their items in *pop order*: index 0 is the item that comes out 
 - ``BoundedLifo.add`` pushes on top; when full it drops the bottom item (the oldest: the
   newest event is the one that must be processed now).
 Either way the overflow is counted (``overflow_count``, like F Prime's ComQueue
-telemetry) and reported once as a ``queue_overflow`` event by ``overflow_events``.
+telemetry) and reported once as a ``queue.overflow`` event by ``overflow_events``.
 
 >>> q: BoundedFifo[str] = BoundedFifo("commands", capacity=3)
 >>> q.add("MOVE_TO 1"), q.add("MOVE_TO 2")
@@ -32,8 +32,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import ClassVar, Generic, TypeVar
 
 from pilot import events
-from pilot.events import EventSpec
-from pilot.types import Event
+from pilot.types import Event, EventSpec
 
 T = TypeVar("T")
 
@@ -141,7 +140,7 @@ class _BoundedQueue(Generic[T]):
 
     # --- overflow reporting --------------------------------------------------------------
     def overflow_events(self, now_s: float) -> list[Event]:
-        """One ``queue_overflow`` event for the overflows since the last call, if any."""
+        """One ``queue.overflow`` event for the overflows since the last call, if any."""
         if not self._unreported:
             return []
         dropped, self._unreported = self._unreported, 0

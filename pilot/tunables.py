@@ -8,7 +8,7 @@ max_value]``, the ``unit`` (SI: m, m/s, rad, 1/m, degC), a ``description``, and 
 ``set`` bound to that pilot. ``set`` validates — a value that is not finite, outside the
 range or inconsistent with another tunable (TILT_CLEAR above TILT_MAX, TEMP_RESUME at or
 above TEMP_HOT) raises ``ValueError`` naming the tunable, and nothing changes — and takes
-effect from the next ``Pilot.step``. The setters go through the pilot's own inputs
+effect from the next ``PilotingLayer.step``. The setters go through the pilot's own inputs
 (``set_speed``, ``retune``, ``reconfigure``) and, for the two map thresholds, through the
 elevation mapper's parameters; ``docs/piloting.md`` §7 has the table.
 
@@ -25,7 +25,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from pilot.forward import describe
-from pilot.piloting import Pilot, Reply
+from pilot.layer import PilotingLayer
+from pilot.outputs import Reply
 
 MAX_NAME_CHARS = 16
 _NAME_CHARS = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789_")
@@ -59,7 +60,7 @@ class PilotTunable:
             )
 
 
-def pilot_tunables(pilot: Pilot) -> list[PilotTunable]:
+def pilot_tunables(pilot: PilotingLayer) -> list[PilotTunable]:
     """Every live tunable of ``pilot``, in a fixed order (the map thresholds only when
     the pilot has an elevation mapper)."""
     tunables = [_cruise_speed(pilot)]
@@ -110,7 +111,7 @@ def _accept(reply: Reply) -> None:
         raise ValueError(reply.reason)
 
 
-def _cruise_speed(pilot: Pilot) -> PilotTunable:
+def _cruise_speed(pilot: PilotingLayer) -> PilotTunable:
     return _tunable(
         "CRUISE_SPEED",
         lo=0.01,
@@ -122,7 +123,7 @@ def _cruise_speed(pilot: Pilot) -> PilotTunable:
     )
 
 
-# --- forward control: ForwardTuning, through Pilot.retune ----------------------------------
+# --- forward control: ForwardTuning, through PilotingLayer.retune ---------------------------
 
 _CONTROLLERS = {
     "waypoint": "go to a waypoint (MOVE_TO)",
@@ -149,7 +150,7 @@ _FORWARD = (
 BDR_CLEAR_MIN is the floor)."""
 
 
-def _forward_tunables(pilot: Pilot) -> list[PilotTunable]:
+def _forward_tunables(pilot: PilotingLayer) -> list[PilotTunable]:
     tunables = [_forward(pilot, name, group, param) for name, group, param in _FORWARD]
     clearance = {i.name: i for i in describe(type(pilot.tuning.border))}["clearance_m"]
 
@@ -174,7 +175,7 @@ def _forward_tunables(pilot: Pilot) -> list[PilotTunable]:
     return tunables
 
 
-def _forward(pilot: Pilot, name: str, group: str, param: str) -> PilotTunable:
+def _forward(pilot: PilotingLayer, name: str, group: str, param: str) -> PilotTunable:
     info = {i.name: i for i in describe(type(getattr(pilot.tuning, group)))}[param]
 
     def get() -> float:
@@ -195,11 +196,11 @@ def _forward(pilot: Pilot, name: str, group: str, param: str) -> PilotTunable:
     )
 
 
-# --- monitors and avoidance: PilotParams, through Pilot.reconfigure -------------------------
+# --- monitors and avoidance: PilotParams, through PilotingLayer.reconfigure -----------------
 
 
 def _param(
-    pilot: Pilot,
+    pilot: PilotingLayer,
     name: str,
     field: str,
     *,
@@ -218,7 +219,7 @@ def _param(
     return _tunable(name, lo=lo, hi=hi, unit=unit, description=description, get=get, apply=apply)
 
 
-def _monitor_tunables(pilot: Pilot) -> list[PilotTunable]:
+def _monitor_tunables(pilot: PilotingLayer) -> list[PilotTunable]:
     return [
         _param(
             pilot,
@@ -268,7 +269,7 @@ def _monitor_tunables(pilot: Pilot) -> list[PilotTunable]:
     ]
 
 
-def _avoidance_tunables(pilot: Pilot) -> list[PilotTunable]:
+def _avoidance_tunables(pilot: PilotingLayer) -> list[PilotTunable]:
     def avoidance(name: str, field: str, **spec: Any) -> PilotTunable:
         def get() -> float:
             return float(getattr(pilot.params.avoidance, field))
@@ -320,7 +321,7 @@ def _avoidance_tunables(pilot: Pilot) -> list[PilotTunable]:
 # --- the elevation map's thresholds: the mapper's ElevationParams ---------------------------
 
 
-def _map_tunables(pilot: Pilot) -> list[PilotTunable]:
+def _map_tunables(pilot: PilotingLayer) -> list[PilotTunable]:
     mapper = pilot.mapper
     if mapper is None:
         return []

@@ -8,7 +8,9 @@ The drivers fill ``Samples`` from the CAN answers to one SYNC; the pilot returns
 from __future__ import annotations
 
 import enum
+import re
 from dataclasses import dataclass, field
+from typing import Generic, TypeVar
 
 
 @dataclass(frozen=True, slots=True)
@@ -119,12 +121,78 @@ class Severity(enum.IntEnum):
     DEBUG = 7
 
 
+EventValue = float | int | str | bool
+"""A value of an event's ``data``: flat scalars, as they go on the wire."""
+
+_KIND = re.compile(r"^[a-z][a-z0-9_]*\.[a-z][a-z0-9_]*$")
+P = TypeVar("P")
+
+
 @dataclass(frozen=True, slots=True)
-class Event:
-    """A non-nominal or notable event, as reported to telemetry and STATUSTEXT."""
+class EventSpec:
+    """The declaration of one event kind (F Prime style): its name, severity, meaning and
+    routing. ``make`` is the only way to build an ``Event``.
+
+    ``kind`` is ``component.kind``. ``trigger`` names the reaction FSM trigger that
+    diagnoses the event (a non-nominal event, through the event LIFO); None: a report.
+    ``texted_by_endpoint``: the MAVLink endpoint has already sent it to the operators as
+    a STATUSTEXT of its own.
+    """
 
     kind: str
     severity: Severity
+    description: str
+    trigger: str | None = None
+    texted_by_endpoint: bool = False
+
+    def __post_init__(self) -> None:
+        if not _KIND.match(self.kind):
+            raise ValueError(f"event kind {self.kind!r} is not component.kind (a-z, 0-9, _)")
+
+    def make(self, now_s: float, message: str, **data: EventValue) -> Event:
+        """An ``Event`` of this kind at time ``now_s`` (s)."""
+        return Event(self, now_s, message, dict(data))
+
+
+@dataclass(frozen=True, slots=True)
+class PayloadEventSpec(EventSpec, Generic[P]):
+    """An event kind whose events also carry a typed ``payload`` for the pilot's own
+    reactions (the wire sees only ``data``)."""
+
+    payload_type: type[P] = field(kw_only=True)
+
+    def make_with(self, now_s: float, message: str, payload: P, **data: EventValue) -> Event:
+        """An ``Event`` of this kind carrying ``payload``."""
+        return Event(self, now_s, message, dict(data), payload)
+
+    def payload(self, event: Event) -> P:
+        """The payload of ``event``, an event of this kind (``TypeError`` otherwise)."""
+        value = event.payload
+        if event.spec is not self or not isinstance(value, self.payload_type):
+            raise TypeError(f"{event.kind} is not a {self.kind} event with its payload")
+        return value
+
+
+@dataclass(frozen=True, slots=True, repr=False)
+class Event:
+    """A non-nominal or notable event, as reported to telemetry and STATUSTEXT."""
+
+    spec: EventSpec
     time_s: float
     message: str
-    data: dict[str, float | int | str | bool] = field(default_factory=dict)
+    data: dict[str, EventValue] = field(default_factory=dict)
+    payload: object = None
+
+    @property
+    def kind(self) -> str:
+        return self.spec.kind
+
+    @property
+    def severity(self) -> Severity:
+        return self.spec.severity
+
+    def __repr__(self) -> str:
+        return (
+            f"Event(kind={self.kind!r}, severity={self.severity!r}, time_s={self.time_s!r}, "
+            f"message={self.message!r}, data={self.data!r})"
+        )

@@ -60,8 +60,9 @@ import zenoh
 
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
 from gateway.config import ZenohSection
+from gateway.events import catalogue
 from gateway.zenoh_link import rover_key, session_config
-from pilot.types import Event, Severity
+from pilot.types import Event
 from vcan_sim.demo_netns import NetnsError, PrivateNetns, netns_unavailable
 from vcan_sim.demo_record import (
     CONTACTS_KEY,
@@ -116,15 +117,22 @@ class ProcessSettings:
 
 
 def event_from_message(message: Mapping[str, Any]) -> Event:
-    """A pilot ``Event`` from its ``events`` JSON object (``gateway.telemetry.event_message``)."""
+    """A pilot ``Event`` from its ``events`` JSON object (``gateway.telemetry.event_message``);
+    ``ValueError`` for a kind the service does not declare."""
     data = message.get("data") or {}
+    kind = str(message["kind"])
+    spec = _EVENTS.get(kind)
+    if spec is None:
+        raise ValueError(f"an events message of an undeclared kind {kind!r}")
     return Event(
-        str(message["kind"]),
-        Severity(int(message["severity"])),
+        spec,
         float(message["stamp_s"]),
         str(message["message"]),
         {str(k): v for k, v in data.items() if isinstance(v, int | float | str | bool)},
     )
+
+
+_EVENTS = catalogue()
 
 
 class Observer:

@@ -25,7 +25,7 @@ import pybullet as pb
 
 from gateway.cycle_clock import Tick
 from gateway.zenoh_link import ZenohLink
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput
 from pilot.stereo_frame import StereoFrame
 from pilot.types import Event
 from vcan_sim.plant import TruthSample
@@ -235,7 +235,7 @@ class PilotRecorder:
                 heading_rad=tel.pose.heading_rad,
                 odometer_m=tel.odometer_m,
                 speed_m_s=tel.motion.speed_m_s,
-                fsm_state=tel.fsm_state,
+                fsm_state=tel.fsm_state.value,
                 activity=tel.activity,
                 distance_to_goal_m=tel.distance_to_goal_m,
             )

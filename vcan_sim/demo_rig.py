@@ -42,7 +42,7 @@ from gateway import stereo_wire
 from gateway.config import ServiceConfig, ZenohSection, load_config
 from gateway.runtime import PilotService
 from gateway.zenoh_link import ZenohLink, rover_key, session_config
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput
 from vcan_sim.demo_record import PilotRecorder, PlantRecorder, Recording
 from vcan_sim.plant import Plant, ZenohOutput
 from vcan_sim.scenario import Scenario

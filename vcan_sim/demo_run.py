@@ -4,10 +4,10 @@
 signed MAVLink), has the ground station (``demo_gcs``) upload the mission, set the speed,
 AUTO and arm, and then cycles until the first of:
 
-- ``mission_complete``: the ground station received MISSION_ITEM_REACHED for the last item;
+- ``mission.complete``: the ground station received MISSION_ITEM_REACHED for the last item;
 - ``time_limit``: the scenario's ``time_limit_s`` (or the option) of sim time has passed;
-- ``safe_stop`` / ``mission_held``: the pilot stopped safely or held the mission
-  (``safe_stop``, ``recovery_hold`` events): it will not go on without an operator;
+- ``recovery.safe_stop`` / ``recovery.mission_held``: the pilot stopped safely or held the
+  mission (the event of that kind): it will not go on without an operator;
 - ``ground_station_error`` / ``rig_error``: a step was refused or the rig failed;
 - ``interrupted``: Ctrl-C.
 
@@ -32,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
+from pilot import events as pilot_events
 from vcan_sim.demo_gcs import GroundStation, GroundStationError, mavlink2_common
 from vcan_sim.demo_mission import PilotFrame, final_goal_xy, goal_tolerance_m
 from vcan_sim.demo_processes import ProcessRig, ProcessSettings
@@ -47,7 +48,10 @@ REPORT_FILE = "report.json"
 PLOT_FILE = "trajectory.png"
 CSV_FILE = "trajectory.csv"
 CSV_RATE_HZ = 10.0
-STOPPING_EVENTS = {"safe_stop": "safe_stop", "recovery_hold": "mission_held"}
+STOPPING_EVENTS = (pilot_events.SAFE_STOP, pilot_events.RECOVERY_HOLD)
+"""Events that end a run; the end reason is their kind."""
+MISSION_COMPLETE = pilot_events.MISSION_COMPLETE.kind
+"""The end reason of a run whose last mission item was reached."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -207,7 +211,7 @@ def _fly(
         outcome.end_reason = _drive(
             rig=rig, gcs=gcs, items=len(mission), limit_s=limit_s, recording=recording, bar=bar
         )
-        outcome.goal_reached = outcome.end_reason == "mission_complete"
+        outcome.goal_reached = outcome.end_reason == MISSION_COMPLETE
         gcs.disarm()
     except GroundStationError as exc:
         if outcome.end_reason == "not_started":
@@ -235,10 +239,10 @@ def _drive(
         pilot = recording.pilot[-1] if recording.pilot else None
         bar.update(sim_s=sim_s, distance_to_goal_m=pilot.distance_to_goal_m if pilot else None)
         if last_item in gcs.reached:
-            return "mission_complete"
+            return MISSION_COMPLETE
         for event in recording.events[seen_events:]:
-            if event.kind in STOPPING_EVENTS:
-                return STOPPING_EVENTS[event.kind]
+            if event.spec in STOPPING_EVENTS:
+                return event.kind
         seen_events = len(recording.events)
         if sim_s >= limit_s:
             return "time_limit"

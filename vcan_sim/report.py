@@ -24,7 +24,7 @@ Definitions (the thresholds are the module constants):
   did (``"body"``); ``body_collisions`` counts the latter, whatever the rock's height.
 - ``min_clearance_m``: the smallest distance between the rover's footprint and an obstacle
   rock's footprint (``demo_geometry``) over the run; 0 means they overlapped.
-- ``avoidance_manoeuvres``: the avoidance expert system's decisions (``avoidance_planned``
+- ``avoidance_manoeuvres``: the avoidance expert system's decisions (``avoidance.planned``
   events); ``backups``: those of rule 1 (back up a bit).
 - ``goal_error_m``: for a mission ending with MOVE_TO, the true distance from the pilot's
   reference point (the point its fuzzy controller steers, ``pilot.forward``) to the goal.
@@ -40,6 +40,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from pilot import events as pilot_events
 from pilot.commands import MoveTo
 from pilot.elevation.params import ElevationParams
 from pilot.geometry import ROCKY7
@@ -221,7 +222,7 @@ def _manoeuvres(events: Sequence[Event], track: Track) -> list[dict[str, Any]]:
     """One entry per avoidance decision, with the true pose where it was taken."""
     out: list[dict[str, Any]] = []
     for event in events:
-        if event.kind != "avoidance_planned":
+        if event.spec is not pilot_events.AVOIDANCE_PLANNED:
             continue
         entry: dict[str, Any] = {
             "time_s": event.time_s,

@@ -18,11 +18,10 @@ from gateway.mavlink.model import (
 from gateway.mavlink.settings import LinkSettings
 from gateway.mavlink.signing import SigningError, SigningPolicy
 from gateway.mavlink.transport import AddressError
-from gateway.mavlink.vehicle import EMITTED_EVENTS, LinkStats, MavlinkVehicle
+from gateway.mavlink.vehicle import LinkStats, MavlinkVehicle
 
 __all__ = [
     "ACCEPTED",
-    "EMITTED_EVENTS",
     "AddressError",
     "LinkSettings",
     "LinkStats",

@@ -31,12 +31,12 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gateway.mavlink import events as mavlink_events
 from gateway.mavlink.frames import ned_to_world
 from gateway.mavlink.model import Mode, Outcome, Result, VehicleModel
 from gateway.mavlink.outbox import Outbox
 from gateway.mavlink.streams import MODE_BY_CUSTOM, StreamSchedule
 from gateway.mavlink.transport import Peer
-from pilot.types import Severity
 
 READ_ONLY_COMMANDS = frozenset(
     {
@@ -144,15 +144,14 @@ class CommandService:
     def _apply(self, what: str, outcome: Outcome) -> int:
         if not outcome.accepted:
             reason = outcome.reason or outcome.result.name
-            self._out.note(Severity.WARNING, "command_refused", f"{what} refused: {reason}")
+            self._out.note(mavlink_events.COMMAND_REFUSED, f"{what} refused: {reason}")
         return int(outcome.result)
 
     def _mode(self, base_mode: int, custom_mode: float) -> int:
         mode = MODE_BY_CUSTOM.get(int(custom_mode)) if math.isfinite(custom_mode) else None
         if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED or mode is None:
             self._out.note(
-                Severity.WARNING,
-                "command_refused",
+                mavlink_events.COMMAND_REFUSED,
                 f"mode {custom_mode:g} refused: modes are custom 4 HOLD, 10 AUTO, 15 GUIDED",
             )
             return _DENIED
@@ -164,7 +163,7 @@ class CommandService:
     def _mission_start(self, first: float, last: float) -> int:
         count = self._mission_count()
         if count == 0:
-            self._out.note(Severity.WARNING, "command_refused", "mission start: no mission")
+            self._out.note(mavlink_events.COMMAND_REFUSED, "mission start: no mission")
             return _FAILED
         if not (
             math.isfinite(first)
@@ -173,8 +172,7 @@ class CommandService:
             and last in (0.0, float(count - 1))
         ):
             self._out.note(
-                Severity.WARNING,
-                "command_refused",
+                mavlink_events.COMMAND_REFUSED,
                 f"mission start: items {first:g}..{last:g} not in 0..{count - 1}",
             )
             return _DENIED
@@ -197,9 +195,7 @@ class CommandService:
     def _set_current(self, seq: float) -> int:
         count = self._mission_count()
         if not (math.isfinite(seq) and seq.is_integer() and 0 <= seq < count):
-            self._out.note(
-                Severity.WARNING, "command_refused", f"set current: no mission item {seq:g}"
-            )
+            self._out.note(mavlink_events.COMMAND_REFUSED, f"set current: no mission item {seq:g}")
             result = _DENIED
         else:
             result = self._apply(f"set current {seq:g}", self._model.set_current_index(int(seq)))
@@ -240,7 +236,7 @@ class CommandService:
         elif self._model.telemetry().mode is not Mode.GUIDED:
             refuse = "not in GUIDED"
         if refuse is not None:
-            self._out.note(Severity.WARNING, "command_refused", f"guided target refused: {refuse}")
+            self._out.note(mavlink_events.COMMAND_REFUSED, f"guided target refused: {refuse}")
             return
         self._apply("guided target", self._model.set_guided_target(x_m, y_m))
 

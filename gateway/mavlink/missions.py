@@ -23,12 +23,12 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gateway.mavlink import events as mavlink_events
 from gateway.mavlink.mission_codec import MissionItemError, WireItem, decode
 from gateway.mavlink.model import VehicleModel
 from gateway.mavlink.outbox import Outbox
 from gateway.mavlink.transport import Peer
 from pilot.commands import PlannerCommand
-from pilot.types import Severity
 
 _MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
@@ -94,7 +94,7 @@ class MissionService:
             upload = self._upload
             if upload is not None and upload.peer == peer and msg.mission_type == _MISSION:
                 self._upload = None
-                self._out.note(Severity.NOTICE, "mission_upload_cancelled", "upload cancelled")
+                self._out.note(mavlink_events.MISSION_UPLOAD_CANCELLED, "upload cancelled")
 
     def tick(self, now_s: float) -> None:
         """Re-request a missing item, or give up, when the upload has waited too long."""
@@ -105,8 +105,7 @@ class MissionService:
             self._upload = None
             self._ack(upload.peer, mavlink.MAV_MISSION_OPERATION_CANCELLED)
             self._out.note(
-                Severity.WARNING,
-                "mission_upload_timeout",
+                mavlink_events.MISSION_UPLOAD_TIMEOUT,
                 f"mission upload timed out waiting for item {len(upload.items)}",
             )
             return
@@ -137,15 +136,14 @@ class MissionService:
             return
         if self._upload is not None and self._upload.peer != peer:
             self._ack(peer, mavlink.MAV_MISSION_DENIED)
-            self._out.note(Severity.WARNING, "mission_upload_busy", "another upload in progress")
+            self._out.note(mavlink_events.MISSION_UPLOAD_BUSY, "another upload in progress")
             return
         self._upload = None
         self._last_ack = None
         if msg.count > self._max_items:
             self._ack(peer, mavlink.MAV_MISSION_NO_SPACE)
             self._out.note(
-                Severity.WARNING,
-                "mission_rejected",
+                mavlink_events.MISSION_REJECTED,
                 f"mission of {msg.count} items: at most {self._max_items}",
             )
             return
@@ -201,21 +199,17 @@ class MissionService:
     def _fail(self, upload: _Upload, code: int, reason: str) -> None:
         self._upload = None
         self._ack(upload.peer, code)
-        self._out.note(Severity.WARNING, "mission_rejected", f"mission rejected: {reason}")
+        self._out.note(mavlink_events.MISSION_REJECTED, f"mission rejected: {reason}")
 
     def _commit(self, upload: _Upload) -> None:
         outcome = self._model.load_mission(tuple(upload.commands))
         if outcome.accepted:
             self.items = tuple(upload.items)
             result = mavlink.MAV_MISSION_ACCEPTED
-            self._out.note(
-                Severity.INFO, "mission_loaded", f"mission of {upload.count} items loaded"
-            )
+            self._out.note(mavlink_events.MISSION_LOADED, f"mission of {upload.count} items loaded")
         else:
             result = mavlink.MAV_MISSION_ERROR
-            self._out.note(
-                Severity.WARNING, "mission_rejected", f"mission refused: {outcome.reason}"
-            )
+            self._out.note(mavlink_events.MISSION_REJECTED, f"mission refused: {outcome.reason}")
         self._last_ack = (upload.peer, upload.count, result)
         self._ack(upload.peer, result)
 

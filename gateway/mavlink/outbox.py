@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 from gateway.mavlink.transport import Peer
-from pilot.types import Severity
+from pilot.types import EventSpec
 
 
 class Outbox(Protocol):
@@ -21,6 +21,7 @@ class Outbox(Protocol):
         """Send ``msg`` to every ground station the telemetry goes to."""
         ...
 
-    def note(self, severity: Severity, kind: str, text: str) -> None:
-        """Report an event of the endpoint (STATUSTEXT to the operator, and the runtime)."""
+    def note(self, spec: EventSpec, text: str) -> None:
+        """Report an event of the endpoint (``gateway.mavlink.events``): STATUSTEXT to the
+        operator, and the runtime."""
         ...

@@ -16,10 +16,10 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gateway.mavlink import events as mavlink_events
 from gateway.mavlink.model import ParamSpec, VehicleModel
 from gateway.mavlink.outbox import Outbox
 from gateway.mavlink.transport import Peer
-from pilot.types import Severity
 
 _REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 
@@ -82,7 +82,7 @@ class ParamService:
         index = self._index.get(name)
         if index is None:
             self.unknown_requests += 1
-            self._out.note(Severity.WARNING, "param_rejected", f"no parameter {name!r}")
+            self._out.note(mavlink_events.PARAM_REJECTED, f"no parameter {name!r}")
             return
         spec = self._specs[index]
         if not (math.isfinite(value) and spec.min_value <= value <= spec.max_value):
@@ -91,8 +91,8 @@ class ParamService:
             outcome = self._model.set_param(name, value)
             if outcome.accepted:
                 self._out.broadcast(self._value(index))
-                self._out.note(Severity.INFO, "param_set", f"{name} = {value:g} {spec.unit}")
+                self._out.note(mavlink_events.PARAM_SET, f"{name} = {value:g} {spec.unit}")
                 return
             reason = outcome.reason or outcome.result.name
         self._out.reply(self._value(index), peer)
-        self._out.note(Severity.WARNING, "param_rejected", f"{name}: {reason.strip()}")
+        self._out.note(mavlink_events.PARAM_REJECTED, f"{name}: {reason.strip()}")

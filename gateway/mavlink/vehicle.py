@@ -31,6 +31,7 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from gateway.mavlink import events as mavlink_events
 from gateway.mavlink import streams
 from gateway.mavlink.commands import READ_ONLY_COMMANDS, CommandService
 from gateway.mavlink.datagrams import parse_datagram
@@ -41,25 +42,9 @@ from gateway.mavlink.settings import LinkSettings
 from gateway.mavlink.signing import Signing, SigningError, SigningPolicy, Verdict, load_key
 from gateway.mavlink.statustext import Text, TextQueue
 from gateway.mavlink.transport import Address, Peer, UdpAddress, UdpLink
-from pilot.types import Event, Severity
+from pilot.types import Event, EventSpec
 
 log = logging.getLogger(__name__)
-
-EMITTED_EVENTS: dict[str, tuple[Severity, str]] = {
-    "auth_refused": (Severity.WARNING, "a command that could move the rover was not signed"),
-    "command_refused": (Severity.WARNING, "a command was refused (invalid, or by the model)"),
-    "mission_loaded": (Severity.INFO, "an uploaded mission was accepted"),
-    "mission_rejected": (Severity.WARNING, "an upload failed; the mission is unchanged"),
-    "mission_upload_busy": (Severity.WARNING, "a second ground station tried to upload"),
-    "mission_upload_cancelled": (Severity.NOTICE, "the ground station cancelled an upload"),
-    "mission_upload_timeout": (Severity.WARNING, "an upload gave up after its retries"),
-    "param_set": (Severity.INFO, "a parameter changed"),
-    "param_rejected": (Severity.WARNING, "a parameter change was refused"),
-    "signing_state_error": (Severity.ERROR, "the signing state file cannot be written"),
-    "handler_error": (Severity.ERROR, "a message could not be handled (a bug: see the log)"),
-}
-"""Events the endpoint emits (kind -> severity, meaning); ``drain_events`` gives them
-to the runtime as ``Event(kind="mavlink.<kind>")`` and each is sent as a STATUSTEXT."""
 
 _GUARDED_TYPES = frozenset(
     {
@@ -243,7 +228,7 @@ class MavlinkVehicle:
         self.broadcast(mavlink.MAVLink_mission_item_reached_message(index))
 
     def drain_events(self) -> list[Event]:
-        """The endpoint's own events since the last call (see ``EMITTED_EVENTS``)."""
+        """The endpoint's own events since the last call (``gateway.mavlink.events``)."""
         events = list(self._events)
         self._events.clear()
         return events
@@ -274,11 +259,10 @@ class MavlinkVehicle:
     def broadcast(self, msg: Any) -> None:
         self._send(msg, self._link.destinations())
 
-    def note(
-        self, severity: Severity, kind: str, text: str, *, also_to: Peer | None = None
-    ) -> None:
-        if kind not in EMITTED_EVENTS:
-            raise ValueError(f"undeclared MAVLink event kind {kind!r}")
+    def note(self, spec: EventSpec, text: str, *, also_to: Peer | None = None) -> None:
+        if spec not in mavlink_events.ALL:
+            raise ValueError(f"not an event of the MAVLink endpoint: {spec.kind!r}")
+        kind = spec.kind
         now_s = self._now_s or 0.0
         last = self._note_times.get((kind, text))
         if last is not None and now_s - last < _NOTE_REPEAT_S:
@@ -287,8 +271,8 @@ class MavlinkVehicle:
         self._note_times[(kind, text)] = now_s
         if len(self._note_times) > 256:
             self._note_times = {k: t for k, t in self._note_times.items() if now_s - t < 1.0}
-        self._events.append(Event(f"mavlink.{kind}", severity, now_s, text))
-        self._queue_text(Text(severity, text, also_to.address if also_to else None))
+        self._events.append(spec.make(now_s, text))
+        self._queue_text(Text(spec.severity, text, also_to.address if also_to else None))
 
     # -- receive path -----------------------------------------------------------------
 
@@ -307,7 +291,7 @@ class MavlinkVehicle:
                 except Exception:
                     self.stats.handler_errors += 1
                     log.exception("MAVLink %s from %s: handler failed", kind, sender)
-                    self.note(Severity.ERROR, "handler_error", f"{kind}: internal error")
+                    self.note(mavlink_events.HANDLER_ERROR, f"{kind}: internal error")
 
     def _on_message(self, msg: Any, kind: str, sender: Address, now_s: float) -> None:
         settings = self._settings
@@ -373,8 +357,7 @@ class MavlinkVehicle:
             self.params.echo(param_name(msg.param_id), peer)
         what = f"{kind} {msg.command}" if kind in ("COMMAND_LONG", "COMMAND_INT") else kind
         self.note(
-            Severity.WARNING,
-            "auth_refused",
+            mavlink_events.AUTH_REFUSED,
             f"{what} from {peer.system}/{peer.component} refused: {verdict.value}",
             also_to=peer,
         )
@@ -456,4 +439,4 @@ class MavlinkVehicle:
         try:
             self._signing.save()
         except SigningError as exc:
-            self.note(Severity.ERROR, "signing_state_error", str(exc))
+            self.note(mavlink_events.SIGNING_STATE_ERROR, str(exc))

@@ -11,7 +11,7 @@ fitted to the band's points: a plane fitted in the grid and extrapolated a metre
 would be off by the terrain's roll), the same high-elevation test and the grid's
 occupancy filter with one fine cell less (``side_occupied_count_threshold``). Only their
 obstacle fine cells are returned; they go to the obstacle memory
-(``pilot.elevation.ObstacleMemory``), never to the rules.
+(``pilot.avoidance.memory.ObstacleMemory``), never to the rules.
 
 Frames: body (x forward, y left), m.
 """

@@ -21,7 +21,7 @@ pitch positive nose down.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from pilot.estimation.gyro_bias import BiasSource, GyroBiasEstimator, SampleFate
@@ -35,21 +35,18 @@ from pilot.estimation.params import EstimatorParams
 from pilot.estimation.slip import SlipAction, SlipDetector, SlipState
 from pilot.estimation.stuck_wheels import StuckWheelMonitor
 from pilot.estimation.wheel_odometry import WheelOdometry
+from pilot.events import (
+    ENCODER_RECOVERED,
+    ENCODER_STUCK,
+    ESTIMATOR_EVENTS,
+    GYRO_BIAS_REACQUIRED,
+    IMU_LOST,
+    IMU_RESTORED,
+    ODOMETRY_DEGRADED,
+    ODOMETRY_RESTORED,
+)
 from pilot.geometry import STEER_NAMES, WHEEL_NAMES, RoverGeometry
-from pilot.types import Event, ImuSample, Pose2D, Samples, Severity
-
-ESTIMATOR_EVENTS: Mapping[str, Severity] = {
-    "estimator.encoder_stuck": Severity.WARNING,
-    "estimator.encoder_recovered": Severity.NOTICE,
-    "estimator.odometry_degraded": Severity.ERROR,
-    "estimator.odometry_restored": Severity.NOTICE,
-    "estimator.imu_lost": Severity.WARNING,
-    "estimator.imu_restored": Severity.NOTICE,
-    "estimator.gyro_bias_reacquired": Severity.WARNING,
-}
-"""Every event the estimator emits, with its severity. ``data`` carries ``wheel`` (name)
-and ``ratio`` for the encoder events, ``wheels`` (usable count) for the odometry ones,
-``previous_rad_s`` and ``bias_rad_s`` for the bias reacquisition."""
+from pilot.types import Event, ImuSample, Pose2D, Samples
 
 
 @dataclass(frozen=True, slots=True)
@@ -71,7 +68,7 @@ class EstimatorOutput:
     - ``roll_rad``, ``pitch_rad``: the tilt used (the last valid one if the IMU is silent).
     - ``healthy``: at least ``min_wheels`` usable wheel encoders; False means the distance
       of this cycle is a guess (the pilot should stop).
-    - ``events``: the events raised this cycle (kinds in ``ESTIMATOR_EVENTS``).
+    - ``events``: the events raised this cycle (kinds in ``pilot.events.ESTIMATOR_EVENTS``).
     """
 
     pose: Pose2D
@@ -142,7 +139,7 @@ def _imu_usable(imu: ImuSample | None) -> bool:
 class PositionEstimator:
     """Dead reckoning from the encoders, steering and IMU; see the module docstring."""
 
-    events = ESTIMATOR_EVENTS
+    EMITS = ESTIMATOR_EVENTS
 
     def __init__(self, geometry: RoverGeometry, params: EstimatorParams | None = None) -> None:
         self.geometry = geometry
@@ -360,11 +357,10 @@ class PositionEstimator:
         if not self._imu_ok.update(imu_ok):
             return
         if imu_ok:
-            events.append(self._event("estimator.imu_restored", now_s, "IMU readings usable again"))
+            events.append(IMU_RESTORED.make(now_s, "IMU readings usable again"))
         else:
             events.append(
-                self._event(
-                    "estimator.imu_lost",
+                IMU_LOST.make(
                     now_s,
                     "IMU invalid: heading from odometry only, tilt frozen",
                 )
@@ -374,15 +370,10 @@ class PositionEstimator:
         if not self._odometry_ok.update(healthy):
             return
         if healthy:
-            events.append(
-                self._event(
-                    "estimator.odometry_restored", now_s, f"{wheels} usable wheels", wheels=wheels
-                )
-            )
+            events.append(ODOMETRY_RESTORED.make(now_s, f"{wheels} usable wheels", wheels=wheels))
         else:
             events.append(
-                self._event(
-                    "estimator.odometry_degraded",
+                ODOMETRY_DEGRADED.make(
                     now_s,
                     f"only {wheels} usable wheel encoders (need {self.params.min_wheels})",
                     wheels=wheels,
@@ -393,9 +384,9 @@ class PositionEstimator:
         name = WHEEL_NAMES[wheel]
         if stuck:
             message = f"encoder {name} stuck (rolled {ratio:.0%} of the others' travel): excluded"
-            return self._event("estimator.encoder_stuck", now_s, message, wheel=name, ratio=ratio)
+            return ENCODER_STUCK.make(now_s, message, wheel=name, ratio=ratio)
         message = f"encoder {name} agrees with the others again: included"
-        return self._event("estimator.encoder_recovered", now_s, message, wheel=name, ratio=ratio)
+        return ENCODER_RECOVERED.make(now_s, message, wheel=name, ratio=ratio)
 
     def _bias_event(self, previous_rad_s: float, now_s: float, *, moving: bool) -> Event:
         bias = self._bias.bias_rad_s[2]
@@ -406,14 +397,9 @@ class PositionEstimator:
             f"{window_s:.1f} s; bias {math.degrees(previous_rad_s):.2f} → "
             f"{math.degrees(bias):.2f} °/s"
         )
-        return self._event(
-            "estimator.gyro_bias_reacquired",
+        return GYRO_BIAS_REACQUIRED.make(
             now_s,
             message,
             previous_rad_s=previous_rad_s,
             bias_rad_s=bias,
         )
-
-    @staticmethod
-    def _event(kind: str, now_s: float, message: str, **data: float | int | str | bool) -> Event:
-        return Event(kind, ESTIMATOR_EVENTS[kind], now_s, message, dict(data))

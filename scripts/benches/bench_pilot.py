@@ -22,8 +22,10 @@ from benches.figure import Figure
 from pilot.commands import MoveTo
 from pilot.estimation import PositionEstimator
 from pilot.geometry import ROCKY7
+from pilot.layer import PilotingLayer
 from pilot.motion import WheelCoordinator
-from pilot.piloting import Mode, Pilot
+from pilot.outputs import Mode
+from pilot.reaction_table import ReactionState
 from pilot.types import ImuSample, NodeHealth, Samples, Setpoints, SteerSample, WheelSample
 
 DT_S = 0.02
@@ -60,8 +62,8 @@ def _samples(cycle: int, wheels_rad: list[float], setpoints: Setpoints) -> Sampl
     )
 
 
-def _pilot() -> Pilot:
-    pilot = Pilot(estimator=PositionEstimator(ROCKY7), coordinator=WheelCoordinator(ROCKY7))
+def _pilot() -> PilotingLayer:
+    pilot = PilotingLayer(estimator=PositionEstimator(ROCKY7), coordinator=WheelCoordinator(ROCKY7))
     pilot.load_mission([MoveTo(1000.0, 50.0)])
     pilot.set_mode(Mode.AUTO)
     pilot.arm()
@@ -92,7 +94,7 @@ def run() -> list[Figure]:
         wheels_rad = [
             p + r * DT_S for p, r in zip(wheels_rad, setpoints.wheel_velocity_rad_s, strict=True)
         ]
-    assert pilot.state == "DRIVING", pilot.state  # the whole run drove the mission
+    assert pilot.state is ReactionState.DRIVING, pilot.state  # the whole run drove the mission
     warm = slice(CYCLES // 10, None)
     return [
         Figure("pilot_cycle_ms_median", statistics.median(cycle_ms[warm]), "ms", target="<= 0.5"),

@@ -46,7 +46,7 @@ from gateway.mavlink.model import Mode  # noqa: E402
 from gateway.runtime import PilotService  # noqa: E402
 from gateway.zenoh_link import rover_key, session_config  # noqa: E402
 from pilot.commands import MoveTo  # noqa: E402
-from pilot.piloting import CycleOutput  # noqa: E402
+from pilot.outputs import CycleOutput  # noqa: E402
 from vcan_sim.plant import Plant  # noqa: E402
 from vcan_sim.scenario import load_scenario  # noqa: E402
 

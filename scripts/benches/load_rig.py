@@ -67,7 +67,7 @@ from gateway.cycle_clock import Tick  # noqa: E402
 from gateway.runtime import PilotService  # noqa: E402
 from gateway.zenoh_link import rover_key, session_config  # noqa: E402
 from pilot.commands import MoveTo  # noqa: E402
-from pilot.piloting import CycleOutput  # noqa: E402
+from pilot.outputs import CycleOutput  # noqa: E402
 from vcan_sim.demo_gcs import GroundStation, GroundStationError, mavlink2_common  # noqa: E402
 from vcan_sim.demo_netns import NetnsError, PrivateNetns, netns_unavailable  # noqa: E402
 from vcan_sim.demo_processes import CAN_BUS, sim_ready_line  # noqa: E402

@@ -229,7 +229,7 @@ class DriverContract:
         assert rover.node_counters["WD_RM"].missing_answers >= self.config.silent_after_cycles
         assert rover.node_counters["WD_RM"].stale_cycles >= self.config.silent_after_cycles
         assert rover.node_counters["WD_RM"].answered_cycles == 0
-        events = [e for e in rover.drain_events() if e.kind == "can_node_silent"]
+        events = [e for e in rover.drain_events() if e.kind == "can.node_silent"]
         assert [e.data["node"] for e in events] == ["WD_RM"]
 
     def test_late_answers_are_counted_and_not_used(self, bus_pair: BusPair) -> None:
@@ -254,7 +254,7 @@ class DriverContract:
         samples = self.run_until(rover, lambda s: s.node_health["WD_LF"] is NodeHealth.FAULT)
         assert "OVER_TEMPERATURE" in samples.node_faults["WD_LF"]
         assert samples.node_health["WD_LM"] is NodeHealth.OK
-        emcy = [e for e in rover.drain_events() if e.kind == "can_emcy"]
+        emcy = [e for e in rover.drain_events() if e.kind == "can.emcy"]
         assert len(emcy) == 1
         assert emcy[0].data == {"node": "WD_LF", "code": 0x4210, "info": 1.5}
 
@@ -278,7 +278,7 @@ class DriverContract:
         assert not any(w.valid for w in samples.wheels)
         assert all(rover.node_counters[n].missing_answers > 0 for n in ALL_NODES)
         kinds = [e.kind for e in rover.drain_events()]
-        assert kinds.count("can_node_silent") == len(ALL_NODES)
+        assert kinds.count("can.node_silent") == len(ALL_NODES)
 
 
 def all_valid(samples: Samples, *, but: tuple[str, ...] = ()) -> bool:

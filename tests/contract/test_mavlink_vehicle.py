@@ -18,9 +18,10 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import Mode
 from gateway.mavlink.mission_codec import encode
+from pilot import events
 from pilot.commands import Border, Climb, Follow, Landmark, MoveTo, PlannerCommand, Reach
 from pilot.forward import Side
-from pilot.types import Event, Pose2D, Severity
+from pilot.types import EventSpec, Pose2D, Severity
 from tests.contract.test_mavlink_gcs import SimClock, moves, open_link, waypoints
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
@@ -294,18 +295,18 @@ def chunk_is(seq: int) -> Callable[[Any], bool]:
 def test_events_become_statustext_and_items_reached_are_announced() -> None:
     with open_link() as (vehicle, gcs, _model):
         gcs.hello()
-        vehicle.report_event(Event("large_tilt", Severity.CRITICAL, 1.0, "tilt 0.41 rad"))
+        vehicle.report_event(events.LARGE_TILT.make(1.0, "tilt 0.41 rad"))
         text = gcs.wait("STATUSTEXT")
         assert (text.severity, text.text) == (
             mavlink.MAV_SEVERITY_CRITICAL,
-            "large_tilt: tilt 0.41 rad",
+            "tilt.large: tilt 0.41 rad",
         )
         long = "x" * 120
-        vehicle.report_event(Event("long", Severity.INFO, 1.0, long))
+        vehicle.report_event(EventSpec("test.long", Severity.INFO, "a long text").make(1.0, long))
         chunks = [gcs.wait("STATUSTEXT", chunk_is(s)) for s in range(3)]
         assert len({c.id for c in chunks}) == 1
         assert chunks[0].id != 0
-        assert "".join(c.text for c in chunks) == f"long: {long}"
+        assert "".join(c.text for c in chunks) == f"test.long: {long}"
         vehicle.report_item_reached(2)
         assert gcs.wait("MISSION_ITEM_REACHED").seq == 2
 

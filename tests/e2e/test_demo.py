@@ -81,7 +81,7 @@ def test_fig11_reaches_the_goal_and_exits_0(
     assert report["seed"] == 11
     assert report["speed_m_s"] == pytest.approx(0.1)
     assert report["goal_reached"] is True
-    assert report["end_reason"] == "mission_complete"
+    assert report["end_reason"] == "mission.complete"
     assert report["goal_error_m"] < 0.10
     assert report["collisions"] == 0
     assert report["stops"] == 0
@@ -92,11 +92,11 @@ def test_fig11_reaches_the_goal_and_exits_0(
     assert report["rtf"] == pytest.approx(report["sim_s"] / report["wall_s"])
     assert 0.0 <= report["estimator_error_pct"] < 5.0
     kinds = [e["kind"] for e in report["events"]]
-    assert "mission_complete" in kinds
+    assert "mission.complete" in kinds
     assert report["link"]["mavlink_signed_by_vehicle"] == report["link"]["mavlink_received_by_gcs"]
     assert report["link"]["stereo_frames_missing"] == 0
     assert report["stereo_frames"] >= report["sim_s"] / 2.0 - 1
-    assert "mission_complete" in (out / "demo.log").read_text()
+    assert "mission.complete" in (out / "demo.log").read_text()
 
 
 def test_fig11_path_turns_hard_then_runs_straight(
@@ -153,10 +153,10 @@ def test_a_dead_wheel_drive_ends_in_a_safe_stop_and_exits_1(tmp_path: Path) -> N
     done = morca_demo("--scenario-file", str(scenario), "--out", str(tmp_path / "out"))
     assert done.returncode == 1, done.stderr + done.stdout
     report = read_report(tmp_path / "out")
-    assert report["end_reason"] == "safe_stop"
+    assert report["end_reason"] == "recovery.safe_stop"
     assert report["goal_reached"] is False
     assert 3.0 < report["sim_s"] < 6.0
-    assert any(e["kind"] == "node_silent" for e in report["events"])
+    assert any(e["kind"] == "node.silent" for e in report["events"])
 
 
 @pytest.mark.parametrize(
@@ -198,7 +198,7 @@ def test_processes_fly_fig11_as_in_one_process(fig11: Run, tmp_path: Path) -> No
     assert done.returncode == 0, done.stderr + done.stdout
     report = read_report(tmp_path)
     alone = read_report(fig11[1])
-    assert report["end_reason"] == "mission_complete"
+    assert report["end_reason"] == "mission.complete"
     assert report["goal_error_m"] < 0.10
     assert report["collisions"] == report["stops"] == 0
     assert report["distance_m"] == pytest.approx(alone["distance_m"], abs=0.05)
@@ -207,7 +207,7 @@ def test_processes_fly_fig11_as_in_one_process(fig11: Run, tmp_path: Path) -> No
     assert report["link"]["stereo_frames_missing"] == 0
     assert report["link"]["mavlink_signed_by_vehicle"] == report["link"]["mavlink_received_by_gcs"]
     assert (tmp_path / "trajectory.png").read_bytes().startswith(PNG_SIGNATURE)
-    assert "mission_complete" in (tmp_path / "pilot.log").read_text()
+    assert "mission.complete" in (tmp_path / "pilot.log").read_text()
     assert "morca sim: stopped" in (tmp_path / "sim.log").read_text()
 
 

@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 import vcan_sim.demo
+from pilot import events
 from pilot.commands import Follow, MoveTo
-from pilot.types import Event, Severity
 from vcan_sim.demo import with_seed
 from vcan_sim.demo_geometry import RoverFootprint, clearances_m, rock_outline
 from vcan_sim.demo_mission import PilotFrame
@@ -104,7 +104,7 @@ def facts(rec: Recording, *, goal_reached: bool = True, scenario: Scenario = SCE
         rate_hz=50.0,
         latency_cycles=2,
         goal_reached=goal_reached,
-        end_reason="mission_complete" if goal_reached else "time_limit",
+        end_reason="mission.complete" if goal_reached else "time_limit",
         armed_at_s=0.0,
         end_at_s=rec.truth[-1].sim_time_s,
         wall_s=2.0,
@@ -278,21 +278,9 @@ def test_estimator_error_and_checkpoints_use_the_true_path() -> None:
 def test_manoeuvres_and_backups_come_from_the_avoidance_events() -> None:
     rec = recording_of([0.1] * seconds(10))
     rec.events = [
-        Event(
-            "avoidance_planned",
-            Severity.NOTICE,
-            2.0,
-            "rule 2",
-            {"rule": 2, "action": "two_turn", "cell": "CR"},
-        ),
-        Event(
-            "avoidance_planned",
-            Severity.NOTICE,
-            6.0,
-            "rule 1",
-            {"rule": 1, "action": "backup", "cell": ""},
-        ),
-        Event("obstacle_detected", Severity.WARNING, 6.0, "obstacle in CF", {}),
+        events.AVOIDANCE_PLANNED.make(2.0, "rule 2", rule=2, action="two_turn", cell="CR"),
+        events.AVOIDANCE_PLANNED.make(6.0, "rule 1", rule=1, action="backup", cell=""),
+        events.OBSTACLE_DETECTED.make(6.0, "obstacle in CF"),
     ]
     report = report_of(rec)
     assert report["avoidance_manoeuvres"] == 2

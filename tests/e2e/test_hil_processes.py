@@ -73,7 +73,7 @@ def test_fig11_flown_to_the_goal_across_processes(
     armed_cycle = recording.truth[-1].cycle
 
     def completed() -> bool:  # MAVLink and the zenoh event travel separately
-        return 0 in gcs.reached and any(e.kind == "mission_complete" for e in recording.events)
+        return 0 in gcs.reached and any(e.kind == "mission.complete" for e in recording.events)
 
     while not completed():
         assert rig.sim_time_s < SIM_LIMIT_S, "the mission did not complete in time"

@@ -246,7 +246,7 @@ def check_plant_killed(run: Run) -> None:
     assert stopped_at <= SILENT_CYCLES + 1
     assert moving == list(range(1, stopped_at))  # moving commands only before detection
     assert disabled > stopped_at
-    assert any(e.kind in ("node_silent", "can_node_silent") for e in run.recording.events)
+    assert any(e.kind in ("node.silent", "can.node_silent") for e in run.recording.events)
 
 
 def test_pilot_killed_the_drives_time_out_and_stop() -> None:

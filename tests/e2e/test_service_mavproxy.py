@@ -33,7 +33,7 @@ from gateway.cycle_clock import Tick
 from gateway.mavlink.model import MissionState
 from gateway.runtime import PilotService
 from pilot.commands import MoveTo
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput
 from vcan_sim.plant import Plant
 from vcan_sim.scenario import load_scenario
 

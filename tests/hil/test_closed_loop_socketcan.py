@@ -32,7 +32,7 @@ from drivers.codec import Codec
 from gateway.config import load_config
 from gateway.cycle_clock import Tick
 from gateway.runtime import PilotService
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput
 from tests.contract.socketcan_vcan0 import CHANNEL, require, socketcan_bus, vcan0_problem
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_service_plant import BASE_OVERRIDES, ServiceStation, TruthPoint

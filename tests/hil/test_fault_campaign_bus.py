@@ -41,7 +41,8 @@ from gateway.config import ZenohSection
 from gateway.cycle_clock import Tick
 from gateway.mavlink.mission_codec import WireItem
 from gateway.zenoh_link import rover_key, session_config
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput, Mode
+from pilot.reaction_table import ReactionState
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_service_plant import Rig, TruthPoint, service_rig
 from vcan_sim.scenario import SCENARIO_SUFFIX, scenario_dir
@@ -79,10 +80,10 @@ class CycleRecord:
 
     cycle: int
     sim_time_s: float
-    fsm_state: str
+    fsm_state: ReactionState
     events: tuple[tuple[str, str], ...]
     """(kind, message) of every event of the cycle."""
-    mode: str
+    mode: Mode
     estimate_xy: tuple[float, float]
     """The pilot's estimate of the body origin (world frame, m)."""
     excluded_wheels: tuple[str, ...]
@@ -291,11 +292,11 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
     with campaign(scenario, overrides=overrides, with_zenoh=True) as c:
         gcs, pilot = c.rig.gcs, c.rig.service.pilot
         fly(c, waypoints((1.2, 0.0)))
-        silent = c.wait_for_event("node_silent")
-        assert c.first("safe_stop").cycle == silent.cycle
-        recovered = c.wait_for_event("node_recovered")
+        silent = c.wait_for_event("node.silent")
+        assert c.first("recovery.safe_stop").cycle == silent.cycle
+        recovered = c.wait_for_event("node.recovered")
         c.rig.run_for(2.0)  # the node is back: the rover must stay stopped
-        assert pilot.state == "SAFE_STOP"
+        assert pilot.state is ReactionState.SAFE_STOP
         stopped_until_s = c.rig.plant.sim_time_s
 
         # Detection: cycles from the node's last answer to the event.
@@ -325,12 +326,12 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
         # Reported to the operators on both links.
         texts = c.statustexts()
         assert any("WD_LM silent" in t for t in texts), texts
-        assert any(t.startswith("safe_stop") for t in texts), texts
-        wait_for(lambda: {"node_silent", "safe_stop"} <= set(c.zenoh_kinds()))
+        assert any(t.startswith("recovery.safe_stop") for t in texts), texts
+        wait_for(lambda: {"node.silent", "recovery.safe_stop"} <= set(c.zenoh_kinds()))
 
         # Arming again in SAFE_STOP is refused; disarm + arm resumes the mission.
         assert gcs.command(ARM, 1).result != mavlink.MAV_RESULT_ACCEPTED
-        assert pilot.state == "SAFE_STOP"
+        assert pilot.state is ReactionState.SAFE_STOP
         assert gcs.command(ARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
         assert gcs.command(ARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
         assert gcs.wait("MISSION_ITEM_REACHED", timeout_s=60.0).seq == 0
@@ -360,14 +361,14 @@ def test_a_node_silent_for_a_few_cycles_stops_the_rover_then_resumes(tmp_path: P
     with campaign(scenario, overrides=overrides) as c:
         fly(c, waypoints(GOAL))
         assert c.rig.gcs.wait("MISSION_ITEM_REACHED", timeout_s=60.0).seq == 0
-        silent, over = c.first("node_silent"), c.first("safe_stop_over")
-        assert "safe_stop" in silent.kinds
+        silent, over = c.first("node.silent"), c.first("recovery.safe_stop_over")
+        assert "recovery.safe_stop" in silent.kinds
         assert 0 < over.cycle - silent.cycle <= 5
         stopped = wheel_commands(c, range(silent.cycle, over.cycle))
         assert stopped
         assert all(f.signals["velocity_target"] == 0.0 for f in stopped)
         assert not [s for s in nmt_frames(c, NmtCommand.DISABLE_DRIVES) if s.cycle > 0]
-        assert any(t.startswith("safe_stop_over") for t in c.statustexts())
+        assert any(t.startswith("recovery.safe_stop_over") for t in c.statustexts())
         last = c.rig.path[-1]
         assert math.hypot(last.x_m - GOAL[0], last.y_m - GOAL[1]) < 0.15
         print(
@@ -450,8 +451,8 @@ def test_lost_or_late_frames_leave_the_mission_running_and_are_counted(
             assert counters[node].missing_answers >= absent, node
             if late:
                 assert counters[node].late_answers >= absent, node
-        stops = [r for r in c.log if "safe_stop" in r.kinds]
-        resumed = [r for r in c.log if "safe_stop_over" in r.kinds]
+        stops = [r for r in c.log if "recovery.safe_stop" in r.kinds]
+        resumed = [r for r in c.log if "recovery.safe_stop_over" in r.kinds]
         assert len(resumed) == len(stops)
         lengths = [b.cycle - a.cycle for a, b in zip(stops, resumed, strict=True)]
         assert all(n * 0.02 <= c.rig.service.pilot.params.silent_resume_s + 1e-9 for n in lengths)
@@ -490,10 +491,10 @@ def test_corrupted_commands_are_rejected_by_the_drives_and_nothing_moves(
         accepted_before = {n: nodes.by_name(n).accepted for n in NODES if n != "IMU"}
         fly(c, waypoints(GOAL))
         armed = c.log[-1]
-        stop = c.wait_for_event("safe_stop")
-        assert "node_fault" in stop.kinds
+        stop = c.wait_for_event("recovery.safe_stop")
+        assert "node.fault" in stop.kinds
         c.rig.run_for(0.5)
-        assert c.rig.service.pilot.state == "SAFE_STOP"
+        assert c.rig.service.pilot.state is ReactionState.SAFE_STOP
         start = c.rig.path[0]
         assert all(math.hypot(p.x_m - start.x_m, p.y_m - start.y_m) < 0.001 for p in c.rig.path)
         for node, command in zip(NODES, (*WHEEL_CMDS, *STEER_CMDS), strict=False):

@@ -17,6 +17,8 @@ from drivers.codec import Frame
 from drivers.protocol import EmcyCode, NmtCommand, WheelMode
 from gateway.mavlink.mission_codec import encode
 from pilot.commands import Climb, PlannerCommand
+from pilot.outputs import Mode
+from pilot.reaction_table import ReactionState
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_fault_campaign_bus import (
     Campaign,
@@ -126,12 +128,14 @@ def test_an_overheating_motor_pauses_the_rover_until_it_has_cooled(tmp_path: Pat
         fly(c, waypoints(goal))
         error_m = reached(c, goal, timeout_s=90.0)
         assert error_m < 0.15
-        hot = c.first("motor_overtemp")
-        cooled = c.first("motor_cooled", after_cycle=hot.cycle)
-        assert hot.fsm_state == "COOLING"
+        hot = c.first("motor.overtemp")
+        cooled = c.first("motor.cooled", after_cycle=hot.cycle)
+        assert hot.fsm_state is ReactionState.COOLING
         pause = [r for r in c.log if hot.cycle <= r.cycle < cooled.cycle]
-        assert all(r.fsm_state == "COOLING" for r in pause)
-        resumed = next(r for r in c.log if r.cycle > cooled.cycle and r.fsm_state == "DRIVING")
+        assert all(r.fsm_state is ReactionState.COOLING for r in pause)
+        resumed = next(
+            r for r in c.log if r.cycle > cooled.cycle and r.fsm_state is ReactionState.DRIVING
+        )
         assert resumed.cycle - cooled.cycle <= 1
         # Paused: the wheels ramp down (the coordinator's acceleration limit), then zero
         # velocity with the drives on (VELOCITY mode) until cooled; the rover still.
@@ -156,7 +160,7 @@ def test_an_overheating_motor_pauses_the_rover_until_it_has_cooled(tmp_path: Pat
             if isinstance(s.frame, Frame)
             and s.frame.signals["error_code"] == EmcyCode.OVER_TEMPERATURE
         ]
-        assert any(t.startswith("motor_overtemp") for t in c.statustexts())
+        assert any(t.startswith("motor.overtemp") for t in c.statustexts())
         print(
             f"\nover-temperature: paused at {hot.sim_time_s:.2f} s, peak {peak_c:.1f} C, "
             f"resumed after {cooled.sim_time_s - hot.sim_time_s:.1f} s at {at_resume:.1f} C; "
@@ -179,10 +183,10 @@ def test_a_jammed_steering_is_detected_and_stops_the_rover_safely(tmp_path: Path
     faults: list[FaultEntry] = [{"kind": "jammed_steering", "target": "SD_LF", "start_s": 0.0}]
     with campaign(scenario_with_faults("fig11", faults, tmp_path), overrides=[FAST]) as c:
         fly(c, waypoints((1.0, 1.0)))
-        jam = c.wait_for_event("steering_jam")
-        assert "safe_stop" in jam.kinds
+        jam = c.wait_for_event("steering.jammed")
+        assert "recovery.safe_stop" in jam.kinds
         c.rig.run_for(3.0)
-        assert c.rig.service.pilot.state == "SAFE_STOP"
+        assert c.rig.service.pilot.state is ReactionState.SAFE_STOP
         # Detected from commanded vs measured: the first cycle they were 10° apart.
         commanded = {
             s.cycle: float(s.frame.signals["angle_target"])
@@ -215,7 +219,7 @@ def test_a_jammed_steering_is_detected_and_stops_the_rover_safely(tmp_path: Path
         assert all(f.signals["mode"] == WheelMode.IDLE for f in idle)
         stop_m = moved_m(c, jam.sim_time_s, c.rig.plant.sim_time_s)
         assert stop_m < 0.05
-        assert any(t.startswith("steering_jam") for t in c.statustexts())
+        assert any(t.startswith("steering.jammed") for t in c.statustexts())
         print(
             f"\njammed steering: detected {detect_s:.2f} s after commanded and measured "
             f"parted; drives off {disabled[0].cycle - jam.cycle} cycles later; rover "
@@ -240,22 +244,24 @@ def test_a_large_tilt_backs_down_then_holds_without_rolling_over() -> None:
     with campaign("slope_steep", overrides=[FAST]) as c:
         climb: PlannerCommand = Climb(0.0, 5.0)
         fly(c, [encode(climb)])
-        hold = c.wait_for_event("recovery_hold", timeout_s=90.0)
+        hold = c.wait_for_event("recovery.mission_held", timeout_s=90.0)
         c.rig.run_for(1.0)
-        first = c.first("large_tilt")
-        assert first.fsm_state == "RECOVERING"
-        cleared = c.first("tilt_cleared", after_cycle=first.cycle)
-        back_done = next(r for r in c.log if r.cycle > first.cycle and r.fsm_state == "DRIVING")
+        first = c.first("tilt.large")
+        assert first.fsm_state is ReactionState.RECOVERING
+        cleared = c.first("tilt.cleared", after_cycle=first.cycle)
+        back_done = next(
+            r for r in c.log if r.cycle > first.cycle and r.fsm_state is ReactionState.DRIVING
+        )
         assert back_done.cycle > cleared.cycle
         (x0, _), (x1, _) = truth_at(c, first.sim_time_s), truth_at(c, back_done.sim_time_s)
         backed_m = x0 - x1
         assert 0.4 < backed_m < 0.6
-        second = [r for r in c.log if "large_tilt" in r.kinds]
+        second = [r for r in c.log if "tilt.large" in r.kinds]
         assert [r.cycle for r in second] == [first.cycle, hold.cycle]
         pilot = c.rig.service.pilot
-        assert (pilot.state, pilot.mode.value) == ("IDLE", "HOLD")
+        assert (pilot.state, pilot.mode) == (ReactionState.IDLE, Mode.HOLD)
         assert [type(q).__name__ for q in pilot.mission_queue] == ["ClimbCommand"]
-        assert any(t.startswith("large_tilt") for t in c.statustexts())
+        assert any(t.startswith("tilt.large") for t in c.statustexts())
         # Detection: the truth's pitch crossed the limit at most a few cycles before.
         crossed = next(r for r in c.log if abs(r.truth_pitch_rad) > TILT_LIMIT_RAD)
         assert 0 <= first.cycle - crossed.cycle <= 3

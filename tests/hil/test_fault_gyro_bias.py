@@ -24,7 +24,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.cycle_clock import Tick
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_service_plant import Rig, service_rig
 

@@ -58,7 +58,7 @@ def test_a_three_waypoint_mission_reports_each_item_as_the_rover_drives_it() -> 
             assert closest < 0.10, f"item {seq}: passed {closest:.3f} m from it"  # the radius
             assert distance_to(rig, x, y) < 0.15, f"item {seq} reported at {rig.path[-1]}"
         texts = [m.text for m in gcs.inbox if m.get_type() == "STATUSTEXT"]
-        assert not [t for t in texts if "passed_goal" in t], texts  # arrived, not passed
+        assert not [t for t in texts if "goal.passed" in t], texts  # arrived, not passed
         currents = [m.seq for m in gcs.inbox if m.get_type() == "MISSION_CURRENT"]
         assert currents == sorted(currents)
         assert {0, 1, 2} <= set(currents)

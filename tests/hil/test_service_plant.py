@@ -24,7 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from gateway.config import load_config
 from gateway.cycle_clock import Tick
 from gateway.runtime import PilotService
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput
 from tests.contract.test_mavlink_gcs import GCS_SYSTEM, GroundStation, waypoints
 from vcan_sim.demo_gcs import mavlink2_common
 from vcan_sim.plant import Plant, PlantOutput

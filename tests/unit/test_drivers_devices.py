@@ -133,7 +133,7 @@ def test_heartbeats_track_state_and_silence_in_cycles() -> None:
     assert mon.heartbeat_silent("WD_LF", cycle=35)
     assert mon.heartbeat_silent("WD_LM", cycle=30)  # never heard since cycle 0
     events = mon.drain_events()
-    assert [(e.kind, e.message) for e in events] == [("can_node_state", "WD_LF is OPERATIONAL")]
+    assert [(e.kind, e.message) for e in events] == [("can.node_state", "WD_LF is OPERATIONAL")]
     assert events[0].time_s == pytest.approx(0.1)  # cycle 5 at 50 Hz
     assert mon.drain_events() == []
 
@@ -149,8 +149,8 @@ def test_emergencies_set_and_clear_the_fault() -> None:
     assert faults == ["COMMAND_TIMEOUT (register 0x01)", "EMCY_0x1234 (register 0x01)", None]
     assert mon.nodes["SD_RF"].emcy_count == 3
     events = mon.drain_events()
-    assert [e.kind for e in events] == ["can_emcy", "can_emcy", "can_emcy_cleared"]
-    assert all(e.severity is EMITS[e.kind] for e in events)
+    assert [e.kind for e in events] == ["can.emcy", "can.emcy", "can.emcy_cleared"]
+    assert all(e.spec in EMITS for e in events)
     assert events[0].data == {"node": "SD_RF", "code": 0x8250, "info": -3.25}
 
 
@@ -160,7 +160,7 @@ def test_fault_and_unknown_nmt_states_are_faults() -> None:
     assert mon.nodes["IMU"].fault == "NMT state FAULT"
     mon.on_heartbeat(heartbeat("IMU", 3, 1), cycle=2)
     assert mon.nodes["IMU"].fault == "unknown NMT state 3"
-    assert [e.kind for e in mon.drain_events()] == ["can_node_fault_state", "can_node_state"]
+    assert [e.kind for e in mon.drain_events()] == ["can.node_fault_state", "can.node_state"]
 
 
 def fault_of(mon: NmtMaster, node: str = "WD_RM") -> str | None:
@@ -182,7 +182,7 @@ def test_a_node_that_leaves_the_commanded_state_unbidden_is_faulty_and_restarted
     mon.on_heartbeat(heartbeat("WD_RM", NmtState.PRE_OPERATIONAL, 3), cycle=40)
     assert fault_of(mon) == "NMT state PRE_OPERATIONAL unbidden (commanded OPERATIONAL)"
     assert mon.drain_restarts() == ["WD_RM"]
-    assert "can_node_left_state" in [e.kind for e in mon.drain_events()]
+    assert "can.node_left_state" in [e.kind for e in mon.drain_events()]
     mon.on_heartbeat(heartbeat("WD_RM", NmtState.PRE_OPERATIONAL, 4), cycle=41)
     assert mon.drain_restarts() == []  # asked once per episode
     mon.on_heartbeat(heartbeat("WD_RM", NmtState.OPERATIONAL, 5), cycle=42)

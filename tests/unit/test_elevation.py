@@ -15,12 +15,12 @@ import math
 import numpy as np
 import pytest
 
+from pilot.avoidance import ObstacleMemory
 from pilot.elevation import (
     CELL_LABELS,
     ElevationMap,
     ElevationMapper,
     ElevationParams,
-    ObstacleMemory,
 )
 from pilot.stereo_frame import StereoFrame
 from pilot.types import Pose2D

@@ -30,7 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from pilot.estimation import ESTIMATOR_EVENTS, EstimatorOutput, EstimatorParams, PositionEstimator
+from pilot import events as pilot_events
+from pilot.estimation import EstimatorOutput, EstimatorParams, PositionEstimator
 from pilot.geometry import ROCKY7, WHEEL_NAMES
 from pilot.types import ImuSample, Pose2D, Samples, SteerSample, WheelSample
 
@@ -403,7 +404,7 @@ def test_a_gyro_bias_step_is_reacquired_and_reported() -> None:
     outputs = run(steps)
     events = [e for o in outputs for e in o.events]
     assert [e.kind for e in events] == ["estimator.gyro_bias_reacquired"]
-    assert events[0].severity == ESTIMATOR_EVENTS["estimator.gyro_bias_reacquired"]
+    assert events[0].severity == pilot_events.GYRO_BIAS_REACQUIRED.severity
     assert 32.9 < events[0].time_s < 34.0
     at_45_s = next(k for k, s in enumerate(steps) if s.now_s >= 45.0)
     assert outputs[at_45_s].gyro_bias_rad_s == pytest.approx(
@@ -554,7 +555,7 @@ def test_a_stuck_encoder_is_detected_excluded_and_reported_once() -> None:
     assert len(stuck_events) == 1
     _, event = stuck_events[0]
     assert event.data["wheel"] == "RM"
-    assert event.severity == ESTIMATOR_EVENTS["estimator.encoder_stuck"]
+    assert event.severity == pilot_events.ENCODER_STUCK.severity
     assert 40.0 <= event.time_s < 41.0  # within 5 cm of travel at 10 cm/s
     after = [o for o, s in zip(outputs, steps, strict=True) if s.now_s > event.time_s]
     assert all(o.stuck_wheels == ("RM",) and "RM" in o.excluded_wheels for o in after)

@@ -6,17 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from pilot.fsm import (
-    DISARMED,
-    IDLE,
-    PILOT_TABLE,
-    SAFE_STOP,
-    State,
-    StateMachine,
-    TableError,
-    Transition,
-    TransitionTable,
-)
+from pilot.fsm import State, StateMachine, TableError, Transition, TransitionTable, state_name
+from pilot.reaction_table import DISARMED, IDLE, REACTION_TABLE, SAFE_STOP
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 
@@ -98,7 +89,7 @@ def test_a_transition_shadowed_by_an_unguarded_one_is_rejected() -> None:
         )
 
 
-def _guarded_table() -> TransitionTable:
+def _guarded_table() -> TransitionTable[str]:
     return TransitionTable(
         states=[State("A", initial=True), State("B"), State("C")],
         transitions=[
@@ -113,9 +104,9 @@ def _guarded_table() -> TransitionTable:
 def test_wiring_must_name_exactly_the_table_callbacks() -> None:
     table = _guarded_table()
     with pytest.raises(TableError, match=r"not wired: \['log'\]"):
-        StateMachine[int](table, guards={"to_b": lambda _: True}, actions={})
+        StateMachine[str, int](table, guards={"to_b": lambda _: True}, actions={})
     with pytest.raises(TableError, match=r"named by no transition: \['on_enter_drivng'\]"):
-        StateMachine[int](
+        StateMachine[str, int](
             table,
             guards={"to_b": lambda _: True},
             actions={"log": lambda _: None, "on_enter_drivng": lambda _: None},
@@ -124,7 +115,7 @@ def test_wiring_must_name_exactly_the_table_callbacks() -> None:
 
 def test_guards_choose_in_table_order_and_actions_run_before_the_change() -> None:
     seen: list[tuple[int, str]] = []
-    machine: StateMachine[int] = StateMachine(
+    machine: StateMachine[str, int] = StateMachine(
         _guarded_table(),
         guards={"to_b": lambda payload: payload > 0},
         actions={"log": lambda payload: seen.append((payload, machine.state))},
@@ -146,48 +137,48 @@ def test_firing_from_inside_an_action_is_refused() -> None:
         states=[State("A", initial=True), State("B")],
         transitions=[Transition("A", "go", "B", action="again"), Transition("B", "go", "A")],
     )
-    holder: list[StateMachine[None]] = []
+    holder: list[StateMachine[str, None]] = []
 
     def again(_: None) -> None:
         holder[0].fire("go", None)
 
-    machine: StateMachine[None] = StateMachine(table, guards={}, actions={"again": again})
+    machine: StateMachine[str, None] = StateMachine(table, guards={}, actions={"again": again})
     holder.append(machine)
     with pytest.raises(RuntimeError, match="inside an action"):
         machine.fire("go", None)
 
 
 def test_the_pilot_table_is_valid_and_every_state_can_be_disarmed() -> None:
-    assert PILOT_TABLE.initial == DISARMED
-    for state in PILOT_TABLE.state_names:
+    assert REACTION_TABLE.initial == DISARMED
+    for state in REACTION_TABLE.state_names:
         if state != DISARMED:
-            targets = {t.target for t in PILOT_TABLE.candidates(state, "disarm")}
+            targets = {t.target for t in REACTION_TABLE.candidates(state, "disarm")}
             assert targets == {DISARMED}, state
 
 
 def test_only_disarm_or_a_brief_silence_over_leaves_safe_stop() -> None:
     leaving = {
         (t.trigger, t.guard, t.target)
-        for t in PILOT_TABLE.transitions
+        for t in REACTION_TABLE.transitions
         if t.source == SAFE_STOP and t.target != SAFE_STOP
     }
     assert leaving == {("disarm", None, DISARMED), ("node_back", "silence_was_brief", IDLE)}
 
 
 def test_the_renderings_name_every_state_and_transition() -> None:
-    mermaid = PILOT_TABLE.to_mermaid()
-    dot = PILOT_TABLE.to_dot()
+    mermaid = REACTION_TABLE.to_mermaid()
+    dot = REACTION_TABLE.to_dot()
     assert mermaid.startswith("stateDiagram-v2\n    [*] --> DISARMED\n")
-    for state in PILOT_TABLE.state_names:
+    for state in map(state_name, REACTION_TABLE.state_names):
         assert f"{state} -->" in mermaid or f"--> {state}" in mermaid
         assert f"{state} [label=" in dot
-    for t in PILOT_TABLE.transitions:
+    for t in REACTION_TABLE.transitions:
         assert t.label() in mermaid
         assert t.label() in dot
 
 
 def test_the_docs_show_the_current_table() -> None:
-    """docs/fsm.md and docs/fsm.dot are generated from PILOT_TABLE; they must not drift
-    (regenerate with ``python -m pilot.fsm mermaid|dot`` after changing the table)."""
-    assert PILOT_TABLE.to_mermaid() in (DOCS / "fsm.md").read_text()
-    assert (DOCS / "fsm.dot").read_text() == PILOT_TABLE.to_dot()
+    """docs/fsm.md and docs/fsm.dot are generated from REACTION_TABLE; they must not drift
+    (regenerate with ``python -m pilot.reaction_table mermaid|dot`` after changing the table)."""
+    assert REACTION_TABLE.to_mermaid() in (DOCS / "fsm.md").read_text()
+    assert (DOCS / "fsm.dot").read_text() == REACTION_TABLE.to_dot()

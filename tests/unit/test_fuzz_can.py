@@ -423,8 +423,7 @@ def test_frames_that_pass_the_crc_never_break_the_drivers(data: st.DataObject) -
                 assert math.isfinite(steer.angle_rad)
             assert set(samples.node_health) == set(ALL_NODES)
             for event in rover.drain_events():
-                assert event.kind in RoverBus.EMITS, event
-                assert event.severity is RoverBus.EMITS[event.kind]
+                assert event.spec in RoverBus.EMITS, event
     stats = rover.statistics()
     assert rover.rx_errors == 0
     assert stats.rx_frames == sent

@@ -38,29 +38,29 @@ def imu(roll_deg: float, pitch_deg: float, *, valid: bool = True) -> ImuSample:
 
 def test_every_monitor_declares_what_it_emits() -> None:
     declared = [
-        (TiltMonitor.EMITS, {"large_tilt", "tilt_cleared"}),
-        (OverTemperatureMonitor.EMITS, {"motor_overtemp", "motor_cooled"}),
-        (PassedGoalMonitor.EMITS, {"passed_goal"}),
-        (NodeMonitor.EMITS, {"node_silent", "node_fault", "node_recovered"}),
-        (SteeringJamMonitor.EMITS, {"steering_jam"}),
+        (TiltMonitor.EMITS, {"tilt.large", "tilt.cleared"}),
+        (OverTemperatureMonitor.EMITS, {"motor.overtemp", "motor.cooled"}),
+        (PassedGoalMonitor.EMITS, {"goal.passed"}),
+        (NodeMonitor.EMITS, {"node.silent", "node.fault", "node.recovered"}),
+        (SteeringJamMonitor.EMITS, {"steering.jammed"}),
     ]
     for emits, expected in declared:
         assert {spec.kind for spec in emits} == expected
     assert events.LARGE_TILT.severity is Severity.CRITICAL
-    assert events.LARGE_TILT.non_nominal
-    assert not events.TILT_CLEARED.non_nominal
+    assert events.LARGE_TILT.trigger == "large_tilt"
+    assert events.TILT_CLEARED.trigger is None
 
 
 def test_tilt_raises_once_and_clears_with_hysteresis() -> None:
     m = TiltMonitor(limit_rad=math.radians(25), clear_rad=math.radians(20))
     assert m.update(0.0, imu(10, -24)) == []
     (e,) = m.update(0.1, imu(0, -26))
-    assert e.kind == "large_tilt"
+    assert e.kind == "tilt.large"
     assert e.data["pitch_rad"] == pytest.approx(math.radians(-26))
     assert m.update(0.2, imu(0, -30)) == []  # still tilted: no repeat
     assert m.update(0.3, imu(0, -22)) == []  # in the hysteresis band
-    assert kinds(m.update(0.4, imu(0, -19))) == ["tilt_cleared"]
-    assert kinds(m.update(0.5, imu(-27, 0))) == ["large_tilt"]  # roll counts too
+    assert kinds(m.update(0.4, imu(0, -19))) == ["tilt.cleared"]
+    assert kinds(m.update(0.5, imu(-27, 0))) == ["tilt.large"]  # roll counts too
     assert m.telemetry()["tilted"] is True
 
 
@@ -82,11 +82,11 @@ def test_overtemperature_pauses_until_every_motor_cooled() -> None:
     assert m.update(0.0, wheels([None] * 6), names=NAMES) == []  # no diagnostics yet
     assert m.update(1.0, wheels([40, 69, 40, 40, 40, None]), names=NAMES) == []
     (e,) = m.update(2.0, wheels([40, 71, 40, 40, 40, None]), names=NAMES)
-    assert e.kind == "motor_overtemp"
+    assert e.kind == "motor.overtemp"
     assert e.data["wheel"] == "LM"
     assert m.hot
     assert m.update(3.0, wheels([40, 60, 40, 40, 40, None]), names=NAMES) == []
-    assert kinds(m.update(4.0, wheels([40, 55, 40, 40, 40, None]), names=NAMES)) == ["motor_cooled"]
+    assert kinds(m.update(4.0, wheels([40, 55, 40, 40, 40, None]), names=NAMES)) == ["motor.cooled"]
     assert not m.hot
 
 
@@ -96,7 +96,7 @@ def test_passed_goal_fires_once_when_an_armed_goal_falls_behind() -> None:
     assert m.update(0.0, Pose2D(0.0, 0.1, 0.0), goal) == []  # ahead: armed
     assert m.update(1.0, Pose2D(0.9, 0.1, 0.0), goal) == []
     (e,) = m.update(2.0, Pose2D(1.1, 0.1, 0.0), goal)
-    assert e.kind == "passed_goal"
+    assert e.kind == "goal.passed"
     assert e.data["distance_m"] == pytest.approx(math.hypot(0.1, 0.1))
     assert m.update(3.0, Pose2D(1.2, 0.1, 0.0), goal) == []  # once
 
@@ -112,7 +112,7 @@ def test_passed_goal_needs_the_goal_ahead_first_and_within_the_radius() -> None:
     assert m2.update(1.0, Pose2D(1.1, 1.0, 0.0), goal) == []
     # A new goal re-arms.
     assert m.update(1.0, Pose2D(1.1, 0.0, 0.0), (2.0, 0.0)) == []
-    assert kinds(m.update(2.0, Pose2D(2.1, 0.0, 0.0), (2.0, 0.0))) == ["passed_goal"]
+    assert kinds(m.update(2.0, Pose2D(2.1, 0.0, 0.0), (2.0, 0.0))) == ["goal.passed"]
 
 
 def test_passed_goal_can_be_deactivated() -> None:
@@ -136,7 +136,7 @@ def test_node_monitor_reports_transitions() -> None:
     m = NodeMonitor()
     assert m.update(0.0, samples({"wheel_LF": NodeHealth.OK, "imu": NodeHealth.OK})) == []
     (e,) = m.update(0.1, samples({"wheel_LF": NodeHealth.SILENT, "imu": NodeHealth.OK}))
-    assert (e.kind, e.data["node"], e.severity) == ("node_silent", "wheel_LF", Severity.CRITICAL)
+    assert (e.kind, e.data["node"], e.severity) == ("node.silent", "wheel_LF", Severity.CRITICAL)
     assert m.update(0.2, samples({"wheel_LF": NodeHealth.SILENT})) == []
     (f,) = m.update(
         0.3,
@@ -145,11 +145,11 @@ def test_node_monitor_reports_transitions() -> None:
             {"imu": "over-temperature"},
         ),
     )
-    assert f.kind == "node_fault"
+    assert f.kind == "node.fault"
     assert "over-temperature" in f.message
     assert list(m.unhealthy) == ["imu", "wheel_LF"]
     (g,) = m.update(0.4, samples({"wheel_LF": NodeHealth.OK, "imu": NodeHealth.FAULT}))
-    assert g.kind == "node_recovered"
+    assert g.kind == "node.recovered"
     assert m.unhealthy == ("imu",)
 
 
@@ -166,9 +166,9 @@ def test_steering_jam_after_the_timeout_once() -> None:
     assert upd(0.0, jammed) == []
     assert upd(0.9, jammed) == []
     (e,) = upd(1.1, jammed)
-    assert e.kind == "steering_jam"
+    assert e.kind == "steering.jammed"
     assert e.data["steer"] == "LF"
     assert upd(2.0, jammed) == []  # once per episode
     assert upd(2.1, jammed, enabled=False) == []  # disabled drives reset the timer
     assert upd(2.2, jammed) == []
-    assert kinds(upd(3.3, jammed)) == ["steering_jam"]
+    assert kinds(upd(3.3, jammed)) == ["steering.jammed"]

@@ -34,10 +34,12 @@ from pilot.commands import (
 from pilot.elevation import ElevationMap, ElevationMapper, ElevationParams
 from pilot.elevation.ground import SUPPORT_PLANE
 from pilot.estimation import PositionEstimator
-from pilot.fsm import AVOIDING, COOLING, DISARMED, DRIVING, IDLE, RECOVERING, SAFE_STOP
 from pilot.geometry import ROCKY7, RoverGeometry
+from pilot.layer import PilotingLayer
 from pilot.motion import WheelCoordinator
-from pilot.piloting import CycleOutput, Mode, Pilot, PilotParams
+from pilot.outputs import CycleOutput, Mode
+from pilot.params import PilotParams
+from pilot.reaction_table import AVOIDING, COOLING, DISARMED, DRIVING, IDLE, RECOVERING, SAFE_STOP
 from pilot.stereo_frame import StereoFrame
 from pilot.types import (
     Event,
@@ -210,7 +212,7 @@ class RockSensor:
 class Loop:
     """The pilot and the kinematic rover, stepping together at 50 Hz."""
 
-    pilot: Pilot
+    pilot: PilotingLayer
     rover: KinematicRover = field(default_factory=KinematicRover)
     rocks: list[Rock] = field(default_factory=list)
     frame_every: int = 10
@@ -272,8 +274,8 @@ class Loop:
         return [e for out in self.outputs for e in out.events if e.kind == kind]
 
 
-def make_pilot(mapper: ElevationMapper | None = None, **params: object) -> Pilot:
-    return Pilot(
+def make_pilot(mapper: ElevationMapper | None = None, **params: object) -> PilotingLayer:
+    return PilotingLayer(
         estimator=PositionEstimator(ROCKY7),
         coordinator=WheelCoordinator(ROCKY7),
         mapper=mapper,
@@ -297,7 +299,7 @@ def reference_xy(pose: Pose2D) -> tuple[float, float]:
 
 
 def mission_complete(out: CycleOutput) -> bool:
-    return any(e.kind == "mission_complete" for e in out.events)
+    return any(e.kind == "mission.complete" for e in out.events)
 
 
 # --- nominal missions --------------------------------------------------------------------
@@ -308,9 +310,13 @@ def test_a_move_to_mission_is_driven_to_its_goals() -> None:
     first = loop.step()
     assert loop.pilot.state == DRIVING
     assert first.telemetry.mission_index == 0
-    assert [e.kind for e in first.events][:3] == ["operator", "operator", "operator"]
+    assert [e.kind for e in first.events][:3] == [
+        "operator.input",
+        "operator.input",
+        "operator.input",
+    ]
     loop.run_until(mission_complete, max_s=120)
-    done = loop.events("command_done")
+    done = loop.events("command.done")
     assert [e.data["seq"] for e in done] == [0, 1]
     assert all(e.data["how"] == "done" for e in done)
     rx, ry = reference_xy(loop.rover.pose)
@@ -353,7 +359,7 @@ def test_an_obstacle_ahead_triggers_the_two_turn_manoeuvre_and_the_goal_is_reach
     loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2)
     loop.rocks = [Rock(2.6, 0.0, 0.15)]
     out = loop.run_until(lambda o: loop.pilot.state == AVOIDING, max_s=30)
-    (planned,) = [e for e in out.events if e.kind == "avoidance_planned"]
+    (planned,) = [e for e in out.events if e.kind == "avoidance.planned"]
     assert planned.data["rule"] == 2
     assert planned.data["cell"] == "CR"  # the rock is in front: the first free cell
     queue = list(loop.pilot.mission_queue)
@@ -365,14 +371,14 @@ def test_an_obstacle_ahead_triggers_the_two_turn_manoeuvre_and_the_goal_is_reach
     loop.run_until(mission_complete, max_s=120)
     assert loop.min_clearance_m > 0.05, "the rover touched the rock"
     assert min(o.telemetry.pose.y_m for o in loop.outputs) < -0.3  # went round on the right
-    assert len(loop.events("avoidance_planned")) >= 1
+    assert len(loop.events("avoidance.planned")) >= 1
 
 
 def test_an_obstacle_seen_again_repeats_the_procedure() -> None:
     loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2)
     loop.rocks = [Rock(2.6, 0.0, 0.15), Rock(2.6, -0.75, 0.15)]
     loop.run_until(mission_complete, max_s=150)
-    assert len(loop.events("avoidance_planned")) >= 2
+    assert len(loop.events("avoidance.planned")) >= 2
     assert loop.min_clearance_m > 0.0
 
 
@@ -382,14 +388,14 @@ def test_a_very_close_obstacle_backs_up_first() -> None:
     x0 = loop.rover.pose.x_m
     loop.rocks = [Rock(x0 + 0.30 + 0.15 + 0.12, 0.05, 0.12)]  # 15 cm from the front edge
     out = loop.run_until(lambda o: loop.pilot.state == AVOIDING, max_s=5)
-    (planned,) = [e for e in out.events if e.kind == "avoidance_planned"]
+    (planned,) = [e for e in out.events if e.kind == "avoidance.planned"]
     assert (planned.data["rule"], planned.data["action"]) == (1, "backup")
     assert [type(c) for c in loop.pilot.mission_queue] == [ObstacleBackup, MoveToCommand]
-    loop.run_until(lambda o: any(e.kind == "command_done" for e in o.events), max_s=20)
+    loop.run_until(lambda o: any(e.kind == "command.done" for e in o.events), max_s=20)
     backed = x0 - min(o.telemetry.pose.x_m for o in loop.outputs[-400:])
     assert backed > 0.0
     loop.run_until(mission_complete, max_s=150)
-    rules = [e.data["rule"] for e in loop.events("avoidance_planned")]
+    rules = [e.data["rule"] for e in loop.events("avoidance.planned")]
     assert rules[0] == 1
     assert 2 in rules  # then the free cell, as in Fig. 13
     assert loop.min_clearance_m > 0.0
@@ -403,7 +409,7 @@ def rock_at_body(pose: Pose2D, x_m: float, y_m: float, radius_m: float) -> Rock:
 
 def backup_done(out: CycleOutput) -> bool:
     return any(
-        e.kind == "command_done" and str(e.data["command"]).startswith("BACKUP") for e in out.events
+        e.kind == "command.done" and str(e.data["command"]).startswith("BACKUP") for e in out.events
     )
 
 
@@ -419,10 +425,10 @@ def test_a_started_backup_is_completed_before_the_next_decision() -> None:
     done = loop.run_until(backup_done, max_s=20)
     end = loop.rover.pose
     assert math.hypot(end.x_m - start.x_m, end.y_m - start.y_m) >= 0.39
-    assert [e.data["rule"] for e in loop.events("avoidance_planned")] == [1]
+    assert [e.data["rule"] for e in loop.events("avoidance.planned")] == [1]
     done_s = done.telemetry.stamp_s
-    loop.run_until(lambda o: any(e.kind == "avoidance_planned" for e in o.events), max_s=5)
-    second = loop.events("avoidance_planned")[1]
+    loop.run_until(lambda o: any(e.kind == "avoidance.planned" for e in o.events), max_s=5)
+    second = loop.events("avoidance.planned")[1]
     assert second.data["rule"] == 2
     assert second.time_s > done_s
 
@@ -467,11 +473,11 @@ def test_a_running_two_turn_is_kept_unless_a_danger_appears_in_its_sweep() -> No
     assert [type(c) for c in turns] == [ArcTurn, ArcTurn]
     loop.rocks = [ahead, rock_at_body(loop.rover.pose, 0.30 + 0.12 + 0.08, 0.38, 0.08)]
     loop.run_for(1.0)
-    assert len(loop.events("avoidance_planned")) == 1
+    assert len(loop.events("avoidance.planned")) == 1
     assert list(loop.pilot.mission_queue)[:2] == turns
     loop.rocks = [ahead, rock_at_body(loop.rover.pose, 0.30 + 0.12 + 0.08, -0.36, 0.08)]
-    loop.run_until(lambda o: any(e.kind == "avoidance_planned" for e in o.events), max_s=1)
-    assert loop.events("avoidance_planned")[-1].data["rule"] == 1
+    loop.run_until(lambda o: any(e.kind == "avoidance.planned" for e in o.events), max_s=1)
+    assert loop.events("avoidance.planned")[-1].data["rule"] == 1
     assert [type(c) for c in loop.pilot.mission_queue] == [ObstacleBackup, MoveToCommand]
 
 
@@ -488,11 +494,11 @@ def test_a_remembered_rock_out_of_view_steers_rule_2_to_a_cell_it_can_reach() ->
         loop = Loop(pilot)  # HOLD: maps are remembered, not acted on
         loop.rocks = remembered
         loop.run_for(0.5)
-        assert loop.events("avoidance_planned") == []
+        assert loop.events("avoidance.planned") == []
         loop.rocks = [Rock(1.05, 0.0, 0.12)]
         assert pilot.set_mode(Mode.AUTO).accepted
-        loop.run_until(lambda o: any(e.kind == "avoidance_planned" for e in o.events), max_s=1)
-        return str(loop.events("avoidance_planned")[0].data["cell"])
+        loop.run_until(lambda o: any(e.kind == "avoidance.planned" for e in o.events), max_s=1)
+        return str(loop.events("avoidance.planned")[0].data["cell"])
 
     assert decision_with([Rock(0.5, -0.42, 0.06)]) in ("CF", "CL")
     assert decision_with([]) == "CR"
@@ -507,14 +513,14 @@ def test_a_return_arc_into_a_remembered_rock_is_given_up_for_the_gated_steering(
     seed 1, a full return arc into a 21 cm rock at the turn's inner side."""
     loop = started([MoveTo(5.0, 0.0)])
     loop.rocks = [Rock(1.45, 0.0, 0.12), Rock(1.7, -0.5, 0.1)]
-    loop.run_until(lambda o: any(e.kind == "mission_complete" for e in o.events), max_s=90)
-    done = loop.events("command_done")
+    loop.run_until(lambda o: any(e.kind == "mission.complete" for e in o.events), max_s=90)
+    done = loop.events("command.done")
     given_up = [e for e in done if str(e.data["how"]).startswith("given up")]
     assert len(given_up) == 1
     assert str(given_up[0].data["command"]).startswith("TURN left")
-    assert loop.events("avoidance_planned")[0].data["cell"] == "CR"
+    assert loop.events("avoidance.planned")[0].data["cell"] == "CR"
     assert loop.min_clearance_m > 0.05
-    assert loop.events("mission_complete")
+    assert loop.events("mission.complete")
 
 
 def test_a_stereo_frame_goes_through_the_real_mapper_into_the_manoeuvre() -> None:
@@ -528,13 +534,13 @@ def test_a_stereo_frame_goes_through_the_real_mapper_into_the_manoeuvre() -> Non
     )
     bad = dataclasses.replace(good, baseline_m=0.0)
     out = loop.step(stereo=bad)
-    (skipped,) = [e for e in out.events if e.kind == "stereo_skipped"]
+    (skipped,) = [e for e in out.events if e.kind == "perception.frame_skipped"]
     assert "baseline_m" in skipped.message
     assert loop.pilot.state == DRIVING
     out = loop.step(stereo=dataclasses.replace(good, cycle=loop.cycle))
     assert out.telemetry.occupancy is not None
     assert [c for c, busy in out.telemetry.occupancy.items() if busy] == ["MF"]
-    (planned,) = [e for e in out.events if e.kind == "avoidance_planned"]
+    (planned,) = [e for e in out.events if e.kind == "avoidance.planned"]
     assert (planned.data["rule"], planned.data["cell"]) == (2, "CR")
     assert loop.pilot.state == AVOIDING
 
@@ -546,14 +552,16 @@ def test_large_tilt_backs_down_then_a_second_one_holds_the_mission() -> None:
     loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2)
     loop.pitch = lambda t: math.radians(-30.0) if 2.0 <= t < 2.5 or 10.0 <= t < 10.5 else 0.0
     out = loop.run_until(lambda o: loop.pilot.state == RECOVERING, max_s=5)
-    assert "large_tilt" in [e.kind for e in out.events]
+    assert "tilt.large" in [e.kind for e in out.events]
     assert [type(c) for c in loop.pilot.mission_queue] == [SlopeBackDown, MoveToCommand]
     x_before = out.telemetry.pose.x_m
     loop.run_until(lambda o: loop.pilot.state == DRIVING, max_s=10)
     assert loop.outputs[-1].telemetry.pose.x_m == pytest.approx(x_before - 0.5, abs=0.05)
     out = loop.run_until(lambda o: loop.pilot.state == IDLE, max_s=15)
     assert loop.pilot.mode is Mode.HOLD
-    assert [e.kind for e in out.events if e.kind == "recovery_hold"] == ["recovery_hold"]
+    assert [e.kind for e in out.events if e.kind == "recovery.mission_held"] == [
+        "recovery.mission_held"
+    ]
     assert [type(c) for c in loop.pilot.mission_queue] == [MoveToCommand]  # kept
 
 
@@ -561,7 +569,7 @@ def test_overtemperature_pauses_until_cooled_then_resumes() -> None:
     loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2)
     loop.temperature = lambda t: 75.0 if 2.0 <= t < 6.0 else 50.0
     out = loop.run_until(lambda o: loop.pilot.state == COOLING, max_s=5)
-    assert "motor_overtemp" in [e.kind for e in out.events]
+    assert "motor.overtemp" in [e.kind for e in out.events]
     assert [type(c) for c in loop.pilot.mission_queue] == [WaitCool, MoveToCommand]
     loop.run_for(2.0)
     out = loop.outputs[-1]
@@ -569,7 +577,7 @@ def test_overtemperature_pauses_until_cooled_then_resumes() -> None:
     assert set(out.setpoints.wheel_velocity_rad_s) == {0.0}
     out = loop.run_until(lambda o: loop.pilot.state == DRIVING, max_s=10)
     assert loop.now_s >= 6.0
-    assert "motor_cooled" in [e.kind for o in loop.outputs[-3:] for e in o.events]
+    assert "motor.cooled" in [e.kind for o in loop.outputs[-3:] for e in o.events]
     loop.run_until(mission_complete, max_s=60)
 
 
@@ -577,7 +585,7 @@ def test_a_silent_node_stops_safely_until_re_armed() -> None:
     loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2)
     loop.health = lambda t: {"wheel_RM": NodeHealth.SILENT if t >= 2.0 else NodeHealth.OK}
     out = loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=5)
-    assert {"node_silent", "safe_stop"} <= {e.kind for e in out.events}
+    assert {"node.silent", "recovery.safe_stop"} <= {e.kind for e in out.events}
     assert out.setpoints == Setpoints.stop()
     loop.run_for(1.0)
     assert all(o.setpoints == Setpoints.stop() for o in loop.outputs[-50:])
@@ -596,7 +604,7 @@ def test_a_jammed_steering_stops_safely() -> None:
     loop = started([MoveTo(1.0, 1.0)], cruise_speed_m_s=0.2)
     loop.rover.jammed_steer = 0  # LF stuck straight; the turn toward (1, 1) needs it
     out = loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=5)
-    (jam,) = [e for e in out.events if e.kind == "steering_jam"]
+    (jam,) = [e for e in out.events if e.kind == "steering.jammed"]
     assert jam.data["steer"] == "LF"
     assert out.setpoints == Setpoints.stop()
 
@@ -609,12 +617,12 @@ def test_diagnosis_takes_the_most_urgent_event_of_a_cycle_first() -> None:
     loop.pitch = lambda t: math.radians(-30.0) if t >= 2.0 else 0.0
     loop.temperature = lambda t: 80.0 if t >= 2.0 else 40.0
     out = loop.run_until(lambda o: loop.pilot.state == COOLING, max_s=5)
-    assert {"large_tilt", "motor_overtemp"} <= {e.kind for e in out.events}
+    assert {"tilt.large", "motor.overtemp"} <= {e.kind for e in out.events}
     assert [type(c) for c in loop.pilot.mission_queue] == [WaitCool, SlopeBackDown, MoveToCommand]
     changes = [
-        (e.data["source"], e.data["target"]) for e in out.events if e.kind == "state_changed"
+        (e.data["source"], e.data["target"]) for e in out.events if e.kind == "fsm.state_changed"
     ]
-    assert changes == [(DRIVING, RECOVERING), (RECOVERING, COOLING)]
+    assert changes == [("DRIVING", "RECOVERING"), ("RECOVERING", "COOLING")]
 
 
 def test_motors_hot_while_held_cool_down_before_driving_again() -> None:
@@ -624,7 +632,7 @@ def test_motors_hot_while_held_cool_down_before_driving_again() -> None:
     loop.temperature = lambda t: 80.0 if t < 4.0 else 40.0
     loop.run_for(1.0)
     assert loop.pilot.state == IDLE  # a held rover just reports the overheating
-    assert loop.events("motor_overtemp")
+    assert loop.events("motor.overtemp")
     assert loop.pilot.set_mode(Mode.AUTO).accepted
     loop.step()
     assert loop.pilot.state == COOLING
@@ -644,9 +652,9 @@ def test_passed_goal_completes_the_command() -> None:
     """A goal inside the rover's turning circle: it cannot be reached, only passed."""
     loop = started([MoveTo(0.1, 0.3, tolerance_m=0.05)], cruise_speed_m_s=0.2)
     loop.run_until(mission_complete, max_s=30)
-    (done,) = loop.events("command_done")
+    (done,) = loop.events("command.done")
     assert done.data["how"] == "passed"
-    (passed,) = loop.events("passed_goal")
+    (passed,) = loop.events("goal.passed")
     assert float(passed.data["distance_m"]) <= 0.30
 
 
@@ -655,8 +663,8 @@ def test_with_the_final_condition_off_the_rover_comes_back_to_the_goal() -> None
     fuzzy controller brings it back, again and again."""
     loop = started([MoveTo(1.0, 1.0)], cruise_speed_m_s=0.2, final_condition_enabled=False)
     loop.run_for(60.0)
-    assert not loop.events("command_done")
-    assert not loop.events("passed_goal")
+    assert not loop.events("command.done")
+    assert not loop.events("goal.passed")
     distances = [
         math.hypot(x - 1.0, y - 1.0)
         for x, y in (reference_xy(o.telemetry.pose) for o in loop.outputs)
@@ -673,10 +681,10 @@ def test_with_the_final_condition_off_the_rover_comes_back_to_the_goal() -> None
 
 def test_a_failed_command_holds_the_mission() -> None:
     loop = started([MoveTo(9.0, 0.0, timeout_s=1.0), MoveTo(0.0, 1.0)], cruise_speed_m_s=0.2)
-    out = loop.run_until(lambda o: any(e.kind == "command_failed" for e in o.events), max_s=3)
+    out = loop.run_until(lambda o: any(e.kind == "command.failed" for e in o.events), max_s=3)
     assert loop.pilot.state == IDLE
     assert loop.pilot.mode is Mode.HOLD
-    assert "recovery_hold" in [e.kind for e in out.events]
+    assert "recovery.mission_held" in [e.kind for e in out.events]
     assert [c.seq for c in loop.pilot.mission_queue] == [1]
     assert loop.pilot.set_mode(Mode.AUTO).accepted
     loop.run_until(mission_complete, max_s=60)
@@ -687,7 +695,7 @@ def test_event_lifo_overflow_is_reported_and_the_most_urgent_kept() -> None:
     loop.pitch = lambda t: math.radians(-30.0) if t >= 1.0 else 0.0
     loop.health = lambda t: {"imu": NodeHealth.FAULT if t >= 1.0 else NodeHealth.OK}
     out = loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=3)
-    (overflow,) = [e for e in out.events if e.kind == "queue_overflow"]
+    (overflow,) = [e for e in out.events if e.kind == "queue.overflow"]
     assert overflow.data["queue"] == "events"
     assert out.telemetry.queues["events"].overflows == 1
 
@@ -698,7 +706,7 @@ def test_a_recovery_that_does_not_fit_stops_safely() -> None:
     loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2, mission_capacity=1, recovery_reserve=1)
     loop.rocks = [Rock(2.6, 0.0, 0.15)]
     out = loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=30)
-    (overflow,) = [e for e in out.events if e.kind == "queue_overflow"]
+    (overflow,) = [e for e in out.events if e.kind == "queue.overflow"]
     assert overflow.data["queue"] == "commands"
     assert [type(c) for c in loop.pilot.mission_queue] == [MoveToCommand]  # nothing half-inserted
     assert out.setpoints == Setpoints.stop()

@@ -17,9 +17,10 @@ import math
 
 import pytest
 
+from pilot import events as pilot_events
 from pilot.commands import Cardinal, Follow
-from pilot.fsm import IDLE
-from pilot.piloting import DIAGNOSIS, CycleOutput, Mode
+from pilot.outputs import CycleOutput, Mode
+from pilot.reaction_table import IDLE
 from pilot.types import Event, Samples, Severity
 from tests.unit.test_piloting import DT_S, KinematicRover, mission_complete, started
 
@@ -45,7 +46,7 @@ def reacquired(out: CycleOutput) -> list[Event]:
 
 
 def test_a_reacquired_gyro_bias_is_reported_and_the_mission_runs_as_usual() -> None:
-    assert "estimator.gyro_bias_reacquired" not in DIAGNOSIS
+    assert pilot_events.GYRO_BIAS_REACQUIRED.trigger is None  # reported, not diagnosed
     loop = started([Follow.toward(Cardinal.N, 1.0)], cruise_speed_m_s=0.1)
     assert loop.pilot.set_mode(Mode.HOLD).accepted  # armed, at rest: the bias is measured
     loop.rover = rover = BiasedGyroRover()
@@ -56,13 +57,13 @@ def test_a_reacquired_gyro_bias_is_reported_and_the_mission_runs_as_usual() -> N
     stepped = float(event.data["bias_rad_s"]) - float(event.data["previous_rad_s"])
     assert stepped == pytest.approx(BIAS_STEP_RAD_S, rel=0.05)
     assert loop.pilot.state == IDLE  # nothing diagnosed: no reaction, no state change
-    assert not [e for e in out.events if e.kind == "state_changed"]
+    assert not [e for e in out.events if e.kind == "fsm.state_changed"]
     # What the step cost while it was being reacquired: under a degree of heading.
     assert abs(out.telemetry.pose.heading_rad - rover.heading_rad) < math.radians(1.0)
 
     assert loop.pilot.set_mode(Mode.AUTO).accepted
     end = loop.run_until(mission_complete, max_s=30)
-    assert [e.data["how"] for e in loop.events("command_done")] == ["done"]
-    assert not loop.events("safe_stop")
-    assert not loop.events("recovery_hold")
+    assert [e.data["how"] for e in loop.events("command.done")] == ["done"]
+    assert not loop.events("recovery.safe_stop")
+    assert not loop.events("recovery.mission_held")
     assert abs(end.telemetry.pose.heading_rad - rover.heading_rad) < math.radians(1.0)

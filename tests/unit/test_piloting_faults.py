@@ -22,8 +22,8 @@ from collections.abc import Callable
 import pytest
 
 from pilot.commands import Climb, ClimbCommand, MoveTo, SlopeBackDown
-from pilot.fsm import DRIVING, RECOVERING, SAFE_STOP
-from pilot.piloting import PilotParams
+from pilot.params import PilotParams
+from pilot.reaction_table import DRIVING, RECOVERING, SAFE_STOP
 from pilot.types import NodeHealth, Setpoints, Severity
 from tests.unit.test_piloting import DT_S, mission_complete, started
 
@@ -39,8 +39,8 @@ def test_a_brief_silence_stops_then_resumes_by_itself() -> None:
     stopped_s = loop.now_s
     loop.run_until(lambda o: loop.pilot.state == DRIVING, max_s=1)
     assert loop.now_s - stopped_s <= 0.1 + 2 * DT_S
-    assert len(loop.events("safe_stop_over")) == 1
-    assert loop.events("safe_stop_over")[0].severity is Severity.NOTICE
+    assert len(loop.events("recovery.safe_stop_over")) == 1
+    assert loop.events("recovery.safe_stop_over")[0].severity is Severity.NOTICE
     loop.run_until(mission_complete, max_s=60)
 
 
@@ -64,8 +64,8 @@ def test_a_safe_stop_that_was_not_a_brief_silence_waits_for_the_operator(
     loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=5)
     loop.run_for(1.0)
     assert loop.pilot.state == SAFE_STOP
-    assert loop.events("node_recovered")
-    assert not loop.events("safe_stop_over")
+    assert loop.events("node.recovered")
+    assert not loop.events("recovery.safe_stop_over")
     assert all(o.setpoints == Setpoints.stop() for o in loop.outputs[-50:])
 
 
@@ -75,7 +75,7 @@ def test_with_no_resume_time_a_brief_silence_waits_for_the_operator() -> None:
     loop.run_until(lambda o: loop.pilot.state == SAFE_STOP, max_s=5)
     loop.run_for(1.0)
     assert loop.pilot.state == SAFE_STOP
-    assert not loop.events("safe_stop_over")
+    assert not loop.events("recovery.safe_stop_over")
 
 
 def test_a_climb_goes_on_after_backing_down_from_a_large_tilt() -> None:
@@ -91,7 +91,7 @@ def test_a_climb_goes_on_after_backing_down_from_a_large_tilt() -> None:
     assert [type(c) for c in loop.pilot.mission_queue] == [ClimbCommand]
     loop.run_for(1.0)
     assert loop.pilot.state == DRIVING
-    assert not loop.events("mission_complete")
+    assert not loop.events("mission.complete")
     loop.run_until(mission_complete, max_s=60)  # done after its distance
 
 

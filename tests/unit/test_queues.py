@@ -9,15 +9,15 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-import pilot.avoidance
+import pilot.avoidance.rules
 import pilot.fsm
 import pilot.queues
 from pilot.queues import BoundedFifo, BoundedLifo, event_lifo
-from pilot.types import Event, Severity
+from pilot.types import Event, EventSpec, Severity
 
 
 def ev(kind: str, severity: Severity, time_s: float) -> Event:
-    return Event(kind, severity, time_s, kind)
+    return EventSpec(f"test.{kind}", severity, "an event for the test").make(time_s, kind)
 
 
 def test_fifo_pops_in_order_of_addition() -> None:
@@ -37,7 +37,7 @@ def test_fifo_refuses_when_full_counts_and_reports_once() -> None:
     assert list(q) == ["a", "b"]  # the pending commands are kept
     assert q.overflow_count == 2
     (event,) = q.overflow_events(now_s=3.0)
-    assert event.kind == "queue_overflow"
+    assert event.kind == "queue.overflow"
     assert event.severity is Severity.ERROR
     assert event.data["queue"] == "commands"
     assert event.data["dropped"] == 2
@@ -108,7 +108,7 @@ def test_event_lifo_newest_first_then_priority() -> None:
     q.add(ev("tilt", Severity.CRITICAL, 2.0))
     q.add(ev("passed", Severity.NOTICE, 2.0))
     q.add(ev("node", Severity.CRITICAL, 2.0))
-    kinds = [e.kind for e in q.drain()]
+    kinds = [e.message for e in q.drain()]
     # Newest cycle first; within it by severity; equal severity: the last pushed first.
     assert kinds == ["node", "tilt", "obstacle", "passed", "old_critical"]
 
@@ -163,7 +163,7 @@ def test_fifo_behaves_like_a_capped_list(ops: list[tuple[str, int]], capacity: i
     assert q.overflow_count == refused
 
 
-@pytest.mark.parametrize("module", [pilot.queues, pilot.fsm, pilot.avoidance])
+@pytest.mark.parametrize("module", [pilot.queues, pilot.fsm, pilot.avoidance.rules])
 def test_docstring_examples_run(module: types.ModuleType) -> None:
     result = doctest.testmod(module)
     assert result.attempted > 0

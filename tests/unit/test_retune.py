@@ -41,7 +41,9 @@ from pilot.forward import (
     WaypointParams,
 )
 from pilot.geometry import ROCKY7
-from pilot.piloting import Mode, Pilot, PilotParams
+from pilot.layer import PilotingLayer
+from pilot.outputs import Mode
+from pilot.params import PilotParams
 from tests.unit.test_piloting import Loop, make_pilot, reference_xy
 
 
@@ -54,7 +56,7 @@ def running(mission: list[Border | Follow | MoveTo | Reach], **params: object) -
 
 
 def command_done(loop: Loop) -> bool:
-    return any(e.kind == "command_done" for e in loop.outputs[-1].events)
+    return any(e.kind == "command.done" for e in loop.outputs[-1].events)
 
 
 def controller_of(command: QueuedPlannerCommand) -> ForwardController | None:
@@ -62,7 +64,7 @@ def controller_of(command: QueuedPlannerCommand) -> ForwardController | None:
     return command.controller
 
 
-def front(pilot: Pilot) -> object:
+def front(pilot: PilotingLayer) -> object:
     item = pilot.mission_queue.peek()
     assert item is not None
     return item
@@ -205,7 +207,9 @@ def test_retune_events_and_telemetry() -> None:
     assert loop.pilot.retune(tuning).accepted
     assert loop.pilot.tuning is tuning
     out = loop.step()
-    assert [e.message for e in out.events if e.kind == "operator"] == ["forward tuning changed"]
+    assert [e.message for e in out.events if e.kind == "operator.input"] == [
+        "forward tuning changed"
+    ]
 
 
 # --- refusals -----------------------------------------------------------------------------
@@ -267,8 +271,8 @@ def test_reconfigure_applies_live_values_and_refuses_fixed_ones() -> None:
     changed = dataclasses.replace(pilot.params, tilt_limit_rad=0.3, tilt_clear_rad=0.2, hot_c=60.0)
     assert pilot.reconfigure(changed).accepted
     assert pilot.params is changed
-    assert (pilot.tilt.limit_rad, pilot.tilt.clear_rad) == (0.3, 0.2)
-    assert pilot.temperature.hot_c == 60.0
+    assert (pilot.monitors.tilt.limit_rad, pilot.monitors.tilt.clear_rad) == (0.3, 0.2)
+    assert pilot.monitors.temperature.hot_c == 60.0
 
     reply = pilot.reconfigure(dataclasses.replace(changed, mission_capacity=10))
     assert not reply.accepted

@@ -36,9 +36,9 @@ from pilot.commands import (
 )
 from pilot.elevation import ElevationMapper
 from pilot.forward import BorderRock, FollowLine, Side
-from pilot.fsm import AVOIDING, COOLING, DRIVING, RECOVERING
 from pilot.geometry import ROCKY7
-from pilot.piloting import CycleOutput, Mode
+from pilot.outputs import CycleOutput, Mode
+from pilot.reaction_table import AVOIDING, COOLING, DRIVING, RECOVERING
 from pilot.stereo_frame import StereoFrame
 from pilot.tunables import PilotTunable, pilot_tunables
 from pilot.types import Pose2D
@@ -183,8 +183,8 @@ def test_cross_checks_name_the_other_tunable_and_change_nothing() -> None:
         setting(loop, "TEMP_RESUME", 72.0)  # over TEMP_HOT's 70 degC
     with pytest.raises(ValueError, match=r"OBST_COUNT.*whole number"):
         tunables(Loop(make_pilot(ElevationMapper())))["OBST_COUNT"].set(2.5)
-    assert loop.pilot.tilt.limit_rad == pytest.approx(math.radians(25.0))
-    assert loop.pilot.temperature.resume_c == 55.0
+    assert loop.pilot.monitors.tilt.limit_rad == pytest.approx(math.radians(25.0))
+    assert loop.pilot.monitors.temperature.resume_c == 55.0
 
 
 # --- speed and the forward controllers -----------------------------------------------------
@@ -344,11 +344,11 @@ def test_a_lower_tilt_limit_sees_a_tilt_the_default_does_not() -> None:
     loop = running([MoveTo(5.0, 0.0)])
     loop.pitch = lambda t: -0.3 if t >= 0.5 else 0.0  # 17 deg: under the 25 deg limit
     loop.run_for(1.5)
-    assert not loop.events("large_tilt")
+    assert not loop.events("tilt.large")
     setting(loop, "TILT_CLEAR", 0.2)
     setting(loop, "TILT_MAX", 0.25)
     out = loop.step()
-    assert "large_tilt" in kinds(out)
+    assert "tilt.large" in kinds(out)
     assert loop.pilot.state == RECOVERING
 
 
@@ -356,22 +356,22 @@ def test_the_tilt_clear_level_decides_when_a_tilt_is_over() -> None:
     loop = running([MoveTo(5.0, 0.0)])
     loop.pitch = lambda t: -0.5 if 0.5 <= t < 1.0 else -0.3
     loop.run_for(0.8)
-    assert loop.events("large_tilt")
+    assert loop.events("tilt.large")
     setting(loop, "TILT_CLEAR", 0.25)
     loop.run_for(1.0)  # back at 0.3 rad: over the new clear level
-    assert not loop.events("tilt_cleared")
+    assert not loop.events("tilt.cleared")
     setting(loop, "TILT_CLEAR", 0.35)
-    assert "tilt_cleared" in kinds(loop.step())
+    assert "tilt.cleared" in kinds(loop.step())
 
 
 def test_a_lower_hot_limit_pauses_the_rover() -> None:
     loop = running([MoveTo(5.0, 0.0)])
     loop.temperature = lambda _t: 65.0
     loop.run_for(1.0)
-    assert not loop.events("motor_overtemp")
+    assert not loop.events("motor.overtemp")
     setting(loop, "TEMP_HOT", 60.0)
     out = loop.step()
-    assert "motor_overtemp" in kinds(out)
+    assert "motor.overtemp" in kinds(out)
     assert loop.pilot.state == COOLING
 
 
@@ -381,7 +381,7 @@ def test_a_higher_resume_level_resumes_sooner() -> None:
     loop.run_for(2.0)
     assert loop.pilot.state == COOLING  # 60 degC: not yet at the 55 degC resume level
     setting(loop, "TEMP_RESUME", 62.0)
-    assert "motor_cooled" in kinds(loop.step())
+    assert "motor.cooled" in kinds(loop.step())
     loop.step()
     assert loop.pilot.state == DRIVING
 
@@ -391,12 +391,12 @@ def test_the_passed_goal_radius_decides_whether_a_pass_completes_the_goal() -> N
     mission: Mission = [MoveTo(0.1, 0.3, tolerance_m=0.05)]
     default, narrow = running(mission), running(mission)
     setting(narrow, "GOAL_PASSED_R", 0.05)
-    default.run_until(lambda o: "passed_goal" in kinds(o), max_s=20)
+    default.run_until(lambda o: "goal.passed" in kinds(o), max_s=20)
     narrow.run_for(20.0)
-    assert not narrow.events("passed_goal")
+    assert not narrow.events("goal.passed")
     assert narrow.pilot.state == DRIVING
     setting(narrow, "GOAL_PASSED_R", 1.0)
-    narrow.run_until(lambda o: "passed_goal" in kinds(o), max_s=20)
+    narrow.run_until(lambda o: "goal.passed" in kinds(o), max_s=20)
 
 
 # --- avoidance -----------------------------------------------------------------------------
@@ -409,8 +409,8 @@ def _rock_ahead(loop: Loop, gap_m: float) -> None:
 
 
 def _planned(loop: Loop) -> dict[str, object]:
-    out = loop.run_until(lambda o: "avoidance_planned" in kinds(o), max_s=5)
-    (event,) = [e for e in out.events if e.kind == "avoidance_planned"]
+    out = loop.run_until(lambda o: "avoidance.planned" in kinds(o), max_s=5)
+    (event,) = [e for e in out.events if e.kind == "avoidance.planned"]
     return dict(event.data)
 
 
@@ -439,7 +439,7 @@ def test_the_backup_length_is_how_far_rule_one_backs_up() -> None:
         backup = loop.pilot.mission_queue.peek()
         assert isinstance(backup, ObstacleBackup)
         x0 = loop.outputs[-1].telemetry.pose.x_m
-        loop.run_until(lambda o: "command_done" in kinds(o), max_s=20)
+        loop.run_until(lambda o: "command.done" in kinds(o), max_s=20)
         backed.append((backup.distance_m, x0 - loop.outputs[-1].telemetry.pose.x_m))
     (default_m, default_backed), (longer_m, longer_backed) = backed
     assert (default_m, longer_m) == (0.4, 0.7)

@@ -9,7 +9,7 @@ obstacles (high fine cells inside an occupied coarse cell: the same filter as th
 occupancy), placed in the world frame with the pose the pilot had when the map was
 applied, and those the cameras saw in the side bands beside the grid
 (``ElevationMap.side_obstacles_xy``). The avoidance manoeuvre is checked against them
-(``pilot.avoidance.sweep_is_clear``), so a turn does not swing the rover into a rock that
+(``pilot.avoidance.clearance``), so a turn does not swing the rover into a rock that
 has left the cameras' view.
 
 Frames: world (x, y) in m as ``pilot.types.Pose2D``; body x forward, y left.

@@ -1,0 +1,54 @@
+"""``AvoidanceParams``: the tunables of obstacle avoidance."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class AvoidanceParams:
+    """Tunables of the avoidance manoeuvres (m, m/s, rad).
+
+    - ``very_close_m``: nearest obstacle distance (as the elevation map measures it, along
+      body x from the grid's near edge, the rover's front) at or under which rule 1 fires.
+    - ``backup_m``: how far rule 1 backs up ("a bit": Fig. 13 shows 0.4 m).
+    - ``turn_radius_m``: radius of both arcs of the two-turn manoeuvre.
+    - ``grid_width_m``: width of the 3×3 grid (the cells are a third of it).
+    - ``speed_fraction``: manoeuvre speed as a fraction of the cruise speed (1: continuous
+      driving, no slowdown).
+    - ``body_half_length_m`` × ``body_half_width_m``: the rover's footprint around the body
+      origin for the sweep check (Rocky 7: wheels reach x = ±0.315 m, y = ±0.205 m), grown
+      by ``sweep_clearance_m`` on every side for the pose estimate's and the arcs' errors
+      (2 cm: with 5 cm no cell was left for passes the arcs clear by 10–15 cm).
+    - ``gate_clearance_m``: the same growth for the goal-seeking gate
+      (``gated_curvature_1_m``), which steers the rover past remembered obstacles every
+      cycle: 5 cm, since a remembered point is a fine cell's centre, up to ~3 cm inside
+      the rock's edge (with 2 cm, marsyard rocks beside the path were scraped by wheels
+      the check passed 1–2 cm clear of them).
+    """
+
+    very_close_m: float = 0.30
+    backup_m: float = 0.40
+    turn_radius_m: float = 0.50
+    grid_width_m: float = 1.0
+    speed_fraction: float = 1.0
+    body_half_length_m: float = 0.32
+    body_half_width_m: float = 0.21
+    sweep_clearance_m: float = 0.02
+    gate_clearance_m: float = 0.05
+
+    def __post_init__(self) -> None:
+        if self.very_close_m < 0 or self.backup_m <= 0 or self.grid_width_m <= 0:
+            raise ValueError(f"avoidance: distances must be positive: {self}")
+        if not 0 < self.speed_fraction <= 1:
+            raise ValueError(f"avoidance: speed_fraction must be in (0, 1]: {self}")
+        if min(self.body_half_length_m, self.body_half_width_m) <= 0 or (
+            min(self.sweep_clearance_m, self.gate_clearance_m) < 0
+        ):
+            raise ValueError(f"avoidance: the footprint must be positive: {self}")
+        # The largest shift is two cell widths; two arcs of radius r shift at most 2 r.
+        if self.turn_radius_m < self.grid_width_m / 3.0:
+            raise ValueError(
+                "avoidance: turn_radius_m must be at least grid_width_m / 3 "
+                f"so that two arcs can shift two cells sideways: {self}"
+            )
