@@ -58,7 +58,6 @@ from pilot.geometry import ROCKY7
 from pilot.layer import PilotingLayer
 from pilot.motion import WheelCoordinator
 from pilot.outputs import CycleOutput
-from pilot.outputs import Mode as PilotMode
 from pilot.params import PilotParams
 from pilot.types import Event, Samples, Setpoints, Severity
 
@@ -88,7 +87,10 @@ def build_pilot(config: ServiceConfig) -> tuple[PilotingLayer, ElevationMapper]:
         estimator=PositionEstimator(ROCKY7),
         coordinator=WheelCoordinator(ROCKY7),
         mapper=mapper,
-        params=PilotParams(cruise_speed_m_s=config.pilot.cruise_speed_m_s),
+        params=PilotParams(
+            cruise_speed_m_s=config.pilot.cruise_speed_m_s,
+            max_map_age_s=config.perception.max_map_age_s,
+        ),
     )
     return pilot, mapper
 
@@ -148,9 +150,6 @@ class PilotService:
         self.cycles = 0
         self.last_output: CycleOutput | None = None
         self.on_cycle: Callable[[Tick, CycleOutput], None] | None = None
-        self._map_seen_s = float("-inf")
-        self._driving_since_s: float | None = None
-        self._perception_stale = False
         self._started = False
         self._stopping = False
         self._stopped = False
@@ -262,7 +261,6 @@ class PilotService:
         extra = [dataclasses.replace(e, time_s=tick.now_s) for e in self._pending_events]
         self._pending_events = []
         elevation = self.perception.for_cycle(k, extra, tick.now_s)
-        self._guard_perception(tick.now_s, elevation, extra)
         out = self.pilot.step(tick.now_s, tick.dt_s, samples, elevation=elevation)
         setpoints = self.drive_power.setpoints(out.setpoints, samples, tick.now_s)
         if setpoints is not None:
@@ -329,48 +327,6 @@ class PilotService:
                 gc.unfreeze()
 
     # -- parts of the cycle --------------------------------------------------------
-
-    def _guard_perception(
-        self, now_s: float, elevation: ElevationMap | None, events: list[Event]
-    ) -> None:
-        """Hold the rover when it would drive blind (``perception.max_map_age_s``).
-
-        The paper's 10 cm/s was set so the rover never outruns its 1.5 m of stereo: a dead
-        camera, a broken zenoh link or a mapper refusing every frame must not leave it
-        driving on with obstacle detection silently off. While armed in AUTO or GUIDED with
-        no new map for longer than the limit (counted from the later of the last map and
-        the start of driving), the pilot is put in HOLD and ``perception.stale`` raised;
-        the next map raises ``perception.restored`` and the operator resumes.
-        """
-        max_age_s = self.config.perception.max_map_age_s
-        if elevation is not None:
-            self._map_seen_s = now_s
-            if self._perception_stale:
-                self._perception_stale = False
-                events.append(
-                    pilot_events.PERCEPTION_RESTORED.make(
-                        now_s, "elevation maps arrive again; resume with AUTO or GUIDED"
-                    )
-                )
-        pilot = self.pilot
-        driving = pilot.armed and pilot.mode is not PilotMode.HOLD
-        if max_age_s <= 0 or not driving:
-            self._driving_since_s = None
-            return
-        if self._driving_since_s is None:
-            self._driving_since_s = now_s
-        age_s = now_s - max(self._map_seen_s, self._driving_since_s)
-        if age_s > max_age_s and not self._perception_stale:
-            self._perception_stale = True
-            pilot.set_mode(PilotMode.HOLD)
-            events.append(
-                pilot_events.PERCEPTION_STALE.make(
-                    now_s,
-                    f"no map for {age_s:.1f} s: holding, blind",
-                    age_s=age_s,
-                    max_map_age_s=max_age_s,
-                )
-            )
 
     def _report(self, events: list[Event]) -> None:
         for event in events:

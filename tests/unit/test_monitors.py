@@ -11,6 +11,7 @@ from pilot.monitors import (
     NodeMonitor,
     OverTemperatureMonitor,
     PassedGoalMonitor,
+    PerceptionMonitor,
     SteeringJamMonitor,
     TiltMonitor,
 )
@@ -43,6 +44,7 @@ def test_every_monitor_declares_what_it_emits() -> None:
         (PassedGoalMonitor.EMITS, {"goal.passed"}),
         (NodeMonitor.EMITS, {"node.silent", "node.fault", "node.recovered"}),
         (SteeringJamMonitor.EMITS, {"steering.jammed"}),
+        (PerceptionMonitor.EMITS, {"perception.stale", "perception.restored"}),
     ]
     for emits, expected in declared:
         assert {spec.kind for spec in emits} == expected
@@ -172,3 +174,31 @@ def test_steering_jam_after_the_timeout_once() -> None:
     assert upd(2.1, jammed, enabled=False) == []  # disabled drives reset the timer
     assert upd(2.2, jammed) == []
     assert kinds(upd(3.3, jammed)) == ["steering.jammed"]
+
+
+def test_perception_is_stale_after_the_limit_while_driving_and_restored_by_a_map() -> None:
+    m = PerceptionMonitor(max_map_age_s=2.0)
+    assert m.update(0.0, new_map=True, driving=False) == []
+    assert m.update(5.0, new_map=False, driving=False) == []  # not driving: no age
+    assert m.update(6.0, new_map=False, driving=True) == []  # counted from the start of driving
+    assert m.update(8.0, new_map=False, driving=True) == []  # 2.0 s: not over the limit
+    (stale,) = m.update(8.02, new_map=False, driving=True)
+    assert stale.spec is events.PERCEPTION_STALE
+    assert stale.spec.trigger == "perception_stale"
+    assert stale.data["age_s"] == pytest.approx(2.02)
+    assert "holding" in stale.message
+    assert m.update(9.0, new_map=False, driving=True) == []  # raised once
+    assert kinds(m.update(9.5, new_map=True, driving=False)) == ["perception.restored"]
+    assert m.telemetry() == {"stale": False, "max_map_age_s": 2.0}
+
+
+def test_perception_age_counts_from_the_last_map_and_zero_disables_it() -> None:
+    m = PerceptionMonitor(max_map_age_s=1.0)
+    m.update(0.0, new_map=False, driving=True)
+    m.update(0.9, new_map=True, driving=True)
+    assert m.update(1.5, new_map=False, driving=True) == []  # 0.6 s since the map
+    assert kinds(m.update(2.0, new_map=False, driving=True)) == ["perception.stale"]
+    off = PerceptionMonitor(max_map_age_s=0.0)
+    assert all(off.update(float(t), new_map=False, driving=True) == [] for t in range(100))
+    with pytest.raises(ValueError, match="max_map_age_s"):
+        PerceptionMonitor(max_map_age_s=-1.0)

@@ -21,11 +21,12 @@ from collections.abc import Callable
 
 import pytest
 
-from pilot.commands import Climb, ClimbCommand, MoveTo, SlopeBackDown
+from pilot.commands import Climb, ClimbCommand, MoveTo, MoveToCommand, SlopeBackDown
+from pilot.outputs import Mode
 from pilot.params import PilotParams
-from pilot.reaction_table import DRIVING, RECOVERING, SAFE_STOP
+from pilot.reaction_table import DRIVING, IDLE, RECOVERING, SAFE_STOP
 from pilot.types import NodeHealth, Setpoints, Severity
-from tests.unit.test_piloting import DT_S, mission_complete, started
+from tests.unit.test_piloting import DT_S, Rock, mission_complete, started
 
 
 def test_a_brief_silence_stops_then_resumes_by_itself() -> None:
@@ -98,3 +99,25 @@ def test_a_climb_goes_on_after_backing_down_from_a_large_tilt() -> None:
 def test_a_negative_resume_time_is_refused() -> None:
     with pytest.raises(ValueError, match="silent_resume_s"):
         PilotParams(silent_resume_s=-0.1)
+
+
+def test_driving_blind_holds_the_mission_through_the_reaction_fsm() -> None:
+    """No map for longer than max_map_age_s: perception.stale is diagnosed (the LIFO, the
+    FSM's hold_blind), the mission is held; a new map restores, the operator resumes."""
+    loop = started([MoveTo(5.0, 0.0)], cruise_speed_m_s=0.2, max_map_age_s=1.0)
+    loop.run_until(lambda o: loop.pilot.state == DRIVING, max_s=1)
+    out = loop.run_until(lambda o: any(e.kind == "perception.stale" for e in o.events), max_s=2)
+    assert loop.pilot.mode is Mode.HOLD
+    assert loop.pilot.state is IDLE
+    (change,) = [e for e in out.events if e.kind == "fsm.state_changed"]
+    assert change.data["trigger"] == "perception_stale"
+    assert out.telemetry.motion.speed_m_s == 0.0  # the wheels ramp down, drives on
+    loop.run_for(1.0)
+    assert loop.pilot.mode is Mode.HOLD  # held until the operator resumes
+    assert loop.outputs[-1].setpoints.drive_enabled
+    assert all(v == 0.0 for v in loop.outputs[-1].setpoints.wheel_velocity_rad_s)
+    assert [type(c) for c in loop.pilot.mission_queue] == [MoveToCommand]  # the mission is kept
+    loop.rocks = [Rock(3.0, 2.0, 0.1)]  # anything that makes the loop send maps again
+    loop.run_until(lambda o: any(e.kind == "perception.restored" for e in o.events), max_s=1)
+    assert loop.pilot.set_mode(Mode.AUTO).accepted
+    loop.run_until(lambda o: loop.pilot.state == DRIVING, max_s=1)
