@@ -8,23 +8,12 @@ telemetry into the endpoint's snapshot. Parameters are the pilot's live tunables
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
-from gateway.mavlink.model import (
-    ACCEPTED,
-    MissionState,
-    Mode,
-    Outcome,
-    ParamSpec,
-    Result,
-    Telemetry,
-)
+from gateway.mavlink.model import ACCEPTED, MissionState, Outcome, ParamSpec, Result, Snapshot
 from pilot.commands import PlannerCommand
 from pilot.layer import PilotingLayer
-from pilot.outputs import Mode as PilotMode
-from pilot.outputs import Reply
-from pilot.outputs import Telemetry as PilotTelemetry
+from pilot.outputs import Mode, Reply, RoverStatus, Telemetry
 from pilot.reaction_table import ReactionState
 from pilot.tunables import pilot_tunables
 from pilot.types import ImuSample, Pose2D
@@ -40,7 +29,7 @@ class PilotVehicle:
     def __init__(self, pilot: PilotingLayer) -> None:
         self._pilot = pilot
         self._default_speed_m_s = pilot.params.cruise_speed_m_s
-        self._last: PilotTelemetry | None = None
+        self._last: Telemetry | None = None
         self._imu: ImuSample | None = None
         self._complete = False
         self._started = False
@@ -49,12 +38,12 @@ class PilotVehicle:
 
     # -- fed by the runtime every cycle ------------------------------------------------
 
-    def update(self, telemetry: PilotTelemetry, imu: ImuSample | None) -> None:
+    def update(self, telemetry: Telemetry, imu: ImuSample | None) -> None:
         """The pilot's telemetry and the IMU sample of the cycle just run."""
         self._last = telemetry
         if imu is not None:
             self._imu = imu
-        if telemetry.mode is PilotMode.AUTO and telemetry.command is not None:
+        if telemetry.mode is Mode.AUTO and telemetry.command is not None:
             self._started = True  # the pilot has dispatched a mission item
 
     def refuse_arming(self, reason: str) -> None:
@@ -67,27 +56,21 @@ class PilotVehicle:
 
     # -- VehicleModel --------------------------------------------------------------------
 
-    def telemetry(self) -> Telemetry:
-        pilot, last, imu = self._pilot, self._last, self._imu
+    def snapshot(self) -> Snapshot:
+        pilot, last = self._pilot, self._last
         pose = last.pose if last is not None else Pose2D(0.0, 0.0, 0.0)  # before a cycle
         estimate = last.estimate if last is not None else None
         speed = estimate.speed_m_s if estimate is not None else 0.0  # measured, not commanded
-        return Telemetry(
-            mode=Mode(pilot.mode.value),
+        status = RoverStatus(
+            mode=pilot.mode,
             armed=pilot.armed,
             pose=pose,
-            roll_rad=imu.roll_rad if imu is not None else 0.0,
-            pitch_rad=imu.pitch_rad if imu is not None else 0.0,
-            rate_x_rad_s=imu.rate_x_rad_s if imu is not None else 0.0,
-            rate_y_rad_s=imu.rate_y_rad_s if imu is not None else 0.0,
-            rate_z_rad_s=imu.rate_z_rad_s if imu is not None else 0.0,
-            velocity_x_m_s=speed * math.cos(pose.heading_rad),
-            velocity_y_m_s=speed * math.sin(pose.heading_rad),
-            mission_index=self._mission_index(),
-            mission_state=self._mission_state(),
-            distance_to_goal_m=last.distance_to_goal_m if last is not None else None,
             healthy=pilot.state is not ReactionState.SAFE_STOP,
+            speed_m_s=speed,
+            mission_index=self._mission_index(),
+            distance_to_goal_m=last.distance_to_goal_m if last is not None else None,
         )
+        return Snapshot(status=status, imu=self._imu, mission_state=self._mission_state())
 
     def _mission_index(self) -> int | None:
         """The item being executed; once the mission is complete, its last item (as
@@ -106,9 +89,7 @@ class PilotVehicle:
         if not self._started:
             return MissionState.NOT_STARTED
         running = (
-            pilot.mode is PilotMode.AUTO
-            and pilot.armed
-            and pilot.state is not ReactionState.SAFE_STOP
+            pilot.mode is Mode.AUTO and pilot.armed and pilot.state is not ReactionState.SAFE_STOP
         )
         return MissionState.ACTIVE if running else MissionState.PAUSED
 
@@ -118,11 +99,11 @@ class PilotVehicle:
         return _outcome(self._pilot.arm() if armed else self._pilot.disarm())
 
     def set_mode(self, mode: Mode) -> Outcome:
-        return _outcome(self._pilot.set_mode(PilotMode(mode.value)))
+        return _outcome(self._pilot.set_mode(mode))
 
     def load_mission(self, commands: Sequence[PlannerCommand]) -> Outcome:
         pilot = self._pilot
-        if pilot.armed and pilot.mode is PilotMode.AUTO and pilot.mission:
+        if pilot.armed and pilot.mode is Mode.AUTO and pilot.mission:
             return Outcome(
                 Result.TEMPORARILY_REJECTED,
                 "a mission cannot be replaced while running: HOLD first",
@@ -140,7 +121,7 @@ class PilotVehicle:
         if not reply.accepted:
             return _outcome(reply)
         self._complete = False
-        return _outcome(pilot.set_mode(PilotMode.AUTO))
+        return _outcome(pilot.set_mode(Mode.AUTO))
 
     def set_current_index(self, index: int) -> Outcome:
         reply = self._pilot.set_current(index)
@@ -153,7 +134,7 @@ class PilotVehicle:
         return _outcome(self._pilot.set_speed(target))
 
     def set_guided_target(self, x_m: float, y_m: float) -> Outcome:
-        if self._pilot.mode is not PilotMode.GUIDED:
+        if self._pilot.mode is not Mode.GUIDED:
             return Outcome(Result.DENIED, "guided targets need GUIDED mode")
         return _outcome(self._pilot.set_guided_target(x_m, y_m))
 

@@ -19,6 +19,25 @@ class Mode(enum.Enum):
     GUIDED = "GUIDED"
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RoverStatus:
+    """The rover at a glance, as the links report it to ground stations (the MAVLink
+    streams).
+
+    ``pose`` in the world frame; ``speed_m_s`` measured along the heading (+ forward);
+    ``healthy`` False in a safe stop; ``mission_index`` the mission item being executed
+    (None: none); ``distance_to_goal_m`` from the reference point to the current goal.
+    """
+
+    mode: Mode
+    armed: bool
+    pose: Pose2D
+    healthy: bool = True
+    speed_m_s: float = 0.0
+    mission_index: int | None = None
+    distance_to_goal_m: float | None = None
+
+
 @dataclass(frozen=True, slots=True)
 class QueueTelemetry:
     """Length, capacity and overflow counter of one queue (F Prime ComQueue style)."""

@@ -8,11 +8,10 @@ describes the surface as a ground station sees it.
 from gateway.mavlink.model import (
     ACCEPTED,
     MissionState,
-    Mode,
     Outcome,
     ParamSpec,
     Result,
-    Telemetry,
+    Snapshot,
     VehicleModel,
 )
 from gateway.mavlink.settings import LinkSettings
@@ -27,12 +26,11 @@ __all__ = [
     "LinkStats",
     "MavlinkVehicle",
     "MissionState",
-    "Mode",
     "Outcome",
     "ParamSpec",
     "Result",
     "SigningError",
     "SigningPolicy",
-    "Telemetry",
+    "Snapshot",
     "VehicleModel",
 ]

@@ -33,10 +33,11 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import events as mavlink_events
 from gateway.mavlink.frames import ned_to_world
-from gateway.mavlink.model import Mode, Outcome, Result, VehicleModel
+from gateway.mavlink.model import Outcome, Result, VehicleModel
 from gateway.mavlink.outbox import Outbox
 from gateway.mavlink.streams import MODE_BY_CUSTOM, StreamSchedule
 from gateway.mavlink.transport import Peer
+from pilot.outputs import Mode
 
 READ_ONLY_COMMANDS = frozenset(
     {
@@ -233,7 +234,7 @@ class CommandService:
             refuse = "the target must give x and y (type_mask)"
         elif not all(math.isfinite(v) and abs(v) <= self._max_distance_m for v in (x_m, y_m)):
             refuse = f"x, y must be finite and within {self._max_distance_m:g} m"
-        elif self._model.telemetry().mode is not Mode.GUIDED:
+        elif self._model.snapshot().status.mode is not Mode.GUIDED:
             refuse = "not in GUIDED"
         if refuse is not None:
             self._out.note(mavlink_events.COMMAND_REFUSED, f"guided target refused: {refuse}")

@@ -218,7 +218,7 @@ class MissionService:
             self._ack(peer, mavlink.MAV_MISSION_INVALID_SEQUENCE, msg.mission_type)
             return
         item = self.items[msg.seq]
-        current = int(msg.seq == (self._model.telemetry().mission_index or 0))
+        current = int(msg.seq == (self._model.snapshot().status.mission_index or 0))
         head = (peer.system, peer.component, msg.seq, item.frame, item.command, current)
         params = (item.param1, item.param2, item.param3, item.param4)
         if as_int:

@@ -4,7 +4,8 @@ The endpoint (``MavlinkVehicle``) speaks MAVLink; everything it asks of the rove
 through the ``VehicleModel`` protocol below, which the service runtime implements on top
 of the pilot. Values here are in the world frame of ``pilot.geometry`` (x forward at the
 start, y left, z up, heading counter-clockwise from world x, radians) and SI units; the
-MAVLink frames and degrees exist only inside ``gateway/mavlink``.
+MAVLink frames and degrees exist only inside ``gateway/mavlink``. The rover's mode and
+status are the pilot's own types (``pilot.outputs.Mode``, ``RoverStatus``).
 
 The endpoint never decides whether the rover may do something: it decodes, validates the
 wire values, asks the model, and reports the model's ``Outcome`` on the wire.
@@ -19,19 +20,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from pilot.commands import PlannerCommand
-from pilot.types import Pose2D
-
-
-class Mode(enum.Enum):
-    """Driving modes offered to ground stations.
-
-    HOLD: stopped, commands refused by the pilot except mode changes; AUTO: run the
-    mission; GUIDED: drive to the target set by SET_POSITION_TARGET_LOCAL_NED.
-    """
-
-    HOLD = "HOLD"
-    AUTO = "AUTO"
-    GUIDED = "GUIDED"
+from pilot.outputs import Mode, RoverStatus
+from pilot.types import ImuSample
 
 
 class Result(enum.IntEnum):
@@ -99,35 +89,17 @@ class ParamSpec:
             )
 
 
-@dataclass(frozen=True, slots=True)
-class Telemetry:
-    """One snapshot of the rover for the MAVLink streams.
-
-    Frames: ``pose`` and ``velocity_*`` in the world frame; ``roll_rad`` positive right
-    side down, ``pitch_rad`` positive nose down and ``rate_*`` about the body axes x
-    forward, y left, z up (the conventions of ``pilot.types.ImuSample``).
-    ``bearing_to_goal_rad`` is the world-frame direction from the rover to the current
-    goal (CCW from world x); ``desired_heading_rad`` the heading the pilot steers to.
-    ``load`` is the fraction of the control cycle in use (0..1); None when unknown.
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Snapshot:
+    """One snapshot of the rover for the MAVLink streams: the pilot's ``RoverStatus``,
+    the last IMU sample (attitude and body rates, ``pilot.types.ImuSample``; None: zeros)
+    and what only the model knows: the mission's progress, the bus voltage and the
+    fraction of the control cycle in use (``load``, 0..1), None when unknown.
     """
 
-    mode: Mode
-    armed: bool
-    pose: Pose2D
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
-    rate_x_rad_s: float = 0.0
-    rate_y_rad_s: float = 0.0
-    rate_z_rad_s: float = 0.0
-    velocity_x_m_s: float = 0.0
-    velocity_y_m_s: float = 0.0
-    mission_index: int | None = None
+    status: RoverStatus
+    imu: ImuSample | None = None
     mission_state: MissionState = MissionState.NO_MISSION
-    distance_to_goal_m: float | None = None
-    bearing_to_goal_rad: float | None = None
-    desired_heading_rad: float | None = None
-    cross_track_error_m: float = 0.0
-    healthy: bool = True
     battery_voltage_v: float | None = None
     load: float | None = None
 
@@ -137,10 +109,10 @@ class VehicleModel(Protocol):
 
     Every call comes from the thread that calls ``MavlinkVehicle.poll`` and must return
     promptly (no blocking I/O). Requests answer with an ``Outcome``; an accepted request
-    has taken effect when the call returns (the next ``telemetry()`` shows it).
+    has taken effect when the call returns (the next ``snapshot()`` shows it).
     """
 
-    def telemetry(self) -> Telemetry:
+    def snapshot(self) -> Snapshot:
         """The current state for the streams (mode and armed state included)."""
         ...
 

@@ -1,4 +1,4 @@
-"""The periodic messages: their schedule and how each is built from a ``Telemetry``.
+"""The periodic messages: their schedule and how each is built from a ``Snapshot``.
 
 Rates come from configuration (``DEFAULT_RATES_HZ`` otherwise) and change at run time
 through MAV_CMD_SET_MESSAGE_INTERVAL. A stream's next send time advances by its
@@ -18,7 +18,9 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink.frames import heading_to_bearing_deg, heading_to_yaw, world_to_ned
-from gateway.mavlink.model import MissionState, Mode, Telemetry
+from gateway.mavlink.model import MissionState, Snapshot
+from pilot.outputs import Mode
+from pilot.types import ImuSample
 
 STREAM_IDS: dict[str, int] = {
     "HEARTBEAT": mavlink.MAVLINK_MSG_ID_HEARTBEAT,
@@ -122,12 +124,17 @@ class LinkStatus:
     comm_errors: int
 
 
-def build(msg_id: int, tel: Telemetry, link: LinkStatus) -> Any:
+def build(msg_id: int, snap: Snapshot, link: LinkStatus) -> Any:
     """The pymavlink message ``msg_id`` (one of ``STREAM_IDS``) for this snapshot."""
-    return _BUILDERS[msg_id](tel, link)
+    return _BUILDERS[msg_id](snap, link)
 
 
-def heartbeat(tel: Telemetry, _link: LinkStatus | None = None) -> Any:
+_LEVEL = ImuSample(0.0, 0.0, 0.0, 0.0, 0.0)
+"""What ATTITUDE says before the first IMU sample: level, not turning."""
+
+
+def heartbeat(snap: Snapshot, _link: LinkStatus | None = None) -> Any:
+    tel = snap.status
     base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if tel.armed:
         base_mode |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
@@ -149,12 +156,11 @@ def heartbeat(tel: Telemetry, _link: LinkStatus | None = None) -> Any:
     )
 
 
-def _sys_status(tel: Telemetry, link: LinkStatus) -> Any:
-    health = _SENSORS if tel.healthy else 0
-    load = 0 if tel.load is None else round(min(max(tel.load, 0.0), 1.0) * 1000)
-    voltage_mv = (
-        65535 if tel.battery_voltage_v is None else min(65534, round(tel.battery_voltage_v * 1e3))
-    )
+def _sys_status(snap: Snapshot, link: LinkStatus) -> Any:
+    health = _SENSORS if snap.status.healthy else 0
+    load = 0 if snap.load is None else round(min(max(snap.load, 0.0), 1.0) * 1000)
+    volts = snap.battery_voltage_v
+    voltage_mv = 65535 if volts is None else min(65534, round(volts * 1e3))
     return mavlink.MAVLink_sys_status_message(
         _SENSORS,
         _SENSORS,
@@ -172,56 +178,56 @@ def _sys_status(tel: Telemetry, link: LinkStatus) -> Any:
     )
 
 
-def _attitude(tel: Telemetry, link: LinkStatus) -> Any:
+def _attitude(snap: Snapshot, link: LinkStatus) -> Any:
+    imu = snap.imu if snap.imu is not None else _LEVEL
     return mavlink.MAVLink_attitude_message(
         link.time_boot_ms,
-        tel.roll_rad,
-        -tel.pitch_rad,
-        heading_to_yaw(tel.pose.heading_rad),
-        tel.rate_x_rad_s,
-        -tel.rate_y_rad_s,
-        -tel.rate_z_rad_s,
+        imu.roll_rad,
+        -imu.pitch_rad,
+        heading_to_yaw(snap.status.pose.heading_rad),
+        imu.rate_x_rad_s,
+        -imu.rate_y_rad_s,
+        -imu.rate_z_rad_s,
     )
 
 
-def _local_position_ned(tel: Telemetry, link: LinkStatus) -> Any:
-    north, east = world_to_ned(tel.pose.x_m, tel.pose.y_m)
-    v_north, v_east = world_to_ned(tel.velocity_x_m_s, tel.velocity_y_m_s)
+def _local_position_ned(snap: Snapshot, link: LinkStatus) -> Any:
+    pose, speed = snap.status.pose, snap.status.speed_m_s
+    north, east = world_to_ned(pose.x_m, pose.y_m)
+    velocity_x_m_s = speed * math.cos(pose.heading_rad)
+    velocity_y_m_s = speed * math.sin(pose.heading_rad)
+    v_north, v_east = world_to_ned(velocity_x_m_s, velocity_y_m_s)
     return mavlink.MAVLink_local_position_ned_message(
         link.time_boot_ms, north, east, 0.0, v_north, v_east, 0.0
     )
 
 
-def _bearing_int(heading_rad: float | None, fallback_rad: float) -> int:
-    bearing = heading_to_bearing_deg(fallback_rad if heading_rad is None else heading_rad)
-    return round(bearing) % 360
-
-
-def _nav_controller_output(tel: Telemetry, _link: LinkStatus) -> Any:
-    heading = tel.pose.heading_rad
-    distance = tel.distance_to_goal_m
+def _nav_controller_output(snap: Snapshot, _link: LinkStatus) -> Any:
+    # The pilot steers no trajectory: desired heading and target bearing are the heading.
+    bearing = round(heading_to_bearing_deg(snap.status.pose.heading_rad)) % 360
+    distance = snap.status.distance_to_goal_m
     return mavlink.MAVLink_nav_controller_output_message(
         0.0,
         0.0,
-        _bearing_int(tel.desired_heading_rad, heading),
-        _bearing_int(tel.bearing_to_goal_rad, heading),
+        bearing,
+        bearing,
         0 if distance is None else min(65535, max(0, round(distance))),
         0.0,
         0.0,
-        tel.cross_track_error_m,
+        0.0,
     )
 
 
-def mission_current(tel: Telemetry, link: LinkStatus) -> Any:
+def mission_current(snap: Snapshot, link: LinkStatus) -> Any:
     total = link.mission_count if link.mission_count else 65535
-    state = tel.mission_state if link.mission_count else MissionState.NO_MISSION
-    mission_mode = 1 if tel.mode is Mode.AUTO else 2
+    state = snap.mission_state if link.mission_count else MissionState.NO_MISSION
+    mission_mode = 1 if snap.status.mode is Mode.AUTO else 2
     return mavlink.MAVLink_mission_current_message(
-        tel.mission_index or 0, total, int(state), mission_mode
+        snap.status.mission_index or 0, total, int(state), mission_mode
     )
 
 
-_BUILDERS: dict[int, Callable[[Telemetry, LinkStatus], Any]] = {
+_BUILDERS: dict[int, Callable[[Snapshot, LinkStatus], Any]] = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: heartbeat,
     mavlink.MAVLINK_MSG_ID_SYS_STATUS: _sys_status,
     mavlink.MAVLINK_MSG_ID_ATTITUDE: _attitude,

@@ -398,9 +398,9 @@ class MavlinkVehicle:
         destinations = self._link.destinations()
         if not due or not destinations:
             return
-        tel = self._model.telemetry()
+        snap = self._model.snapshot()
         for msg_id in due:
-            msg = self._build(msg_id, tel, now_s)
+            msg = self._build(msg_id, snap, now_s)
             if msg is not None:
                 self._send(msg, destinations)
 
@@ -408,7 +408,7 @@ class MavlinkVehicle:
         if not self._schedule.is_stream(msg_id):
             return False
         now_s = self._now_s or 0.0
-        msg = self._build(msg_id, self._model.telemetry(), now_s)
+        msg = self._build(msg_id, self._model.snapshot(), now_s)
         if msg is not None:
             self._send(msg, [peer.address] if peer else self._link.destinations())
         return True

@@ -42,11 +42,10 @@ import zenoh  # noqa: E402
 from benches.figure import Figure  # noqa: E402
 from gateway.config import ServiceConfig, ZenohSection, load_config  # noqa: E402
 from gateway.cycle_clock import Tick  # noqa: E402
-from gateway.mavlink.model import Mode  # noqa: E402
 from gateway.runtime import PilotService  # noqa: E402
 from gateway.zenoh_link import rover_key, session_config  # noqa: E402
 from pilot.commands import MoveTo  # noqa: E402
-from pilot.outputs import CycleOutput  # noqa: E402
+from pilot.outputs import CycleOutput, Mode  # noqa: E402
 from vcan_sim.plant import Plant  # noqa: E402
 from vcan_sim.scenario import load_scenario  # noqa: E402
 

@@ -16,11 +16,11 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gateway.mavlink import Mode
 from gateway.mavlink.mission_codec import encode
 from pilot import events
 from pilot.commands import Border, Climb, Follow, Landmark, MoveTo, PlannerCommand, Reach
 from pilot.forward import Side
+from pilot.outputs import Mode
 from pilot.types import EventSpec, Pose2D, Severity
 from tests.contract.test_mavlink_gcs import SimClock, moves, open_link, waypoints
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle
@@ -129,14 +129,14 @@ def test_modes_and_arming_through_command_long_and_set_mode() -> None:
         assert unknown.result == mavlink.MAV_RESULT_DENIED
         no_custom = gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 0, 10)
         assert no_custom.result == mavlink.MAV_RESULT_DENIED
-        assert model.telemetry().mode is Mode.HOLD
+        assert model.snapshot().status.mode is Mode.HOLD
         text = gcs.wait("STATUSTEXT", lambda m: "mode" in m.text)
         assert text.severity == mavlink.MAV_SEVERITY_WARNING
         arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
         assert gcs.command(arm, 1).result == mavlink.MAV_RESULT_ACCEPTED
         assert model.armed
         assert gcs.command(arm, 0).result == mavlink.MAV_RESULT_ACCEPTED
-        assert not model.telemetry().armed
+        assert not model.snapshot().status.armed
         assert gcs.command(arm, 3).result == mavlink.MAV_RESULT_DENIED
         assert gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF).result == mavlink.MAV_RESULT_UNSUPPORTED
 

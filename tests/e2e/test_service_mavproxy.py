@@ -186,7 +186,7 @@ def test_mavproxy_flies_a_mission_with_its_stock_commands(tmp_path: Path, signin
             proxy.command("mode AUTO", "DO_SET_MODE: ACCEPTED")
             proxy.command("arm throttle", "COMPONENT_ARM_DISARM: ACCEPTED")
             deadline = time.monotonic() + 60.0
-            while service.vehicle.telemetry().mission_state is not MissionState.COMPLETE:
+            while service.vehicle.snapshot().mission_state is not MissionState.COMPLETE:
                 assert time.monotonic() < deadline, f"mission not complete; at {path[-1]}"
                 threading.Event().wait(0.05)
             x, y = path[-1]

@@ -7,9 +7,10 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from gateway.mavlink import Mode, ParamSpec, Telemetry
+from gateway.mavlink import ParamSpec, Snapshot
 from gateway.mavlink.streams import LinkStatus, StreamSchedule, build, heartbeat
-from pilot.types import Pose2D
+from pilot.outputs import Mode, RoverStatus
+from pilot.types import ImuSample, Pose2D
 
 ATTITUDE = mavlink.MAVLINK_MSG_ID_ATTITUDE
 POSITION = mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED
@@ -62,18 +63,22 @@ def test_bad_configured_rates_are_refused_by_name() -> None:
 
 
 def test_attitude_and_position_convert_the_pilot_frames_to_ned() -> None:
-    tel = Telemetry(
-        mode=Mode.AUTO,
-        armed=True,
-        pose=Pose2D(1.0, 2.0, 0.3),
-        roll_rad=0.1,  # right side down
-        pitch_rad=0.2,  # nose down
-        rate_z_rad_s=0.5,  # turning left
-        velocity_x_m_s=0.1,
-        velocity_y_m_s=0.05,
+    heading_rad = math.atan2(0.05, 0.1)
+    speed_m_s = math.hypot(0.1, 0.05)  # world velocity (0.1, 0.05) m/s
+    tel = Snapshot(
+        status=RoverStatus(
+            mode=Mode.AUTO, armed=True, pose=Pose2D(1.0, 2.0, heading_rad), speed_m_s=speed_m_s
+        ),
+        imu=ImuSample(
+            rate_x_rad_s=0.0,
+            rate_y_rad_s=0.0,
+            rate_z_rad_s=0.5,  # turning left
+            roll_rad=0.1,  # right side down
+            pitch_rad=0.2,  # nose down
+        ),
     )
     attitude = build(ATTITUDE, tel, LINK)
-    assert (attitude.roll, attitude.pitch, attitude.yaw) == pytest.approx((0.1, -0.2, -0.3))
+    assert (attitude.roll, attitude.pitch, attitude.yaw) == pytest.approx((0.1, -0.2, -heading_rad))
     assert attitude.yawspeed == pytest.approx(-0.5)
     assert attitude.time_boot_ms == 1234
     position = build(POSITION, tel, LINK)
@@ -84,13 +89,14 @@ def test_attitude_and_position_convert_the_pilot_frames_to_ned() -> None:
 
 def test_heartbeat_flags_follow_mode_and_arming() -> None:
     pose = Pose2D(0.0, 0.0, 0.0)
-    hold = heartbeat(Telemetry(mode=Mode.HOLD, armed=False, pose=pose))
+    hold = heartbeat(Snapshot(status=RoverStatus(mode=Mode.HOLD, armed=False, pose=pose)))
     assert (hold.custom_mode, hold.system_status) == (4, mavlink.MAV_STATE_STANDBY)
-    auto = heartbeat(Telemetry(mode=Mode.AUTO, armed=True, pose=pose))
+    auto = heartbeat(Snapshot(status=RoverStatus(mode=Mode.AUTO, armed=True, pose=pose)))
     assert auto.custom_mode == 10
     assert auto.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     assert auto.base_mode & mavlink.MAV_MODE_FLAG_AUTO_ENABLED
-    sick = heartbeat(Telemetry(mode=Mode.GUIDED, armed=True, pose=pose, healthy=False))
+    safe_stop = RoverStatus(mode=Mode.GUIDED, armed=True, pose=pose, healthy=False)
+    sick = heartbeat(Snapshot(status=safe_stop))
     assert (sick.custom_mode, sick.system_status) == (15, mavlink.MAV_STATE_CRITICAL)
 
 

@@ -16,16 +16,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from gateway.mavlink.model import (
-    ACCEPTED,
-    MissionState,
-    Mode,
-    Outcome,
-    ParamSpec,
-    Result,
-    Telemetry,
-)
+from gateway.mavlink.model import ACCEPTED, MissionState, Outcome, ParamSpec, Result, Snapshot
 from pilot.commands import PlannerCommand
+from pilot.outputs import Mode, RoverStatus
 from pilot.types import Pose2D
 
 EXAMPLE_PARAMS: tuple[ParamSpec, ...] = (
@@ -58,19 +51,19 @@ class InMemoryVehicle:
         for spec in self.specs:
             self.values.setdefault(spec.name, spec.default)
 
-    def telemetry(self) -> Telemetry:
+    def snapshot(self) -> Snapshot:
         goal = self.guided_target if self.mode is Mode.GUIDED else None
         distance = None
         if goal is not None:
             distance = ((goal[0] - self.pose.x_m) ** 2 + (goal[1] - self.pose.y_m) ** 2) ** 0.5
-        return Telemetry(
+        status = RoverStatus(
             mode=self.mode,
             armed=self.armed,
             pose=self.pose,
             mission_index=self.mission_index if self.mission else None,
-            mission_state=self.mission_state,
             distance_to_goal_m=distance,
         )
+        return Snapshot(status=status, mission_state=self.mission_state)
 
     def arm(self, armed: bool) -> Outcome:
         self.calls.append(("arm", armed))
