@@ -68,3 +68,21 @@ def catalogue(specs: tuple[EventSpec, ...] = SERVICE_EVENTS) -> Mapping[str, Eve
             raise ValueError(f"event kind {spec.kind!r} is declared twice")
         by_kind[spec.kind] = spec
     return MappingProxyType(by_kind)
+
+
+def markdown_table(specs: tuple[EventSpec, ...] = SERVICE_EVENTS) -> str:
+    """The events as a Markdown table (``docs/telemetry.md``)."""
+    lines = [
+        "| kind | severity | diagnosed by | meaning |",
+        "|---|---|---|---|",
+    ]
+    for spec in specs:
+        trigger = f"`{spec.trigger}`" if spec.trigger else ""
+        lines.append(f"| `{spec.kind}` | {spec.severity.name} | {trigger} | {spec.description} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover - documentation helper
+    import sys
+
+    sys.stdout.write(markdown_table())
