@@ -1,7 +1,7 @@
 """``PilotVehicle``: the MAVLink endpoint's ``VehicleModel``, implemented on the pilot.
 
 The endpoint decodes and validates the wire; this adapter turns its requests into the
-pilot's operator inputs (``Pilot.arm``, ``set_mode``, ``load_mission`` …) and the pilot's
+pilot's operator inputs (``PilotingLayer.arm``, ``set_mode``, ``load_mission`` …) and the pilot's
 telemetry into the endpoint's snapshot. Parameters are the pilot's live tunables
 (``pilot.tunables``), each effective from the next cycle.
 """

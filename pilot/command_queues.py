@@ -66,6 +66,14 @@ class CommandQueues:
         queue.delete_where(lambda c: c.kind in kinds)
         return queue.insert(0, items)
 
+    def replace_guided(self, command: QueuedCommand) -> None:
+        """``command`` is the GUIDED target: it replaces (modifies) the queued one."""
+        index = self.guided.index_of(is_planner)
+        if index is None:
+            self.guided.add(command)
+        else:
+            self.guided.modify(index, lambda _old: command)
+
     def delete_where(self, predicate: Callable[[QueuedCommand], bool]) -> None:
         """Delete the items of both queues for which ``predicate`` holds."""
         for queue in (self.mission, self.guided):

@@ -1,27 +1,11 @@
 """``PilotingLayer``: the MORCA piloting layer — operator inputs and the cycle.
 
-One ``step`` per SYNC (paper §2, DESIGN §3, §7), in this fixed order
-(``docs/piloting.md`` §1 has the diagram):
-
-1. **Nominal feedback** — the position estimator on this cycle's samples; the elevation
-   map when a stereo frame (or a map computed off the cycle) is given. Results go into
-   the nominal-feedback FIFO in order of occurrence.
-2. **Non-nominal feedback** — the nominal FIFO is drained: each new map is remembered
-   and goes through obstacle detection (``pilot.avoidance``); the monitors run. Every
-   event whose kind declares a trigger is pushed on the event LIFO; the LIFO is then
-   drained (newest first, then by priority) and each event diagnosed by the reaction
-   FSM (``pilot.reactions``), whose actions are the recovery strategies.
-3. **Forward control** — dispatch: the front of the active command queue is started,
-   verified (done → deleted, the next one dispatched in the same cycle; failed → the
-   mission is held) and asked for this cycle's body motion, gated by the remembered
-   obstacles when the item asks for it; the wheel coordinator turns it into
-   ``Setpoints``. Disarmed or in a safe stop the output is ``Setpoints.stop()``.
-
-Operator inputs (arm, disarm, mode, mission, speed, GUIDED target, and the live tunables:
-``retune`` for the forward controllers, ``reconfigure`` for the rest, listed flat in
-``pilot.tunables``) apply at once between steps, in effect from the next step; their
-events come out with it. Not thread-safe: the service calls everything from its cycle
-thread.
+One ``step`` per SYNC runs nominal feedback (``pilot.nominal``), non-nominal feedback
+(obstacle detection in ``pilot.avoidance``, the monitors, diagnosis of the event LIFO by
+the reaction FSM in ``pilot.reactions``) and forward control (``pilot.dispatcher``, then
+the wheel coordinator), in that order (``docs/piloting.md`` §1). Operator inputs apply
+at once between steps, in effect from the next one; their events come out with it.
+Not thread-safe: the service calls everything from its cycle thread.
 """
 
 from __future__ import annotations
@@ -330,12 +314,7 @@ class PilotingLayer:
             spec = MoveTo(x_m, y_m, tolerance_m=tolerance_m)
         except ValueError as exc:
             return Reply(False, str(exc))
-        fresh = MoveToCommand(spec, self.tuning)
-        index = self.guided_queue.index_of(lambda c: c.kind is CommandKind.PLANNER)
-        if index is None:
-            self.guided_queue.add(fresh)
-        else:
-            self.guided_queue.modify(index, lambda _old: fresh)
+        self._queues.replace_guided(MoveToCommand(spec, self.tuning))
         self._note(f"guided target ({x_m:.2f}, {y_m:.2f}) m", x_m=x_m, y_m=y_m)
         return Reply(True)
 
@@ -393,29 +372,16 @@ class PilotingLayer:
             samples, dt_s=dt_s, steer_angles_rad=steer_angles, stereo=stereo, elevation=elevation
         )
         self._new_maps = self._nominal.consume()
-        ctx = self._context(now_s)
+        ctx = situation.new_context(
+            motors_hot=self.monitors.temperature.hot,
+            final_condition=self.monitors.passed_goal.enabled,
+        )
         self._non_nominal_feedback(now_s, samples, ctx)
         setpoints = self._forward_control(dt_s, ctx)
 
         for queue in (self.mission_queue, self.guided_queue, self.event_queue, self.nominal_queue):
             situation.events.extend(queue.overflow_events(now_s))
         return CycleOutput(setpoints, self._telemetry(now_s), tuple(situation.events))
-
-    # --- 1. nominal feedback ------------------------------------------------------------
-
-    def _context(self, now_s: float) -> CommandContext:
-        situation = self._situation
-        situation.context = CommandContext(
-            now_s=now_s,
-            pose=situation.pose,
-            odometer_m=situation.odometer_m,
-            roll_rad=situation.roll_rad,
-            pitch_rad=situation.pitch_rad,
-            cruise_speed_m_s=situation.cruise_speed_m_s,
-            motors_hot=self.monitors.temperature.hot,
-            final_condition=self.monitors.passed_goal.enabled,
-        )
-        return situation.context
 
     # --- 2. non-nominal feedback ---------------------------------------------------------
 

@@ -31,7 +31,7 @@ from pilot.types import (
 class TiltMonitor:
     """Large tilt: |roll| or |pitch| above ``limit_rad``.
 
-    Raises ``large_tilt`` when the tilt goes over ``limit_rad`` and ``tilt_cleared`` when
+    Raises ``tilt.large`` when the tilt goes over ``limit_rad`` and ``tilt.cleared`` when
     both come back under ``clear_rad`` (hysteresis). An IMU sample that is missing or
     invalid changes nothing (a silent IMU is the node monitor's business).
 
@@ -84,13 +84,13 @@ class TiltMonitor:
 class OverTemperatureMonitor:
     """Motor over-temperature: a wheel's winding temperature above ``hot_c`` (°C).
 
-    Raises ``motor_overtemp`` when the first wheel goes over ``hot_c`` and
-    ``motor_cooled`` once every wheel with a known temperature is at or under
+    Raises ``motor.overtemp`` when the first wheel goes over ``hot_c`` and
+    ``motor.cooled`` once every wheel with a known temperature is at or under
     ``resume_c``. Wheels without a diagnostics frame yet (temperature None) are ignored.
 
     Recovery: pause — a WAIT_COOL directive inserted in front of the current command holds
     zero speed with the drives enabled (no current, so the windings cool; the rover holds
-    on a slope) until ``motor_cooled``; then the command resumes.
+    on a slope) until ``motor.cooled``; then the command resumes.
     """
 
     EMITS: ClassVar[tuple[EventSpec, ...]] = (events.MOTOR_OVERTEMP, events.MOTOR_COOLED)
@@ -145,7 +145,7 @@ class PassedGoalMonitor:
     """The paper's *final condition*: the goal has been passed.
 
     Armed while the current goal (world frame) lies ahead of the rover (|bearing| < 90°);
-    raises ``passed_goal`` when an armed goal comes abeam or behind it (|bearing| ≥ 90°)
+    raises ``goal.passed`` when an armed goal comes abeam or behind it (|bearing| ≥ 90°)
     within ``radius_m`` — the rover went by the goal without reaching the command's
     arrival tolerance. ``enabled=False`` deactivates it, as in the paper's Fig. 11
     experiment: the fuzzy controller then turns the rover back to the overpassed goal.
@@ -199,8 +199,8 @@ class PassedGoalMonitor:
 class NodeMonitor:
     """Silent or faulty CAN nodes, as concluded by the drivers (``Samples.node_health``).
 
-    Raises ``node_silent`` or ``node_fault`` when a node enters that condition (the fault
-    text from ``Samples.node_faults`` in the message) and ``node_recovered`` when it is OK
+    Raises ``node.silent`` or ``node.fault`` when a node enters that condition (the fault
+    text from ``Samples.node_faults`` in the message) and ``node.recovered`` when it is OK
     again.
 
     Recovery: safe stop — drives disabled, ``Setpoints.stop()`` every cycle, mission kept;
@@ -249,7 +249,7 @@ class SteeringJamMonitor:
 
     A steering drive whose measured angle stays more than ``tolerance_rad`` from the
     angle commanded on the previous cycle for longer than ``timeout_s`` (the drive's
-    slew time is well under it) raises ``steering_jam``, once per episode; a missing or
+    slew time is well under it) raises ``steering.jammed``, once per episode; a missing or
     invalid sample, or drives disabled, resets the timer.
 
     Recovery: safe stop, as for a faulty node (the rover cannot steer where it must).

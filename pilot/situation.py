@@ -39,6 +39,20 @@ class Situation:
         """Add ``event`` to this cycle's output."""
         self.events.append(event)
 
+    def new_context(self, *, motors_hot: bool, final_condition: bool) -> CommandContext:
+        """This cycle's ``context``, from the world model and the monitors' two flags."""
+        self.context = CommandContext(
+            now_s=self.now_s,
+            pose=self.pose,
+            odometer_m=self.odometer_m,
+            roll_rad=self.roll_rad,
+            pitch_rad=self.pitch_rad,
+            cruise_speed_m_s=self.cruise_speed_m_s,
+            motors_hot=motors_hot,
+            final_condition=final_condition,
+        )
+        return self.context
+
     def reference_xy(self) -> tuple[float, float]:
         """World position of the rover's reference point (``ForwardTuning.reference_xy``)."""
         return self.tuning.reference_xy(self.pose)

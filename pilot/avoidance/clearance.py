@@ -127,25 +127,16 @@ def gated_curvature_1_m(
     turn_away: bool = False,
 ) -> float | None:
     """The goal-seeking curvature (1/m, + left) gated by the remembered obstacles, or
-    None when no candidate is clear.
+    None when no candidate is clear (``docs/piloting.md`` §4).
 
-    After a manoeuvre the goal-seeking controller turns the rover back toward the goal,
-    and that turn can swing its side into a rock that has left the cameras' view. The arc
-    of ``curvature_1_m`` followed for ``lookahead_m`` from ``pose_xyh`` is checked against
-    ``obstacles_xy`` (world, N × 2) with ``arcs_are_clear``; when it is not clear, the
-    turn is eased toward straight ahead in ``steps`` equal steps, down to ``min_fraction``
-    of it (the return arc of a manoeuvre keeps turning: a third of its curvature at least),
-    and the first clear one is returned. With ``turn_away`` (MOVE_TO's steering), when
-    even the least of them is blocked — the rock is beside the rover's front, on the side
-    it turns to, or beside a straight path — turns the other way are tried next (away
-    from the turn, or for a straight command away from the side the blocking points are
-    on), a ``steps``-th of the manoeuvre curvature (``1 / params.turn_radius_m``) at a
-    time up to all of it: the rover swings off the rock and the goal-seeking turns it
-    back once it is passed. A candidate is clear when its ``arc_clearance_m`` is at least
-    ``params.gate_clearance_m``: points within that of the rover's side at the start
-    count (only those under the footprint itself are left out), so a rock the rover is
-    already brushing blocks every candidate; then, with ``turn_away``, the candidate that
-    keeps the most clearance is returned if it keeps more than the command's own.
+    The arc of ``curvature_1_m`` followed for ``lookahead_m`` from ``pose_xyh`` is checked
+    against ``obstacles_xy`` (world, N × 2); when it is not clear the turn is eased toward
+    straight ahead in ``steps`` equal steps, down to ``min_fraction`` of it. With
+    ``turn_away``, when even the least of them is blocked, turns the other way are tried,
+    a ``steps``-th of ``1 / params.turn_radius_m`` at a time up to all of it. A candidate
+    is clear when its ``arc_clearance_m`` is at least ``params.gate_clearance_m``; when
+    none is, with ``turn_away``, the one keeping the most clearance is returned if it
+    keeps more than the command's own.
     """
     if lookahead_m <= 0 or steps < 1 or not 0.0 <= min_fraction <= 1.0:
         raise ValueError(

@@ -14,17 +14,11 @@ class AvoidanceParams:
     - ``backup_m``: how far rule 1 backs up ("a bit": Fig. 13 shows 0.4 m).
     - ``turn_radius_m``: radius of both arcs of the two-turn manoeuvre.
     - ``grid_width_m``: width of the 3×3 grid (the cells are a third of it).
-    - ``speed_fraction``: manoeuvre speed as a fraction of the cruise speed (1: continuous
-      driving, no slowdown).
+    - ``speed_fraction``: manoeuvre speed as a fraction of the cruise speed.
     - ``body_half_length_m`` × ``body_half_width_m``: the rover's footprint around the body
-      origin for the sweep check (Rocky 7: wheels reach x = ±0.315 m, y = ±0.205 m), grown
-      by ``sweep_clearance_m`` on every side for the pose estimate's and the arcs' errors
-      (2 cm: with 5 cm no cell was left for passes the arcs clear by 10–15 cm).
-    - ``gate_clearance_m``: the same growth for the goal-seeking gate
-      (``gated_curvature_1_m``), which steers the rover past remembered obstacles every
-      cycle: 5 cm, since a remembered point is a fine cell's centre, up to ~3 cm inside
-      the rock's edge (with 2 cm, marsyard rocks beside the path were scraped by wheels
-      the check passed 1–2 cm clear of them).
+      origin, grown by ``sweep_clearance_m`` for the sweep check of a manoeuvre and by
+      ``gate_clearance_m`` for the goal-seeking gate (``docs/piloting.md`` §4 says why
+      2 cm and 5 cm).
     """
 
     very_close_m: float = 0.30

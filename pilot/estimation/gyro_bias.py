@@ -15,10 +15,10 @@ while turning), or a turn the other way, is ignored once an estimate exists: som
 turns the rover that the wheels do not see. Less turn than the wheels say is not
 suspect: that is their slip and skid (a rover whose wheels turn it against a rock).
 When every sample has been outside for ``bias_reacquire_s`` at rest, or
-``bias_reacquire_moving_s`` moving (longer: backing over a rock can really spin the rover
-at 4–5 °/s for a second with its wheels straight, measured on marsyard), the gyro's bias has
-stepped (a fault the plant can inject): the estimate starts again from the mean of those
-samples. While turning (``watch_moving``) the samples are only watched for such a step,
+``bias_reacquire_moving_s`` moving (longer: a rock can really spin the rover for a second
+with its wheels straight; ``docs/estimator.md`` §5), the gyro's bias has stepped (a fault
+the plant can inject): the estimate starts again from the mean of those samples. While
+turning (``watch_moving``) the samples are only watched for such a step,
 never averaged in: the odometry's turn is not good enough there to measure a bias with.
 """
 

@@ -1,30 +1,15 @@
 """Wheel slip: when the gyro and the wheels disagree about the yaw for a moment, the
 gyro's yaw is the true one.
 
-Steered straight (or in a slow turn) the heading is the odometry's (paper Fig. 4), yet on
-rough ground a rock under one side can spin the rover by several degrees in a second
-while every wheel rolls as if nothing happened (measured on marsyard seed 8: 3–6 °/s
-bursts of 0.5–1.6 s, 12° of heading lost in 10 s, 2 m of position after 20 m). The gyro
-sees that yaw. Its residual against the odometry,
-
-    r = rate_z − bias_z − odometric body turn rate,
-
-is within ±0.5 °/s on a calm leg (±0.2 °/s low-passed over 0.1 s); a low-passed residual
-beyond ``slip_rate_low_rad_s`` (1 °/s) means the wheels do not tell the turn, and beyond
-``slip_rate_high_rad_s`` (2 °/s) the gyro alone is believed: the fuzzy membership
-``μ_slip = clamp((|r| − low) / (high − low), 0, 1)`` is a floor under the gyro's weight.
-
-A bias step looks the same at first: a gyro suddenly reading a turn nobody makes. What
-tells them apart is how it ends: slip is over in a second or two and the two agree again
-(the residual back under ``slip_agree_rad_s``, 0.5 °/s), a step stays. So the estimator
-integrates the gyro's hypothesis *beside* its pose while an episode runs, and the pose
-(what the controllers steer by) keeps the odometry's rule meanwhile: the pose never
-follows a stepped gyro, so a step cannot make the rover turn. An episode that ends in
-agreement within ``slip_max_s`` (6 s) is slip: the gyro's hypothesis (heading and the
-position driven along it) replaces the pose at once. One that lasts longer, or during
-which the bias estimator finds a step (``gyro_bias``), is dropped, and no new one starts
-until the two agree again. The correction thus comes when the spin is over, not during
-it: a few degrees, a second or two late.
+The residual ``r = rate_z − bias_z − odometric body turn rate``, low-passed, is the
+fuzzy set "the wheels slip": from ``slip_rate_low_rad_s`` the gyro's weight is raised,
+from ``slip_rate_high_rad_s`` the gyro alone is believed (a floor under its weight).
+While an episode runs the gyro's hypothesis (heading, and the position driven along it)
+is integrated beside the pose, which keeps the odometry's rule, so a stepped gyro never
+turns the rover. An episode that ends in agreement (``slip_agree_rad_s``) within
+``slip_max_s`` is slip: the hypothesis replaces the pose. A longer one, or one during
+which the bias estimator finds a step, is dropped, and none starts until the two agree
+again. ``docs/estimator.md`` §4a has the reasons and the measurements.
 
 Pure logic, time passed in: one ``update`` per cycle.
 """

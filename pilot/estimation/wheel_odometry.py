@@ -1,39 +1,14 @@
 """Distance and odometric turn from the six wheel encoders, through Rocky 7's kinematics.
 
-Model (body frame x forward, y left; ``pilot.geometry``): the body turns about a centre on
-the lateral line ``x = pivot_x_m``. The *reference point* is ``(pivot_x_m, 0)``, the one
-point of the body that moves straight along body x; per cycle it travels ``Δs`` while the
-body turns by ``Δψ`` about body z. A wheel at ``(x_i, y_i)`` steered by ``δ_i`` (0 for the
-middle and rear wheels) then rolls
-
-    d_i = a_i · Δs + b_i · Δψ,   a_i = cos δ_i,   b_i = (x_i − pivot_x) sin δ_i − y_i cos δ_i
-
-(its velocity ``(Δs − y_i Δψ, (x_i − pivot_x) Δψ)`` projected on its rolling direction).
-The front steering fixes the *direction* of ``(Δs, Δψ)``: a front wheel pointing at the
-centre of rotation satisfies ``Δs · sin δ = Δψ · ((x − pivot_x) cos δ + y sin δ)``; the two
-front wheels' directions are averaged. Only the *amount* of motion ``λ`` along that
-direction is unknown, and every wheel measures it: ``λ_i = d_i / c_i`` with
-``c_i = a_i u_s + b_i u_ψ``. This covers straight runs, arcs of any radius and turns on the
-spot (where ``Δs = 0``) with one formula, and it compares the wheels after projecting
-through the kinematics: in a turn the outer front wheel rolls further than the inner rear
-one, and both give the same ``λ``.
-
-Fusion, robust to one slipping wheel: the median of the ``λ_i`` of the usable wheels
-picks the wheels within the outlier tolerance of it (the others slip this cycle), and
-the least-squares ``λ = Σ c_i d_i / Σ c_i²`` over those is the amount. A second least
-squares, with its own vote on its residuals, fits ``λ`` jointly with a turn ``ε`` beyond
-the steering's:
-
-    d_i = c_i λ + b_i ε
-
-``ε`` is what the wheels' left/right difference says the body turned that the steering
-geometry does not explain: with the front wheels straight the steering says "no turn",
-yet a rover whose left wheels roll further than its right ones turns right (unequal
-loads and motor loops, sinkage). The odometric turn is ``Δψ = λ u_ψ + ε``: the steering
-geometry scaled by the distance rolled, corrected by the wheels' difference. ``ε`` is
-left at 0 when fewer than ``min_wheels`` wheels are left or the two columns are nearly
-parallel (a turn on the spot, where ``c_i ∝ b_i``), and when ``turn_from_wheel_difference``
-is off (the baseline of the tests).
+The body turns about a centre on the lateral line ``x = pivot_x_m`` (``pilot.geometry``);
+the *reference point* ``(pivot_x_m, 0)`` travels ``Δs`` while the body turns by ``Δψ``. A
+wheel at ``(x_i, y_i)`` steered by ``δ_i`` rolls ``d_i = a_i · Δs + b_i · Δψ``; the front
+steering fixes the direction of ``(Δs, Δψ)``, and each wheel measures the amount ``λ``
+along it, ``λ_i = d_i / c_i``. Fusion, robust to one slipping wheel: the median of the
+``λ_i`` picks the wheels within the outlier tolerance, a least squares over those gives
+``λ``, and a second one fits with it the turn ``ε`` the wheels' left/right difference
+says beyond the steering's (off with ``turn_from_wheel_difference`` False). The
+odometric turn is ``Δψ = λ u_ψ + ε``. ``docs/estimator.md`` §2 has the derivation.
 """
 
 from __future__ import annotations
