@@ -349,7 +349,7 @@ def check_pilot_restarted(run: Run) -> None:
         assert got.params == pytest.approx(sent.params, rel=1e-6)
     # Its journal says so (its first cycle ran before this ground station was known to it).
     journal = (rig.log_dir / "pilot.log").read_text(encoding="utf-8")
-    assert "mission_restored: mission of 1 items kept from before the restart" in journal
+    assert "mission.restored: mission of 1 items kept from before the restart" in journal
     gcs.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO_MODE)
     gcs.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, SPEED_M_S, -1)
     gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
@@ -397,7 +397,7 @@ def test_a_kept_mission_that_cannot_be_read_is_reported_and_left_as_it_is(
         with caplog.at_level(logging.WARNING, logger="gateway.runtime"):
             service.run_cycle()
         journal = [r.getMessage() for r in caplog.records]
-        assert any(m.startswith("mission_restore_failed: ") for m in journal), journal
+        assert any(m.startswith("mission.restore_failed: ") for m in journal), journal
         assert not service.pilot.mission
         assert service.mavlink.missions.items == ()
     finally:
