@@ -1,4 +1,4 @@
-"""One full ``Pilot.step`` without stereo: nominal feedback (estimator), non-nominal
+"""One full ``PilotingLayer.step`` without stereo: nominal feedback (estimator), non-nominal
 feedback (monitors, diagnosis) and forward control (command, fuzzy controller, wheel
 coordination), on a rover driving a MOVE_TO mission.
 

@@ -1,4 +1,4 @@
-"""``Pilot.step`` in a closed kinematic loop: missions, avoidance, monitors and recoveries.
+"""``PilotingLayer.step`` in a closed kinematic loop: missions, avoidance, monitors and recoveries.
 
 The loop is test-side but honest: ``KinematicRover`` turns the pilot's ``Setpoints`` into
 the rigid-body motion of Rocky 7 (the body twist that best fits the six commanded wheel

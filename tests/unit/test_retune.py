@@ -1,4 +1,4 @@
-"""Live tuning: ``Pilot.retune`` (forward controllers) and ``Pilot.reconfigure`` (the rest).
+"""Live tuning: ``PilotingLayer.retune`` (forward controllers) and ``reconfigure`` (the rest).
 
 Run in the closed kinematic loop of ``tests/unit/test_piloting.py`` (real estimator,
 queues, FSM, commands, fuzzy controllers and coordinator; the test-side rover honours
