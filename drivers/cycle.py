@@ -56,10 +56,11 @@ class CycleAssembler:
         self._expected: dict[int, str] = {}
         self._remaining: set[int] = set()
 
-    def begin(self, cycle: int) -> None:
-        """Start cycle ``cycle`` (the extended SYNC counter just sent)."""
+    def begin(self, cycle: int, *, echo: int | None = None) -> None:
+        """Start cycle ``cycle`` (the extended SYNC counter just sent; ``echo``: its wire
+        counter, by default ``cycle mod 256``)."""
         self.cycle = cycle
-        self._echo = cycle % SYNC_MODULUS
+        self._echo = cycle % SYNC_MODULUS if echo is None else echo
         self._expected = (
             {**self._per_sync, **self._diagnostics} if diag_due(cycle) else self._per_sync
         )

@@ -29,7 +29,7 @@ import heapq
 import itertools
 import math
 from collections import Counter
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import can
@@ -90,9 +90,18 @@ class Release:
 class FrameFaults:
     """The frame faults of a plan, applied to one frame at a time; counts what it did."""
 
-    def __init__(self, specs: Iterable[FaultSpec], *, codec: Codec, rng: np.random.Generator):
+    def __init__(
+        self,
+        specs: Iterable[FaultSpec],
+        *,
+        codec: Codec,
+        rng: np.random.Generator,
+        owners: Mapping[int, str] | None = None,
+    ):
         self._specs = tuple(s for s in specs if s.kind in FRAME_FAULTS)
         self._codec = codec
+        self._owners = dict(owners or {})
+        """CANopen ids (CiA 402 drives) -> the node that sends or receives them."""
         self._rng = rng
         self.applied: Counter[str] = Counter()
         """How many frames each fault kind acted on (``drop_frames`` → 12, …)."""
@@ -101,6 +110,9 @@ class FrameFaults:
         return bool(self._specs)
 
     def _matches(self, spec: FaultSpec, msg: can.Message) -> bool:
+        owner = self._owners.get(msg.arbitration_id)
+        if owner is not None:
+            return spec.target == owner
         info = self._codec.info_by_id(msg.arbitration_id)
         if info is None:
             return False
@@ -193,8 +205,13 @@ class FaultPlan:
     """A whole plan: frame faults on the bus edge and node faults in the electronics."""
 
     def __init__(
-        self, specs: Sequence[FaultSpec], *, codec: Codec, rng: np.random.Generator
+        self,
+        specs: Sequence[FaultSpec],
+        *,
+        codec: Codec,
+        rng: np.random.Generator,
+        owners: Mapping[int, str] | None = None,
     ) -> None:
         self.specs = tuple(specs)
-        self.frames = FrameFaults(self.specs, codec=codec, rng=rng)
+        self.frames = FrameFaults(self.specs, codec=codec, rng=rng, owners=owners)
         self.nodes = NodeFaults(self.specs)

@@ -40,13 +40,13 @@ import numpy as np
 
 from drivers.bus_stats import BusStats
 from drivers.codec import Codec, Frame, Rejection, RejectReason
-from drivers.protocol import PILOT_NODE, SYNC_MODULUS
+from drivers.protocol import PILOT_NODE
 from drivers.sequence import SequenceChecker
 from gateway.stereo_schedule import frame_taken
 from gateway.zenoh_link import ZenohLink
 from pilot.stereo_frame import StereoFrame
-from vcan_sim.ecus.node import EcuNode
-from vcan_sim.ecus.rover_nodes import RoverNodes, build_nodes
+from vcan_sim.ecus.cia402_nodes import build_cia402_nodes
+from vcan_sim.ecus.rover_nodes import BusNode, RoverNodes, build_nodes
 from vcan_sim.faults import DelayLine, FaultPlan
 from vcan_sim.params import DEFAULT_PARAMS, RoverParams
 from vcan_sim.rover_model import RoverModel, TruthPose
@@ -190,11 +190,16 @@ class Plant:
         self._owns_bus = owns_bus
         self._sync_sequence = SequenceChecker()
         self._sync_id = codec.info(SYNC_MESSAGE).frame_id
+        self._canopen = nodes.canopen
+        self._canopen_nodes: tuple[BusNode, ...] = (
+            (*nodes.wheels, *nodes.steering) if nodes.canopen is not None else ()
+        )
+        self._sync_counter = nodes.sync_counter
         self._node_sent_ids = frozenset(
             m.frame_id for m in codec.messages if m.sender != PILOT_NODE
-        )
-        self._all_nodes: tuple[EcuNode, ...] = tuple(nodes)
-        self._addressees: dict[int, EcuNode] = {
+        ) | (nodes.canopen.sent_ids if nodes.canopen is not None else frozenset())
+        self._all_nodes: tuple[BusNode, ...] = tuple(nodes)
+        self._addressees: dict[int, BusNode] = {
             m.frame_id: nodes.by_name(m.node)
             for m in codec.messages
             if m.sender == PILOT_NODE and m.node is not None
@@ -230,6 +235,7 @@ class Plant:
         encoder_offsets_ticks: Sequence[int] = (0, 0, 0, 0, 0, 0),
         owns_bus: bool = False,
         stereo_workers: bool = False,
+        drives: Literal["rocky7", "cia402"] = "rocky7",
     ) -> Plant:
         """Build the world of ``scenario``, its nine nodes and its fault plan on ``bus``.
 
@@ -245,7 +251,7 @@ class Plant:
         imu_seed, fault_seed = np.random.SeedSequence(scenario.seed).spawn(2)
         model = RoverModel.create(scenario, params)
         try:
-            nodes = build_nodes(
+            nodes = (build_cia402_nodes if drives == "cia402" else build_nodes)(
                 codec=codec,
                 hardware=model,
                 params=params,
@@ -256,6 +262,7 @@ class Plant:
                 (*scenario.faults, *extra_faults),
                 codec=codec,
                 rng=np.random.default_rng(fault_seed),
+                owners=nodes.canopen.owners if nodes.canopen is not None else None,
             )
             if stereo_period_s == "scenario":
                 stereo_period_s = scenario.stereo.period_s if scenario.stereo.enabled else None
@@ -420,6 +427,13 @@ class Plant:
                 LOG.exception("plant: error while handling frame 0x%03X", msg.arbitration_id)
 
     def _dispatch(self, msg: can.Message) -> None:
+        if self._canopen is not None and self._canopen.claims(msg):
+            self.stats.record_accepted()
+            now_s = self.sim_time_s
+            for drive in self._canopen_nodes:
+                drive.receive_frame(msg, now_s=now_s)  # type: ignore[union-attr]
+            self._flush(self._canopen_nodes)
+            return
         result = self.codec.decode(msg)
         if isinstance(result, Frame):
             self.stats.record_accepted()
@@ -430,7 +444,7 @@ class Plant:
             return
         now_s = self.sim_time_s
         addressee = self._addressees.get(result.frame_id)
-        listeners: Sequence[EcuNode] = self._all_nodes if addressee is None else (addressee,)
+        listeners: Sequence[BusNode] = self._all_nodes if addressee is None else (addressee,)
         for node in listeners:
             node.receive(result, now_s=now_s)
         self._flush(listeners)
@@ -453,9 +467,9 @@ class Plant:
             return
         counter = result.sequence
         if self._last_sync is not None:
-            self._cycle += (counter - self._last_sync) % SYNC_MODULUS
+            self._cycle += self._sync_counter.step(self._last_sync, counter)
         else:
-            self._cycle = counter
+            self._cycle = self._sync_counter.cycle_of_first(counter)
         self._last_sync = counter
         if self.clock == "lockstep":
             self._physics_cycle()
@@ -517,7 +531,7 @@ class Plant:
         for output in self.outputs:
             output.stereo(frame)
 
-    def _flush(self, nodes: Sequence[EcuNode] | None = None) -> None:
+    def _flush(self, nodes: Sequence[BusNode] | None = None) -> None:
         """Send what the nodes (default: all) queued, lowest id first, and what delays
         have released."""
         now_s = self.sim_time_s

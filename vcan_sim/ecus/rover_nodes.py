@@ -4,17 +4,25 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol, Union
 
 import numpy as np
 
 from drivers.codec import Codec
 from drivers.protocol import IMU_NODE, STEER_NODES, WHEEL_NODES
+from drivers.sync import ROCKY7_SYNC, SyncCounter
 from vcan_sim.ecus.imu import Imu, InertialTruth
 from vcan_sim.ecus.node import EcuNode
 from vcan_sim.ecus.steering_drive import SteerActuator, SteeringDrive
 from vcan_sim.ecus.wheel_drive import WheelActuator, WheelDrive
 from vcan_sim.params import RoverParams
+
+if TYPE_CHECKING:
+    from vcan_sim.ecus.cia402_drive import Cia402SteerDrive, Cia402WheelDrive
+    from vcan_sim.ecus.cia402_nodes import Cia402Router
+
+BusNode = Union[EcuNode, "Cia402WheelDrive", "Cia402SteerDrive"]
+"""A node the plant runs: a rocky7 ``EcuNode`` or an emulated CiA 402 drive."""
 
 
 class RoverHardware(WheelActuator, SteerActuator, InertialTruth, Protocol):
@@ -23,19 +31,25 @@ class RoverHardware(WheelActuator, SteerActuator, InertialTruth, Protocol):
 
 @dataclass(frozen=True, slots=True)
 class RoverNodes:
-    """Six wheel drives (LF LM LR RF RM RR), two steering drives (LF RF) and the IMU."""
+    """Six wheel drives (LF LM LR RF RM RR), two steering drives (LF RF) and the IMU.
 
-    wheels: tuple[WheelDrive, ...]
-    steering: tuple[SteeringDrive, ...]
+    ``canopen`` routes the CANopen frames of CiA 402 drives (None: all nodes speak the
+    DBC); ``sync_counter`` is how the SYNC counter runs on this bus.
+    """
+
+    wheels: tuple[WheelDrive, ...] | tuple[Cia402WheelDrive, ...]
+    steering: tuple[SteeringDrive, ...] | tuple[Cia402SteerDrive, ...]
     imu: Imu
+    canopen: Cia402Router | None = None
+    sync_counter: SyncCounter = ROCKY7_SYNC
 
-    def __iter__(self) -> Iterator[EcuNode]:
+    def __iter__(self) -> Iterator[BusNode]:
         """All nodes in node-id order (1..9)."""
         yield from self.wheels
         yield from self.steering
         yield self.imu
 
-    def by_name(self, name: str) -> EcuNode:
+    def by_name(self, name: str) -> BusNode:
         """The node called ``name`` (``WD_LF`` … ``IMU``); KeyError if none."""
         for node in self:
             if node.name == name:

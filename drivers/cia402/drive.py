@@ -1,0 +1,573 @@
+"""One CiA 402 drive behind a ``canopen.RemoteNode``: its set-up, its PDOs, its 402 steps.
+
+``configure_device`` is the start-up SDO configuration (blocking; ``Cia402RoverBus`` runs
+it on a worker thread while its own thread receives). It checks the device type, the
+supported modes and the factor group against the configuration, maps the PDOs, selects
+the mode, sets the profile, the quick stop and the heartbeats; any SDO abort or timeout
+raises ``DriveConfigError`` naming the drive and the object.
+
+In the cycle (the bus's thread): ``on_tpdo`` takes a transmit PDO (decoded by the
+library's ``PdoMap``), ``sample`` gives the pilot's ``WheelSample`` / ``SteerSample``,
+and ``velocity_command`` / ``angle_command`` / ``idle_command`` build the receive PDO:
+the controlword of the next 402 step (``state_machine.controlword_toward``) with the
+target. Each commanded transition is checked against the statusword: a drive that has
+not reached the state its controlword asks for after ``transition_cycles`` SYNCs, or
+that leaves OPERATION ENABLED unbidden, is faulty until the drives are next switched
+(``deactivate`` / ``activate``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import can
+import canopen
+from canopen.objectdictionary import ObjectDictionary
+from canopen.pdo.base import PDO_NOT_VALID, PdoMap, PdoVariable
+from canopen.sdo import SdoAbortedError, SdoCommunicationError
+
+from drivers.cia402 import events
+from drivers.cia402 import objects as od
+from drivers.cia402.config import DrivesConfig, DriveSpec
+from drivers.cia402.objects import Mode
+from drivers.cia402.state_machine import (
+    State,
+    controlword_toward,
+    decode_statusword,
+    expected_after,
+)
+from drivers.lifecycle import Lifecycle
+from drivers.wheel_drive import unwrap_step
+from pilot.events import EventSpec
+from pilot.types import SteerSample, WheelSample
+
+DIAG_EVERY_SYNCS = 10
+"""The wheels' current/temperature PDO goes every 10th SYNC (transmission type 10)."""
+
+Emit = Callable[[EventSpec, str, str], None]
+"""(event, node, message): how a drive reports to the bus's event list."""
+
+
+class DriveConfigError(RuntimeError):
+    """A drive's SDO configuration failed; the message names the drive and the object."""
+
+
+@dataclass(frozen=True, slots=True)
+class PdoPlan:
+    """One PDO the pilot maps: its number, the objects in it, its transmission type."""
+
+    number: int
+    objects: tuple[int, ...]
+    transmission_type: int = 1
+    per_sync: bool = True
+    """Expected in every cycle's answers (False: diagnostics, taken when they come)."""
+
+
+class Cia402Drive(Lifecycle):
+    """The driver of one CiA 402 drive. Not thread-safe; the bus owns it."""
+
+    target_index: int = od.TARGET_VELOCITY
+
+    def __init__(
+        self,
+        node: str,
+        *,
+        node_id: int,
+        spec: DriveSpec,
+        config: DrivesConfig,
+        object_dictionary: ObjectDictionary,
+        network: canopen.Network,
+    ) -> None:
+        super().__init__(node)
+        self.node = node
+        self.node_id = node_id
+        self.spec = spec
+        self._config = config
+        self.remote = canopen.RemoteNode(node_id, object_dictionary)
+        network.add_node(self.remote)
+        # Heartbeat and EMCY are handled in the bus's thread (its receive loop), not in
+        # the callbacks the library subscribes for a notifier thread.
+        network.unsubscribe(0x700 + node_id, self.remote.nmt.on_heartbeat)
+        network.unsubscribe(0x80 + node_id, self.remote.emcy.on_emcy)
+        network.unsubscribe(0, self.remote.nmt.on_command)
+        self.remote.sdo.RESPONSE_TIMEOUT = config.sdo_timeout_s
+        self.od = object_dictionary
+        self.configured = False
+        self.configure_s = 0.0
+        """Wall time of the last successful SDO configuration."""
+        self.rated_current_ma: float | None = None
+        self.statusword = 0
+        self.state402 = State.NOT_READY_TO_SWITCH_ON
+        self.mode_display: int | None = None
+        self._raw_position: int | None = None
+        self._position_units = 0
+        self.velocity_rad_s = 0.0
+        self.current_a: float | None = None
+        self.temperature_c: float | None = None
+        self.bus_voltage_v: float | None = None
+        self.saturated_commands = 0
+        self.fault_reason: str | None = None
+        """Why the pilot holds this drive faulty (latched until the drives are switched)."""
+        self.emcy_active: int | None = None
+        """The last EMCY code not yet cleared (by an EMCY 0x0000), or None."""
+        self._want_power = False
+        self._reset_fault = False
+        self._controlword_sent = 0
+        self._expected: State | None = None
+        self._expected_since = 0
+        self._cycle = 0
+        self._rpdo: PdoMap | None = None
+        self._rpdo_controlword: PdoVariable | None = None
+        self._rpdo_target: PdoVariable | None = None
+        self._tpdos: dict[int, tuple[PdoMap, bool]] = {}
+        self._handlers: dict[int, Callable[[int], None]] = {
+            od.STATUSWORD: self._on_statusword,
+            od.POSITION_ACTUAL: self._on_position,
+            od.MODES_OF_OPERATION_DISPLAY: self._on_mode_display,
+            od.VELOCITY_ACTUAL: self._on_velocity,
+            od.CURRENT_ACTUAL: self._on_current,
+            od.DC_LINK_VOLTAGE: self._on_voltage,
+        }
+        if spec.temperature_index:
+            self._handlers[spec.temperature_index] = self._on_temperature
+        self.emit: Emit = lambda spec, node, message: None
+
+    # -- what the pilot maps ---------------------------------------------------------
+
+    def pdo_plan(self) -> tuple[PdoPlan, ...]:
+        """The transmit PDOs: statusword, position, mode display every SYNC."""
+        return (PdoPlan(1, (od.STATUSWORD, od.POSITION_ACTUAL, od.MODES_OF_OPERATION_DISPLAY)),)
+
+    @property
+    def per_sync_ids(self) -> tuple[int, ...]:
+        """COB-IDs of the transmit PDOs expected in every cycle's answers."""
+        return tuple(cob for cob, (_, per_sync) in self._tpdos.items() if per_sync)
+
+    @property
+    def tpdo_ids(self) -> tuple[int, ...]:
+        return tuple(self._tpdos)
+
+    @property
+    def rpdo_id(self) -> int:
+        return 0x200 + self.node_id if self._rpdo is None else int(self._rpdo.cob_id or 0)
+
+    # -- SDO configuration (a worker thread) ------------------------------------------
+
+    def _object_text(self, index: int, subindex: int | None) -> str:
+        where = f"0x{index:04X}" if subindex is None else f"0x{index:04X}:{subindex:02X}"
+        try:
+            entry = self.od[index]
+            name = entry.name if subindex is None else entry[subindex].name  # type: ignore[index]
+        except KeyError:
+            return where
+        return f"{where} ({name})"
+
+    def _fail(
+        self, what: str, index: int, subindex: int | None, exc: Exception
+    ) -> DriveConfigError:
+        reason = "timed out" if isinstance(exc, SdoCommunicationError) else str(exc)
+        return DriveConfigError(
+            f"{self.node} (node {self.node_id}): SDO {what} of "
+            f"{self._object_text(index, subindex)}: {reason}"
+        )
+
+    def _variable(self, index: int, subindex: int | None) -> canopen.sdo.SdoVariable:
+        try:
+            entry = self.remote.sdo[index]
+            variable = entry if subindex is None else entry[subindex]  # type: ignore[index]
+        except KeyError:
+            raise DriveConfigError(
+                f"{self.node} (node {self.node_id}): the EDS has no object "
+                f"{self._object_text(index, subindex)}"
+            ) from None
+        assert isinstance(variable, canopen.sdo.SdoVariable)
+        return variable
+
+    def read(self, index: int, subindex: int | None = None) -> int:
+        """SDO upload of an integer object; ``DriveConfigError`` naming it on failure."""
+        variable = self._variable(index, subindex)
+        try:
+            value = variable.raw
+        except (SdoAbortedError, SdoCommunicationError) as exc:
+            raise self._fail("read", index, subindex, exc) from exc
+        assert isinstance(value, int)
+        return value
+
+    def write(self, index: int, subindex: int | None, value: int) -> None:
+        """SDO download of an integer object; ``DriveConfigError`` naming it on failure."""
+        variable = self._variable(index, subindex)
+        try:
+            variable.raw = value
+        except (SdoAbortedError, SdoCommunicationError) as exc:
+            raise self._fail(f"write of {value}", index, subindex, exc) from exc
+
+    def has(self, index: int, subindex: int | None = None) -> bool:
+        if index not in self.od:
+            return False
+        if subindex is None:
+            return True
+        entry = self.od[index]
+        return subindex in entry  # type: ignore[operator]
+
+    def configure_device(self) -> None:
+        """The start-up SDO configuration (see the module docstring). Blocking."""
+        self.configured = False
+        device_type = self.read(od.DEVICE_TYPE)
+        if device_type & 0xFFFF != od.CIA402_DEVICE_PROFILE:
+            raise DriveConfigError(
+                f"{self.node} (node {self.node_id}): object 0x1000 (device type) is "
+                f"0x{device_type:08X}, not a CiA 402 drive (low 16 bits 402 = 0x0192)"
+            )
+        mode = self.spec.mode
+        if self.has(od.SUPPORTED_DRIVE_MODES):
+            supported = self.read(od.SUPPORTED_DRIVE_MODES)
+            if not supported >> mode.supported_bit & 1:
+                raise DriveConfigError(
+                    f"{self.node} (node {self.node_id}): object 0x6502 (supported drive "
+                    f"modes) 0x{supported:08X} lacks {mode.name.lower()}"
+                )
+        self._check_factor_group()
+        if self.has(od.MOTOR_RATED_CURRENT):
+            self.rated_current_ma = float(self.read(od.MOTOR_RATED_CURRENT))
+        if self.has(od.SYNC_COUNTER_OVERFLOW):
+            self.write(od.SYNC_COUNTER_OVERFLOW, None, od.SYNC_COUNTER_OVERFLOW_VALUE)
+        self._map_pdos()
+        self.write(od.MODES_OF_OPERATION, None, int(mode))
+        self._write_profile()
+        self.write(od.QUICK_STOP_OPTION, None, 6)  # quick stop ramp, then hold (stays QS)
+        self.write(od.ABORT_CONNECTION_OPTION, None, int(od.AbortConnectionOption.QUICK_STOP))
+        self.write(od.PRODUCER_HEARTBEAT_TIME, None, self._config.drive_heartbeat_ms)
+        consumer = self._config.pilot_node_id << 16 | self._config.heartbeat_consumer_ms
+        self.write(od.CONSUMER_HEARTBEAT_TIME, 1, consumer)
+        self.configured = True
+
+    def _check_factor_group(self) -> None:
+        units = self.spec.units
+        checks = (
+            (
+                od.POSITION_ENCODER_RESOLUTION,
+                units.encoder_counts_per_rev,
+                "encoder_counts_per_rev",
+            ),
+            (od.GEAR_RATIO, units.gear_ratio, "gear_ratio"),
+        )
+        for index, configured, key in checks:
+            if not (self.has(index, 1) and self.has(index, 2)):
+                continue
+            numerator, denominator = self.read(index, 1), self.read(index, 2)
+            if denominator == 0 or not math.isclose(numerator / denominator, configured):
+                raise DriveConfigError(
+                    f"{self.node} (node {self.node_id}): {self._object_text(index, None)} "
+                    f"says {numerator}/{denominator}, the configuration's {key} is {configured}"
+                )
+
+    def _write_profile(self) -> None:
+        spec, units = self.spec, self.spec.units
+        values = {
+            od.MAX_PROFILE_VELOCITY: units.from_rad(spec.max_velocity_rad_s),
+            od.PROFILE_ACCELERATION: units.from_rad(spec.acceleration_rad_s2),
+            od.PROFILE_DECELERATION: units.from_rad(spec.acceleration_rad_s2),
+            od.QUICK_STOP_DECELERATION: units.from_rad(spec.quick_stop_deceleration_rad_s2),
+        }
+        if spec.mode is Mode.PROFILE_POSITION:
+            values[od.PROFILE_VELOCITY] = units.from_rad(spec.max_velocity_rad_s)
+        for index, value in values.items():
+            if self.has(index):
+                self.write(index, None, value)
+
+    def _map_pdos(self) -> None:
+        remote = self.remote
+        try:
+            remote.rpdo.read(from_od=True)
+            remote.tpdo.read(from_od=True)
+        except (KeyError, ValueError) as exc:
+            raise DriveConfigError(f"{self.node}: the EDS's PDO objects: {exc}") from exc
+        rpdo = remote.rpdo[1]
+        self._save(rpdo, (od.CONTROLWORD, self.target_index), 1, enabled=True)
+        self._rpdo = rpdo
+        self._rpdo_controlword = rpdo[f"0x{od.CONTROLWORD:04X}"]
+        self._rpdo_target = rpdo[f"0x{self.target_index:04X}"]
+        for number in list(remote.rpdo.map)[1:]:
+            self._disable(remote.rpdo[number])
+        self._tpdos = {}
+        planned = {plan.number: plan for plan in self.pdo_plan()}
+        for number, tpdo in remote.tpdo.map.items():
+            plan = planned.get(number)
+            objects = tuple(i for i in plan.objects if self.has(i)) if plan is not None else ()
+            if plan is None or not objects:
+                self._disable(tpdo)
+                continue
+            start = 1 if plan.transmission_type > 1 and self.has(od.SYNC_COUNTER_OVERFLOW) else None
+            self._save(tpdo, objects, plan.transmission_type, enabled=True, sync_start=start)
+            self._tpdos[int(tpdo.cob_id or 0)] = (tpdo, plan.per_sync)
+
+    def _save(
+        self,
+        pdo: PdoMap,
+        objects: tuple[int, ...],
+        transmission_type: int,
+        *,
+        enabled: bool,
+        sync_start: int | None = None,
+    ) -> None:
+        pdo.clear()
+        for index in objects:
+            pdo.add_variable(index)
+        pdo.trans_type = transmission_type
+        pdo.inhibit_time = None
+        pdo.event_timer = None
+        pdo.sync_start_value = sync_start
+        pdo.enabled = enabled
+        if pdo.cob_id is None or pdo.cob_id == 0:
+            pdo.cob_id = pdo.predefined_cob_id
+        try:
+            pdo.save()
+        except (SdoAbortedError, SdoCommunicationError) as exc:
+            raise self._fail(
+                f"PDO mapping ({pdo.name})", pdo.com_record.od.index, None, exc
+            ) from exc
+
+    def _disable(self, pdo: PdoMap) -> None:
+        cob_id = int(pdo.cob_id or pdo.predefined_cob_id or 0)
+        self.write(pdo.com_record.od.index, 1, cob_id | PDO_NOT_VALID)
+
+    # -- the cycle ------------------------------------------------------------------
+
+    def on_tpdo(self, cob_id: int, data: bytes, timestamp_s: float, *, cycle: int) -> None:
+        """A transmit PDO of this drive arrived (decoded with the library's map)."""
+        pdo, _ = self._tpdos[cob_id]
+        self._cycle = cycle
+        pdo.on_message(cob_id, bytearray(data), timestamp_s)
+        handlers = self._handlers
+        for variable in pdo.map:
+            handler = handlers.get(variable.index)
+            if handler is not None:
+                value = variable.raw
+                assert isinstance(value, int)
+                handler(value)
+
+    def _on_statusword(self, value: int) -> None:
+        self.statusword = value
+        state = decode_statusword(value)
+        before = self.state402
+        if state is before:
+            return
+        self.state402 = state
+        self.emit(events.STATE, self.node, f"{self.node} is {state.value}")
+        if self._expected is state:
+            self._expected = None
+        elif self._want_power and before is State.OPERATION_ENABLED and self.fault_reason is None:
+            self._latch(f"left OPERATION ENABLED for {state.value} unbidden")
+        if state.faulty:
+            self.emit(events.FAULT, self.node, f"{self.node} is {state.value}")
+
+    def _on_position(self, value: int) -> None:
+        raw = value % (1 << 32)
+        if self._raw_position is None:
+            self._position_units = value
+        else:
+            self._position_units += unwrap_step(self._raw_position, raw)
+        self._raw_position = raw
+
+    def _on_mode_display(self, value: int) -> None:
+        self.mode_display = value
+        if self.state402 is State.OPERATION_ENABLED and value != int(self.spec.mode):
+            if self.fault_reason is None:
+                self._latch(f"mode of operation {value}, configured {int(self.spec.mode)}")
+
+    def _on_velocity(self, value: int) -> None:
+        self.velocity_rad_s = self.spec.units.to_rad(value)
+
+    def _on_current(self, value: int) -> None:
+        rated_ma = self.rated_current_ma if self.rated_current_ma is not None else 1000.0
+        self.current_a = value / 1000.0 * rated_ma / 1000.0
+
+    def _on_voltage(self, value: int) -> None:
+        self.bus_voltage_v = value / 1000.0
+
+    def _on_temperature(self, value: int) -> None:
+        self.temperature_c = value / 10.0
+
+    def _latch(self, reason: str) -> None:
+        self.fault_reason = reason
+        self.emit(events.FAULT, self.node, f"{self.node}: {reason}")
+
+    @property
+    def fault(self) -> bool:
+        """FAULT REACTION, FAULT with its emergency active, or a latched pilot-side reason.
+
+        A drive in FAULT whose emergency has cleared (the cause is gone) is not faulty
+        here: the operator's re-arm resets it (``activate``).
+        """
+        if self.state402 is State.FAULT_REACTION_ACTIVE or self.fault_reason is not None:
+            return True
+        return self.state402 is State.FAULT and self.emcy_active is not None
+
+    @property
+    def fault_text(self) -> str | None:
+        if self.fault_reason is not None:
+            return self.fault_reason
+        if self.fault:
+            return f"CiA 402 state {self.state402.value}"
+        return None
+
+    @property
+    def position_rad(self) -> float:
+        return self.spec.units.to_rad(self._position_units)
+
+    def begin_cycle(self, cycle: int) -> None:
+        """SYNC ``cycle`` was sent: the clock of the transition checks."""
+        self._cycle = cycle
+
+    def _controlword(self) -> int:
+        """This cycle's controlword; tracks the state it should bring."""
+        state = self.state402
+        word = controlword_toward(state, want_power=self._want_power, reset_fault=self._reset_fault)
+        if self._reset_fault and state is State.FAULT:
+            self._reset_fault = False
+            self.emit(events.FAULT_RESET, self.node, f"{self.node}: fault reset")
+        expected = expected_after(state, word, previous=self._controlword_sent)
+        if expected is state:
+            self._expected = None
+        elif self._expected is not expected:
+            self._expected, self._expected_since = expected, self._cycle
+        elif (
+            self._cycle - self._expected_since > self._config.transition_cycles
+            and self.fault_reason is None
+        ):
+            self._latch(
+                f"still {state.value} {self._cycle - self._expected_since} cycles after "
+                f"controlword 0x{word:04X} asked for {expected.value}"
+            )
+        return self._mode_bits(word)
+
+    def _mode_bits(self, word: int) -> int:
+        """Hook: the operation-mode specific controlword bits (4..6, 8)."""
+        return word
+
+    def _frame(self, target: int) -> can.Message:
+        assert self._rpdo is not None and self._rpdo_controlword is not None
+        assert self._rpdo_target is not None
+        word = self._controlword()
+        self._controlword_sent = word
+        self._rpdo_controlword.raw = word
+        self._rpdo_target.raw = target
+        return can.Message(
+            arbitration_id=int(self._rpdo.cob_id or 0),
+            data=bytes(self._rpdo.data),
+            is_extended_id=False,
+        )
+
+    def command(self, target: int) -> can.Message:
+        """The receive PDO with the next 402 step toward power, and ``target`` (units)."""
+        self.require_active("motion command")
+        self._want_power = True
+        return self._frame(target)
+
+    def idle_command(self) -> can.Message:
+        """Power stage off (toward READY TO SWITCH ON), target at rest (INACTIVE is enough)."""
+        self.require_configured("idle command")
+        self._want_power = False
+        return self._frame(self._idle_target())
+
+    def _idle_target(self) -> int:
+        return 0
+
+    def _on_activate(self) -> None:
+        self.fault_reason = None
+        self._expected = None
+        self._reset_fault = True
+
+    def _on_deactivate(self) -> None:
+        self.fault_reason = None
+        self._expected = None
+        self._reset_fault = False
+
+    def clip(self, value: float, limit: float, what: str) -> float:
+        if not math.isfinite(value):
+            raise ValueError(f"{self.node}: {what} {value} is not finite")
+        if abs(value) > limit:
+            self.saturated_commands += 1
+            return math.copysign(limit, value)
+        return value
+
+
+class Cia402Wheel(Cia402Drive):
+    """A wheel drive in profile or cyclic synchronous velocity."""
+
+    target_index = od.TARGET_VELOCITY
+
+    def pdo_plan(self) -> tuple[PdoPlan, ...]:
+        temperature = (self.spec.temperature_index,) if self.spec.temperature_index else ()
+        return (
+            *super().pdo_plan(),
+            PdoPlan(2, (od.VELOCITY_ACTUAL,)),
+            PdoPlan(
+                3,
+                (od.CURRENT_ACTUAL, *temperature, od.DC_LINK_VOLTAGE),
+                transmission_type=DIAG_EVERY_SYNCS,
+                per_sync=False,
+            ),
+        )
+
+    def velocity_command(self, velocity_rad_s: float) -> can.Message:
+        """Target velocity (rad/s at the wheel, positive forward), clipped to the limit."""
+        self.require_active("velocity command")
+        velocity_rad_s = self.clip(velocity_rad_s, self.spec.max_velocity_rad_s, "wheel velocity")
+        return self.command(self.spec.units.from_rad(velocity_rad_s))
+
+    def sample(self, *, valid: bool) -> WheelSample:
+        return WheelSample(
+            position_rad=self.position_rad,
+            velocity_rad_s=self.velocity_rad_s,
+            valid=valid,
+            enabled=self.state402 is State.OPERATION_ENABLED,
+            fault=self.fault,
+            current_a=self.current_a,
+            temperature_c=self.temperature_c,
+        )
+
+
+class Cia402Steer(Cia402Drive):
+    """A steering drive in cyclic synchronous or profile position."""
+
+    target_index = od.TARGET_POSITION
+
+    def _write_profile(self) -> None:
+        super()._write_profile()
+        if self.has(od.SOFTWARE_POSITION_LIMIT, 2):
+            limit = self.spec.units.from_rad(self.spec.max_angle_rad)
+            self.write(od.SOFTWARE_POSITION_LIMIT, 1, -limit)
+            self.write(od.SOFTWARE_POSITION_LIMIT, 2, limit)
+
+    def angle_command(self, angle_rad: float) -> can.Message:
+        """Target angle (rad, positive left), clipped to the steering limit."""
+        self.require_active("steering command")
+        angle_rad = self.clip(angle_rad, self.spec.max_angle_rad, "steering angle")
+        return self.command(self.spec.units.from_rad(angle_rad))
+
+    def _mode_bits(self, word: int) -> int:
+        """Profile position: a new set-point (bit 4 edge) every other SYNC, at once (bit 5)."""
+        if self.spec.mode is not Mode.PROFILE_POSITION or not word & od.CW_ENABLE_OPERATION:
+            return word
+        word |= od.CW_CHANGE_SET_IMMEDIATELY
+        if not self._controlword_sent & od.CW_NEW_SETPOINT:
+            word |= od.CW_NEW_SETPOINT
+        return word
+
+    def _idle_target(self) -> int:
+        return self._position_units
+
+    @property
+    def angle_rad(self) -> float:
+        return self.position_rad
+
+    def sample(self, *, valid: bool) -> SteerSample:
+        return SteerSample(
+            angle_rad=self.position_rad,
+            valid=valid,
+            enabled=self.state402 is State.OPERATION_ENABLED,
+            fault=self.fault,
+        )
