@@ -38,10 +38,10 @@ from drivers.bus_config import BusConfig, open_bus
 from drivers.codec import Codec
 from drivers.drive_power import DrivePower
 from drivers.lifecycle import LifecycleState
-from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
 from gateway.config import ServiceConfig
 from gateway.cycle_clock import LockstepClock, Tick, WallClock
+from gateway.drive_profile import build_rover_bus
 from gateway.mavlink.settings import LinkSettings
 from gateway.mavlink.signing import SigningPolicy
 from gateway.mavlink.vehicle import MavlinkVehicle
@@ -158,8 +158,9 @@ class PilotService:
         """Everything after the bus; the MAVLink socket is closed again if zenoh fails."""
         cycle = config.cycle
         codec = Codec.load(Path(config.can.dbc) if config.can.dbc else None)
-        self.rover = RoverBus(
+        self.rover = build_rover_bus(
             self.bus,
+            config.drives,
             codec=codec,
             config=RoverBusConfig(
                 cycle_rate_hz=cycle.rate_hz, silent_after_cycles=cycle.silent_cycles

@@ -76,6 +76,13 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         help="cycle rate: the physics period per SYNC is 1/rate (10–100 Hz, default 50)",
     )
     parser.add_argument("--rover-id", default="rocky7", help="zenoh keys live under rover/<id>/")
+    parser.add_argument(
+        "--drives",
+        choices=("rocky7", "cia402"),
+        default="rocky7",
+        help="the drive electronics: rocky7 (dbc/rocky7.dbc) or cia402 (CiA 402 drives from "
+        "the EDS files in dbc/; the IMU stays on the DBC). Default rocky7",
+    )
     parser.add_argument("--zenoh-mode", choices=("peer", "client"), default="peer")
     parser.add_argument(
         "--zenoh-listen",
@@ -263,6 +270,7 @@ def _build(
             outputs=outputs,
             owns_bus=True,
             stereo_workers=not args.stereo_in_process,
+            drives=args.drives,
         )
     except BaseException:
         bus.shutdown()

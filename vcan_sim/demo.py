@@ -93,6 +93,13 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         help="stop after this much sim time (default: the scenario's time_limit_s)",
     )
     parser.add_argument(
+        "--drives",
+        choices=("rocky7", "cia402"),
+        default="rocky7",
+        help="the drive protocol of plant and pilot: rocky7 (dbc/rocky7.dbc) or cia402 "
+        "(CANopen CiA 402 drives, docs/drives.md); default rocky7",
+    )
+    parser.add_argument(
         "--processes",
         action="store_true",
         help="run the plant and the pilot as separate processes (morca sim, morca pilot) over "
@@ -141,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
         processes=args.processes,
         scenario_file=scenario_file(args),
         seed=args.seed,
+        drives=args.drives,
     )
     result = run_demo(options)
     print(summary(result))

@@ -33,7 +33,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, Literal
 
 import can
 import zenoh
@@ -64,6 +64,8 @@ class RigSettings:
     rate_hz: float = 50.0
     latency_cycles: int = 2
     rover_id: str = "rocky7"
+    drives: Literal["rocky7", "cia402"] = "rocky7"
+    """The drive protocol of plant and pilot (``docs/drives.md``)."""
 
 
 def free_tcp_port() -> int:
@@ -114,6 +116,7 @@ def service_overrides(settings: RigSettings, *, key_file: Path, state_dir: Path)
         'mavlink.signing="required"',
         f"mavlink.key_file={json.dumps(str(key_file))}",
         f"state.dir={json.dumps(str(state_dir))}",
+        f"drives.profile={json.dumps(settings.drives)}",
     ]
 
 
@@ -181,9 +184,16 @@ class DemoRig:
             outputs=[plant_recorder, zenoh_output],
             owns_bus=True,
             stereo_workers=True,
+            drives=settings.drives,
         )
         plant_recorder.attach(self.plant.model)
         self._closers.append(("plant", self.plant.close))
+        # The plant answers from the start: a CiA 402 pilot configures its drives (SDO)
+        # in ``start``. In lockstep nothing moves before the first SYNC.
+        self._thread = threading.Thread(
+            target=self.plant.run, args=(self._stop,), name="demo-plant", daemon=True
+        )
+        self._thread.start()
 
         config = service_config(settings, zenoh_endpoint=endpoint, key_file=key_file, state_dir=tmp)
         self.service = PilotService(config, bus=service_bus)
@@ -191,11 +201,6 @@ class DemoRig:
         self.service.on_cycle = PilotRecorder(self.recording)
         self.service.start()
         self._wait_for_stereo_subscriber()
-
-        self._thread = threading.Thread(
-            target=self.plant.run, args=(self._stop,), name="demo-plant", daemon=True
-        )
-        self._thread.start()
 
     def _wait_for_stereo_subscriber(self) -> None:
         """Block until the plant's session knows the service's stereo subscriber."""

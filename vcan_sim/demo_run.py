@@ -30,7 +30,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, Literal, TextIO
 
 from pilot import events as pilot_events
 from vcan_sim.demo_gcs import GroundStation, GroundStationError, mavlink2_common
@@ -75,6 +75,8 @@ class DemoOptions:
     processes: bool = False
     scenario_file: Path | None = None
     seed: int | None = None
+    drives: Literal["rocky7", "cia402"] = "rocky7"
+    """The drive protocol of plant and pilot (``docs/drives.md``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -159,6 +161,7 @@ def _rig(options: DemoOptions, recording: Recording) -> DemoRig | ProcessRig:
             scenario=options.scenario,
             rate_hz=options.rate_hz,
             latency_cycles=options.latency_cycles,
+            drives=options.drives,
         )
         return DemoRig(settings, recording)
     if options.scenario_file is None:
@@ -171,6 +174,8 @@ def _rig(options: DemoOptions, recording: Recording) -> DemoRig | ProcessRig:
             rate_hz=options.rate_hz,
             latency_cycles=options.latency_cycles,
             log_dir=options.out_dir,
+            sim_args=("--drives", options.drives),
+            pilot_overrides=(f"drives.profile={json.dumps(options.drives)}",),
         ),
         recording,
     )

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from drivers.cia402.objects import MODE_NAMES, Mode
 from drivers.protocol import STEER_NODES, WHEEL_NODES
+from pilot.geometry import ROCKY7
 
 DEFAULT_NODE_IDS: Mapping[str, int] = {
     name: index + 1 for index, name in enumerate((*WHEEL_NODES, *STEER_NODES))
@@ -145,7 +146,7 @@ def default_steer_spec(**changes: object) -> DriveSpec:
         "max_velocity_rad_s": 1.0,
         "acceleration_rad_s2": 20.0,
         "quick_stop_deceleration_rad_s2": 40.0,
-        "max_angle_rad": 0.6,
+        "max_angle_rad": ROCKY7.steer_limit_rad,
     }
     values.update(changes)
     return DriveSpec(**values)  # type: ignore[arg-type]
