@@ -113,6 +113,6 @@ def build_rover_bus(
             codec=codec,
             config=config,
             bitrate_bit_s=bitrate_bit_s,
-            **extra,  # type: ignore[arg-type]
+            **extra,
         )
-    return RoverBus(bus, codec=codec, config=config, bitrate_bit_s=bitrate_bit_s, **extra)  # type: ignore[arg-type]
+    return RoverBus(bus, codec=codec, config=config, bitrate_bit_s=bitrate_bit_s, **extra)

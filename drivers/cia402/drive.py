@@ -26,7 +26,8 @@ import can
 import canopen
 from canopen.objectdictionary import ObjectDictionary
 from canopen.pdo.base import PDO_NOT_VALID, PdoMap, PdoVariable
-from canopen.sdo import SdoAbortedError, SdoCommunicationError
+from canopen.sdo.base import SdoVariable
+from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 
 from drivers.cia402 import events
 from drivers.cia402 import objects as od
@@ -173,16 +174,16 @@ class Cia402Drive(Lifecycle):
             f"{self._object_text(index, subindex)}: {reason}"
         )
 
-    def _variable(self, index: int, subindex: int | None) -> canopen.sdo.SdoVariable:
+    def _variable(self, index: int, subindex: int | None) -> SdoVariable:
         try:
             entry = self.remote.sdo[index]
-            variable = entry if subindex is None else entry[subindex]  # type: ignore[index]
+            variable = entry if subindex is None else entry[subindex]
         except KeyError:
             raise DriveConfigError(
                 f"{self.node} (node {self.node_id}): the EDS has no object "
                 f"{self._object_text(index, subindex)}"
             ) from None
-        assert isinstance(variable, canopen.sdo.SdoVariable)
+        assert isinstance(variable, SdoVariable)
         return variable
 
     def read(self, index: int, subindex: int | None = None) -> int:
@@ -284,16 +285,18 @@ class Cia402Drive(Lifecycle):
             remote.tpdo.read(from_od=True)
         except (KeyError, ValueError) as exc:
             raise DriveConfigError(f"{self.node}: the EDS's PDO objects: {exc}") from exc
+        rpdo_maps, tpdo_maps = remote.rpdo.map, remote.tpdo.map
+        assert rpdo_maps is not None and tpdo_maps is not None
         rpdo = remote.rpdo[1]
         self._save(rpdo, (od.CONTROLWORD, self.target_index), 1, enabled=True)
         self._rpdo = rpdo
         self._rpdo_controlword = rpdo[f"0x{od.CONTROLWORD:04X}"]
         self._rpdo_target = rpdo[f"0x{self.target_index:04X}"]
-        for number in list(remote.rpdo.map)[1:]:
+        for number in list(rpdo_maps)[1:]:
             self._disable(remote.rpdo[number])
         self._tpdos = {}
         planned = {plan.number: plan for plan in self.pdo_plan()}
-        for number, tpdo in remote.tpdo.map.items():
+        for number, tpdo in tpdo_maps.items():
             plan = planned.get(number)
             objects = tuple(i for i in plan.objects if self.has(i)) if plan is not None else ()
             if plan is None or not objects:
@@ -335,7 +338,9 @@ class Cia402Drive(Lifecycle):
 
     # -- the cycle ------------------------------------------------------------------
 
-    def on_tpdo(self, cob_id: int, data: bytes, timestamp_s: float, *, cycle: int) -> None:
+    def on_tpdo(
+        self, cob_id: int, data: bytes | bytearray, timestamp_s: float, *, cycle: int
+    ) -> None:
         """A transmit PDO of this drive arrived (decoded with the library's map)."""
         pdo, _ = self._tpdos[cob_id]
         self._cycle = cycle

@@ -35,7 +35,7 @@ import can
 import canopen
 from canopen.objectdictionary import ODVariable
 from canopen.pdo.base import PDO_NOT_VALID, PdoMap
-from canopen.sdo import SdoAbortedError
+from canopen.sdo.exceptions import SdoAbortedError
 
 from drivers.cia402 import objects as co
 from drivers.cia402.objects import Mode
@@ -95,7 +95,7 @@ class Cia402Ecu:
         self._supported = supported
         self.network = OutboxNetwork()
         self.local = canopen.LocalNode(node_id, canopen.import_od(str(eds), node_id))
-        self.network.create_node(self.local)
+        self.network[node_id] = self.local
         self.network.unsubscribe(0, self.local.nmt.on_command)
         self.network.subscribe(0, self._on_nmt)
         self.local.add_read_callback(self._read)
@@ -153,7 +153,8 @@ class Cia402Ecu:
 
     def _check_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
         """CiA 301 rules the library leaves to the application (raise = SDO abort)."""
-        value = od.decode_raw(data)
+        decoded = od.decode_raw(data)
+        value = int(decoded) if isinstance(decoded, int | float) else 0
         if index in PROCESS_OBJECTS:
             raise SdoAbortedError(ABORT_UNSUPPORTED_ACCESS)
         pdo_comm = 0x1400 <= index < 0x1600 or 0x1800 <= index < 0x1A00
@@ -234,7 +235,7 @@ class Cia402Ecu:
         if self._maps_dirty:
             self._read_maps()
         counting = bool(self.value(co.SYNC_COUNTER_OVERFLOW))
-        for number, pdo in self.local.tpdo.map.items():
+        for number, pdo in self._maps(self.local.tpdo).items():
             ttype = pdo.trans_type
             if not pdo.enabled or ttype is None or not 1 <= ttype <= 240:
                 continue
@@ -247,6 +248,11 @@ class Cia402Ecu:
             if seen % ttype == 0:
                 self._transmit(pdo)
             self._syncs_seen[number] = seen + 1
+
+    @staticmethod
+    def _maps(pdo: canopen.pdo.PdoBase) -> canopen.pdo.PdoMaps:
+        assert pdo.map is not None
+        return pdo.map
 
     def _sync_start(self, number: int) -> int:
         """TPDO ``number``'s SYNC start value (sub-index 6; 0 when the EDS has none)."""
@@ -265,7 +271,7 @@ class Cia402Ecu:
 
     # ------------------------------------------------------------------ NMT
 
-    def _on_nmt(self, can_id: int, data: bytes, timestamp: float) -> None:
+    def _on_nmt(self, can_id: int, data: bytearray, timestamp: float) -> None:
         if len(data) != 2:
             self.rejected["nmt_length"] += 1
             return
@@ -313,7 +319,7 @@ class Cia402Ecu:
     def _read_maps(self) -> None:
         self.local.rpdo.read()
         self.local.tpdo.read()
-        for pdo in self.local.rpdo.map.values():
+        for pdo in self._maps(self.local.rpdo).values():
             if self._apply_rpdo not in pdo.callbacks:
                 pdo.add_callback(self._apply_rpdo)
         self._maps_dirty = False
@@ -337,7 +343,7 @@ class Cia402Ecu:
         """Event-driven TPDOs (type 254/255): sent when their data changes."""
         if self.dead or self.local.nmt.state != "OPERATIONAL":
             return
-        for number, pdo in self.local.tpdo.map.items():
+        for number, pdo in self._maps(self.local.tpdo).items():
             if not pdo.enabled or pdo.trans_type not in (254, 255):
                 continue
             data = b"".join(self.local.get_data(v.index, v.subindex) for v in pdo.map if v.length)

@@ -1,0 +1,49 @@
+"""The drive-profile contract on python-can's ``virtual`` bus, both profiles, the node side
+(the plant's electronics on a kinematic rover) in a thread of this process."""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Iterator
+
+import can
+import pytest
+
+from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair
+from tests.contract.plant_nodes import PROFILES, PlantThread, Profile
+from vcan_sim.faults import NodeFaults
+from vcan_sim.scenario import FaultKind, FaultSpec
+
+ENCODER_NEAR_WRAP = (2**31 - 600, 2**32 - 600, 0, 0, 0, 0)
+"""WD_LF crosses the signed 32-bit wrap (CiA 402 0x6064), WD_LM the unsigned one (rocky7)."""
+
+
+@pytest.fixture(params=PROFILES)
+def profile_pair(request: pytest.FixtureRequest) -> Iterator[ProfilePair]:
+    profile: Profile = request.param
+    channel = f"profiles-{uuid.uuid4().hex[:8]}"
+    pilot = can.Bus(interface="virtual", channel=channel)
+    node_bus = can.Bus(interface="virtual", channel=channel)
+    nodes = PlantThread(node_bus, profile, encoder_offsets_ticks=ENCODER_NEAR_WRAP)
+    plant = nodes.plant
+
+    def kill(name: str, dead: bool) -> None:
+        specs = [FaultSpec(FaultKind.DEAD_NODE, name, 0.0, None)] if dead else []
+        with plant._lock:  # the plant's node-fault plan, replaced between its cycles
+            plant.faults.nodes = NodeFaults(specs)
+            plant.faults.nodes.apply(plant.nodes, now_s=plant.sim_time_s)
+
+    def heat(index: int, temperature_c: float) -> None:
+        with plant._lock:
+            plant.nodes.wheels[index].thermal.temperature_c = temperature_c
+
+    try:
+        yield ProfilePair(pilot, profile, kill_node=kill, heat_wheel=heat)
+    finally:
+        nodes.stop()
+        node_bus.shutdown()
+        pilot.shutdown()
+
+
+class TestDriveProfilesVirtual(DriveProfileContract):
+    pass
