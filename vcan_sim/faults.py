@@ -96,12 +96,13 @@ class FrameFaults:
         *,
         codec: Codec,
         rng: np.random.Generator,
-        owners: Mapping[int, str] | None = None,
+        owners: Mapping[int, tuple[str, str]] | None = None,
     ):
         self._specs = tuple(s for s in specs if s.kind in FRAME_FAULTS)
         self._codec = codec
         self._owners = dict(owners or {})
-        """CANopen ids (CiA 402 drives) -> the node that sends or receives them."""
+        """CANopen ids (CiA 402 drives) -> (the node that sends or receives them, the
+        frame's name)."""
         self._rng = rng
         self.applied: Counter[str] = Counter()
         """How many frames each fault kind acted on (``drop_frames`` → 12, …)."""
@@ -112,7 +113,7 @@ class FrameFaults:
     def _matches(self, spec: FaultSpec, msg: can.Message) -> bool:
         owner = self._owners.get(msg.arbitration_id)
         if owner is not None:
-            return spec.target == owner
+            return spec.target in owner
         info = self._codec.info_by_id(msg.arbitration_id)
         if info is None:
             return False
@@ -210,7 +211,7 @@ class FaultPlan:
         *,
         codec: Codec,
         rng: np.random.Generator,
-        owners: Mapping[int, str] | None = None,
+        owners: Mapping[int, tuple[str, str]] | None = None,
     ) -> None:
         self.specs = tuple(specs)
         self.frames = FrameFaults(self.specs, codec=codec, rng=rng, owners=owners)

@@ -28,6 +28,25 @@ IMU_NODE_ID = 9
 """The IMU speaks ``dbc/rocky7.dbc`` (ids 0x089, 0x189, 0x289, 0x709): no drive may use 9."""
 
 
+def canopen_ids(node_id: int) -> dict[str, int]:
+    """The COB-IDs of the CiA 301 predefined connection set of ``node_id``, by service."""
+    ids = {"EMCY": 0x80 + node_id, "SDO_TX": 0x580 + node_id, "SDO_RX": 0x600 + node_id}
+    ids["HEARTBEAT"] = 0x700 + node_id
+    for n in range(4):
+        ids[f"TPDO{n + 1}"] = 0x180 + 0x100 * n + node_id
+        ids[f"RPDO{n + 1}"] = 0x200 + 0x100 * n + node_id
+    return ids
+
+
+def frame_names(node_ids: Mapping[str, int] = DEFAULT_NODE_IDS) -> dict[str, int]:
+    """CANopen frames by name (``RPDO1_WD_LF`` ...), as fault plans name them."""
+    return {
+        f"{service}_{name}": frame_id
+        for name, node_id in node_ids.items()
+        for service, frame_id in canopen_ids(node_id).items()
+    }
+
+
 def packaged_eds(name: str) -> Path:
     """The path of an EDS file shipped in ``dbc/`` (``morca_wheel_drive.eds`` ...)."""
     return Path(str(resources.files("dbc").joinpath(name)))

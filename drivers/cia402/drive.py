@@ -431,8 +431,8 @@ class Cia402Drive(Lifecycle):
         state = self.state402
         word = controlword_toward(state, want_power=self._want_power, reset_fault=self._reset_fault)
         if self._reset_fault and state is State.FAULT:
-            self._reset_fault = False
             self.emit(events.FAULT_RESET, self.node, f"{self.node}: fault reset")
+        self._reset_fault = False  # only a fault present when the drives were switched on
         expected = expected_after(state, word, previous=self._controlword_sent)
         if expected is state:
             self._expected = None

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 import uuid
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import can
 import pytest
@@ -18,18 +18,16 @@ ENCODER_NEAR_WRAP = (2**31 - 600, 2**32 - 600, 0, 0, 0, 0)
 """WD_LF crosses the signed 32-bit wrap (CiA 402 0x6064), WD_LM the unsigned one (rocky7)."""
 
 
-@pytest.fixture(params=PROFILES)
-def profile_pair(request: pytest.FixtureRequest) -> Iterator[ProfilePair]:
-    profile: Profile = request.param
-    channel = f"profiles-{uuid.uuid4().hex[:8]}"
-    pilot = can.Bus(interface="virtual", channel=channel)
-    node_bus = can.Bus(interface="virtual", channel=channel)
-    nodes = PlantThread(node_bus, profile, encoder_offsets_ticks=ENCODER_NEAR_WRAP)
+def fault_hooks(
+    nodes: PlantThread,
+) -> tuple[Callable[[str, bool], None], Callable[[int, float], None]]:
+    """The node side's fault hooks: a dead node (the plant's node-fault plan), a winding
+    temperature (set between the plant's cycles)."""
     plant = nodes.plant
 
     def kill(name: str, dead: bool) -> None:
         specs = [FaultSpec(FaultKind.DEAD_NODE, name, 0.0, None)] if dead else []
-        with plant._lock:  # the plant's node-fault plan, replaced between its cycles
+        with plant._lock:
             plant.faults.nodes = NodeFaults(specs)
             plant.faults.nodes.apply(plant.nodes, now_s=plant.sim_time_s)
 
@@ -37,6 +35,17 @@ def profile_pair(request: pytest.FixtureRequest) -> Iterator[ProfilePair]:
         with plant._lock:
             plant.nodes.wheels[index].thermal.temperature_c = temperature_c
 
+    return kill, heat
+
+
+@pytest.fixture(params=PROFILES)
+def profile_pair(request: pytest.FixtureRequest) -> Iterator[ProfilePair]:
+    profile: Profile = request.param
+    channel = f"profiles-{uuid.uuid4().hex[:8]}"
+    pilot = can.Bus(interface="virtual", channel=channel)
+    node_bus = can.Bus(interface="virtual", channel=channel)
+    nodes = PlantThread(node_bus, profile, encoder_offsets_ticks=ENCODER_NEAR_WRAP)
+    kill, heat = fault_hooks(nodes)
     try:
         yield ProfilePair(pilot, profile, kill_node=kill, heat_wheel=heat)
     finally:

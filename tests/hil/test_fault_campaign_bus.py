@@ -28,7 +28,7 @@ from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import can
 import pytest
@@ -186,6 +186,7 @@ def campaign(
     *,
     overrides: Sequence[str] = (),
     with_zenoh: bool = False,
+    drives: Literal["rocky7", "cia402"] = "rocky7",
 ) -> Iterator[Campaign]:
     """``service_rig`` on ``scenario`` with a sniffer on its channel and a cycle log; with
     ``with_zenoh``, real zenoh sessions on loopback and a ground session on ``events``."""
@@ -193,7 +194,7 @@ def campaign(
     endpoint = _free_endpoint()
     if with_zenoh:
         keys += [f'zenoh.listen=["{endpoint}"]', "zenoh.connect=[]"]
-    with service_rig(scenario, overrides=keys, zenoh=with_zenoh) as rig:
+    with service_rig(scenario, overrides=keys, zenoh=with_zenoh, drives=drives) as rig:
         sniffer = can.Bus(interface="virtual", channel=rig.channel)
         c = Campaign(rig, sniffer, Codec.load())
         rig.service.on_cycle = c.on_cycle

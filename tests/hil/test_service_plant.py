@@ -15,7 +15,7 @@ import threading
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import can
 import pytest
@@ -112,20 +112,25 @@ def service_rig(
     plant_outputs: Sequence[PlantOutput] = (),
     zenoh: bool = False,
     key: bytes | None = None,
+    drives: Literal["rocky7", "cia402"] = "rocky7",
 ) -> Iterator[Rig]:
     """The plant of ``scenario`` on a thread and ``PilotService`` on the same python-can
     ``virtual`` channel, in lockstep, with a pymavlink ground station (signing with
-    ``key`` if given). ``overrides`` are ``--set`` lines applied after ``BASE_OVERRIDES``."""
+    ``key`` if given). ``overrides`` are ``--set`` lines applied after ``BASE_OVERRIDES``;
+    ``drives`` is the drive protocol of plant and service (``docs/drives.md``)."""
     channel = f"service-test-{next(_channels)}"
     plant_bus = can.Bus(interface="virtual", channel=channel)
     service_bus = can.Bus(interface="virtual", channel=channel)
-    config = load_config(None, overrides=[*BASE_OVERRIDES, *overrides])
+    config = load_config(
+        None, overrides=[*BASE_OVERRIDES, f'drives.profile="{drives}"', *overrides]
+    )
     plant = Plant.create(
         load_scenario(scenario),
         bus=plant_bus,
         stereo_period_s=stereo_period_s,
         outputs=plant_outputs,
         owns_bus=True,
+        drives=drives,
     )
     stop = threading.Event()
     thread = threading.Thread(target=plant.run, args=(stop,), name="plant")

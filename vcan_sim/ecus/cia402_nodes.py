@@ -14,7 +14,7 @@ from pathlib import Path
 import can
 import numpy as np
 
-from drivers.cia402.config import DEFAULT_NODE_IDS, IMU_NODE_ID, packaged_eds
+from drivers.cia402.config import DEFAULT_NODE_IDS, IMU_NODE_ID, canopen_ids, packaged_eds
 from drivers.codec import Codec
 from drivers.protocol import IMU_NODE, STEER_NODES, WHEEL_NODES
 from drivers.sync import CIA301_SYNC
@@ -27,30 +27,21 @@ WHEEL_EDS = "morca_wheel_drive.eds"
 STEER_EDS = "morca_steer_drive.eds"
 
 
-def canopen_ids(node_id: int) -> dict[str, int]:
-    """The COB-IDs of the CiA 301 predefined connection set of ``node_id``."""
-    ids = {"EMCY": 0x80 + node_id, "SDO_TX": 0x580 + node_id, "SDO_RX": 0x600 + node_id}
-    ids["HEARTBEAT"] = 0x700 + node_id
-    for n in range(4):
-        ids[f"TPDO{n + 1}"] = 0x180 + 0x100 * n + node_id
-        ids[f"RPDO{n + 1}"] = 0x200 + 0x100 * n + node_id
-    return ids
-
-
 class Cia402Router:
     """Which frames the plant hands to the CiA 402 drives, and who owns each id."""
 
     def __init__(self, drives: Sequence[Cia402Ecu]) -> None:
         self.drives = tuple(drives)
-        owners: dict[int, str] = {}
+        owners: dict[int, tuple[str, str]] = {}
         sent: set[int] = set()
         received: set[int] = set()
         for drive in self.drives:
             for kind, frame_id in canopen_ids(drive.node_id).items():
-                owners[frame_id] = drive.name
+                owners[frame_id] = (drive.name, f"{kind}_{drive.name}")
                 (received if kind.startswith(("RPDO", "SDO_RX")) else sent).add(frame_id)
-        self.owners: Mapping[int, str] = owners
-        """Every CANopen id of a drive -> its node name (the fault plan's targets)."""
+        self.owners: Mapping[int, tuple[str, str]] = owners
+        """Every CANopen id of a drive -> (its node, the frame's name: ``RPDO1_WD_LF``), the
+        fault plan's targets."""
         self.sent_ids = frozenset(sent)
         """Ids the drives send (the plant ignores them when it hears them back)."""
         self._received = frozenset(received)

@@ -1,0 +1,35 @@
+"""The drive-profile contract on the real kernel SocketCAN stack (``vcan0``), both profiles:
+the pilot's bus and the plant's electronics (``tests.contract.plant_nodes``, on a thread)
+are two raw CAN sockets on ``vcan0``. Runs where a real ``vcan0`` exists
+(``scripts/vcan-vm``); the waits are wider there (Python runs 12-15x slower in the VM)."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair
+from tests.contract.plant_nodes import PROFILES, PlantThread, Profile
+from tests.contract.socketcan_vcan0 import require, socketcan_bus, vcan0_problem
+from tests.contract.test_drive_profiles_virtual import ENCODER_NEAR_WRAP, fault_hooks
+
+
+@pytest.fixture(params=PROFILES)
+def profile_pair(request: pytest.FixtureRequest) -> Iterator[ProfilePair]:
+    require(vcan0_problem())
+    profile: Profile = request.param
+    with socketcan_bus() as pilot, socketcan_bus() as node_bus:
+        nodes = PlantThread(node_bus, profile, encoder_offsets_ticks=ENCODER_NEAR_WRAP)
+        try:
+            kill, heat = fault_hooks(nodes)
+            yield ProfilePair(pilot, profile, kill_node=kill, heat_wheel=heat)
+        finally:
+            nodes.stop()
+
+
+@pytest.mark.socketcan
+class TestDriveProfilesSocketcan(DriveProfileContract):
+    collect_timeout_s = 5.0
+    answer_timeout_s = 0.5
+    sdo_timeout_s = 2.0
