@@ -195,7 +195,7 @@ class DriveKindSection:
         min_value=0.0, max_value=1000.0,
     )
     quick_stop_deceleration_rad_s2: float = _key(
-        0.0, "quick stop deceleration (0x6085); 0: the default (30 wheels, 40 steering)",
+        0.0, "quick stop deceleration (0x6085); 0: the default (40 wheels and steering)",
         min_value=0.0, max_value=1000.0,
     )
     max_angle_rad: float = _key(
@@ -224,7 +224,7 @@ class DrivesSection:
         min_value=1, max_value=127,
     )
     heartbeat_consumer_ms: int = _key(
-        150, "cia402: a drive quick-stops after this long without the pilot's heartbeat",
+        100, "cia402: a drive quick-stops after this long without the pilot's heartbeat",
         min_value=10, max_value=65535,
     )
     drive_heartbeat_ms: int = _key(

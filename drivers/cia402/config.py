@@ -105,7 +105,7 @@ class DrivesConfig:
     node_ids: Mapping[str, int] = field(default_factory=lambda: dict(DEFAULT_NODE_IDS))
     pilot_node_id: int = 127
     """The pilot's node id: its heartbeat (0x700 + id) is what the drives consume."""
-    heartbeat_consumer_ms: int = 150
+    heartbeat_consumer_ms: int = 100
     """A drive that hears no pilot heartbeat for this long quick-stops (0x1016, 0x6007)."""
     drive_heartbeat_ms: int = 200
     """Each drive's producer heartbeat (0x1017)."""
@@ -151,7 +151,7 @@ def default_wheel_spec(**changes: object) -> DriveSpec:
         "units": DriveUnits(encoder_counts_per_rev=64, gear_ratio=150.0),
         "max_velocity_rad_s": 10.0,
         "acceleration_rad_s2": 15.0,
-        "quick_stop_deceleration_rad_s2": 30.0,
+        "quick_stop_deceleration_rad_s2": 40.0,
     }
     values.update(changes)
     return DriveSpec(**values)  # type: ignore[arg-type]

@@ -89,6 +89,8 @@ class BusTap:
         self.bus = bus
         self.codec = Codec.load()
         self.heard: list[Heard] = []
+        self.raw: list[can.Message] = []
+        """Every frame, decoded or not (the CANopen frames of CiA 402 drives)."""
         self.changed = threading.Condition()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="bus-tap")
@@ -100,10 +102,11 @@ class BusTap:
             if msg is None:
                 continue
             result = self.codec.decode(msg)
-            if isinstance(result, Frame):
-                with self.changed:
+            with self.changed:
+                self.raw.append(msg)
+                if isinstance(result, Frame):
                     self.heard.append(Heard(msg.timestamp, result))
-                    self.changed.notify_all()
+                self.changed.notify_all()
 
     def wait_for(self, condition: Callable[[], bool], *, timeout_s: float) -> bool:
         with self.changed:
@@ -145,10 +148,15 @@ class Run:
 
 @contextlib.contextmanager
 def open_run(
-    *, clock: Clock, silent_cycles: int = 3, answer_timeout_s: float | None = None
+    *,
+    clock: Clock,
+    silent_cycles: int = 3,
+    answer_timeout_s: float | None = None,
+    drives: str = "rocky7",
 ) -> Iterator[Run]:
     """fig11 without stereo on ``clock``, the pilot counting a node silent after
-    ``silent_cycles`` SYNCs not answered within ``answer_timeout_s`` (None: the rig's)."""
+    ``silent_cycles`` SYNCs not answered within ``answer_timeout_s`` (None: the rig's),
+    plant and pilot on the drive protocol ``drives``."""
     scenario = load_scenario("fig11")
     recording = Recording()
     settings = ProcessSettings(
@@ -157,7 +165,8 @@ def open_run(
         clock=clock,
         stereo=False,
         answer_timeout_s=answer_timeout_s,
-        pilot_overrides=(f"cycle.silent_cycles={silent_cycles}",),
+        pilot_overrides=(f"cycle.silent_cycles={silent_cycles}", f'drives.profile="{drives}"'),
+        sim_args=("--drives", drives),
     )
     with mavlink2_common(), ProcessRig(settings, recording) as rig:
         tap = BusTap(rig.open_bus())

@@ -71,6 +71,7 @@ class CanopenWire:
         for name in WHEELS:
             node = canopen.RemoteNode(DEFAULT_NODE_IDS[name], eds)
             pdo = node.rpdo[1]
+            pdo.cob_id = 0x200 + DEFAULT_NODE_IDS[name]
             pdo.clear()
             pdo.add_variable(0x6040)
             pdo.add_variable(0x60FF)
@@ -145,6 +146,8 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
         c.rig.run_for(2.0)
         assert pilot.state == "SAFE_STOP"
         end = c.log[-1].cycle
+        before = wire.wheel_commands(range(silent.cycle - 10, silent.cycle))
+        assert any(cmd.target_velocity > 1000 for cmd in before)  # driving (~1.5 rad/s)
         after = wire.wheel_commands(range(silent.cycle, end + 1))
         assert after
         assert all(cmd.target_velocity == 0 for cmd in after)

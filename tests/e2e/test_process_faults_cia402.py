@@ -1,0 +1,147 @@
+"""The pilot killed on the CiA 402 profile (issue 20): ``morca sim --drives cia402`` and
+``morca pilot`` (``drives.profile = "cia402"``) as processes on ``udp_multicast`` in a
+private network namespace, on the **wall** clock, as ``tests/e2e/test_process_faults.py``
+does for rocky7 (its rig, ``open_run``, and its bus tap).
+
+After SIGKILL no frame of the pilot's comes any more: every drive's heartbeat consumer
+(0x1016, ``drives.heartbeat_consumer_ms`` = 100 ms) runs out, it sends EMCY 0x8130 and
+quick-stops (0x6007 = 3) on its quick stop ramp (0x6085). Measured on the bus: from the
+pilot's last heartbeat to each drive's EMCY, and to every wheel's velocity actual (TPDO2,
+decoded with ``canopen`` from the EDS; the tap produces SYNCs from then on, as any SYNC
+producer may) below 0.05 rad/s with the statusword showing QUICK STOP ACTIVE. The target
+of the issue: stopped within 250 ms.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+
+import can
+import canopen
+import pytest
+
+from drivers.cia402.config import DEFAULT_NODE_IDS, DrivesConfig, packaged_eds
+from drivers.cia402.state_machine import State, decode_statusword
+from drivers.sync import CIA301_SYNC
+from tests.e2e.test_process_faults import (
+    PERIOD_S,
+    WALL_ANSWER_TIMEOUT_S,
+    WALL_SILENT_CYCLES,
+    WHEEL_REST_RAD_S,
+    fly_until_moving,
+    open_run,
+)
+
+pytestmark = [pytest.mark.sim, pytest.mark.netns]
+
+WHEELS = ("WD_LF", "WD_LM", "WD_LR", "WD_RF", "WD_RM", "WD_RR")
+PILOT_HEARTBEAT = 0x700 + DrivesConfig.default().pilot_node_id
+STOP_TARGET_S = 0.25
+
+
+class WheelPdos:
+    """The wheels' TPDO1 (statusword, position, mode) and TPDO2 (velocity actual), decoded
+    with the library's PDO maps from the EDS, as the pilot maps them."""
+
+    def __init__(self) -> None:
+        eds = str(packaged_eds("morca_wheel_drive.eds"))
+        self.maps: dict[int, tuple[str, int, canopen.pdo.PdoMap]] = {}
+        for name in WHEELS:
+            node_id = DEFAULT_NODE_IDS[name]
+            node = canopen.RemoteNode(node_id, eds)
+            for number, objects in ((1, (0x6041, 0x6064, 0x6061)), (2, (0x606C,))):
+                pdo = node.tpdo[number]
+                pdo.cob_id = 0x180 + 0x100 * (number - 1) + node_id
+                pdo.clear()
+                for index in objects:
+                    pdo.add_variable(index)
+                self.maps[0x180 + 0x100 * (number - 1) + node_id] = (name, number, pdo)
+
+    def decode(self, msg: can.Message) -> tuple[str, int, int] | None:
+        """(wheel, TPDO number, its first value) of a wheel TPDO, else None."""
+        found = self.maps.get(msg.arbitration_id)
+        if found is None or msg.is_extended_id:
+            return None
+        name, number, pdo = found
+        pdo.on_message(msg.arbitration_id, bytearray(msg.data), msg.timestamp)
+        value = pdo[0].raw
+        assert isinstance(value, int)
+        return name, number, value
+
+
+def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer() -> None:
+    with open_run(
+        clock="wall",
+        silent_cycles=WALL_SILENT_CYCLES,
+        answer_timeout_s=WALL_ANSWER_TIMEOUT_S,
+        drives="cia402",
+    ) as run:
+        fly_until_moving(run)
+        tap = run.tap
+        run.rig.kill_pilot(signal.SIGKILL)
+        killed = len(tap.raw)
+        pdos = WheelPdos()
+        units = DrivesConfig.default().wheel.units
+        last_sync = max(m.data[0] for m in tap.raw[:killed] if m.arbitration_id == 0x080)
+        k = last_sync  # wire counter 1..240: the pilot's last was cycle k - 1
+        at_rest_s: float | None = None
+        pace = threading.Event()
+        deadline = time.monotonic() + 5.0
+        while at_rest_s is None and time.monotonic() < deadline:
+            sent = len(tap.raw)
+            tap.bus.send(
+                can.Message(
+                    arbitration_id=0x080, data=bytes([CIA301_SYNC.wire(k)]), is_extended_id=False
+                )
+            )
+            tap.wait_for(lambda s=sent: _answers(tap.raw[s:], pdos) >= 12, timeout_s=0.5)
+            velocity: dict[str, float] = {}
+            state: dict[str, State] = {}
+            times: list[float] = []
+            for msg in tap.raw[sent:]:
+                decoded = pdos.decode(msg)
+                if decoded is None:
+                    continue
+                name, number, value = decoded
+                times.append(msg.timestamp)
+                if number == 1:
+                    state[name] = decode_statusword(value)
+                else:
+                    velocity[name] = units.to_rad(value)
+            if (
+                len(velocity) == len(WHEELS)
+                and all(abs(v) < WHEEL_REST_RAD_S for v in velocity.values())
+                and set(state.values()) == {State.QUICK_STOP_ACTIVE}
+            ):
+                at_rest_s = max(times)
+            k += 1
+            pace.wait(PERIOD_S)  # the sampling rate, not a synchronisation
+        frames = list(tap.raw)
+        heartbeats = [m for m in frames[:killed] if m.arbitration_id == PILOT_HEARTBEAT]
+        assert heartbeats, "the pilot sent no heartbeat"
+        last_heartbeat_s = heartbeats[-1].timestamp
+        emcy = {
+            m.arbitration_id - 0x80: m
+            for m in frames
+            if 0x081 <= m.arbitration_id <= 0x088 and m.data[:2] == bytes([0x30, 0x81])
+        }
+        assert sorted(emcy) == list(range(1, 9)), "not every drive reported 0x8130"
+        delays_ms = sorted((m.timestamp - last_heartbeat_s) * 1000.0 for m in emcy.values())
+        assert at_rest_s is not None, f"not at rest in QUICK STOP ACTIVE: {velocity} {state}"
+        stop_ms = (at_rest_s - last_heartbeat_s) * 1000.0
+        print(
+            f"\ncia402 pilot killed: EMCY 0x8130 {delays_ms[0]:.0f}-{delays_ms[-1]:.0f} ms after "
+            f"the pilot's last heartbeat; every wheel below {WHEEL_REST_RAD_S} rad/s in QUICK "
+            f"STOP ACTIVE at {stop_ms:.0f} ms (target {STOP_TARGET_S * 1000:.0f} ms)"
+        )
+        consumer_ms = DrivesConfig.default().heartbeat_consumer_ms
+        # The consumer time of the drive's clock (physics cycles) and bus delivery on a
+        # loaded machine: a cycle early at most, late by what the machine adds.
+        assert all(consumer_ms - 2 * PERIOD_S * 1000 <= d <= consumer_ms + 150 for d in delays_ms)
+        assert stop_ms >= delays_ms[0]
+
+
+def _answers(frames: list[can.Message], pdos: WheelPdos) -> int:
+    return sum(1 for m in frames if m.arbitration_id in pdos.maps)
