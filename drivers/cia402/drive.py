@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import can
 import canopen
-from canopen.objectdictionary import ObjectDictionary
-from canopen.pdo.base import PDO_NOT_VALID, PdoMap, PdoVariable
+from canopen.objectdictionary import ObjectDictionary, ODVariable
+from canopen.pdo.base import PDO_NOT_VALID, PdoMap
 from canopen.sdo.base import SdoVariable
 from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
 
@@ -53,6 +53,30 @@ Emit = Callable[[EventSpec, str, str], None]
 
 class DriveConfigError(RuntimeError):
     """A drive's SDO configuration failed; the message names the drive and the object."""
+
+
+@dataclass(frozen=True, slots=True)
+class Slot:
+    """Where one mapped object sits in a PDO's payload (the library's map, bytes)."""
+
+    index: int
+    start: int
+    end: int
+    variable: ODVariable
+
+
+def slots(pdo: PdoMap) -> tuple[Slot, ...]:
+    """The byte slots of a PDO map's objects, from the offsets the library computed.
+
+    The profile maps whole objects only (CiA 301): every slot is byte-aligned.
+    """
+    found = []
+    for variable in pdo.map:
+        offset, length = int(variable.offset or 0), variable.length
+        if offset % 8 or length % 8:
+            raise DriveConfigError(f"{pdo.name}: 0x{variable.index:04X} is not byte-aligned")
+        found.append(Slot(variable.index, offset // 8, (offset + length) // 8, variable.od))
+    return tuple(found)
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,9 +144,10 @@ class Cia402Drive(Lifecycle):
         self._expected_since = 0
         self._cycle = 0
         self._rpdo: PdoMap | None = None
-        self._rpdo_controlword: PdoVariable | None = None
-        self._rpdo_target: PdoVariable | None = None
         self._tpdos: dict[int, tuple[PdoMap, bool]] = {}
+        self._tpdo_slots: dict[int, tuple[tuple[Slot, Callable[[int], None]], ...]] = {}
+        self._rpdo_size = 0
+        self._rpdo_slots: tuple[Slot, ...] = ()
         self._handlers: dict[int, Callable[[int], None]] = {
             od.STATUSWORD: self._on_statusword,
             od.POSITION_ACTUAL: self._on_position,
@@ -290,8 +315,8 @@ class Cia402Drive(Lifecycle):
         rpdo = remote.rpdo[1]
         self._save(rpdo, (od.CONTROLWORD, self.target_index), 1, enabled=True)
         self._rpdo = rpdo
-        self._rpdo_controlword = rpdo[f"0x{od.CONTROLWORD:04X}"]
-        self._rpdo_target = rpdo[f"0x{self.target_index:04X}"]
+        self._rpdo_slots = slots(rpdo)
+        self._rpdo_size = max(slot.end for slot in self._rpdo_slots)
         for number in list(rpdo_maps)[1:]:
             self._disable(remote.rpdo[number])
         self._tpdos = {}
@@ -304,7 +329,13 @@ class Cia402Drive(Lifecycle):
                 continue
             start = 1 if plan.transmission_type > 1 and self.has(od.SYNC_COUNTER_OVERFLOW) else None
             self._save(tpdo, objects, plan.transmission_type, enabled=True, sync_start=start)
-            self._tpdos[int(tpdo.cob_id or 0)] = (tpdo, plan.per_sync)
+            cob_id = int(tpdo.cob_id or 0)
+            self._tpdos[cob_id] = (tpdo, plan.per_sync)
+            self._tpdo_slots[cob_id] = tuple(
+                (slot, self._handlers[slot.index])
+                for slot in slots(tpdo)
+                if slot.index in self._handlers
+            )
 
     def _save(
         self,
@@ -341,17 +372,16 @@ class Cia402Drive(Lifecycle):
     def on_tpdo(
         self, cob_id: int, data: bytes | bytearray, timestamp_s: float, *, cycle: int
     ) -> None:
-        """A transmit PDO of this drive arrived (decoded with the library's map)."""
-        pdo, _ = self._tpdos[cob_id]
+        """A transmit PDO of this drive arrived: each mapped object decoded by the library's
+        object dictionary at the slot its map gives (``ValueError`` for a short payload)."""
+        layout = self._tpdo_slots[cob_id]
         self._cycle = cycle
-        pdo.on_message(cob_id, bytearray(data), timestamp_s)
-        handlers = self._handlers
-        for variable in pdo.map:
-            handler = handlers.get(variable.index)
-            if handler is not None:
-                value = variable.raw
-                assert isinstance(value, int)
-                handler(value)
+        for slot, handler in layout:
+            if slot.end > len(data):
+                raise ValueError(f"{self.node}: PDO 0x{cob_id:03X} has {len(data)} bytes")
+            value = slot.variable.decode_raw(data[slot.start : slot.end])
+            assert isinstance(value, int)
+            handler(value)
 
     def _on_statusword(self, value: int) -> None:
         self.statusword = value
@@ -453,16 +483,17 @@ class Cia402Drive(Lifecycle):
         return word
 
     def _frame(self, target: int) -> can.Message:
-        assert self._rpdo is not None and self._rpdo_controlword is not None
-        assert self._rpdo_target is not None
+        """The receive PDO: each object encoded by the library's object dictionary into the
+        slot its map gives."""
+        assert self._rpdo is not None
         word = self._controlword()
         self._controlword_sent = word
-        self._rpdo_controlword.raw = word
-        self._rpdo_target.raw = target
+        values = {od.CONTROLWORD: word, self.target_index: target}
+        data = bytearray(self._rpdo_size)
+        for slot in self._rpdo_slots:
+            data[slot.start : slot.end] = slot.variable.encode_raw(values[slot.index])
         return can.Message(
-            arbitration_id=int(self._rpdo.cob_id or 0),
-            data=bytes(self._rpdo.data),
-            is_extended_id=False,
+            arbitration_id=int(self._rpdo.cob_id or 0), data=data, is_extended_id=False
         )
 
     def command(self, target: int) -> can.Message:

@@ -5,7 +5,7 @@ One class of tests, run for the rocky7 profile (``RoverBus``) and the CiA 402 pr
 here (configure, start, activate, SYNC / collect / setpoints, deactivate, samples, node
 health, events, statistics), so passing it is what "the pilot above the drivers does not
 change with the profile" means. The node side is the plant's own electronics
-(``tests.contract.plant_nodes``). A backend subclasses ``DriveProfileContract`` and
+(``vcan_sim.kinematic_rover``). A backend subclasses ``DriveProfileContract`` and
 provides the fixture ``profile_pair`` (a ``ProfilePair``), parametrized over the profiles.
 """
 
@@ -26,7 +26,7 @@ from gateway.config import DrivesSection
 from gateway.drive_profile import AnyRoverBus, build_rover_bus
 from drivers.codec import Codec
 from pilot.types import NodeHealth, Samples, Setpoints
-from tests.contract.plant_nodes import Profile
+from vcan_sim.kinematic_rover import Profile
 
 
 @dataclass

@@ -10,7 +10,7 @@ import can
 import pytest
 
 from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair
-from tests.contract.plant_nodes import PROFILES, PlantThread, Profile
+from vcan_sim.kinematic_rover import PROFILES, PlantThread, Profile
 from vcan_sim.faults import NodeFaults
 from vcan_sim.scenario import FaultKind, FaultSpec
 

@@ -67,6 +67,8 @@ REG_CURRENT = 0x02
 REG_TEMPERATURE = 0x08
 REG_COMMUNICATION = 0x10
 
+_MISSING = object()
+
 PROCESS_OBJECTS = frozenset(
     {
         co.STATUSWORD,
@@ -100,6 +102,7 @@ class Cia402Ecu:
         self.network.subscribe(0, self._on_nmt)
         self.local.add_read_callback(self._read)
         self.local.add_write_callback(self._check_write)
+        self._values: dict[tuple[int, int], Any] = {}
         self.rejected: Counter[str] = Counter()
         self.accepted = 0
         self.dead = False
@@ -121,11 +124,19 @@ class Cia402Ecu:
     # ------------------------------------------------------------------ the object dictionary
 
     def value(self, index: int, subindex: int = 0) -> Any:
-        """The stored (or EDS default) value of an object, decoded."""
+        """The stored (or EDS default) value of a stored object, decoded (cached until the
+        object is written)."""
+        key = (index, subindex)
+        cached = self._values.get(key, _MISSING)
+        if cached is not _MISSING:
+            return cached
         obj = self.local.object_dictionary[index]
         if not isinstance(obj, ODVariable):
             obj = obj[subindex]
-        return obj.decode_raw(self.local.get_data(index, subindex))
+        value = obj.decode_raw(self.local.get_data(index, subindex))
+        if index not in PROCESS_OBJECTS:
+            self._values[key] = value
+        return value
 
     def store(self, index: int, value: int, subindex: int = 0) -> None:
         """Set an object the drive itself owns (no access check)."""
@@ -133,6 +144,7 @@ class Cia402Ecu:
         if not isinstance(obj, ODVariable):
             obj = obj[subindex]
         self.local.data_store.setdefault(index, {})[subindex] = obj.encode_raw(value)
+        self._values.pop((index, subindex), None)
 
     def _process_value(self, index: int) -> int | None:
         """The live value of a process object (``PROCESS_OBJECTS``)."""
@@ -153,6 +165,12 @@ class Cia402Ecu:
 
     def _check_write(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
         """CiA 301 rules the library leaves to the application (raise = SDO abort)."""
+        try:
+            self._check_rules(index, subindex, od, data)
+        finally:  # the library stores the data after this: the cached value is stale
+            self._values.pop((index, subindex), None)
+
+    def _check_rules(self, index: int, subindex: int, od: ODVariable, data: bytes) -> None:
         decoded = od.decode_raw(data)
         value = int(decoded) if isinstance(decoded, int | float) else 0
         if index in PROCESS_OBJECTS:
@@ -297,6 +315,7 @@ class Cia402Ecu:
         self.network.now_s = self.now_s = now_s
         for task in list(self.network._tasks):
             task.stop()
+        self._values.clear()
         if reset_application:
             self.local.data_store.clear()
         else:  # reset communication: the communication objects only
@@ -331,13 +350,25 @@ class Cia402Ecu:
                 self.local.data_store.setdefault(variable.index, {})[variable.subindex] = (
                     variable.get_data()
                 )
+                self._values.pop((variable.index, variable.subindex), None)
         self.accepted += 1
 
     def _transmit(self, pdo: PdoMap) -> None:
+        """Send a TPDO: each mapped object (live or stored) encoded by the library's object
+        dictionary into the byte slot the library's map gives (whole objects: CiA 301)."""
+        data = bytearray((pdo.length + 7) // 8)
         for variable in pdo.map:
-            if variable.length:
-                variable.set_data(self.local.get_data(variable.index, variable.subindex))
-        pdo.transmit()
+            if not variable.length:
+                continue
+            start = int(variable.offset or 0) // 8
+            live = self._read(variable.index, variable.subindex, variable.od)
+            raw = (
+                variable.od.encode_raw(live)
+                if live is not None
+                else self.local.get_data(variable.index, variable.subindex)
+            )
+            data[start : start + len(raw)] = raw
+        self.network.send_message(int(pdo.cob_id or 0), bytes(data))
 
     def _send_event_tpdos(self) -> None:
         """Event-driven TPDOs (type 254/255): sent when their data changes."""

@@ -1,17 +1,16 @@
-"""The node side of the drive-profile contract: the plant's own emulated electronics (the
-rocky7 DBC nodes or the CiA 402 drives with the DBC IMU) in the real ``vcan_sim.plant.Plant``
-loop, on a kinematic rover instead of pybullet.
+"""The plant's emulated electronics (the rocky7 DBC nodes, or the CiA 402 drives with the
+DBC IMU) in the real ``vcan_sim.plant.Plant`` loop on a kinematic rover instead of
+pybullet: the node side of the drive-profile contract tests and of the CAN benchmarks.
 
-The fake is the physics only (``KinematicRover``): it honours the plant's hardware
-contract (``RoverHardware``: a wheel turns at the velocity its drive sets while it has
-torque, keeps turning when released; a steering joint moves to its setpoint; the body is
-level and still), so these tests need neither pybullet nor the sim extra and every frame
-the nodes send is produced by the code the plant runs. Lockstep: one period of motion
-per accepted SYNC.
+``KinematicRover`` stands in for the physics only and honours the plant's hardware
+contract (``RoverHardware``): a wheel turns at the velocity its drive sets while it has
+torque and keeps turning when released; a steering joint moves to its setpoint; the body
+is level and still. Every frame the nodes send is produced by the code the plant runs.
+Lockstep: one period of motion per accepted SYNC.
 
-Run as ``python -m tests.contract.plant_nodes --bus TEXT --profile P`` (the nodes in a
-child process, e.g. in a network namespace): prints ``ready``, serves until its standard
-input closes.
+Run as ``python -m vcan_sim.kinematic_rover --bus TEXT --profile P`` (the nodes in a child
+process, e.g. in a network namespace): prints ``ready``, serves until its standard input
+closes.
 """
 
 from __future__ import annotations

@@ -1,0 +1,279 @@
+"""The CiA 402 drive profile (issue 20) beside rocky7's, measured in the same run.
+
+- ``cia402_cycle_ms_median``: the pilot-side CAN work of one 50 Hz cycle through
+  ``Cia402RoverBus``: pilot heartbeat + SYNC out, the 14 TPDOs and 2 IMU frames answering
+  it received, decoded and assembled, the 8 RPDOs built and sent (the worst cycle, every
+  10th, adds the 6 wheels' current/temperature TPDO). Baseline: the same through rocky7's
+  ``RoverBus``. The node side is the plant's electronics on a kinematic rover
+  (``vcan_sim.kinematic_rover``); its answers are queued before the timed part.
+- ``cia402_load_50hz_pct``: the bus load computed from the PDO mapping and the DBC
+  (``drivers.cia402.bus_load``), beside rocky7's nominal load; ``..._measured``: every
+  frame a sniffer saw on the bus over 10 s of lockstep cycles (sim time), with worst-case
+  bit stuffing, beside rocky7's measured the same way.
+- ``cia402_startup_s``: start-up of the 8 drives, from ``configure`` (SDO set-up) through
+  NMT START to all 8 in OPERATION ENABLED, on the ``virtual`` bus with the plant's drives
+  answering on a thread. The same on the kernel's ``vcan0``:
+  ``scripts/vcan-vm .venv/bin/python scripts/benches/bench_cia402.py --startup-only
+  --socketcan`` (in the VM Python is 12-15x slower).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import threading
+import time
+import uuid
+from pathlib import Path
+from typing import Literal
+
+import can
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benches.figure import Figure  # noqa: E402
+from drivers.bus_stats import frame_bits_worst_case  # noqa: E402
+from drivers.bus_stats import nominal_load as rocky7_nominal_load  # noqa: E402
+from drivers.cia402.bus_load import nominal_load  # noqa: E402
+from drivers.cia402.config import DrivesConfig  # noqa: E402
+from drivers.cia402.rover_bus import Cia402RoverBus  # noqa: E402
+from drivers.cia402.state_machine import State  # noqa: E402
+from drivers.codec import Codec  # noqa: E402
+from drivers.rover_bus import RoverBus  # noqa: E402
+from drivers.rover_config import RoverBusConfig  # noqa: E402
+from pilot.types import Setpoints  # noqa: E402
+from vcan_sim.kinematic_rover import PlantThread, build_plant  # noqa: E402
+
+CYCLES = 3000
+WARMUP = 200
+LOAD_CYCLES = 500
+RATE_HZ = 50.0
+SETPOINTS = Setpoints((1.0, 1.0, 1.0, 1.2, 1.2, 1.2), (0.05, 0.04), drive_enabled=True)
+Profile = Literal["rocky7", "cia402"]
+
+
+def _rover(bus: can.BusABC, profile: Profile, codec: Codec) -> RoverBus | Cia402RoverBus:
+    if profile == "cia402":
+        return Cia402RoverBus(bus, drives=DrivesConfig.default(), codec=codec)
+    return RoverBus(bus, codec=codec)
+
+
+def measure_cycles(profile: Profile) -> list[float]:
+    """ms of pilot-side work per cycle (see the module docstring), after a warm-up."""
+    codec = Codec.load()
+    channel = f"bench-{uuid.uuid4().hex[:8]}"
+    pilot_bus = can.Bus(interface="virtual", channel=channel)
+    node_bus = can.Bus(interface="virtual", channel=channel)
+    plant, _ = build_plant(node_bus, profile)
+    feed = threading.Event()
+    times: list[float] = []
+    try:
+        rover = _rover(pilot_bus, profile, codec)
+        if profile == "cia402":  # the SDO set-up needs the drives answering meanwhile
+            nodes = threading.Thread(target=lambda: _serve(plant, feed), daemon=True)
+            nodes.start()
+            rover.configure()
+            feed.set()
+            nodes.join()
+        else:
+            rover.configure()
+        rover.start_nodes()
+        rover.activate()
+        sync_id = codec.info("SYNC").frame_id
+        for cycle in range(CYCLES):
+            _hand_over(plant, node_bus, skip_id=sync_id)
+            k = rover.sync.last + 1 if rover.sync.last is not None else 0
+            plant.handle(
+                can.Message(
+                    arbitration_id=sync_id,
+                    data=bytes([rover.sync.counter.wire(k)]),
+                    is_extended_id=False,
+                )
+            )
+            start = time.perf_counter_ns()
+            sent = rover.send_sync()
+            samples = rover.collect(sent, timeout_s=0.1)
+            rover.send_setpoints(SETPOINTS)
+            elapsed_ms = (time.perf_counter_ns() - start) / 1e6
+            if sent != k or not samples.wheels[0].valid:
+                raise RuntimeError(f"{profile} cycle {cycle}: the benchmark lost frames")
+            if cycle >= WARMUP:
+                times.append(elapsed_ms)
+        if rover.statistics().rejected:
+            raise RuntimeError(f"{profile}: frames were rejected during the benchmark")
+    finally:
+        plant.close()
+        node_bus.shutdown()
+        pilot_bus.shutdown()
+    return times
+
+
+def _serve(plant: object, done: threading.Event) -> None:
+    from vcan_sim.plant import Plant
+
+    assert isinstance(plant, Plant)
+    while not done.is_set():
+        plant.step_once(timeout_s=0.01)
+
+
+def _hand_over(plant: object, bus: can.BusABC, *, skip_id: int) -> None:
+    """Give the plant what the pilot sent (commands, heartbeat), not its SYNC."""
+    from vcan_sim.plant import Plant
+
+    assert isinstance(plant, Plant)
+    while (msg := bus.recv(timeout=0.0)) is not None:
+        if msg.arbitration_id != skip_id:
+            plant.handle(msg)
+
+
+def measured_load(profile: Profile) -> float:
+    """Bus load seen by a sniffer over ``LOAD_CYCLES`` lockstep cycles (per sim second)."""
+    channel = f"load-{uuid.uuid4().hex[:8]}"
+    pilot_bus = can.Bus(interface="virtual", channel=channel)
+    node_bus = can.Bus(interface="virtual", channel=channel)
+    sniffer = can.Bus(interface="virtual", channel=channel)
+    nodes = PlantThread(node_bus, profile)
+    bits = 0
+    try:
+        rover = _rover(pilot_bus, profile, Codec.load())
+        rover.configure()
+        rover.start_nodes()
+        rover.activate()
+        while sniffer.recv(timeout=0.0) is not None:
+            pass  # start-up traffic is not the cycle's
+        for _ in range(LOAD_CYCLES):
+            k = rover.send_sync()
+            rover.collect(k, timeout_s=1.0)
+            rover.send_setpoints(SETPOINTS)
+            while (msg := sniffer.recv(timeout=0.0)) is not None:
+                bits += frame_bits_worst_case(len(msg.data))
+        time.sleep(0.05)  # the last cycle's answers
+        while (msg := sniffer.recv(timeout=0.0)) is not None:
+            bits += frame_bits_worst_case(len(msg.data))
+    finally:
+        nodes.stop()
+        sniffer.shutdown()
+        node_bus.shutdown()
+        pilot_bus.shutdown()
+    return bits / (LOAD_CYCLES / RATE_HZ) / 1_000_000
+
+
+def startup_s(pilot_bus: can.BusABC, node_bus: can.BusABC) -> tuple[float, float]:
+    """(s from configure to all 8 drives OPERATION ENABLED, s of it in the SDO set-up)."""
+    nodes = PlantThread(node_bus, "cia402")
+    try:
+        config = DrivesConfig.default()
+        rover = Cia402RoverBus(
+            pilot_bus,
+            drives=config,
+            config=RoverBusConfig(cycle_rate_hz=RATE_HZ),
+        )
+        start = time.monotonic()
+        rover.configure()
+        rover.start_nodes()
+        rover.activate()
+        zero = Setpoints((0.0,) * 6, (0.0,) * 2, drive_enabled=True)
+        for _ in range(200):
+            k = rover.send_sync()
+            rover.collect(k, timeout_s=2.0)
+            if all(d.state402 is State.OPERATION_ENABLED for d in rover.all_drives):
+                break
+            rover.send_setpoints(zero)
+        else:
+            raise RuntimeError("the drives did not reach OPERATION ENABLED")
+        total = time.monotonic() - start
+        rover.finalize()
+        return total, rover.configure_time_s
+    finally:
+        nodes.stop()
+
+
+def run() -> list[Figure]:
+    cia402 = measure_cycles("cia402")
+    rocky7 = measure_cycles("rocky7")
+    codec = Codec.load()
+    load = nominal_load(DrivesConfig.default(), codec=codec, cycle_rate_hz=RATE_HZ)
+    rocky7_load = rocky7_nominal_load(codec.messages, cycle_rate_hz=RATE_HZ)
+    channel = f"startup-{uuid.uuid4().hex[:8]}"
+    pilot_bus = can.Bus(interface="virtual", channel=channel)
+    node_bus = can.Bus(interface="virtual", channel=channel)
+    try:
+        start_s, sdo_s = startup_s(pilot_bus, node_bus)
+    finally:
+        node_bus.shutdown()
+        pilot_bus.shutdown()
+    return [
+        Figure(
+            "cia402_cycle_ms_median",
+            statistics.median(cia402),
+            "ms",
+            target="<= 0.5 ms (14 TPDOs + 2 IMU frames in, heartbeat + SYNC + 8 RPDOs out)",
+            baseline=statistics.median(rocky7),
+            baseline_name="rocky7 RoverBus, same node side, same run",
+        ),
+        Figure(
+            "cia402_cycle_ms_p99",
+            sorted(cia402)[int(0.99 * len(cia402))],
+            "ms",
+            target="the same cycles, 99th percentile",
+            baseline=sorted(rocky7)[int(0.99 * len(rocky7))],
+            baseline_name="rocky7, p99",
+        ),
+        Figure(
+            "cia402_load_50hz_pct",
+            100 * load,
+            "%",
+            target="< 40 % of 1 Mbit/s, computed from the PDO mapping (worst-case stuffing)",
+            baseline=100 * rocky7_load,
+            baseline_name="rocky7 nominal (DBC)",
+        ),
+        Figure(
+            "cia402_load_50hz_measured_pct",
+            100 * measured_load("cia402"),
+            "%",
+            target="< 40 %: every frame on the bus over 10 s of lockstep cycles",
+            baseline=100 * measured_load("rocky7"),
+            baseline_name="rocky7 measured the same way",
+        ),
+        Figure(
+            "cia402_startup_s",
+            start_s,
+            "s",
+            target="<= 2 s on vcan0 (here: virtual bus, in process): SDO + NMT + 402 to "
+            "OPERATION ENABLED, 8 drives",
+            baseline=sdo_s,
+            baseline_name="of which the SDO set-up",
+        ),
+    ]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--startup-only", action="store_true")
+    parser.add_argument("--socketcan", action="store_true", help="on vcan0 (scripts/vcan-vm)")
+    args = parser.parse_args()
+    if not args.startup_only:
+        for figure in run():
+            print(figure)
+        return 0
+    options = {"interface": "socketcan", "channel": "vcan0"} if args.socketcan else None
+    channel = f"startup-{uuid.uuid4().hex[:8]}"
+    opened = [
+        can.Bus(**options) if options else can.Bus(interface="virtual", channel=channel)
+        for _ in range(2)
+    ]
+    try:
+        for attempt in range(3):
+            total, sdo = startup_s(opened[0], opened[1])
+            print(f"start-up {attempt + 1}: {total:.3f} s to OPERATION ENABLED, {sdo:.3f} s SDO")
+    finally:
+        for bus in opened:
+            bus.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
