@@ -31,8 +31,9 @@ from typing import Literal
 import can
 
 ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+for path in (ROOT, ROOT / "scripts"):  # also when run on its own (scripts/vcan-vm)
+    if str(path) not in sys.path:
+        sys.path.insert(0, str(path))
 
 from benches.figure import Figure  # noqa: E402
 from drivers.bus_stats import frame_bits_worst_case  # noqa: E402
