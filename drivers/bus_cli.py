@@ -6,6 +6,7 @@ records the bus to a candump log (``--record FILE``), and ends with the statisti
 
     morca bus --bus socketcan:can0 --record run.log
     morca bus --bus udp_multicast:239.74.163.2 --count 100 --quiet
+    morca bus --bus socketcan:can0 --drives cia402     # CANopen drives + the DBC's IMU
 
 Stops after ``--count`` frames, after ``--duration`` seconds, or on Ctrl-C.
 """
@@ -23,6 +24,7 @@ import can
 
 from drivers.bus_config import BusConfig, BusConfigError, open_bus
 from drivers.bus_stats import BusStats
+from drivers.cia402.frames import describe as canopen
 from drivers.codec import Codec, Frame, Rejection
 from drivers.receive_path import ReceivePath
 from drivers.recording import open_recording
@@ -39,6 +41,17 @@ def describe(result: Frame | Rejection | None, msg: can.Message) -> str:
         name = f" {result.name}" if result.name else ""
         return f"{stamp} REJECTED {result.reason.value}{name}: {result.detail}"
     return f"{stamp} ignored"
+
+
+def cia402_ids() -> frozenset[int]:
+    """The ids of a CiA 402 rover that are not the IMU's DBC frames: NMT, SYNC and the
+    predefined connection set of every node but the IMU's (node 9)."""
+    ids = {0x000, 0x080}
+    for node_id in range(1, 128):
+        if node_id != 9:
+            bases = (0x080, 0x180, 0x200, 0x280, 0x300, 0x380, 0x400, 0x480, 0x500)
+            ids |= {base + node_id for base in (*bases, 0x580, 0x600, 0x700)}
+    return frozenset(ids)
 
 
 def summary(stats: BusStats, codec: Codec, *, now_s: float) -> list[str]:
@@ -67,8 +80,13 @@ def monitor(
     quiet: bool = False,
     record: Path | None = None,
     clock: Callable[[], float] = time.monotonic,
+    canopen_ids: frozenset[int] = frozenset(),
 ) -> BusStats:
-    """Watch ``bus`` until ``count`` frames or ``duration_s``; returns the statistics."""
+    """Watch ``bus`` until ``count`` frames or ``duration_s``; returns the statistics.
+
+    Frames with an id in ``canopen_ids`` are described as CANopen frames
+    (``drivers.cia402.frames``), the others through the DBC.
+    """
     stats = BusStats()
     path = ReceivePath(codec, stats=stats)
     recording = open_recording(record) if record is not None else None
@@ -89,6 +107,13 @@ def monitor(
             seen += 1
             if recording is not None:
                 recording.on_message_received(msg)
+            if msg.arbitration_id in canopen_ids and not msg.is_extended_id:
+                stats.record_rx(msg, now_s=clock())
+                stats.record_accepted()
+                if not quiet:
+                    stamp = f"{msg.timestamp:.6f} 0x{msg.arbitration_id:03X}"
+                    print(f"{stamp} {canopen(msg)}", file=out)
+                continue
             result = path.process(msg, now_s=clock())
             if not quiet:
                 print(describe(result, msg), file=out)
@@ -114,6 +139,13 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
     parser.add_argument("--record", type=Path, help="also write a candump -L log here")
     parser.add_argument("--quiet", action="store_true", help="statistics only")
     parser.add_argument("--dbc", type=Path, help="DBC file (default: the packaged rocky7.dbc)")
+    parser.add_argument(
+        "--drives",
+        choices=("rocky7", "cia402"),
+        default="rocky7",
+        help="cia402: the drives' frames are CANopen (NMT, SYNC, EMCY, SDO, heartbeat, "
+        "PDO), the IMU's the DBC's (docs/drives.md)",
+    )
 
     def run(args: argparse.Namespace) -> int:
         try:
@@ -131,6 +163,7 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
                 duration_s=args.duration,
                 quiet=args.quiet,
                 record=args.record,
+                canopen_ids=cia402_ids() if args.drives == "cia402" else frozenset(),
             )
         finally:
             bus.shutdown()
