@@ -195,7 +195,7 @@ class DriveKindSection:
         min_value=0.0, max_value=1000.0,
     )
     quick_stop_deceleration_rad_s2: float = _key(
-        0.0, "quick stop deceleration (0x6085); 0: the default (40 wheels and steering)",
+        0.0, "quick stop deceleration (0x6085); 0: the default (60 wheels, 40 steering)",
         min_value=0.0, max_value=1000.0,
     )
     max_angle_rad: float = _key(

@@ -151,7 +151,7 @@ def default_wheel_spec(**changes: object) -> DriveSpec:
         "units": DriveUnits(encoder_counts_per_rev=64, gear_ratio=150.0),
         "max_velocity_rad_s": 10.0,
         "acceleration_rad_s2": 15.0,
-        "quick_stop_deceleration_rad_s2": 40.0,
+        "quick_stop_deceleration_rad_s2": 60.0,
     }
     values.update(changes)
     return DriveSpec(**values)  # type: ignore[arg-type]

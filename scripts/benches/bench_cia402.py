@@ -10,6 +10,12 @@
   (``drivers.cia402.bus_load``), beside rocky7's nominal load; ``..._measured``: every
   frame a sniffer saw on the bus over 10 s of lockstep cycles (sim time), with worst-case
   bit stuffing, beside rocky7's measured the same way.
+- ``cia402_stop_after_kill_ms``: the pilot "killed" (it stops sending anything) while the
+  wheels turn at 4.6 rad/s (0.3 m/s) on the wall clock, the real pybullet plant on a
+  thread: sim time from the pilot's last frame to every wheel at rest (< 0.05 rad/s, the
+  drives' own encoder velocity, every physics step); beside rocky7's drives, which stop on
+  their 200 ms command timeout. ``cia402_emcy_after_kill_ms``: to the last drive's EMCY
+  0x8130 on the bus (a sniffer's receive times).
 - ``cia402_startup_s``: start-up of the 8 drives, from ``configure`` (SDO set-up) through
   NMT START to all 8 in OPERATION ENABLED, on the ``virtual`` bus with the plant's drives
   answering on a thread. The same on the kernel's ``vcan0``:
@@ -162,6 +168,82 @@ def measured_load(profile: Profile) -> float:
     return bits / (LOAD_CYCLES / RATE_HZ) / 1_000_000
 
 
+KILL_SPEED_RAD_S = 4.6
+REST_RAD_S = 0.05
+
+
+class _WheelWatch:
+    """A plant output: after every physics step, the sim time and the drives' wheel speeds."""
+
+    def __init__(self, plant_nodes: object) -> None:
+        self.nodes = plant_nodes
+        self.rows: list[tuple[float, float]] = []
+
+    def truth(self, sample: object) -> None:
+        from vcan_sim.plant import TruthSample
+
+        assert isinstance(sample, TruthSample)
+        wheels = self.nodes.wheels  # type: ignore[attr-defined]
+        self.rows.append((sample.sim_time_s, max(abs(w.velocity_rad_s) for w in wheels)))
+
+    def stereo(self, frame: object) -> None:
+        pass
+
+
+def stop_after_kill(profile: Profile) -> tuple[float, float | None]:
+    """(ms from the pilot's last frame to all wheels at rest, ms to the last EMCY 0x8130)."""
+    from vcan_sim.plant import Plant
+    from vcan_sim.scenario import load_scenario
+
+    channel = f"kill-{uuid.uuid4().hex[:8]}"
+    pilot_bus = can.Bus(interface="virtual", channel=channel)
+    plant_bus = can.Bus(interface="virtual", channel=channel)
+    sniffer = can.Bus(interface="virtual", channel=channel)
+    plant = Plant.create(
+        load_scenario("fig11"), bus=plant_bus, clock="wall", stereo_period_s=None, drives=profile
+    )
+    watch = _WheelWatch(plant.nodes)
+    plant.outputs.append(watch)
+    stop = threading.Event()
+    thread = threading.Thread(target=plant.run, args=(stop,), daemon=True)
+    thread.start()
+    try:
+        rover = _rover(pilot_bus, profile, Codec.load())
+        rover.configure()
+        rover.start_nodes()
+        rover.activate()
+        drive = Setpoints((KILL_SPEED_RAD_S,) * 6, (0.0, 0.0), drive_enabled=True)
+        next_s = time.monotonic()
+        for cycle in range(int(2.0 * RATE_HZ)):
+            if cycle:
+                next_s += 1 / RATE_HZ
+                time.sleep(max(0.0, next_s - time.monotonic()))
+            k = rover.send_sync()
+            rover.collect(k, timeout_s=0.01)
+            rover.send_setpoints(drive)
+        with plant._lock:  # the pilot's last frames (its RPDOs) have just been handled
+            killed_sim_s = plant.sim_time_s
+        killed_wall_s = time.time()
+        time.sleep(1.0)
+        rows = [r for r in watch.rows if r[0] >= killed_sim_s]
+        if rows[0][1] < KILL_SPEED_RAD_S * 0.9:
+            raise RuntimeError(f"{profile}: the wheels were not turning when killed")
+        rest = next(t for t, v in rows if v < REST_RAD_S)
+        emcy = []
+        while (msg := sniffer.recv(timeout=0.0)) is not None:
+            if 0x081 <= msg.arbitration_id <= 0x088 and msg.timestamp > killed_wall_s - 0.05:
+                emcy.append(msg.timestamp)
+        emcy_ms = (max(emcy) - killed_wall_s) * 1000 if emcy else None
+        return (rest - killed_sim_s) * 1000, emcy_ms
+    finally:
+        stop.set()
+        thread.join(10)
+        plant.close()
+        sniffer.shutdown()
+        plant_bus.shutdown()
+        pilot_bus.shutdown()
+
+
 def startup_s(pilot_bus: can.BusABC, node_bus: can.BusABC) -> tuple[float, float]:
     """(s from configure to all 8 drives OPERATION ENABLED, s of it in the SDO set-up)."""
     nodes = PlantThread(node_bus, "cia402")
@@ -206,7 +288,25 @@ def run() -> list[Figure]:
     finally:
         node_bus.shutdown()
         pilot_bus.shutdown()
+    kill_ms, emcy_ms = stop_after_kill("cia402")
+    rocky7_kill_ms, rocky7_emcy_ms = stop_after_kill("rocky7")
     return [
+        Figure(
+            "cia402_stop_after_kill_ms",
+            kill_ms,
+            "ms",
+            target="<= 250 ms from the pilot's last frame to the wheels at rest (4.6 rad/s)",
+            baseline=rocky7_kill_ms,
+            baseline_name="rocky7 drives (200 ms command timeout)",
+        ),
+        Figure(
+            "cia402_emcy_after_kill_ms",
+            emcy_ms if emcy_ms is not None else float("nan"),
+            "ms",
+            target="the last drive's EMCY 0x8130 (heartbeat consumer 100 ms)",
+            baseline=rocky7_emcy_ms,
+            baseline_name="rocky7 EMCY COMMAND_TIMEOUT",
+        ),
         Figure(
             "cia402_cycle_ms_median",
             statistics.median(cia402),

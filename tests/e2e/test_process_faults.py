@@ -153,16 +153,18 @@ def open_run(
     silent_cycles: int = 3,
     answer_timeout_s: float | None = None,
     drives: str = "rocky7",
+    rate_hz: float = 50.0,
 ) -> Iterator[Run]:
     """fig11 without stereo on ``clock``, the pilot counting a node silent after
     ``silent_cycles`` SYNCs not answered within ``answer_timeout_s`` (None: the rig's),
-    plant and pilot on the drive protocol ``drives``."""
+    plant and pilot on the drive protocol ``drives``, SYNC at ``rate_hz``."""
     scenario = load_scenario("fig11")
     recording = Recording()
     settings = ProcessSettings(
         scenario=scenario,
         scenario_file=scenario_dir() / "fig11.toml",
         clock=clock,
+        rate_hz=rate_hz,
         stereo=False,
         answer_timeout_s=answer_timeout_s,
         pilot_overrides=(f"cycle.silent_cycles={silent_cycles}", f'drives.profile="{drives}"'),

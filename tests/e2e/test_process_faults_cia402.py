@@ -26,8 +26,6 @@ from drivers.cia402.config import DEFAULT_NODE_IDS, DrivesConfig, packaged_eds
 from drivers.cia402.state_machine import State, decode_statusword
 from drivers.sync import CIA301_SYNC
 from tests.e2e.test_process_faults import (
-    PERIOD_S,
-    WALL_ANSWER_TIMEOUT_S,
     WALL_SILENT_CYCLES,
     WHEEL_REST_RAD_S,
     fly_until_moving,
@@ -39,6 +37,13 @@ pytestmark = [pytest.mark.sim, pytest.mark.netns]
 WHEELS = ("WD_LF", "WD_LM", "WD_LR", "WD_RF", "WD_RM", "WD_RR")
 PILOT_HEARTBEAT = 0x700 + DrivesConfig.default().pilot_node_id
 STOP_TARGET_S = 0.25
+RATE_HZ = 25.0
+"""The pilot's heartbeat goes with every SYNC: every 40 ms here, well inside the 100 ms the
+drives wait; 25 Hz leaves a loaded machine 20 ms for a cycle's answers on the wall clock."""
+PERIOD_S = 1.0 / RATE_HZ
+ANSWER_TIMEOUT_S = PERIOD_S / 2
+SAMPLE_S = 0.02
+"""The tap's own SYNC period after the kill (any SYNC producer may; a finer sampling)."""
 
 
 class WheelPdos:
@@ -75,18 +80,27 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
     with open_run(
         clock="wall",
         silent_cycles=WALL_SILENT_CYCLES,
-        answer_timeout_s=WALL_ANSWER_TIMEOUT_S,
+        answer_timeout_s=ANSWER_TIMEOUT_S,
         drives="cia402",
+        rate_hz=RATE_HZ,
     ) as run:
         fly_until_moving(run)
         tap = run.tap
-        run.rig.kill_pilot(signal.SIGKILL)
+        # Sampled from the kill on (a SYNC or two of the tap's may still meet the dying
+        # pilot's): the rig reaps the pilot on a thread meanwhile.
+        reaper = threading.Thread(target=run.rig.kill_pilot, args=(signal.SIGKILL,))
+        reaper.start()
+        last_command = [m for m in tap.raw if m.arbitration_id == 0x201][-1]
+        assert last_command.data[0] & 0x0F == 0x0F, "WD_LF was not powered when killed"
+        assert int.from_bytes(last_command.data[2:6], "little", signed=True) > 1000
         killed = len(tap.raw)
         pdos = WheelPdos()
         units = DrivesConfig.default().wheel.units
         last_sync = max(m.data[0] for m in tap.raw[:killed] if m.arbitration_id == 0x080)
         k = last_sync  # wire counter 1..240: the pilot's last was cycle k - 1
         at_rest_s: float | None = None
+        trace: list[tuple[float, float]] = []
+        """(receive time, fastest wheel rad/s) of each sample after the kill."""
         pace = threading.Event()
         deadline = time.monotonic() + 5.0
         while at_rest_s is None and time.monotonic() < deadline:
@@ -110,6 +124,8 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
                     state[name] = decode_statusword(value)
                 else:
                     velocity[name] = units.to_rad(value)
+            if times and velocity:
+                trace.append((max(times), max(abs(v) for v in velocity.values())))
             if (
                 len(velocity) == len(WHEELS)
                 and all(abs(v) < WHEEL_REST_RAD_S for v in velocity.values())
@@ -117,7 +133,8 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
             ):
                 at_rest_s = max(times)
             k += 1
-            pace.wait(PERIOD_S)  # the sampling rate, not a synchronisation
+            pace.wait(SAMPLE_S)  # the sampling rate, not a synchronisation
+        reaper.join()
         frames = list(tap.raw)
         heartbeats = [m for m in frames[:killed] if m.arbitration_id == PILOT_HEARTBEAT]
         assert heartbeats, "the pilot sent no heartbeat"
@@ -131,10 +148,12 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         delays_ms = sorted((m.timestamp - last_heartbeat_s) * 1000.0 for m in emcy.values())
         assert at_rest_s is not None, f"not at rest in QUICK STOP ACTIVE: {velocity} {state}"
         stop_ms = (at_rest_s - last_heartbeat_s) * 1000.0
+        samples = ", ".join(f"{(t - last_heartbeat_s) * 1000:.0f} ms {v:.2f}" for t, v in trace)
         print(
             f"\ncia402 pilot killed: EMCY 0x8130 {delays_ms[0]:.0f}-{delays_ms[-1]:.0f} ms after "
             f"the pilot's last heartbeat; every wheel below {WHEEL_REST_RAD_S} rad/s in QUICK "
-            f"STOP ACTIVE at {stop_ms:.0f} ms (target {STOP_TARGET_S * 1000:.0f} ms)"
+            f"STOP ACTIVE at {stop_ms:.0f} ms (target {STOP_TARGET_S * 1000:.0f} ms); samples "
+            f"(fastest wheel, rad/s): {samples}"
         )
         consumer_ms = DrivesConfig.default().heartbeat_consumer_ms
         # The consumer time of the drive's clock (physics cycles) and bus delivery on a
