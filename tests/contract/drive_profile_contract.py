@@ -54,12 +54,17 @@ class DriveProfileContract:
     answer_timeout_s: ClassVar[float] = 0.15
     max_cycles: ClassVar[int] = 60
     sdo_timeout_s: ClassVar[float] = 0.3
+    configure_timeout_s: ClassVar[float] = 10.0
     config: ClassVar[RoverBusConfig] = RoverBusConfig()
 
     # -- helpers --------------------------------------------------------------------
 
     def rover(self, pair: ProfilePair) -> AnyRoverBus:
-        section = DrivesSection(profile=pair.profile, sdo_timeout_s=self.sdo_timeout_s)
+        section = DrivesSection(
+            profile=pair.profile,
+            sdo_timeout_s=self.sdo_timeout_s,
+            configure_timeout_s=self.configure_timeout_s,
+        )
         return build_rover_bus(
             pair.pilot, section, codec=Codec.load(), config=self.config, bitrate_bit_s=1_000_000
         )

@@ -58,6 +58,7 @@ def test_short_fig11_drive_toward_the_goal_over_vcan0_with_cia402_drives(
             f'can.channel="{CHANNEL}"',
             'drives.profile="cia402"',
             "drives.sdo_timeout_s=3.0",  # the VM is slow; an answer still comes
+            "drives.configure_timeout_s=300.0",
         ],
     )
     kernel_before = kernel_tx_packets()
