@@ -31,6 +31,7 @@ from typing import Any
 import zenoh
 
 from drivers.codec import Codec
+from gateway.drive_profile import drive_problems
 from gateway.mavlink.signing import SigningError, load_key
 from gateway.mavlink.streams import STREAM_IDS
 from gateway.mavlink.transport import AddressError, UdpAddress
@@ -179,32 +180,46 @@ class DriveKindSection:
         ),
     )
     gear_ratio: float = _key(
-        0.0, "motor turns per joint turn; 0: the default (150 wheels, 100 steering)",
-        min_value=0.0, max_value=100000.0,
+        0.0,
+        "motor turns per joint turn; 0: the default (150 wheels, 100 steering)",
+        min_value=0.0,
+        max_value=100000.0,
     )
     encoder_counts_per_rev: int = _key(
-        0, "position units per motor turn; 0: the default (64 wheels, 4096 steering)",
-        min_value=0, max_value=1 << 24,
+        0,
+        "position units per motor turn; 0: the default (64 wheels, 4096 steering)",
+        min_value=0,
+        max_value=1 << 24,
     )
     max_velocity_rad_s: float = _key(
-        0.0, "joint velocity limit (0x607F); 0: the default (10 wheels, 1 steering)",
-        min_value=0.0, max_value=100.0,
+        0.0,
+        "joint velocity limit (0x607F); 0: the default (10 wheels, 1 steering)",
+        min_value=0.0,
+        max_value=100.0,
     )
     acceleration_rad_s2: float = _key(
-        0.0, "profile acceleration (0x6083/0x6084); 0: the default (15 wheels, 20 steering)",
-        min_value=0.0, max_value=1000.0,
+        0.0,
+        "profile acceleration (0x6083/0x6084); 0: the default (15 wheels, 20 steering)",
+        min_value=0.0,
+        max_value=1000.0,
     )
     quick_stop_deceleration_rad_s2: float = _key(
-        0.0, "quick stop deceleration (0x6085); 0: the default (60 wheels, 40 steering)",
-        min_value=0.0, max_value=1000.0,
+        0.0,
+        "quick stop deceleration (0x6085); 0: the default (60 wheels, 40 steering)",
+        min_value=0.0,
+        max_value=1000.0,
     )
     max_angle_rad: float = _key(
-        0.0, "steering only: command limit either side of straight; 0: the default (1.5)",
-        min_value=0.0, max_value=3.2,
+        0.0,
+        "steering only: command limit either side of straight; 0: the default (1.5)",
+        min_value=0.0,
+        max_value=3.2,
     )
     temperature_index: int = _key(
-        0x2001, "object of the winding temperature (INTEGER16, 0.1 °C); 0: none",
-        min_value=0, max_value=0xFFFF,
+        0x2001,
+        "object of the winding temperature (INTEGER16, 0.1 °C); 0: none",
+        min_value=0,
+        max_value=0xFFFF,
     )
 
 
@@ -220,12 +235,16 @@ class DrivesSection:
         "cia402: node ids by drive (WD_LF .. SD_RF), e.g. { WD_LF = 11 }; others 1..8",
     )
     pilot_node_id: int = _key(
-        127, "cia402: the pilot's node id; the drives consume its heartbeat",
-        min_value=1, max_value=127,
+        127,
+        "cia402: the pilot's node id; the drives consume its heartbeat",
+        min_value=1,
+        max_value=127,
     )
     heartbeat_consumer_ms: int = _key(
-        100, "cia402: a drive quick-stops after this long without the pilot's heartbeat",
-        min_value=10, max_value=65535,
+        100,
+        "cia402: a drive quick-stops after this long without the pilot's heartbeat",
+        min_value=10,
+        max_value=65535,
     )
     drive_heartbeat_ms: int = _key(
         200, "cia402: each drive's heartbeat period (0x1017)", min_value=10, max_value=65535
@@ -234,8 +253,10 @@ class DrivesSection:
         0.3, "cia402: longest wait for one SDO answer", min_value=0.01, max_value=10.0
     )
     configure_timeout_s: float = _key(
-        10.0, "cia402: longest start-up SDO configuration of all drives",
-        min_value=0.1, max_value=600.0,
+        10.0,
+        "cia402: longest start-up SDO configuration of all drives",
+        min_value=0.1,
+        max_value=600.0,
     )
     wheel: DriveKindSection = field(default_factory=DriveKindSection)
     steer: DriveKindSection = field(default_factory=DriveKindSection)
@@ -501,8 +522,6 @@ def _check_consistency(config: ServiceConfig, problems: list[str]) -> None:
 
 
 def _check_files(config: ServiceConfig, problems: list[str]) -> None:
-    from gateway.drive_profile import drive_problems  # it imports this module
-
     problems.extend(drive_problems(config.drives))
     if config.can.dbc and (problem := _check_dbc(config.can.dbc)) is not None:
         problems.append(problem)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import can
 import canopen
@@ -25,7 +26,9 @@ from drivers.cia402.rover_bus import Cia402RoverBus
 from drivers.codec import Codec
 from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
-from gateway.config import DriveKindSection, DrivesSection
+
+if TYPE_CHECKING:  # gateway.config imports this module for its checks
+    from gateway.config import DriveKindSection, DrivesSection
 
 AnyRoverBus = RoverBus | Cia402RoverBus
 

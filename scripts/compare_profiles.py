@@ -20,7 +20,8 @@ OUTCOME = ("goal_reached", "end_reason", "collisions", "body_collisions", "stops
 
 def _trajectory(directory: Path) -> dict[str, tuple[float, float]]:
     with (directory / "trajectory.csv").open(encoding="utf-8") as f:
-        return {row["sim_time_s"]: (float(row["true_x_m"]), float(row["true_y_m"])) for row in csv.DictReader(f)}
+        rows = csv.DictReader(f)
+        return {r["sim_time_s"]: (float(r["true_x_m"]), float(r["true_y_m"])) for r in rows}
 
 
 def _manoeuvres(report: dict[str, object]) -> list[str]:

@@ -36,7 +36,7 @@ import can
 import numpy as np
 
 from drivers.codec import Codec
-from vcan_sim.ecus.rover_nodes import RoverNodes
+from vcan_sim.ecus.rover_nodes import AnyRoverNodes
 from vcan_sim.scenario import FRAME_FAULTS, FaultKind, FaultSpec, ScenarioError, parse_scenario
 
 AXES = {"x": 0, "y": 1, "z": 2}
@@ -171,7 +171,7 @@ class NodeFaults:
     def __init__(self, specs: Iterable[FaultSpec]) -> None:
         self._specs = tuple(s for s in specs if s.kind not in FRAME_FAULTS)
 
-    def apply(self, nodes: RoverNodes, *, now_s: float) -> None:
+    def apply(self, nodes: AnyRoverNodes, *, now_s: float) -> None:
         """Set every node's fault hooks to what the plan says at ``now_s``."""
         active = [s for s in self._specs if s.active_at(now_s)]
 

@@ -28,7 +28,7 @@ import numpy as np
 from drivers.bus_config import BusConfig, open_bus
 from drivers.codec import Codec
 from vcan_sim.ecus.cia402_nodes import build_cia402_nodes
-from vcan_sim.ecus.rover_nodes import RoverNodes, build_nodes
+from vcan_sim.ecus.rover_nodes import AnyRoverNodes, build_nodes
 from vcan_sim.faults import FaultPlan
 from vcan_sim.params import DEFAULT_PARAMS
 from vcan_sim.plant import Plant
@@ -98,7 +98,7 @@ def build_plant(
     codec = Codec.load()
     rover = KinematicRover()
     build = build_cia402_nodes if profile == "cia402" else build_nodes
-    nodes: RoverNodes = build(
+    nodes: AnyRoverNodes = build(
         codec=codec,
         hardware=rover,
         params=DEFAULT_PARAMS,

@@ -46,7 +46,7 @@ from gateway.stereo_schedule import frame_taken
 from gateway.zenoh_link import ZenohLink
 from pilot.stereo_frame import StereoFrame
 from vcan_sim.ecus.cia402_nodes import build_cia402_nodes
-from vcan_sim.ecus.rover_nodes import BusNode, RoverNodes, build_nodes
+from vcan_sim.ecus.rover_nodes import AnyRoverNodes, BusNode, build_nodes
 from vcan_sim.faults import DelayLine, FaultPlan
 from vcan_sim.params import DEFAULT_PARAMS, RoverParams
 from vcan_sim.rover_model import RoverModel, TruthPose
@@ -160,7 +160,7 @@ class Plant:
         model: RoverModel,
         bus: can.BusABC,
         codec: Codec,
-        nodes: RoverNodes,
+        nodes: AnyRoverNodes,
         faults: FaultPlan,
         clock: Clock = "lockstep",
         period_s: float = DEFAULT_PERIOD_S,

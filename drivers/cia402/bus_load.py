@@ -12,7 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import canopen
-from canopen.objectdictionary import ODVariable, ObjectDictionary
+from canopen.objectdictionary import ObjectDictionary, ODVariable
 
 from drivers.bus_stats import frame_bits_worst_case, nominal_frame_rates
 from drivers.cia402 import objects as co
@@ -45,9 +45,7 @@ def _bytes(od: ObjectDictionary, indices: tuple[int, ...]) -> int:
     return (bits + 7) // 8
 
 
-def frame_loads(
-    drives: DrivesConfig, *, codec: Codec, cycle_rate_hz: float
-) -> list[FrameLoad]:
+def frame_loads(drives: DrivesConfig, *, codec: Codec, cycle_rate_hz: float) -> list[FrameLoad]:
     """Every frame of the rover's cycle with its size and rate."""
     loads = [
         FrameLoad("SYNC", 1, cycle_rate_hz),

@@ -311,7 +311,8 @@ class Cia402Drive(Lifecycle):
         except (KeyError, ValueError) as exc:
             raise DriveConfigError(f"{self.node}: the EDS's PDO objects: {exc}") from exc
         rpdo_maps, tpdo_maps = remote.rpdo.map, remote.tpdo.map
-        assert rpdo_maps is not None and tpdo_maps is not None
+        assert rpdo_maps is not None
+        assert tpdo_maps is not None
         rpdo = remote.rpdo[1]
         self._save(rpdo, (od.CONTROLWORD, self.target_index), 1, enabled=True)
         self._rpdo = rpdo
@@ -379,7 +380,7 @@ class Cia402Drive(Lifecycle):
         for slot, handler in layout:
             if slot.end > len(data):
                 raise ValueError(f"{self.node}: PDO 0x{cob_id:03X} has {len(data)} bytes")
-            value = slot.variable.decode_raw(data[slot.start : slot.end])
+            value = slot.variable.decode_raw(bytes(data[slot.start : slot.end]))
             assert isinstance(value, int)
             handler(value)
 
@@ -408,9 +409,9 @@ class Cia402Drive(Lifecycle):
 
     def _on_mode_display(self, value: int) -> None:
         self.mode_display = value
-        if self.state402 is State.OPERATION_ENABLED and value != int(self.spec.mode):
-            if self.fault_reason is None:
-                self._latch(f"mode of operation {value}, configured {int(self.spec.mode)}")
+        wrong = self.state402 is State.OPERATION_ENABLED and value != int(self.spec.mode)
+        if wrong and self.fault_reason is None:
+            self._latch(f"mode of operation {value}, configured {int(self.spec.mode)}")
 
     def _on_velocity(self, value: int) -> None:
         self.velocity_rad_s = self.spec.units.to_rad(value)

@@ -69,13 +69,17 @@ def check(
             device_type = drive.read(co.DEVICE_TYPE)
             out(f"device type 0x{device_type:08X} (profile {device_type & 0xFFFF})")
             identity = [drive.read(co.IDENTITY, i) for i in (1, 2, 3)]
-            out(f"identity: vendor 0x{identity[0]:08X} product 0x{identity[1]:08X} "
-                f"revision 0x{identity[2]:08X}")
+            out(
+                f"identity: vendor 0x{identity[0]:08X} product 0x{identity[1]:08X} "
+                f"revision 0x{identity[2]:08X}"
+            )
             started = time.monotonic()
             drive.configure_device()
-            out(f"configured in {(time.monotonic() - started) * 1000:.0f} ms: mode "
+            out(
+                f"configured in {(time.monotonic() - started) * 1000:.0f} ms: mode "
                 f"{spec.mode.name.lower()}, TPDOs {[hex(i) for i in drive.tpdo_ids]}, RPDO "
-                f"0x{drive.rpdo_id:03X}")
+                f"0x{drive.rpdo_id:03X}"
+            )
         except DriveConfigError as exc:
             out(f"FAILED: {exc}")
             return 1
@@ -101,9 +105,11 @@ def check(
                 msg = drive.angle_command(target)
             network.send_message(msg.arbitration_id, bytes(msg.data))
             if k % 10 == 0 or k == cycles - 1:
-                out(f"cycle {k:4d}: {drive.state402.value:22} position {drive.position_rad:+.4f} "
+                out(
+                    f"cycle {k:4d}: {drive.state402.value:22} position {drive.position_rad:+.4f} "
                     f"rad, velocity {drive.velocity_rad_s:+.4f} rad/s"
-                    + (f", fault: {drive.fault_text}" if drive.fault else ""))
+                    + (f", fault: {drive.fault_text}" if drive.fault else "")
+                )
             time.sleep(CYCLE_S / 2)
         if drive.state is LifecycleState.ACTIVE:
             drive.deactivate()

@@ -51,8 +51,11 @@ from drivers.cia402.state_machine import State  # noqa: E402
 from drivers.codec import Codec  # noqa: E402
 from drivers.rover_bus import RoverBus  # noqa: E402
 from drivers.rover_config import RoverBusConfig  # noqa: E402
+from pilot.stereo_frame import StereoFrame  # noqa: E402
 from pilot.types import Setpoints  # noqa: E402
 from vcan_sim.kinematic_rover import PlantThread, build_plant  # noqa: E402
+from vcan_sim.plant import Plant, TruthSample  # noqa: E402
+from vcan_sim.scenario import load_scenario  # noqa: E402
 
 CYCLES = 3000
 WARMUP = 200
@@ -118,19 +121,13 @@ def measure_cycles(profile: Profile) -> list[float]:
     return times
 
 
-def _serve(plant: object, done: threading.Event) -> None:
-    from vcan_sim.plant import Plant
-
-    assert isinstance(plant, Plant)
+def _serve(plant: Plant, done: threading.Event) -> None:
     while not done.is_set():
         plant.step_once(timeout_s=0.01)
 
 
-def _hand_over(plant: object, bus: can.BusABC, *, skip_id: int) -> None:
+def _hand_over(plant: Plant, bus: can.BusABC, *, skip_id: int) -> None:
     """Give the plant what the pilot sent (commands, heartbeat), not its SYNC."""
-    from vcan_sim.plant import Plant
-
-    assert isinstance(plant, Plant)
     while (msg := bus.recv(timeout=0.0)) is not None:
         if msg.arbitration_id != skip_id:
             plant.handle(msg)
@@ -175,26 +172,20 @@ REST_RAD_S = 0.05
 class _WheelWatch:
     """A plant output: after every physics step, the sim time and the drives' wheel speeds."""
 
-    def __init__(self, plant_nodes: object) -> None:
-        self.nodes = plant_nodes
+    def __init__(self, plant: Plant) -> None:
+        self.plant = plant
         self.rows: list[tuple[float, float]] = []
 
-    def truth(self, sample: object) -> None:
-        from vcan_sim.plant import TruthSample
+    def truth(self, sample: TruthSample) -> None:
+        speeds = [abs(w.velocity_rad_s) for w in self.plant.nodes.wheels]
+        self.rows.append((sample.sim_time_s, max(speeds)))
 
-        assert isinstance(sample, TruthSample)
-        wheels = self.nodes.wheels  # type: ignore[attr-defined]
-        self.rows.append((sample.sim_time_s, max(abs(w.velocity_rad_s) for w in wheels)))
-
-    def stereo(self, frame: object) -> None:
+    def stereo(self, frame: StereoFrame) -> None:
         pass
 
 
 def stop_after_kill(profile: Profile) -> tuple[float, float | None]:
     """(ms from the pilot's last frame to all wheels at rest, ms to the last EMCY 0x8130)."""
-    from vcan_sim.plant import Plant
-    from vcan_sim.scenario import load_scenario
-
     channel = f"kill-{uuid.uuid4().hex[:8]}"
     pilot_bus = can.Bus(interface="virtual", channel=channel)
     plant_bus = can.Bus(interface="virtual", channel=channel)
@@ -202,7 +193,7 @@ def stop_after_kill(profile: Profile) -> tuple[float, float | None]:
     plant = Plant.create(
         load_scenario("fig11"), bus=plant_bus, clock="wall", stereo_period_s=None, drives=profile
     )
-    watch = _WheelWatch(plant.nodes)
+    watch = _WheelWatch(plant)
     plant.outputs.append(watch)
     stop = threading.Event()
     thread = threading.Thread(target=plant.run, args=(stop,), daemon=True)
@@ -360,10 +351,11 @@ def main() -> int:
         for figure in run():
             print(figure)
         return 0
-    options = {"interface": "socketcan", "channel": "vcan0"} if args.socketcan else None
     channel = f"startup-{uuid.uuid4().hex[:8]}"
     opened = [
-        can.Bus(**options) if options else can.Bus(interface="virtual", channel=channel)
+        can.Bus(interface="socketcan", channel="vcan0")
+        if args.socketcan
+        else can.Bus(interface="virtual", channel=channel)
         for _ in range(2)
     ]
     try:

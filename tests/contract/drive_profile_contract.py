@@ -11,6 +11,7 @@ provides the fixture ``profile_pair`` (a ``ProfilePair``), parametrized over the
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -19,12 +20,12 @@ from typing import ClassVar
 import can
 import pytest
 
+from drivers.codec import Codec
 from drivers.lifecycle import LifecycleState, NotActiveError
 from drivers.protocol import ALL_NODES
 from drivers.rover_config import RoverBusConfig
 from gateway.config import DrivesSection
 from gateway.drive_profile import AnyRoverBus, build_rover_bus
-from drivers.codec import Codec
 from pilot.types import NodeHealth, Samples, Setpoints
 from vcan_sim.kinematic_rover import Profile
 
@@ -109,7 +110,8 @@ class DriveProfileContract:
         for _ in range(12):
             samples = self.cycle(rover)
             assert all_valid(samples)
-            assert samples.imu is not None and samples.imu.valid
+            assert samples.imu is not None
+            assert samples.imu.valid
             assert set(samples.node_health) == set(ALL_NODES)
             assert set(samples.node_health.values()) == {NodeHealth.OK}, samples.node_faults
         stats = rover.statistics()
@@ -138,13 +140,15 @@ class DriveProfileContract:
         rover.activate()
         samples = self.run_until(
             rover,
-            lambda s: all(
-                abs(w.velocity_rad_s - v) < 0.05
-                for w, v in zip(s.wheels, DRIVE.wheel_velocity_rad_s, strict=True)
-            )
-            and all(
-                abs(st.angle_rad - a) < 0.01
-                for st, a in zip(s.steers, DRIVE.steer_angle_rad, strict=True)
+            lambda s: (
+                all(
+                    abs(w.velocity_rad_s - v) < 0.05
+                    for w, v in zip(s.wheels, DRIVE.wheel_velocity_rad_s, strict=True)
+                )
+                and all(
+                    abs(st.angle_rad - a) < 0.01
+                    for st, a in zip(s.steers, DRIVE.steer_angle_rad, strict=True)
+                )
             ),
             setpoints=DRIVE,
         )
@@ -218,7 +222,7 @@ class DriveProfileContract:
         fast = Setpoints((4.0,) * 6, (0.0,) * 2, drive_enabled=True)
         for _ in range(40):
             angles.append(self.cycle(rover, fast).wheels[0].position_rad)
-        steps = [b - a for a, b in zip(angles, angles[1:], strict=False)]
+        steps = [b - a for a, b in itertools.pairwise(angles)]
         assert max(abs(s) for s in steps) < 4.0 * 2 / self.config.cycle_rate_hz
         assert angles[-1] - angles[0] > 1.0
         assert all(math.isfinite(a) for a in angles)

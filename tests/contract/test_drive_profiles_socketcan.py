@@ -12,10 +12,9 @@ from collections.abc import Iterator
 import pytest
 
 from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair
-from vcan_sim.kinematic_rover import PROFILES, PlantThread, Profile
 from tests.contract.socketcan_vcan0 import require, socketcan_bus, vcan0_problem
 from tests.contract.test_drive_profiles_virtual import ENCODER_NEAR_WRAP, fault_hooks
-
+from vcan_sim.kinematic_rover import PROFILES, PlantThread, Profile
 
 ON_VCAN0 = (
     "test_started_nodes_answer_every_sync",

@@ -15,8 +15,8 @@ import pytest
 
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
 from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair
-from vcan_sim.kinematic_rover import PROFILES, Profile
 from vcan_sim.demo_netns import PrivateNetns
+from vcan_sim.kinematic_rover import PROFILES, Profile
 
 ROOT = Path(__file__).resolve().parents[2]
 BUS = f"udp_multicast:{UDP_MULTICAST_GROUP}"

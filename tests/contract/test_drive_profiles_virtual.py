@@ -10,8 +10,8 @@ import can
 import pytest
 
 from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair
-from vcan_sim.kinematic_rover import PROFILES, PlantThread, Profile
 from vcan_sim.faults import NodeFaults
+from vcan_sim.kinematic_rover import PROFILES, PlantThread, Profile
 from vcan_sim.scenario import FaultKind, FaultSpec
 
 ENCODER_NEAR_WRAP = (2**31 - 600, 2**32 - 600, 0, 0, 0, 0)

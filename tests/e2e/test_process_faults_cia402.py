@@ -17,6 +17,7 @@ from __future__ import annotations
 import signal
 import threading
 import time
+from functools import partial
 
 import can
 import canopen
@@ -28,6 +29,7 @@ from drivers.sync import CIA301_SYNC
 from tests.e2e.test_process_faults import (
     WALL_SILENT_CYCLES,
     WHEEL_REST_RAD_S,
+    BusTap,
     fly_until_moving,
     open_run,
 )
@@ -110,7 +112,7 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
                     arbitration_id=0x080, data=bytes([CIA301_SYNC.wire(k)]), is_extended_id=False
                 )
             )
-            tap.wait_for(lambda s=sent: _answers(tap.raw[s:], pdos) >= 12, timeout_s=0.5)
+            tap.wait_for(partial(_all_answered, tap, pdos, sent), timeout_s=0.5)
             velocity: dict[str, float] = {}
             state: dict[str, State] = {}
             times: list[float] = []
@@ -162,5 +164,6 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         assert stop_ms >= delays_ms[0]
 
 
-def _answers(frames: list[can.Message], pdos: WheelPdos) -> int:
-    return sum(1 for m in frames if m.arbitration_id in pdos.maps)
+def _all_answered(tap: BusTap, pdos: WheelPdos, since: int) -> bool:
+    """Both TPDOs of all six wheels among the frames the tap heard from ``since`` on."""
+    return sum(1 for m in tap.raw[since:] if m.arbitration_id in pdos.maps) >= 2 * len(WHEELS)

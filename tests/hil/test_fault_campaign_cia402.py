@@ -20,6 +20,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.cia402.config import DEFAULT_NODE_IDS, packaged_eds
+from drivers.cia402.drive import Cia402Drive
 from drivers.cia402.rover_bus import Cia402RoverBus
 from drivers.cia402.state_machine import State
 from pilot.types import Event
@@ -91,7 +92,8 @@ class CanopenWire:
                 name, pdo = self._rpdo[frame_id]
                 pdo.on_message(frame_id, bytearray(msg.data), msg.timestamp)
                 control, target = pdo[0].raw, pdo[1].raw
-                assert isinstance(control, int) and isinstance(target, int)
+                assert isinstance(control, int)
+                assert isinstance(target, int)
                 self.commands.append(Command(self._cycle, name, control, target))
             elif frame_id in self._emcy and len(msg.data) == 8:
                 code = msg.data[0] | msg.data[1] << 8
@@ -121,6 +123,11 @@ class DriveEvents:
         return next((e for e in self.events if e.kind == kind and e.time_s > after_s), None)
 
 
+def state_of(drive: Cia402Drive) -> State:
+    """The drive's 402 state now (a function, so a check before the re-arm narrows nothing)."""
+    return drive.state402
+
+
 def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path: Path) -> None:
     """WD_LM dead (hears and sends nothing) from 3.0 s to 3.4 s while driving to (1.2, 0).
 
@@ -128,8 +135,9 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
     cycle, every RPDO from then on with target velocity 0, then the controlword takes the
     drives to READY TO SWITCH ON (power off) once the wheels rest. WD_LM itself lost the
     pilot's heartbeat while dead: it quick-stopped on its own (its EMCY 0x8130 lost with
-    its transceiver; the EMCY 0x0000 that clears it is heard once it is back). It answers again, the rover stays in SAFE_STOP; disarm + arm
-    resumes the mission to the goal. Printed: detection cycles, cycles to power off.
+    its transceiver; the EMCY 0x0000 that clears it is heard once it is back). It answers
+    again, the rover stays in SAFE_STOP; disarm + arm resumes the mission to the goal.
+    Printed: detection cycles, cycles to power off.
     """
     faults: list[FaultEntry] = [
         {"kind": "dead_node", "target": "WD_LM", "start_s": DEAD_START_S, "end_s": DEAD_END_S}
@@ -209,7 +217,7 @@ def test_lost_or_late_frames_leave_the_mission_running_and_are_counted(
         assert len(resumed) == len(stops)
         assert not [r for r in stops if r.sim_time_s > FRAME_FAULT_END_S + 0.1]
         missing = {n: counters[n].missing_answers for n in NODES}
-        print(f"\ncia402 {applied}: missing {missing}; {len(stops)} brief stops; goal {error_m:.3f} m")
+        print(f"\ncia402 {applied}: missing {missing}; {len(stops)} brief stops; {error_m:.3f} m")
 
 
 def test_a_drive_fault_sends_emcy_stops_the_rover_and_is_reset_on_re_arm(
@@ -240,7 +248,8 @@ def test_a_drive_fault_sends_emcy_stops_the_rover_and_is_reset_on_re_arm(
         fly(c, waypoints(GOAL))
         fault = c.wait_for_event("node_fault")
         emcy = drive_events.first("drives.emcy")
-        assert emcy is not None and "excess temperature" in emcy.message
+        assert emcy is not None
+        assert "excess temperature" in emcy.message
         assert "safe_stop" in fault.kinds
         assert 0 <= fault.sim_time_s - emcy.time_s <= 0.02 + 1e-9
         gcs.wait_until(lambda: drive_events.first("drives.emcy_cleared") is not None, timeout_s=120)
@@ -249,7 +258,7 @@ def test_a_drive_fault_sends_emcy_stops_the_rover_and_is_reset_on_re_arm(
         rover = c.rig.service.rover
         assert isinstance(rover, Cia402RoverBus)
         drive = rover.drive("WD_LM")
-        assert drive.state402 is State.FAULT  # latched until reset
+        assert state_of(drive) is State.FAULT  # latched until reset
         gcs.wait_until(lambda: pilot.nodes.unhealthy == (), timeout_s=60.0)
         assert pilot.state == "SAFE_STOP"
         assert drive_events.first("drives.fault_reset") is None  # never while armed
@@ -260,7 +269,7 @@ def test_a_drive_fault_sends_emcy_stops_the_rover_and_is_reset_on_re_arm(
         assert reset is not None
         error_m = reached(c, GOAL, timeout_s=120.0)
         assert error_m < 0.15
-        assert drive.state402 is State.OPERATION_ENABLED
+        assert state_of(drive) is State.OPERATION_ENABLED
         wire.drain()
         codes = [code for _, node, code in wire.emcy if node == "WD_LM"]
         assert codes[:2] == [0x4310, 0x0000]
@@ -286,9 +295,7 @@ def test_corrupted_commands_are_taken_without_e2e_and_the_pilot_stops_safely(
     and stops the rover safely. Printed: corrupted frames, cycles to the safe stop, the
     most the rover moved meanwhile.
     """
-    faults: list[FaultEntry] = [
-        {"kind": "corrupt_frames", "target": "RPDO1_WD_LF", "start_s": 1.0}
-    ]
+    faults: list[FaultEntry] = [{"kind": "corrupt_frames", "target": "RPDO1_WD_LF", "start_s": 1.0}]
     with campaign(scenario_with_faults("fig11", faults, tmp_path), drives="cia402") as c:
         fly(c, waypoints(GOAL))
         stop = c.wait_for_event("safe_stop")
@@ -303,5 +310,3 @@ def test_corrupted_commands_are_taken_without_e2e_and_the_pilot_stops_safely(
             f"\ncia402 corrupted RPDOs: {corrupted} corrupted; safe stop {cycles} cycles "
             f"after the first, having moved {moved * 1000:.0f} mm since"
         )
-
-

@@ -54,20 +54,31 @@ REQUIRED = {
 # --- the EDS files -------------------------------------------------------------------------
 
 
+def entry(od: canopen.ObjectDictionary, index: int, subindex: int | None = None) -> ODVariable:
+    found = od[index] if subindex is None else od[index][subindex]  # type: ignore[index]
+    assert isinstance(found, ODVariable)
+    return found
+
+
+def default(od: canopen.ObjectDictionary, index: int, subindex: int | None = None) -> int:
+    value = entry(od, index, subindex).default
+    assert isinstance(value, int)
+    return value
+
+
 @pytest.mark.parametrize("name", EDS_FILES)
 def test_the_shipped_eds_files_pass_an_eds_checker_and_load_with_canopen(name: str) -> None:
     path = packaged_eds(name)
     _, errors = read_eds(str(path))
     assert errors == [], errors
     od = canopen.import_od(str(path), 5)
-    assert od[co.DEVICE_TYPE].default & 0xFFFF == co.CIA402_DEVICE_PROFILE
-    assert od[co.TPDO_COMMUNICATION][1].default == 0x185  # $NODEID resolved
+    assert default(od, co.DEVICE_TYPE) & 0xFFFF == co.CIA402_DEVICE_PROFILE
+    assert default(od, co.TPDO_COMMUNICATION, 1) == 0x185  # $NODEID resolved
     for index in REQUIRED[name]:
         assert index in od, f"{name} lacks 0x{index:04X}"
     for index in (co.STATUSWORD, co.CONTROLWORD, co.POSITION_ACTUAL):
-        entry = od[index]
-        assert isinstance(entry, ODVariable) and entry.pdo_mappable
-    assert od[co.STATUSWORD].access_type == "ro"  # the emulated drive refuses writes
+        assert entry(od, index).pdo_mappable
+    assert entry(od, co.STATUSWORD).access_type == "ro"  # the emulated drive refuses writes
 
 
 # --- the mixed bus ---------------------------------------------------------------------------
@@ -88,15 +99,15 @@ def test_the_mixed_bus_has_no_id_used_twice() -> None:
     for name, node_id in config.node_ids.items():
         eds = config.wheel.eds if name.startswith("WD_") else config.steer.eds
         od = canopen.import_od(str(eds), node_id)
-        ids = {f"EMCY (0x1014)": od[co.COB_ID_EMCY].default & 0x7FF}
+        ids = {"EMCY (0x1014)": default(od, co.COB_ID_EMCY) & 0x7FF}
         for number in itertools.count(0):
             if co.TPDO_COMMUNICATION + number not in od:
                 break
-            ids[f"TPDO{number + 1}"] = od[co.TPDO_COMMUNICATION + number][1].default & 0x7FF
+            ids[f"TPDO{number + 1}"] = default(od, co.TPDO_COMMUNICATION + number, 1) & 0x7FF
         for number in itertools.count(0):
             if co.RPDO_COMMUNICATION + number not in od:
                 break
-            ids[f"RPDO{number + 1}"] = od[co.RPDO_COMMUNICATION + number][1].default & 0x7FF
+            ids[f"RPDO{number + 1}"] = default(od, co.RPDO_COMMUNICATION + number, 1) & 0x7FF
         ids |= {"SDO tx": 0x580 + node_id, "SDO rx": 0x600 + node_id}
         ids["heartbeat"] = 0x700 + node_id
         assert ids["EMCY (0x1014)"] == canopen_ids(node_id)["EMCY"]
@@ -105,8 +116,10 @@ def test_the_mixed_bus_has_no_id_used_twice() -> None:
     users.setdefault(0x700 + config.pilot_node_id, []).append("pilot heartbeat")
     twice = {f"0x{i:03X}": who for i, who in users.items() if len(who) > 1}
     assert twice == {}
-    assert 0x080 not in users and 0x000 not in users  # shared by design (see above)
-    assert codec.info("SYNC").frame_id == 0x080 and codec.info("SYNC").length == 1
+    assert 0x080 not in users
+    assert 0x000 not in users
+    assert codec.info("SYNC").frame_id == 0x080
+    assert codec.info("SYNC").length == 1
 
 
 def test_the_pilot_maps_the_pdos_on_the_predefined_ids() -> None:
@@ -225,7 +238,8 @@ def test_the_drives_section_builds_the_profile(tmp_path: Path) -> None:
         ],
     )
     drives = drives_config(config.drives)
-    assert drives.node_ids["WD_LF"] == 21 and drives.node_ids["WD_LM"] == 2
+    assert drives.node_ids["WD_LF"] == 21
+    assert drives.node_ids["WD_LM"] == 2
     assert drives.wheel.mode is co.Mode.CYCLIC_SYNCHRONOUS_VELOCITY
     assert drives.wheel.units.gear_ratio == 120.0
     assert drives.steer.mode is co.Mode.CYCLIC_SYNCHRONOUS_POSITION

@@ -21,6 +21,8 @@ from drivers.codec import Codec, Frame, SignalValue
 from drivers.protocol import DriveState, EmcyCode, NmtCommand, NmtState, WheelMode
 from vcan_sim.ecus.node import EcuNode
 from vcan_sim.ecus.rover_nodes import RoverNodes, build_nodes
+from vcan_sim.ecus.steering_drive import SteeringDrive
+from vcan_sim.ecus.wheel_drive import WheelDrive
 from vcan_sim.params import DEFAULT_PARAMS, RoverParams
 
 PERIOD_S = 0.02
@@ -87,7 +89,7 @@ class Bench:
     def __init__(self, params: RoverParams = DEFAULT_PARAMS, *, seed: int = 1) -> None:
         self.codec = Codec.load()
         self.hw = SimpleHardware()
-        self.nodes: RoverNodes = build_nodes(
+        self.nodes: RoverNodes[WheelDrive, SteeringDrive] = build_nodes(
             codec=self.codec, hardware=self.hw, params=params, imu_rng=np.random.default_rng(seed)
         )
         self.now_s = 0.0

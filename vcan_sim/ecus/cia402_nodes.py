@@ -73,7 +73,7 @@ def build_cia402_nodes(
     node_ids: Mapping[str, int] = DEFAULT_NODE_IDS,
     wheel_eds: Path | None = None,
     steer_eds: Path | None = None,
-) -> RoverNodes:
+) -> RoverNodes[Cia402WheelDrive, Cia402SteerDrive]:
     """The emulated electronics of a CiA 402 rover on ``hardware``."""
     if len(encoder_offsets_ticks) != len(WHEEL_NODES):
         raise ValueError(f"need {len(WHEEL_NODES)} encoder offsets")

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol, Union
+from typing import TYPE_CHECKING, Any, Generic, Protocol, TypeVar
 
 import numpy as np
 
 from drivers.codec import Codec
 from drivers.protocol import IMU_NODE, STEER_NODES, WHEEL_NODES
 from drivers.sync import ROCKY7_SYNC, SyncCounter
+from vcan_sim.ecus.cia402_drive import Cia402SteerDrive, Cia402WheelDrive
 from vcan_sim.ecus.imu import Imu, InertialTruth
 from vcan_sim.ecus.node import EcuNode
 from vcan_sim.ecus.steering_drive import SteerActuator, SteeringDrive
@@ -18,11 +19,13 @@ from vcan_sim.ecus.wheel_drive import WheelActuator, WheelDrive
 from vcan_sim.params import RoverParams
 
 if TYPE_CHECKING:
-    from vcan_sim.ecus.cia402_drive import Cia402SteerDrive, Cia402WheelDrive
     from vcan_sim.ecus.cia402_nodes import Cia402Router
 
-BusNode = Union[EcuNode, "Cia402WheelDrive", "Cia402SteerDrive"]
+BusNode = EcuNode | Cia402WheelDrive | Cia402SteerDrive
 """A node the plant runs: a rocky7 ``EcuNode`` or an emulated CiA 402 drive."""
+
+W = TypeVar("W", WheelDrive, Cia402WheelDrive)
+S = TypeVar("S", SteeringDrive, Cia402SteerDrive)
 
 
 class RoverHardware(WheelActuator, SteerActuator, InertialTruth, Protocol):
@@ -30,15 +33,15 @@ class RoverHardware(WheelActuator, SteerActuator, InertialTruth, Protocol):
 
 
 @dataclass(frozen=True, slots=True)
-class RoverNodes:
+class RoverNodes(Generic[W, S]):
     """Six wheel drives (LF LM LR RF RM RR), two steering drives (LF RF) and the IMU.
 
     ``canopen`` routes the CANopen frames of CiA 402 drives (None: all nodes speak the
     DBC); ``sync_counter`` is how the SYNC counter runs on this bus.
     """
 
-    wheels: tuple[WheelDrive, ...] | tuple[Cia402WheelDrive, ...]
-    steering: tuple[SteeringDrive, ...] | tuple[Cia402SteerDrive, ...]
+    wheels: tuple[W, ...]
+    steering: tuple[S, ...]
     imu: Imu
     canopen: Cia402Router | None = None
     sync_counter: SyncCounter = ROCKY7_SYNC
@@ -64,7 +67,7 @@ def build_nodes(
     params: RoverParams,
     imu_rng: np.random.Generator,
     encoder_offsets_ticks: Sequence[int] = (0, 0, 0, 0, 0, 0),
-) -> RoverNodes:
+) -> RoverNodes[WheelDrive, SteeringDrive]:
     """The emulated electronics of one rover on ``hardware``.
 
     ``encoder_offsets_ticks`` are the six counters at wheel angle 0 (incremental encoders
@@ -96,3 +99,7 @@ def build_nodes(
     )
     imu = Imu(IMU_NODE, codec=codec, truth=hardware, params=params.imu, rng=imu_rng)
     return RoverNodes(wheels=wheels, steering=steering, imu=imu)
+
+
+AnyRoverNodes = RoverNodes[Any, Any]
+"""The plant's nodes, whichever the drive electronics."""
