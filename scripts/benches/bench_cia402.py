@@ -26,6 +26,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import statistics
 import sys
 import threading
@@ -235,11 +236,15 @@ def stop_after_kill(profile: Profile) -> tuple[float, float | None]:
         pilot_bus.shutdown()
 
 
-def startup_s(pilot_bus: can.BusABC, node_bus: can.BusABC) -> tuple[float, float]:
+def startup_s(
+    pilot_bus: can.BusABC, node_bus: can.BusABC, *, sdo_timeout_s: float = 0.3
+) -> tuple[float, float]:
     """(s from configure to all 8 drives OPERATION ENABLED, s of it in the SDO set-up)."""
     nodes = PlantThread(node_bus, "cia402")
     try:
-        config = DrivesConfig.default()
+        config = dataclasses.replace(
+            DrivesConfig.default(), sdo_timeout_s=sdo_timeout_s, configure_timeout_s=120.0
+        )
         rover = Cia402RoverBus(
             pilot_bus,
             drives=config,
@@ -346,6 +351,9 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--startup-only", action="store_true")
     parser.add_argument("--socketcan", action="store_true", help="on vcan0 (scripts/vcan-vm)")
+    parser.add_argument(
+        "--sdo-timeout-s", type=float, default=0.3, help="wait for an SDO answer (the VM: 2)"
+    )
     args = parser.parse_args()
     if not args.startup_only:
         for figure in run():
@@ -360,7 +368,7 @@ def main() -> int:
     ]
     try:
         for attempt in range(3):
-            total, sdo = startup_s(opened[0], opened[1])
+            total, sdo = startup_s(opened[0], opened[1], sdo_timeout_s=args.sdo_timeout_s)
             print(f"start-up {attempt + 1}: {total:.3f} s to OPERATION ENABLED, {sdo:.3f} s SDO")
     finally:
         for bus in opened:
