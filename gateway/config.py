@@ -162,69 +162,18 @@ class MavlinkSection:
     )
 
 
-@dataclass(frozen=True)
-class DriveKindSection:
-    """One kind of CiA 402 drive (``[drives.wheel]``, ``[drives.steer]``; docs/drives.md)."""
-
-    eds: str = _key("", "EDS file of these drives; empty: the packaged Morca EDS in dbc/")
-    mode: str = _key(
-        "",
-        "mode of operation; empty: profile_velocity (wheels), cyclic_synchronous_position "
-        "(steering)",
-        choices=(
-            "",
-            "profile_velocity",
-            "cyclic_synchronous_velocity",
-            "profile_position",
-            "cyclic_synchronous_position",
-        ),
-    )
-    gear_ratio: float = _key(
-        0.0,
-        "motor turns per joint turn; 0: the default (150 wheels, 100 steering)",
-        min_value=0.0,
-        max_value=100000.0,
-    )
-    encoder_counts_per_rev: int = _key(
-        0,
-        "position units per motor turn; 0: the default (64 wheels, 4096 steering)",
-        min_value=0,
-        max_value=1 << 24,
-    )
-    max_velocity_rad_s: float = _key(
-        0.0,
-        "joint velocity limit (0x607F); 0: the default (10 wheels, 1 steering)",
-        min_value=0.0,
-        max_value=100.0,
-    )
-    acceleration_rad_s2: float = _key(
-        0.0,
-        "profile acceleration (0x6083/0x6084); 0: the default (15 wheels, 20 steering)",
-        min_value=0.0,
-        max_value=1000.0,
-    )
-    quick_stop_deceleration_rad_s2: float = _key(
-        0.0,
-        "quick stop deceleration (0x6085); 0: the default (60 wheels, 40 steering)",
-        min_value=0.0,
-        max_value=1000.0,
-    )
-    max_angle_rad: float = _key(
-        0.0,
-        "steering only: command limit either side of straight; 0: the default (1.5)",
-        min_value=0.0,
-        max_value=3.2,
-    )
-    temperature_index: int = _key(
-        0x2001,
-        "object of the winding temperature (INTEGER16, 0.1 °C); 0: none",
-        min_value=0,
-        max_value=0xFFFF,
-    )
+_MODES = (
+    "profile_velocity",
+    "cyclic_synchronous_velocity",
+    "profile_position",
+    "cyclic_synchronous_position",
+)
 
 
 @dataclass(frozen=True)
 class DrivesSection:
+    """The drive protocol, and for cia402 the drives (docs/drives.md)."""
+
     profile: str = _key(
         "rocky7",
         "drive protocol: rocky7 (dbc/rocky7.dbc) or cia402 (CANopen CiA 402, docs/drives.md)",
@@ -258,8 +207,67 @@ class DrivesSection:
         min_value=0.1,
         max_value=600.0,
     )
-    wheel: DriveKindSection = field(default_factory=DriveKindSection)
-    steer: DriveKindSection = field(default_factory=DriveKindSection)
+    wheel_eds: str = _key("", "cia402: the wheel drives' EDS; empty: dbc/morca_wheel_drive.eds")
+    wheel_mode: str = _key(
+        "profile_velocity", "cia402: the wheels' mode of operation", choices=_MODES[:2]
+    )
+    wheel_gear_ratio: float = _key(
+        150.0, "cia402: motor turns per wheel turn", min_value=0.001, max_value=100000.0
+    )
+    wheel_encoder_counts_per_rev: int = _key(
+        64, "cia402: wheel drives' position units per motor turn", min_value=1, max_value=1 << 24
+    )
+    wheel_max_velocity_rad_s: float = _key(
+        10.0, "cia402: wheel velocity limit (0x607F)", min_value=0.01, max_value=100.0
+    )
+    wheel_acceleration_rad_s2: float = _key(
+        15.0,
+        "cia402: wheel profile acceleration (0x6083/0x6084)",
+        min_value=0.01,
+        max_value=1000.0,
+    )
+    wheel_quick_stop_deceleration_rad_s2: float = _key(
+        60.0, "cia402: wheel quick stop deceleration (0x6085)", min_value=0.01, max_value=1000.0
+    )
+    wheel_temperature_index: int = _key(
+        0x2001,
+        "cia402: object of the winding temperature (INTEGER16, 0.1 °C); 0: none",
+        min_value=0,
+        max_value=0xFFFF,
+    )
+    steer_eds: str = _key("", "cia402: the steering drives' EDS; empty: dbc/morca_steer_drive.eds")
+    steer_mode: str = _key(
+        "cyclic_synchronous_position",
+        "cia402: the steering's mode of operation",
+        choices=_MODES[2:],
+    )
+    steer_gear_ratio: float = _key(
+        100.0, "cia402: motor turns per steering turn", min_value=0.001, max_value=100000.0
+    )
+    steer_encoder_counts_per_rev: int = _key(
+        4096,
+        "cia402: steering drives' position units per motor turn",
+        min_value=1,
+        max_value=1 << 24,
+    )
+    steer_max_velocity_rad_s: float = _key(
+        1.0, "cia402: steering slew limit (0x607F)", min_value=0.01, max_value=100.0
+    )
+    steer_acceleration_rad_s2: float = _key(
+        20.0, "cia402: steering profile acceleration", min_value=0.01, max_value=1000.0
+    )
+    steer_quick_stop_deceleration_rad_s2: float = _key(
+        40.0,
+        "cia402: steering quick stop deceleration (0x6085)",
+        min_value=0.01,
+        max_value=1000.0,
+    )
+    steer_max_angle_rad: float = _key(
+        1.5,
+        "cia402: steering command limit either side of straight",
+        min_value=0.01,
+        max_value=3.2,
+    )
 
 
 @dataclass(frozen=True)

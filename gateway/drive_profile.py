@@ -8,7 +8,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import can
 import canopen
@@ -28,35 +28,34 @@ from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
 
 if TYPE_CHECKING:  # gateway.config imports this module for its checks
-    from gateway.config import DriveKindSection, DrivesSection
+    from gateway.config import DrivesSection
 
 AnyRoverBus = RoverBus | Cia402RoverBus
 
 
-def _spec(section: DriveKindSection, default: DriveSpec, what: str) -> DriveSpec:
-    changes: dict[str, object] = {}
-    if section.eds:
-        changes["eds"] = Path(section.eds)
-    if section.mode:
-        changes["mode"] = mode_named(section.mode)
-    units = default.units
-    changes["units"] = DriveUnits(
-        encoder_counts_per_rev=section.encoder_counts_per_rev or units.encoder_counts_per_rev,
-        gear_ratio=section.gear_ratio or units.gear_ratio,
-    )
-    for key in (
-        "max_velocity_rad_s",
-        "acceleration_rad_s2",
-        "quick_stop_deceleration_rad_s2",
-        "max_angle_rad",
-    ):
-        if getattr(section, key):
-            changes[key] = getattr(section, key)
-    changes["temperature_index"] = section.temperature_index
-    spec = dataclasses.replace(default, **changes)  # type: ignore[arg-type]
-    if spec.mode.is_velocity != (what == "wheel"):
-        raise ValueError(f"{spec.mode.name.lower()} is not a mode for the {what} drives")
-    return spec
+def _spec(section: DrivesSection, kind: str) -> DriveSpec:
+    """The wheel or steering drives' spec from the ``{kind}_*`` keys of ``[drives]``."""
+
+    def key(name: str) -> Any:
+        return getattr(section, f"{kind}_{name}")
+
+    default = default_wheel_spec() if kind == "wheel" else default_steer_spec()
+    changes: dict[str, object] = {
+        "mode": mode_named(key("mode")),
+        "units": DriveUnits(
+            encoder_counts_per_rev=key("encoder_counts_per_rev"), gear_ratio=key("gear_ratio")
+        ),
+        "max_velocity_rad_s": key("max_velocity_rad_s"),
+        "acceleration_rad_s2": key("acceleration_rad_s2"),
+        "quick_stop_deceleration_rad_s2": key("quick_stop_deceleration_rad_s2"),
+    }
+    if key("eds"):
+        changes["eds"] = Path(key("eds"))
+    if kind == "wheel":
+        changes["temperature_index"] = section.wheel_temperature_index
+    else:
+        changes["max_angle_rad"] = section.steer_max_angle_rad
+    return dataclasses.replace(default, **changes)  # type: ignore[arg-type]
 
 
 def drives_config(section: DrivesSection) -> DrivesConfig:
@@ -69,8 +68,8 @@ def drives_config(section: DrivesSection) -> DrivesConfig:
             raise ValueError(f"node_ids.{name}: expected an integer, got {node_id!r}")
         node_ids[name] = node_id
     return DrivesConfig(
-        wheel=_spec(section.wheel, default_wheel_spec(), "wheel"),
-        steer=_spec(section.steer, default_steer_spec(), "steer"),
+        wheel=_spec(section, "wheel"),
+        steer=_spec(section, "steer"),
         node_ids=node_ids,
         pilot_node_id=section.pilot_node_id,
         heartbeat_consumer_ms=section.heartbeat_consumer_ms,
@@ -94,7 +93,7 @@ def drive_problems(section: DrivesSection) -> list[str]:
             canopen.import_od(str(spec.eds))
         except Exception as exc:  # the EDS parser raises its own errors besides OSError
             reason = " ".join(str(exc).split()) or type(exc).__name__
-            problems.append(f"drives.{kind}.eds: cannot load EDS file {str(spec.eds)!r}: {reason}")
+            problems.append(f"drives.{kind}_eds: cannot load EDS file {str(spec.eds)!r}: {reason}")
     return problems
 
 

@@ -233,8 +233,8 @@ def test_the_drives_section_builds_the_profile(tmp_path: Path) -> None:
             'mavlink.signing="off"',
             'drives.profile="cia402"',
             "drives.node_ids={ WD_LF = 21 }",
-            'drives.wheel.mode="cyclic_synchronous_velocity"',
-            "drives.wheel.gear_ratio=120.0",
+            'drives.wheel_mode="cyclic_synchronous_velocity"',
+            "drives.wheel_gear_ratio=120.0",
         ],
     )
     drives = drives_config(config.drives)
@@ -248,9 +248,9 @@ def test_the_drives_section_builds_the_profile(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("override", "problem"),
     [
-        ('drives.wheel.mode="profile_position"', "is not a mode for the wheel drives"),
+        ('drives.wheel_mode="profile_position"', "drives.wheel_mode: 'profile_position' is not"),
         ("drives.node_ids={ WD_XX = 3 }", "node_ids.WD_XX: not a drive"),
-        ('drives.steer.eds="/nonexistent.eds"', "drives.steer.eds: cannot load EDS file"),
+        ('drives.steer_eds="/nonexistent.eds"', "drives.steer_eds: cannot load EDS file"),
         ("drives.pilot_node_id=3", "pilot_node_id 3 is a drive's"),
     ],
 )
