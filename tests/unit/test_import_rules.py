@@ -13,6 +13,7 @@ LAYERS = ["pilot", "drivers", "gateway", "vcan_sim"]
 IO_LIBRARIES = {
     "can",
     "cantools",
+    "canopen",
     "pymavlink",
     "zenoh",
     "pybullet",
