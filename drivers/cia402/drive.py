@@ -20,19 +20,18 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import can
 import canopen
-from canopen.objectdictionary import ObjectDictionary, ODVariable
-from canopen.pdo.base import PDO_NOT_VALID, PdoMap
-from canopen.sdo.base import SdoVariable
-from canopen.sdo.exceptions import SdoAbortedError, SdoCommunicationError
+from canopen.objectdictionary import ObjectDictionary
+from canopen.pdo.base import PdoMap
 
 from drivers.cia402 import events
 from drivers.cia402 import objects as od
 from drivers.cia402.config import DrivesConfig, DriveSpec
 from drivers.cia402.objects import Mode
+from drivers.cia402.pdo_mapping import PdoPlan, Slot, disable, save, slots
+from drivers.cia402.sdo_access import DriveConfigError, SdoAccess
 from drivers.cia402.state_machine import (
     State,
     controlword_toward,
@@ -49,45 +48,6 @@ DIAG_EVERY_SYNCS = 10
 
 Emit = Callable[[EventSpec, str, str], None]
 """(event, node, message): how a drive reports to the bus's event list."""
-
-
-class DriveConfigError(RuntimeError):
-    """A drive's SDO configuration failed; the message names the drive and the object."""
-
-
-@dataclass(frozen=True, slots=True)
-class Slot:
-    """Where one mapped object sits in a PDO's payload (the library's map, bytes)."""
-
-    index: int
-    start: int
-    end: int
-    variable: ODVariable
-
-
-def slots(pdo: PdoMap) -> tuple[Slot, ...]:
-    """The byte slots of a PDO map's objects, from the offsets the library computed.
-
-    The profile maps whole objects only (CiA 301): every slot is byte-aligned.
-    """
-    found = []
-    for variable in pdo.map:
-        offset, length = int(variable.offset or 0), variable.length
-        if offset % 8 or length % 8:
-            raise DriveConfigError(f"{pdo.name}: 0x{variable.index:04X} is not byte-aligned")
-        found.append(Slot(variable.index, offset // 8, (offset + length) // 8, variable.od))
-    return tuple(found)
-
-
-@dataclass(frozen=True, slots=True)
-class PdoPlan:
-    """One PDO the pilot maps: its number, the objects in it, its transmission type."""
-
-    number: int
-    objects: tuple[int, ...]
-    transmission_type: int = 1
-    per_sync: bool = True
-    """Expected in every cycle's answers (False: diagnostics, taken when they come)."""
 
 
 class Cia402Drive(Lifecycle):
@@ -118,10 +78,9 @@ class Cia402Drive(Lifecycle):
         network.unsubscribe(0x80 + node_id, self.remote.emcy.on_emcy)
         network.unsubscribe(0, self.remote.nmt.on_command)
         self.remote.sdo.RESPONSE_TIMEOUT = config.sdo_timeout_s
+        self.sdo = SdoAccess(node, self.remote)
         self.od = object_dictionary
         self.configured = False
-        self.configure_s = 0.0
-        """Wall time of the last successful SDO configuration."""
         self.rated_current_ma: float | None = None
         self.statusword = 0
         self.state402 = State.NOT_READY_TO_SWITCH_ON
@@ -181,92 +140,36 @@ class Cia402Drive(Lifecycle):
 
     # -- SDO configuration (a worker thread) ------------------------------------------
 
-    def _object_text(self, index: int, subindex: int | None) -> str:
-        where = f"0x{index:04X}" if subindex is None else f"0x{index:04X}:{subindex:02X}"
-        try:
-            entry = self.od[index]
-            name = entry.name if subindex is None else entry[subindex].name  # type: ignore[index]
-        except KeyError:
-            return where
-        return f"{where} ({name})"
-
-    def _fail(
-        self, what: str, index: int, subindex: int | None, exc: Exception
-    ) -> DriveConfigError:
-        reason = "timed out" if isinstance(exc, SdoCommunicationError) else str(exc)
-        return DriveConfigError(
-            f"{self.node} (node {self.node_id}): SDO {what} of "
-            f"{self._object_text(index, subindex)}: {reason}"
-        )
-
-    def _variable(self, index: int, subindex: int | None) -> SdoVariable:
-        try:
-            entry = self.remote.sdo[index]
-            variable = entry if subindex is None else entry[subindex]
-        except KeyError:
-            raise DriveConfigError(
-                f"{self.node} (node {self.node_id}): the EDS has no object "
-                f"{self._object_text(index, subindex)}"
-            ) from None
-        assert isinstance(variable, SdoVariable)
-        return variable
-
-    def read(self, index: int, subindex: int | None = None) -> int:
-        """SDO upload of an integer object; ``DriveConfigError`` naming it on failure."""
-        variable = self._variable(index, subindex)
-        try:
-            value = variable.raw
-        except (SdoAbortedError, SdoCommunicationError) as exc:
-            raise self._fail("read", index, subindex, exc) from exc
-        assert isinstance(value, int)
-        return value
-
-    def write(self, index: int, subindex: int | None, value: int) -> None:
-        """SDO download of an integer object; ``DriveConfigError`` naming it on failure."""
-        variable = self._variable(index, subindex)
-        try:
-            variable.raw = value
-        except (SdoAbortedError, SdoCommunicationError) as exc:
-            raise self._fail(f"write of {value}", index, subindex, exc) from exc
-
-    def has(self, index: int, subindex: int | None = None) -> bool:
-        if index not in self.od:
-            return False
-        if subindex is None:
-            return True
-        entry = self.od[index]
-        return subindex in entry  # type: ignore[operator]
-
     def configure_device(self) -> None:
         """The start-up SDO configuration (see the module docstring). Blocking."""
         self.configured = False
-        device_type = self.read(od.DEVICE_TYPE)
+        device_type = self.sdo.read(od.DEVICE_TYPE)
         if device_type & 0xFFFF != od.CIA402_DEVICE_PROFILE:
             raise DriveConfigError(
-                f"{self.node} (node {self.node_id}): object 0x1000 (device type) is "
+                f"{self.sdo.where()}: object 0x1000 (device type) is "
                 f"0x{device_type:08X}, not a CiA 402 drive (low 16 bits 402 = 0x0192)"
             )
         mode = self.spec.mode
-        if self.has(od.SUPPORTED_DRIVE_MODES):
-            supported = self.read(od.SUPPORTED_DRIVE_MODES)
+        if self.sdo.has(od.SUPPORTED_DRIVE_MODES):
+            supported = self.sdo.read(od.SUPPORTED_DRIVE_MODES)
             if not supported >> mode.supported_bit & 1:
                 raise DriveConfigError(
-                    f"{self.node} (node {self.node_id}): object 0x6502 (supported drive "
+                    f"{self.sdo.where()}: object 0x6502 (supported drive "
                     f"modes) 0x{supported:08X} lacks {mode.name.lower()}"
                 )
         self._check_factor_group()
-        if self.has(od.MOTOR_RATED_CURRENT):
-            self.rated_current_ma = float(self.read(od.MOTOR_RATED_CURRENT))
-        if self.has(od.SYNC_COUNTER_OVERFLOW):
-            self.write(od.SYNC_COUNTER_OVERFLOW, None, od.SYNC_COUNTER_OVERFLOW_VALUE)
+        if self.sdo.has(od.MOTOR_RATED_CURRENT):
+            self.rated_current_ma = float(self.sdo.read(od.MOTOR_RATED_CURRENT))
+        if self.sdo.has(od.SYNC_COUNTER_OVERFLOW):
+            self.sdo.write(od.SYNC_COUNTER_OVERFLOW, None, od.SYNC_COUNTER_OVERFLOW_VALUE)
         self._map_pdos()
-        self.write(od.MODES_OF_OPERATION, None, int(mode))
+        self.sdo.write(od.MODES_OF_OPERATION, None, int(mode))
         self._write_profile()
-        self.write(od.QUICK_STOP_OPTION, None, 6)  # quick stop ramp, then hold (stays QS)
-        self.write(od.ABORT_CONNECTION_OPTION, None, int(od.AbortConnectionOption.QUICK_STOP))
-        self.write(od.PRODUCER_HEARTBEAT_TIME, None, self._config.drive_heartbeat_ms)
+        self.sdo.write(od.QUICK_STOP_OPTION, None, 6)  # quick stop ramp, then hold (stays QS)
+        self.sdo.write(od.ABORT_CONNECTION_OPTION, None, int(od.AbortConnectionOption.QUICK_STOP))
+        self.sdo.write(od.PRODUCER_HEARTBEAT_TIME, None, self._config.drive_heartbeat_ms)
         consumer = self._config.pilot_node_id << 16 | self._config.heartbeat_consumer_ms
-        self.write(od.CONSUMER_HEARTBEAT_TIME, 1, consumer)
+        self.sdo.write(od.CONSUMER_HEARTBEAT_TIME, 1, consumer)
         self.configured = True
 
     def _check_factor_group(self) -> None:
@@ -280,12 +183,12 @@ class Cia402Drive(Lifecycle):
             (od.GEAR_RATIO, units.gear_ratio, "gear_ratio"),
         )
         for index, configured, key in checks:
-            if not (self.has(index, 1) and self.has(index, 2)):
+            if not (self.sdo.has(index, 1) and self.sdo.has(index, 2)):
                 continue
-            numerator, denominator = self.read(index, 1), self.read(index, 2)
+            numerator, denominator = self.sdo.read(index, 1), self.sdo.read(index, 2)
             if denominator == 0 or not math.isclose(numerator / denominator, configured):
                 raise DriveConfigError(
-                    f"{self.node} (node {self.node_id}): {self._object_text(index, None)} "
+                    f"{self.sdo.where()}: {self.sdo.object_text(index, None)} "
                     f"says {numerator}/{denominator}, the configuration's {key} is {configured}"
                 )
 
@@ -300,8 +203,8 @@ class Cia402Drive(Lifecycle):
         if spec.mode is Mode.PROFILE_POSITION:
             values[od.PROFILE_VELOCITY] = units.from_rad(spec.max_velocity_rad_s)
         for index, value in values.items():
-            if self.has(index):
-                self.write(index, None, value)
+            if self.sdo.has(index):
+                self.sdo.write(index, None, value)
 
     def _map_pdos(self) -> None:
         remote = self.remote
@@ -314,22 +217,24 @@ class Cia402Drive(Lifecycle):
         assert rpdo_maps is not None
         assert tpdo_maps is not None
         rpdo = remote.rpdo[1]
-        self._save(rpdo, (od.CONTROLWORD, self.target_index), 1, enabled=True)
+        save(self.sdo, rpdo, (od.CONTROLWORD, self.target_index), 1, enabled=True)
         self._rpdo = rpdo
         self._rpdo_slots = slots(rpdo)
         self._rpdo_size = max(slot.end for slot in self._rpdo_slots)
         for number in list(rpdo_maps)[1:]:
-            self._disable(remote.rpdo[number])
+            disable(self.sdo, remote.rpdo[number])
         self._tpdos = {}
         planned = {plan.number: plan for plan in self.pdo_plan()}
         for number, tpdo in tpdo_maps.items():
             plan = planned.get(number)
-            objects = tuple(i for i in plan.objects if self.has(i)) if plan is not None else ()
+            objects = tuple(i for i in plan.objects if self.sdo.has(i)) if plan is not None else ()
             if plan is None or not objects:
-                self._disable(tpdo)
+                disable(self.sdo, tpdo)
                 continue
-            start = 1 if plan.transmission_type > 1 and self.has(od.SYNC_COUNTER_OVERFLOW) else None
-            self._save(tpdo, objects, plan.transmission_type, enabled=True, sync_start=start)
+            start = (
+                1 if plan.transmission_type > 1 and self.sdo.has(od.SYNC_COUNTER_OVERFLOW) else None
+            )
+            save(self.sdo, tpdo, objects, plan.transmission_type, enabled=True, sync_start=start)
             cob_id = int(tpdo.cob_id or 0)
             self._tpdos[cob_id] = (tpdo, plan.per_sync)
             self._tpdo_slots[cob_id] = tuple(
@@ -337,36 +242,6 @@ class Cia402Drive(Lifecycle):
                 for slot in slots(tpdo)
                 if slot.index in self._handlers
             )
-
-    def _save(
-        self,
-        pdo: PdoMap,
-        objects: tuple[int, ...],
-        transmission_type: int,
-        *,
-        enabled: bool,
-        sync_start: int | None = None,
-    ) -> None:
-        pdo.clear()
-        for index in objects:
-            pdo.add_variable(index)
-        pdo.trans_type = transmission_type
-        pdo.inhibit_time = None
-        pdo.event_timer = None
-        pdo.sync_start_value = sync_start
-        pdo.enabled = enabled
-        if pdo.cob_id is None or pdo.cob_id == 0:
-            pdo.cob_id = pdo.predefined_cob_id
-        try:
-            pdo.save()
-        except (SdoAbortedError, SdoCommunicationError) as exc:
-            raise self._fail(
-                f"PDO mapping ({pdo.name})", pdo.com_record.od.index, None, exc
-            ) from exc
-
-    def _disable(self, pdo: PdoMap) -> None:
-        cob_id = int(pdo.cob_id or pdo.predefined_cob_id or 0)
-        self.write(pdo.com_record.od.index, 1, cob_id | PDO_NOT_VALID)
 
     # -- the cycle ------------------------------------------------------------------
 
@@ -574,10 +449,10 @@ class Cia402Steer(Cia402Drive):
 
     def _write_profile(self) -> None:
         super()._write_profile()
-        if self.has(od.SOFTWARE_POSITION_LIMIT, 2):
+        if self.sdo.has(od.SOFTWARE_POSITION_LIMIT, 2):
             limit = self.spec.units.from_rad(self.spec.max_angle_rad)
-            self.write(od.SOFTWARE_POSITION_LIMIT, 1, -limit)
-            self.write(od.SOFTWARE_POSITION_LIMIT, 2, limit)
+            self.sdo.write(od.SOFTWARE_POSITION_LIMIT, 1, -limit)
+            self.sdo.write(od.SOFTWARE_POSITION_LIMIT, 2, limit)
 
     def angle_command(self, angle_rad: float) -> can.Message:
         """Target angle (rad, positive left), clipped to the steering limit."""

@@ -29,8 +29,9 @@ import canopen
 from drivers.bus_config import BusConfig, BusConfigError, open_bus
 from drivers.cia402 import objects as co
 from drivers.cia402.config import DrivesConfig, default_steer_spec, default_wheel_spec
-from drivers.cia402.drive import Cia402Drive, Cia402Steer, Cia402Wheel, DriveConfigError
+from drivers.cia402.drive import Cia402Drive, Cia402Steer, Cia402Wheel
 from drivers.cia402.frames import describe
+from drivers.cia402.sdo_access import DriveConfigError
 from drivers.lifecycle import LifecycleState
 from drivers.sync import CIA301_SYNC
 
@@ -66,9 +67,9 @@ def check(
     network.connect()  # the library's notifier thread hands the SDO answers over
     try:
         try:
-            device_type = drive.read(co.DEVICE_TYPE)
+            device_type = drive.sdo.read(co.DEVICE_TYPE)
             out(f"device type 0x{device_type:08X} (profile {device_type & 0xFFFF})")
-            identity = [drive.read(co.IDENTITY, i) for i in (1, 2, 3)]
+            identity = [drive.sdo.read(co.IDENTITY, i) for i in (1, 2, 3)]
             out(
                 f"identity: vendor 0x{identity[0]:08X} product 0x{identity[1]:08X} "
                 f"revision 0x{identity[2]:08X}"

@@ -31,7 +31,7 @@ from __future__ import annotations
 import struct
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import can
@@ -43,6 +43,7 @@ from drivers.cia402 import events
 from drivers.cia402.config import DrivesConfig
 from drivers.cia402.drive import Cia402Drive, Cia402Steer, Cia402Wheel
 from drivers.cia402.objects import emcy_text
+from drivers.cia402.setup_workers import Outcome, SetupWorkers
 from drivers.codec import Codec, Frame, Rejection, RejectReason
 from drivers.cycle import CycleAssembler, NodeCycleCounters
 from drivers.imu import Imu
@@ -88,7 +89,6 @@ class DriveNodeStatus:
     nmt_state: int | None = None
     last_heard_cycle: int | None = None
     config_error: str | None = None
-    configuring: bool = False
 
 
 class Cia402RoverBus:
@@ -187,8 +187,7 @@ class Cia402RoverBus:
             own |= {0x200 + n * 0x100 + drive.node_id for n in range(4)}
             own.add(0x600 + drive.node_id)
         self._own_ids = frozenset(own)
-        self._workers: dict[str, threading.Thread] = {}
-        self._worker_errors: dict[str, Exception | None] = {}
+        self._setups = SetupWorkers(join_timeout_s=2 * drives.sdo_timeout_s + 1.0)
         self._configured_once = False
         self._first_cycle: int | None = None
         self._silent: dict[str, bool] = {}
@@ -214,15 +213,12 @@ class Cia402RoverBus:
             driver.configure()
         start = time.monotonic()
         for drive in self.all_drives:
-            self._start_worker(drive)
+            self._start_setup(drive)
         deadline = start + self.drives_config.configure_timeout_s
-        while self._workers and time.monotonic() < deadline:
+        while self._setups and time.monotonic() < deadline:
             self._pump(0.002)
-            self._reap_workers(start_nodes=False)
-        for name, worker in list(self._workers.items()):  # timed out: no answers pumped now
-            worker.join(timeout=2 * self.drives_config.sdo_timeout_s + 1.0)
-            self._worker_errors.setdefault(name, TimeoutError("configuration timed out"))
-        self._reap_workers(start_nodes=False)
+            self._report_setups(self._setups.finished(), start_nodes=False)
+        self._report_setups(self._setups.abandon(), start_nodes=False)
         self.configure_time_s = time.monotonic() - start
         self._configured_once = True
 
@@ -244,51 +240,31 @@ class Cia402RoverBus:
     def finalize(self) -> None:
         if self.state is LifecycleState.ACTIVE:
             self.deactivate()
-        for worker in self._workers.values():
-            worker.join(timeout=2 * self.drives_config.sdo_timeout_s + 1.0)
+        self._setups.abandon()
         for driver in self.drivers:
             driver.finalize()
 
     # -- SDO workers ----------------------------------------------------------------
 
-    def _start_worker(self, drive: Cia402Drive) -> None:
-        status = self.nodes[drive.node]
-        status.configuring = True
-        status.config_error = None
-        started = time.monotonic()
+    def _start_setup(self, drive: Cia402Drive) -> None:
+        self.nodes[drive.node].config_error = None
+        self._setups.start(drive.node, drive.configure_device)
 
-        def work() -> None:
-            try:
-                drive.configure_device()
-            except Exception as exc:  # reported by _reap_workers in the bus's thread
-                self._worker_errors[drive.node] = exc
-            else:
-                self._worker_errors[drive.node] = None
-                drive.configure_s = time.monotonic() - started
-
-        worker = threading.Thread(target=work, name=f"sdo-{drive.node}", daemon=True)
-        self._workers[drive.node] = worker
-        worker.start()
-
-    def _reap_workers(self, *, start_nodes: bool) -> None:
-        for name in [n for n, w in self._workers.items() if not w.is_alive()]:
-            del self._workers[name]
-            drive = next(d for d in self.all_drives if d.node == name)
-            error = self._worker_errors.pop(name, TimeoutError("configuration timed out"))
-            status = self.nodes[name]
-            status.configuring = False
-            if error is None:
+    def _report_setups(self, outcomes: list[Outcome], *, start_nodes: bool) -> None:
+        for outcome in outcomes:
+            name, status = outcome.node, self.nodes[outcome.node]
+            if outcome.error is None:
                 self._emit(
                     events.CONFIGURED,
                     name,
-                    f"{name} configured in {drive.configure_s * 1000:.0f} ms",
-                    seconds=drive.configure_s,
+                    f"{name} configured in {outcome.seconds * 1000:.0f} ms",
+                    seconds=outcome.seconds,
                 )
                 if start_nodes:
-                    drive.remote.nmt.send_command(NMT_START)
+                    self.drive(name).remote.nmt.send_command(NMT_START)
             else:
-                status.config_error = f"configuration failed: {error}"
-                self._emit(events.CONFIGURATION_FAILED, name, f"{name}: {error}")
+                status.config_error = f"configuration failed: {outcome.error}"
+                self._emit(events.CONFIGURATION_FAILED, name, f"{name}: {outcome.error}")
 
     # -- sending --------------------------------------------------------------------
 
@@ -462,10 +438,10 @@ class Cia402RoverBus:
         status.nmt_state = state
         name = canopen.nmt.NMT_STATES.get(state, f"state {state}")
         self._emit(events.NMT_STATE, drive.node, f"{drive.node} is {name}")
-        if state == BOOT_UP and self._configured_once and not status.configuring:
+        if state == BOOT_UP and self._configured_once and not self._setups.running(drive.node):
             self._emit(events.REBOOTED, drive.node, f"{drive.node} booted: configuring it again")
             drive.configured = False
-            self._start_worker(drive)
+            self._start_setup(drive)
 
     def _on_emcy(self, drive: Cia402Drive, msg: can.Message) -> None:
         if len(msg.data) != 8:
@@ -511,7 +487,7 @@ class Cia402RoverBus:
                 break
             self._handle(msg)
             count += 1
-        self._reap_workers(start_nodes=True)
+        self._report_setups(self._setups.finished(), start_nodes=True)
         return count
 
     def collect(self, k: int, *, timeout_s: float) -> Samples:
@@ -526,7 +502,7 @@ class Cia402RoverBus:
                 break
             self._handle(msg)
         answered = cycle.finish()
-        self._reap_workers(start_nodes=True)
+        self._report_setups(self._setups.finished(), start_nodes=True)
         return self._samples(k, answered)
 
     def _heartbeat_silent(self, node: str, k: int) -> bool:
@@ -613,8 +589,3 @@ class Cia402RoverBus:
             if drive.node == node:
                 return drive
         raise KeyError(node)
-
-
-def drive_nodes() -> Sequence[str]:
-    """The drive names in node order (wheels, then steering)."""
-    return (*WHEEL_NODES, *STEER_NODES)

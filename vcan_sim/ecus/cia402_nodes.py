@@ -18,7 +18,8 @@ from drivers.cia402.config import DEFAULT_NODE_IDS, IMU_NODE_ID, canopen_ids, pa
 from drivers.codec import Codec
 from drivers.protocol import IMU_NODE, STEER_NODES, WHEEL_NODES
 from drivers.sync import CIA301_SYNC
-from vcan_sim.ecus.cia402_drive import Cia402Ecu, Cia402SteerDrive, Cia402WheelDrive
+from vcan_sim.ecus.cia402_drive import Cia402SteerDrive, Cia402WheelDrive
+from vcan_sim.ecus.cia402_ecu import Cia402Ecu
 from vcan_sim.ecus.imu import Imu
 from vcan_sim.ecus.rover_nodes import RoverHardware, RoverNodes
 from vcan_sim.params import RoverParams
