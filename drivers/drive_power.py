@@ -12,7 +12,7 @@ import logging
 import time
 
 from drivers.lifecycle import LifecycleState
-from drivers.rover_bus import RoverBus
+from drivers.rover_interface import RoverBusInterface
 from pilot.types import Samples, Setpoints
 
 log = logging.getLogger(__name__)
@@ -28,7 +28,7 @@ BRAKE_TIMEOUT_S = 2.0
 class DrivePower:
     """Energises, brakes and releases the drives of ``rover`` (the cycle's thread only)."""
 
-    def __init__(self, rover: RoverBus) -> None:
+    def __init__(self, rover: RoverBusInterface) -> None:
         self._rover = rover
         self._braking_since_s: float | None = None
         self._at_rest_since_s: float | None = None

@@ -26,11 +26,12 @@ from drivers.cia402.rover_bus import Cia402RoverBus
 from drivers.codec import Codec
 from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
+from drivers.rover_interface import RoverBusInterface
 
 if TYPE_CHECKING:  # gateway.config imports this module for its checks
     from gateway.config import DrivesSection
 
-AnyRoverBus = RoverBus | Cia402RoverBus
+AnyRoverBus = RoverBusInterface
 
 
 def _spec(section: DrivesSection, kind: str) -> DriveSpec:

@@ -48,7 +48,7 @@ from drivers.codec import Codec, Frame, Rejection, RejectReason
 from drivers.cycle import CycleAssembler, NodeCycleCounters
 from drivers.imu import Imu
 from drivers.lifecycle import Lifecycle, LifecycleState
-from drivers.node_monitor import NodeMonitor
+from drivers.nmt_master import NmtMaster
 from drivers.protocol import IMU_NODE, NODE_IDS, STEER_NODES, WHEEL_NODES
 from drivers.receive_path import ReceivePath
 from drivers.rover_config import RoverBusConfig
@@ -95,7 +95,7 @@ class Cia402RoverBus:
     """SYNC, PDOs, NMT, SDO set-up and statistics of a CiA 402 rover over one bus."""
 
     EMITS: tuple[EventSpec, ...] = events.EMITS
-    """The drive events found in ``drain_events()`` (the IMU's are ``NodeMonitor``'s)."""
+    """The drive events found in ``drain_events()`` (the IMU's are ``NmtMaster``'s)."""
 
     def __init__(
         self,
@@ -153,7 +153,7 @@ class Cia402RoverBus:
             drive.emit = self._emit_drive
         self.nodes = {d.node: DriveNodeStatus() for d in self.all_drives}
         self.imu = Imu(IMU_NODE)
-        self.imu_monitor = NodeMonitor(
+        self.imu_monitor = NmtMaster(
             self.codec,
             node_ids={IMU_NODE: NODE_IDS[IMU_NODE]},
             heartbeat_timeout_cycles=self.config.heartbeat_timeout_cycles,

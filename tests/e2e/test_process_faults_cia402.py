@@ -25,10 +25,10 @@ import pytest
 
 from drivers.cia402.config import DEFAULT_NODE_IDS, DrivesConfig, packaged_eds
 from drivers.cia402.state_machine import State, decode_statusword
+from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.sync import CIA301_SYNC
 from tests.e2e.test_process_faults import (
     WALL_SILENT_CYCLES,
-    WHEEL_REST_RAD_S,
     BusTap,
     fly_until_moving,
     open_run,
