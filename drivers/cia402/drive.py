@@ -387,6 +387,12 @@ class Cia402Drive(Lifecycle):
     def _idle_target(self) -> int:
         return 0
 
+    def restart_checks(self) -> None:
+        """Forget what the pilot held against the drive: it was configured anew."""
+        self.fault_reason = None
+        self._expected = None
+        self.emcy_active = None
+
     def _on_activate(self) -> None:
         self.fault_reason = None
         self._expected = None

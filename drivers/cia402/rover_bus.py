@@ -20,9 +20,10 @@ decoded by the DBC codec with its E2E checks. The pilot sends no DBC NMT on this
 drive would read one as a CiA 301 NMT command); the IMU answers SYNC in PRE-OPERATIONAL.
 
 Threads: the cycle runs in the caller's thread, which does every receive. ``configure``
-(and the re-configuration of a drive that rebooted) runs each drive's blocking SDO
-set-up on a worker thread of its own while the caller's thread receives and hands the
-SDO answers over, so the eight drives are configured at once. Nothing raises out of
+runs the drives' blocking SDO set-ups on a worker thread (``setup_workers``), one drive
+after the other, while the caller's thread receives and hands the SDO answers over; a
+drive that rebooted is configured again the same way while the cycle goes on. Nothing
+raises out of
 ``collect`` or ``poll``; send and receive errors are counted as in ``RoverBus``.
 """
 
@@ -203,7 +204,7 @@ class Cia402RoverBus:
         return self.imu_monitor.state
 
     def configure(self) -> None:
-        """Drivers UNCONFIGURED -> INACTIVE, and every drive's SDO set-up (all at once).
+        """Drivers UNCONFIGURED -> INACTIVE, and every drive's SDO set-up.
 
         Bounded by ``configure_timeout_s``; a drive whose set-up failed is reported
         (``drives.configuration_failed``, naming the object) and stays unconfigured (its
@@ -212,8 +213,7 @@ class Cia402RoverBus:
         for driver in self.drivers:
             driver.configure()
         start = time.monotonic()
-        for drive in self.all_drives:
-            self._start_setup(drive)
+        self._start_setup(*self.all_drives)
         deadline = start + self.drives_config.configure_timeout_s
         while self._setups and time.monotonic() < deadline:
             self._pump(0.002)
@@ -246,14 +246,16 @@ class Cia402RoverBus:
 
     # -- SDO workers ----------------------------------------------------------------
 
-    def _start_setup(self, drive: Cia402Drive) -> None:
-        self.nodes[drive.node].config_error = None
-        self._setups.start(drive.node, drive.configure_device)
+    def _start_setup(self, *drives: Cia402Drive) -> None:
+        for drive in drives:
+            self.nodes[drive.node].config_error = None
+        self._setups.start([(d.node, d.configure_device) for d in drives])
 
     def _report_setups(self, outcomes: list[Outcome], *, start_nodes: bool) -> None:
         for outcome in outcomes:
             name, status = outcome.node, self.nodes[outcome.node]
             if outcome.error is None:
+                self.drive(name).restart_checks()
                 self._emit(
                     events.CONFIGURED,
                     name,
@@ -433,11 +435,11 @@ class Cia402RoverBus:
         state = msg.data[0] & 0x7F
         status = self.nodes[drive.node]
         status.last_heard_cycle = self._cycle_now()
-        if state == status.nmt_state:
-            return
+        if state != status.nmt_state:
+            name = canopen.nmt.NMT_STATES.get(state, f"state {state}")
+            self._emit(events.NMT_STATE, drive.node, f"{drive.node} is {name}")
         status.nmt_state = state
-        name = canopen.nmt.NMT_STATES.get(state, f"state {state}")
-        self._emit(events.NMT_STATE, drive.node, f"{drive.node} is {name}")
+        # A boot-up message is a (re)boot whatever the state heard before it.
         if state == BOOT_UP and self._configured_once and not self._setups.running(drive.node):
             self._emit(events.REBOOTED, drive.node, f"{drive.node} booted: configuring it again")
             drive.configured = False

@@ -1,16 +1,18 @@
-"""The drives' SDO set-ups, each on a worker thread of its own.
+"""The drives' SDO set-ups, on worker threads.
 
 The ``canopen`` SDO client blocks until the answer comes; the answers come only while the
-bus's thread receives. So the bus starts a worker per drive (``start``), keeps receiving,
-and collects the outcomes in its own thread (``finished``): eight drives are configured at
-once, and a drive that rebooted is configured again while the cycle goes on.
+bus's thread receives. So the bus starts the set-ups on a worker (``start``), keeps
+receiving, and collects the outcomes in its own thread (``finished``). At start-up one
+worker configures the drives one after the other (measured on the VM's ``vcan0``: up to
+twice as fast as eight at once, which contend for one interpreter; the same on a host);
+a drive that rebooted gets a worker of its own while the cycle goes on.
 """
 
 from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 
@@ -39,38 +41,39 @@ class SetupWorkers:
     def running(self, node: str) -> bool:
         return node in self._running
 
-    def start(self, node: str, setup: Callable[[], None]) -> None:
-        """Run ``setup`` (the drive's blocking SDO set-up) on a thread of its own."""
-        started = time.monotonic()
+    def start(self, setups: Sequence[tuple[str, Callable[[], None]]]) -> None:
+        """Run the ``(node, setup)`` pairs (each a drive's blocking SDO set-up) one after
+        the other on a thread of their own."""
 
         def work() -> None:
-            error: Exception | None = None
-            try:
-                setup()
-            except Exception as exc:  # handed to the bus's thread by finished()
-                error = exc
-            with self._lock:
-                self._outcomes[node] = Outcome(node, error, time.monotonic() - started)
+            for node, setup in setups:
+                started = time.monotonic()
+                error: Exception | None = None
+                try:
+                    setup()
+                except Exception as exc:  # handed to the bus's thread by finished()
+                    error = exc
+                with self._lock:
+                    self._outcomes[node] = Outcome(node, error, time.monotonic() - started)
 
-        worker = threading.Thread(target=work, name=f"sdo-{node}", daemon=True)
-        self._running[node] = worker
+        worker = threading.Thread(target=work, name="sdo-set-up", daemon=True)
+        for node, _ in setups:
+            self._running[node] = worker
         worker.start()
 
     def finished(self) -> list[Outcome]:
         """The set-ups that ended since the last call (caller's thread)."""
-        done = [n for n, w in self._running.items() if not w.is_alive()]
-        outcomes = []
+        with self._lock:
+            done = [n for n in self._running if n in self._outcomes]
+            outcomes = [self._outcomes.pop(n) for n in done]
         for node in done:
             del self._running[node]
-            with self._lock:
-                outcome = self._outcomes.pop(node, None)
-            outcomes.append(outcome or Outcome(node, TimeoutError("set-up timed out"), 0.0))
         return outcomes
 
     def abandon(self) -> list[Outcome]:
         """Give the running set-ups their SDO timeout to end (no answers come any more);
         every one still running has timed out."""
-        for worker in self._running.values():
+        for worker in set(self._running.values()):
             worker.join(timeout=self._join_timeout_s)
         outcomes = self.finished()
         for node in list(self._running):
