@@ -12,6 +12,7 @@ from collections.abc import Mapping
 from types import MappingProxyType
 
 from drivers import events as driver_events
+from drivers.cia402 import events as cia402_events
 from gateway.mavlink import events as mavlink_events
 from pilot import events as pilot_events
 from pilot.types import EventSpec, Severity
@@ -54,6 +55,7 @@ ALL: tuple[EventSpec, ...] = (
 SERVICE_EVENTS: tuple[EventSpec, ...] = (
     *pilot_events.ALL,
     *driver_events.ALL,
+    *cia402_events.ALL,
     *mavlink_events.ALL,
     *ALL,
 )

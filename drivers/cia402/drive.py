@@ -40,8 +40,7 @@ from drivers.cia402.state_machine import (
 )
 from drivers.lifecycle import Lifecycle
 from drivers.wheel_drive import unwrap_step
-from pilot.events import EventSpec
-from pilot.types import SteerSample, WheelSample
+from pilot.types import EventSpec, SteerSample, WheelSample
 
 DIAG_EVERY_SYNCS = 10
 """The wheels' current/temperature PDO goes every 10th SYNC (transmission type 10)."""

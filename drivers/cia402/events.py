@@ -1,4 +1,4 @@
-"""The events of the CiA 402 drive side, declared once (``pilot.events.EventSpec``).
+"""The events of the CiA 402 drive side, declared once (``pilot.types.EventSpec``).
 
 They are reports for telemetry and the operators: what the pilot reacts to comes through
 ``Samples.node_health`` and ``Samples.node_faults`` (silent and faulty nodes), as with the
@@ -7,8 +7,7 @@ rocky7 profile.
 
 from __future__ import annotations
 
-from pilot.events import EventSpec
-from pilot.types import Severity
+from pilot.types import EventSpec, Severity
 
 EMCY = EventSpec("drives.emcy", Severity.ERROR, "a drive sent an emergency (CiA 402 code)")
 EMCY_CLEARED = EventSpec("drives.emcy_cleared", Severity.NOTICE, "a drive's emergency cleared")
@@ -36,7 +35,7 @@ CONFIGURATION_FAILED = EventSpec(
     "a drive's SDO configuration failed (abort or timeout, the object named)",
 )
 
-EMITS: tuple[EventSpec, ...] = (
+ALL: tuple[EventSpec, ...] = (
     EMCY,
     EMCY_CLEARED,
     STATE,
@@ -49,3 +48,4 @@ EMITS: tuple[EventSpec, ...] = (
     CONFIGURED,
     CONFIGURATION_FAILED,
 )
+"""Every event the CiA 402 drive side emits (the IMU's are ``drivers.events``')."""

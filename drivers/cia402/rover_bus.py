@@ -39,6 +39,7 @@ import can
 import canopen
 from canopen.objectdictionary import ObjectDictionary
 
+from drivers import events as driver_events
 from drivers.bus_stats import BusStats, StatsSnapshot
 from drivers.cia402 import events
 from drivers.cia402.config import DrivesConfig
@@ -54,8 +55,7 @@ from drivers.protocol import IMU_NODE, NODE_IDS, STEER_NODES, WHEEL_NODES
 from drivers.receive_path import ReceivePath
 from drivers.rover_config import RoverBusConfig
 from drivers.sync import CIA301_SYNC, SyncProducer
-from pilot.events import EventSpec
-from pilot.types import Event, NodeHealth, Samples, Setpoints
+from pilot.types import Event, EventSpec, NodeHealth, Samples, Setpoints
 
 NMT_START = 0x01
 NMT_STOP = 0x02
@@ -95,8 +95,8 @@ class DriveNodeStatus:
 class Cia402RoverBus:
     """SYNC, PDOs, NMT, SDO set-up and statistics of a CiA 402 rover over one bus."""
 
-    EMITS: tuple[EventSpec, ...] = events.EMITS
-    """The drive events found in ``drain_events()`` (the IMU's are ``NmtMaster``'s)."""
+    EMITS: tuple[EventSpec, ...] = (*events.ALL, *driver_events.ALL)
+    """The events found in ``drain_events()``: the drives' and the IMU's (``NmtMaster``)."""
 
     def __init__(
         self,

@@ -23,6 +23,7 @@ from drivers.cia402.config import DEFAULT_NODE_IDS, packaged_eds
 from drivers.cia402.drive import Cia402Drive
 from drivers.cia402.rover_bus import Cia402RoverBus
 from drivers.cia402.state_machine import State
+from pilot.reaction_table import ReactionState
 from pilot.types import Event
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_fault_campaign_bus import (
@@ -41,6 +42,7 @@ from tests.hil.test_fault_campaign_bus import (
     scenario_with_faults,
 )
 from tests.hil.test_fault_campaign_rover import reached
+from vcan_sim.ecus.cia402_drive import Cia402WheelDrive
 
 pytestmark = pytest.mark.sim
 
@@ -148,11 +150,11 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
         wire = CanopenWire(c)
         gcs, pilot = c.rig.gcs, c.rig.service.pilot
         fly(c, waypoints((1.2, 0.0)))
-        silent = c.wait_for_event("node_silent")
-        assert c.first("safe_stop").cycle == silent.cycle
-        recovered = c.wait_for_event("node_recovered")
+        silent = c.wait_for_event("node.silent")
+        assert c.first("recovery.safe_stop").cycle == silent.cycle
+        recovered = c.wait_for_event("node.recovered")
         c.rig.run_for(2.0)
-        assert pilot.state == "SAFE_STOP"
+        assert pilot.state is ReactionState.SAFE_STOP
         end = c.log[-1].cycle
         before = wire.wheel_commands(range(silent.cycle - 10, silent.cycle))
         assert any(cmd.target_velocity > 1000 for cmd in before)  # driving (~1.5 rad/s)
@@ -166,7 +168,9 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
         )
         # WD_LM quick-stopped on its own heartbeat consumer while dead (that EMCY was lost
         # with its transceiver) and cleared it when it heard the pilot again.
-        assert c.rig.plant.nodes.by_name("WD_LM").connection_losses == 1  # type: ignore[union-attr]
+        lm = c.rig.plant.nodes.by_name("WD_LM")
+        assert isinstance(lm, Cia402WheelDrive)
+        assert lm.connection_losses == 1
         assert ("WD_LM", 0x0000) in {(node, code) for _, node, code in wire.emcy}
         # Arming again in SAFE_STOP is refused; disarm + arm resumes the mission.
         assert gcs.command(ARM, 1).result != ACCEPTED
@@ -212,8 +216,8 @@ def test_lost_or_late_frames_leave_the_mission_running_and_are_counted(
         assert all(counters[n].missing_answers > 0 for n in NODES), {
             n: counters[n].missing_answers for n in NODES
         }
-        stops = [r for r in c.log if "safe_stop" in r.kinds]
-        resumed = [r for r in c.log if "safe_stop_over" in r.kinds]
+        stops = [r for r in c.log if "recovery.safe_stop" in r.kinds]
+        resumed = [r for r in c.log if "recovery.safe_stop_over" in r.kinds]
         assert len(resumed) == len(stops)
         assert not [r for r in stops if r.sim_time_s > FRAME_FAULT_END_S + 0.1]
         missing = {n: counters[n].missing_answers for n in NODES}
@@ -246,11 +250,11 @@ def test_a_drive_fault_sends_emcy_stops_the_rover_and_is_reset_on_re_arm(
         drive_events = DriveEvents(c)
         gcs, pilot = c.rig.gcs, c.rig.service.pilot
         fly(c, waypoints(GOAL))
-        fault = c.wait_for_event("node_fault")
+        fault = c.wait_for_event("node.fault")
         emcy = drive_events.first("drives.emcy")
         assert emcy is not None
         assert "excess temperature" in emcy.message
-        assert "safe_stop" in fault.kinds
+        assert "recovery.safe_stop" in fault.kinds
         assert 0 <= fault.sim_time_s - emcy.time_s <= 0.02 + 1e-9
         gcs.wait_until(lambda: drive_events.first("drives.emcy_cleared") is not None, timeout_s=120)
         cleared = drive_events.first("drives.emcy_cleared")
@@ -259,8 +263,8 @@ def test_a_drive_fault_sends_emcy_stops_the_rover_and_is_reset_on_re_arm(
         assert isinstance(rover, Cia402RoverBus)
         drive = rover.drive("WD_LM")
         assert state_of(drive) is State.FAULT  # latched until reset
-        gcs.wait_until(lambda: pilot.nodes.unhealthy == (), timeout_s=60.0)
-        assert pilot.state == "SAFE_STOP"
+        gcs.wait_until(lambda: pilot.monitors.nodes.unhealthy == (), timeout_s=60.0)
+        assert pilot.state is ReactionState.SAFE_STOP
         assert drive_events.first("drives.fault_reset") is None  # never while armed
         assert gcs.command(ARM, 0).result == ACCEPTED
         assert gcs.command(ARM, 1).result == ACCEPTED
@@ -298,12 +302,12 @@ def test_corrupted_commands_are_taken_without_e2e_and_the_pilot_stops_safely(
     faults: list[FaultEntry] = [{"kind": "corrupt_frames", "target": "RPDO1_WD_LF", "start_s": 1.0}]
     with campaign(scenario_with_faults("fig11", faults, tmp_path), drives="cia402") as c:
         fly(c, waypoints(GOAL))
-        stop = c.wait_for_event("safe_stop")
+        stop = c.wait_for_event("recovery.safe_stop")
         c.rig.run_for(2.0)
         corrupted = c.rig.plant.counters.faults_applied.get("corrupt_frames", 0)
         assert corrupted > 0
-        assert any(k in ("drives.fault", "node_fault") for r in c.log for k in r.kinds)
-        assert c.rig.service.pilot.state == "SAFE_STOP"
+        assert any(k in ("drives.fault", "node.fault") for r in c.log for k in r.kinds)
+        assert c.rig.service.pilot.state is ReactionState.SAFE_STOP
         cycles = stop.cycle - round(1.0 / 0.02)
         moved = moved_m(c, 1.0, stop.sim_time_s)
         print(
