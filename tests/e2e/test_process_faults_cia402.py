@@ -158,9 +158,13 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
             f"(fastest wheel, rad/s): {samples}"
         )
         consumer_ms = DrivesConfig.default().heartbeat_consumer_ms
-        # The consumer time of the drive's clock (physics cycles) and bus delivery on a
-        # loaded machine: a cycle early at most, late by what the machine adds.
-        assert all(consumer_ms - 2 * PERIOD_S * 1000 <= d <= consumer_ms + 150 for d in delays_ms)
+        # Never before the consumer time (less a cycle of the pilot's and one of the drive's
+        # clock): the drives do not stop a pilot that is alive. Late by what a loaded
+        # machine adds: the plant's wall clock skips overrun steps, so its sim time (the
+        # drives' clock) lags; the bound only says the drives did stop. The figure in sim
+        # time is the bench's (cia402_emcy_after_kill_ms).
+        lowest_ms = consumer_ms - (PERIOD_S + SAMPLE_S) * 1000
+        assert all(lowest_ms <= d <= consumer_ms + 1000 for d in delays_ms), delays_ms
         assert stop_ms >= delays_ms[0]
 
 
