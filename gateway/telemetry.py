@@ -1,6 +1,6 @@
 """The JSON telemetry messages of DESIGN §5, built from one cycle's pilot output.
 
-Each builder returns exactly the object its schema in ``docs/schemas/`` describes (the
+Each builder returns exactly the object its schema in ``gateway/schemas/`` describes (the
 tests validate real publications against them). Values are SI, frames as in
 ``pilot.geometry``; only finite numbers are emitted (JSON has no NaN).
 """
@@ -12,9 +12,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from drivers.bus_stats import StatsSnapshot
 from drivers.cycle import NodeCycleCounters
-from pilot.elevation import CELL_LABELS, ElevationMap
+from pilot.elevation import CELL_LABELS, ElevationMap, ElevationParams
 from pilot.geometry import STEER_NAMES, WHEEL_NAMES
 from pilot.outputs import Telemetry
 from pilot.types import Event, ImuSample, NodeHealth, Samples, Setpoints, Severity
@@ -58,7 +60,11 @@ def event_message(event: Event) -> JsonObject:
 
 
 class TelemetryBuilder:
-    """Builds the ``telemetry/*`` messages of one service (stateless)."""
+    """Builds the ``telemetry/*`` messages of one service (stateless); ``elevation_params``
+    are the mapper's, which place the fine grid in the body frame."""
+
+    def __init__(self, elevation_params: ElevationParams | None = None) -> None:
+        self._grid = elevation_params or ElevationParams()
 
     @staticmethod
     def _head(tel: Telemetry) -> JsonObject:
@@ -163,4 +169,19 @@ class TelemetryBuilder:
             "counts": counts,
             "nearest_obstacle_m": _finite(elevation.nearest_obstacle_m),
             "valid_fraction": _number(float(elevation.coverage.mean())),
+            "grid": self._fine_grid(elevation),
+        }
+
+    def _fine_grid(self, elevation: ElevationMap) -> JsonObject:
+        p = self._grid
+        rows, columns = elevation.height_m.shape
+        heights = np.round(elevation.height_m.astype(np.float64), 3).ravel().tolist()
+        return {
+            "near_x_m": p.grid_near_x_m,
+            "width_m": p.grid_width_m,
+            "rows": rows,
+            "columns": columns,
+            "cell_x_m": p.grid_length_m / rows,
+            "cell_y_m": p.grid_width_m / columns,
+            "height_m": [h if math.isfinite(h) else None for h in heights],
         }

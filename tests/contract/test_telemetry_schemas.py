@@ -1,4 +1,4 @@
-"""The JSON Schemas of ``docs/schemas/`` are real, strict schemas for every zenoh topic.
+"""The JSON Schemas of ``gateway/schemas/`` are real, strict schemas for every zenoh topic.
 
 ``validate(topic, message)`` is the check the service tests apply to what the running
 service really publishes (``tests/hil/test_service_zenoh.py``); this module makes sure
@@ -20,8 +20,13 @@ import pytest
 from gateway.zenoh_link import TELEMETRY_TOPICS
 
 ROOT = Path(__file__).resolve().parents[2]
-SCHEMAS = ROOT / "docs" / "schemas"
-TOPICS = {**{f"telemetry/{t}": t for t in TELEMETRY_TOPICS}, "events": "events", "status": "state"}
+SCHEMAS = ROOT / "gateway" / "schemas"
+TOPICS = {
+    **{f"telemetry/{t}": t for t in TELEMETRY_TOPICS},
+    "events": "events",
+    "status": "state",
+    "sim/truth": "truth",
+}
 """zenoh key suffix -> schema name (the ``status`` queryable answers a state message)."""
 
 

@@ -6,7 +6,7 @@ publishes telemetry, answers ``status``) and a separate subscriber, the ground s
 Peer to peer on explicit endpoints, and again through a zenoh router with all three as
 clients. The service runs lockstep, so "at its rate" is exact: telemetry every
 ``cycle_rate / telemetry_rate`` cycles, an elevation map for every stereo frame, L cycles
-after the SYNC it was taken at. Every message is validated against ``docs/schemas/``.
+after the SYNC it was taken at. Every message is validated against ``gateway/schemas/``.
 """
 
 from __future__ import annotations
