@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml constraints.txt
 	scripts/debian-packages
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[sim,test]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[sim,test,viz]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -45,7 +45,7 @@ constraints:
 	rm -rf .venv-latest
 	$(PYTHON) -m venv .venv-latest
 	.venv-latest/bin/python -m pip install --quiet --upgrade pip
-	.venv-latest/bin/python -m pip install --quiet -e '.[sim,test]'
+	.venv-latest/bin/python -m pip install --quiet -e '.[sim,test,viz]'
 	{ sed -n '/^#/p' constraints.txt; .venv-latest/bin/python -m pip freeze --exclude-editable; } > constraints.txt.new
 	mv constraints.txt.new constraints.txt
 	rm -rf .venv-latest

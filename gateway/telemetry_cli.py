@@ -5,6 +5,10 @@ It subscribes to ``rover/<id>/telemetry/*`` and ``rover/<id>/events`` (schemas i
 grid, the latest events); with ``--record FILE`` it appends one JSON line per message
 (``{"key", "received_s", "message"}``), losing none: a malformed payload is recorded as
 ``{"error": ...}`` with its raw text rather than dropped.
+
+``--record FILE.mcap`` (by suffix) records the Foxglove view instead, and ``--foxglove
+[HOST:]PORT`` serves it live (``gateway.viz``, ``docs/visualization.md``; both need the
+``viz`` extra): stereo images, the plant's truth and, with ``--bus``, the CAN frames too.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from typing import Any, TextIO
 
 import zenoh
 
+from drivers.bus_config import BusConfig, BusConfigError, open_bus
 from gateway.config import ZenohSection, check_zenoh_file
 from gateway.zenoh_link import TELEMETRY_TOPICS, rover_key, session_config
 
@@ -163,7 +168,30 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
         "--mode and --connect override its mode and endpoints",
     )
     parser.add_argument(
-        "--record", type=Path, metavar="FILE", help="append every message as a JSON line to FILE"
+        "--record",
+        type=Path,
+        metavar="FILE",
+        help="FILE.mcap: record the Foxglove view (MCAP); otherwise append every message "
+        "as a JSON line to FILE",
+    )
+    parser.add_argument(
+        "--foxglove",
+        metavar="[HOST:]PORT",
+        help="serve the Foxglove view live over the Foxglove WebSocket protocol "
+        f"(host default {VIEW_HOST}; port 0: any free one)",
+    )
+    parser.add_argument(
+        "--bus",
+        metavar="INTERFACE:CHANNEL",
+        help="with --foxglove or an .mcap record: also show this CAN bus's frames, "
+        "decoded by the DBC (listen only), e.g. socketcan:can0",
+    )
+    parser.add_argument(
+        "--time-base",
+        choices=("wall", "sim"),
+        default="wall",
+        help="with the Foxglove view: stamp messages when they arrive (wall, a rover) or "
+        "with the time they carry (sim, a lockstep simulation)",
     )
     parser.add_argument("--count", type=int, help="stop after this many messages")
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
@@ -185,6 +213,11 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
             print(f"morca telemetry: {problem}", file=sys.stderr)
         if problems:
             return 2
+        if args.foxglove is not None or _is_mcap(args.record):
+            return _run_view(args, section)
+        if args.bus is not None:
+            print("morca telemetry: --bus needs --foxglove or an .mcap record", file=sys.stderr)
+            return 2
         session = zenoh.open(session_config(section))
         try:
             seen = watch(
@@ -201,3 +234,66 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
         return 0
 
     return run
+
+
+VIEW_HOST = "127.0.0.1"
+MISSING_VIZ_EXTRA = (
+    "morca telemetry: the Foxglove view needs foxglove-sdk, which is not installed here.\n"
+    "Install the viz extra:  pip install 'morca[viz]'"
+)
+
+
+def _is_mcap(path: Path | None) -> bool:
+    return path is not None and path.suffix.lower() == ".mcap"
+
+
+def _run_view(args: argparse.Namespace, section: ZenohSection) -> int:
+    """The Foxglove view: an MCAP recording and/or the live server (``gateway.viz``)."""
+    try:
+        from gateway.viz.view import TimeBase  # noqa: PLC0415 (optional: the viz extra)
+        from gateway.viz.watch import Listen, WatchOptions, watch_view  # noqa: PLC0415
+    except ImportError:
+        print(MISSING_VIZ_EXTRA, file=sys.stderr)
+        return 2
+    try:
+        listen = Listen.parse(args.foxglove) if args.foxglove is not None else None
+        bus = open_bus(BusConfig.parse(args.bus)) if args.bus is not None else None
+    except (ValueError, BusConfigError) as exc:
+        print(f"morca telemetry: {exc}", file=sys.stderr)
+        return 2
+    record = args.record if _is_mcap(args.record) else None
+    if args.record is not None and record is None:
+        print("morca telemetry: with --foxglove, --record takes an .mcap file", file=sys.stderr)
+        return 2
+
+    def ready(port: int | None) -> None:
+        if record is not None:
+            print(f"morca telemetry: recording to {record}", file=sys.stderr, flush=True)
+        if port is not None and listen is not None:
+            print(
+                f"morca telemetry: Foxglove live view on ws://{listen.host}:{port}",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    session = zenoh.open(session_config(section))
+    try:
+        seen = watch_view(
+            session,
+            WatchOptions(
+                rover_id=args.rover,
+                time_base=TimeBase(args.time_base),
+                record=record,
+                listen=listen,
+                bus=bus,
+                count=args.count,
+                duration_s=args.duration,
+            ),
+            on_ready=ready,
+        )
+    finally:
+        session.close()
+        if bus is not None:
+            bus.shutdown()
+    print(f"morca telemetry: {seen} messages", file=sys.stderr)
+    return 0

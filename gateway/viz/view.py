@@ -229,10 +229,10 @@ class RoverView:
         self._log_static_transforms(stamp)
 
     def _log_latched(self, latched: _Latched, message: Any, stamp_ns: int) -> None:
+        """Keep ``message`` as the topic's last and log it to the sinks open now."""
         latched.last, latched.last_ns = message, stamp_ns
         latched.recorded.log(message, log_time=stamp_ns)
         latched.live.log(message, log_time=stamp_ns)
-        self.stats.logged[latched.topic] += 1
 
     def _log_static_transforms(self, stamp_ns: int) -> None:
         message = FrameTransforms(transforms=list(self._static_transforms.values()))
@@ -283,6 +283,7 @@ class RoverView:
             },
         )
         self._writer = writer
+        self._inbox.put(_Item("resend", _TO_RECORDING, time.time_ns()))
 
     def serve(self, host: str = "127.0.0.1", port: int = 8765) -> int:
         """Serve every channel live over the Foxglove WebSocket protocol; the port."""
@@ -466,11 +467,21 @@ class RoverView:
         self.stats.logged[topic] += 1
 
     def _on_resend(self, channel_id: int) -> None:
+        """Log the static topics' last messages again: all of them to a recording just
+        opened (``_TO_RECORDING``), or one to the live clients (a live channel's id)."""
+        if channel_id == _TO_RECORDING:
+            for static in self._latched.values():
+                if static.last is not None:
+                    static.recorded.log(static.last, log_time=static.last_ns)
+                    self.stats.logged[static.topic] += 1
+            return
         latched = self._latched.get(channel_id)
         if latched is not None and latched.last is not None:
             latched.live.log(latched.last, log_time=latched.last_ns)
 
 
+_TO_RECORDING = -1
+"""A ``resend`` target: the recorded twins of every static topic."""
 _IDLE = _Item("", b"", 0)
 """What the worker sees when nothing arrived for ``FLUSH_INTERVAL_S`` (it flushes)."""
 

@@ -98,8 +98,18 @@ def test_the_occupancy_needs_all_nine_cells_as_booleans() -> None:
         "counts": dict.fromkeys(cells, 0),
         "nearest_obstacle_m": None,
         "valid_fraction": 0.9,
+        "grid": {
+            "near_x_m": 0.3,
+            "width_m": 1.0,
+            "rows": 1,
+            "columns": 2,
+            "cell_x_m": 1.5,
+            "cell_y_m": 0.5,
+            "height_m": [0.01, None],
+        },
     }
     validate("telemetry/elevation", good)
+    assert errors("telemetry/elevation", {k: v for k, v in good.items() if k != "grid"})
     assert errors("telemetry/elevation", {**good, "occupancy": dict.fromkeys(cells[:8], False)})
     assert errors("telemetry/elevation", {**good, "occupancy": dict.fromkeys(cells, 1)})
     assert errors("telemetry/elevation", {**good, "frame_cycle": 1.5})
