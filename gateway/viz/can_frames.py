@@ -67,9 +67,24 @@ REJECTED_SCHEMA: dict[str, Any] = {
 }
 
 
-def frame_json(frame: Frame) -> bytes:
-    """The ``/can/<name>`` message of a decoded frame."""
-    return json.dumps({"sequence": frame.sequence, **frame.signals}, separators=(",", ":")).encode()
+class FrameJson:
+    """The ``/can/<name>`` message of a decoded frame: ``{"sequence": …, signal: value …}``
+    in the DBC's signal order, from a format string per message (a quarter of the cost of
+    ``json.dumps``; decoded values are finite numbers, whose ``repr`` is JSON)."""
+
+    def __init__(self, codec: Codec) -> None:
+        self._formats = {
+            info.name: (
+                tuple(s.name for s in info.signals),
+                "{" + ",".join(['"sequence":%d', *(f'"{s.name}":%r' for s in info.signals)]) + "}",
+            )
+            for info in codec.messages
+        }
+
+    def __call__(self, frame: Frame) -> bytes:
+        names, form = self._formats[frame.name]
+        values = frame.signals
+        return (form % (frame.sequence, *(values[n] for n in names))).encode()
 
 
 def rejection_json(rejection: Rejection) -> bytes:
@@ -105,12 +120,18 @@ class CanTap(can.Listener):
         return
 
 
-def decode(codec: Codec, msg: can.Message) -> tuple[str, bytes]:
+class FrameDecoder:
     """(topic, JSON payload) of one frame; never raises (the codec does not)."""
-    result = codec.decode(msg)
-    if isinstance(result, Frame):
-        return message_topic(result.name), frame_json(result)
-    return REJECTED_TOPIC, rejection_json(result)
+
+    def __init__(self, codec: Codec) -> None:
+        self._codec = codec
+        self._json = FrameJson(codec)
+
+    def __call__(self, msg: can.Message) -> tuple[str, bytes]:
+        result = self._codec.decode(msg)
+        if isinstance(result, Frame):
+            return message_topic(result.name), self._json(result)
+        return REJECTED_TOPIC, rejection_json(result)
 
 
 __all__ = [
@@ -118,8 +139,8 @@ __all__ = [
     "REJECTED_SCHEMA",
     "REJECTED_TOPIC",
     "CanTap",
-    "decode",
-    "frame_json",
+    "FrameDecoder",
+    "FrameJson",
     "message_schema",
     "message_topic",
     "rejection_json",

@@ -54,7 +54,7 @@ from gateway.viz.can_frames import (
     REJECTED_SCHEMA,
     REJECTED_TOPIC,
     CanTap,
-    decode,
+    FrameDecoder,
     message_schema,
     message_topic,
 )
@@ -148,6 +148,7 @@ class RoverView:
         self.stats = ViewStats()
         self.context = foxglove.Context()
         self._codec = codec or Codec.load()
+        self._decode_frame = FrameDecoder(self._codec)
         self._inbox: queue.SimpleQueue[_Item | threading.Event | None] = queue.SimpleQueue()
         self._writer: foxglove.mcap.MCAPWriter | None = None
         self._server: WebSocketServer | None = None
@@ -460,7 +461,7 @@ class RoverView:
             self._log_static_transforms(stamp)
 
     def _on_can(self, item: _Item) -> None:
-        topic, payload = decode(self._codec, item.payload)
+        topic, payload = self._decode_frame(item.payload)
         stamp = item.received_ns  # the tap's clock: sim time in SIM, the frame's in WALL
         channel = self._can_topics.get(topic, self._can_rejected)
         channel.log(payload, log_time=stamp)
