@@ -47,7 +47,8 @@ def rotate(q: tuple[float, float, float, float], v: tuple[float, float, float]) 
             [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
         ]
     )
-    return r @ np.array(v)
+    out: np.ndarray = r @ np.array(v)
+    return out
 
 
 @pytest.mark.parametrize("module", [frames, watch])
