@@ -8,7 +8,9 @@ python-can ``virtual`` bus in lockstep (no root, no kernel module, no network se
 stereo frames from the plant to the pilot over real zenoh sessions on loopback, and a
 signed pymavlink ground station that uploads the scenario's mission, sets the speed,
 AUTO, arms and waits for the mission to complete (``vcan_sim.demo_run``). It writes
-``DIR/report.json``, ``DIR/trajectory.png`` and ``DIR/trajectory.csv`` (``docs/demo.md``).
+``DIR/report.json``, ``DIR/trajectory.png``, ``DIR/trajectory.csv`` (``docs/demo.md``) and
+``DIR/run.mcap`` (``docs/visualization.md``; ``--no-mcap`` leaves it out); ``--foxglove
+PORT`` serves the same view live on loopback.
 
 Exit status: 0 when the goal was reached without collision, 1 otherwise, 2 for bad
 arguments (or a missing sim extra).
@@ -52,7 +54,11 @@ MISSING_SIM_EXTRA = (
     "morca demo needs {module} ({why}), which is not installed here.\n"
     "Install the sim extra:  pip install 'morca[sim]'"
 )
-_NEEDED = (("pybullet", "the plant's physics engine"), ("matplotlib", "the trajectory plot"))
+_NEEDED = (
+    ("pybullet", "the plant's physics engine"),
+    ("matplotlib", "the trajectory plot"),
+    ("foxglove", "run.mcap and the live view (foxglove-sdk)"),
+)
 _TOP_LEVEL_SEED = re.compile(r"^\s*seed\s*=.*$")
 
 
@@ -98,6 +104,18 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         default="rocky7",
         help="the drive protocol of plant and pilot: rocky7 (dbc/rocky7.dbc) or cia402 "
         "(CANopen CiA 402 drives, docs/drives.md); default rocky7",
+    )
+    parser.add_argument(
+        "--no-mcap",
+        action="store_true",
+        help="do not record DIR/run.mcap (the Foxglove view of the run)",
+    )
+    parser.add_argument(
+        "--foxglove",
+        type=int,
+        metavar="PORT",
+        help="serve the run live to Foxglove over its WebSocket protocol on "
+        "127.0.0.1:PORT (0: any free port, printed)",
     )
     parser.add_argument(
         "--processes",
@@ -149,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
         scenario_file=scenario_file(args),
         seed=args.seed,
         drives=args.drives,
+        record_mcap=not args.no_mcap,
+        foxglove_port=args.foxglove,
     )
     result = run_demo(options)
     print(summary(result))
@@ -164,6 +184,8 @@ def _check(args: argparse.Namespace) -> str | None:
         return f"--time-limit-s {args.time_limit_s:g} must be > 0"
     if args.seed is not None and args.seed < 0:
         return f"--seed {args.seed} must be >= 0"
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        return f"--foxglove {args.foxglove} is outside 0-65535"
     return None
 
 

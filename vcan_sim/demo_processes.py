@@ -201,6 +201,11 @@ class Observer:
             )
         )
 
+    @property
+    def session(self) -> zenoh.Session:
+        """The observer's session: it hears the plant and the pilot."""
+        return self._session
+
     def close(self) -> None:
         for subscriber in self._subscribers:
             subscriber.undeclare()
@@ -239,6 +244,7 @@ class ProcessRig:
         self._last_truth_wall = time.monotonic()
         self._truth_count = 0
         self.pilot_starts = 0
+        self._taps: list[tuple[can.Notifier, can.BusABC]] = []
 
     # -- set-up --------------------------------------------------------------------
 
@@ -386,6 +392,17 @@ class ProcessRig:
             return open_bus(BusConfig.parse(CAN_BUS))
 
     @property
+    def viz_session(self) -> zenoh.Session:
+        """A zenoh session that hears the plant and the pilot (the observer's)."""
+        assert self.observer is not None
+        return self.observer.session
+
+    def tap_can(self, listener: can.Listener) -> None:
+        """``listener`` hears every frame of the run's CAN until the rig closes."""
+        bus = self.open_bus()
+        self._taps.append((can.Notifier(bus, [listener]), bus))
+
+    @property
     def sim_time_s(self) -> float:
         """The plant's sim time of the last truth sample received (0 before the first)."""
         truth = self.recording.truth
@@ -466,6 +483,10 @@ class ProcessRig:
         if self.plant is not None and self.plant.stdout is not None:
             self.plant.stdout.close()
         self._count_stereo_frames()
+        for notifier, bus in self._taps:
+            notifier.stop()
+            bus.shutdown()
+        self._taps.clear()
         if self.observer is not None:
             self.observer.close()
             self.observer = None

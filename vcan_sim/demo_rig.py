@@ -223,6 +223,17 @@ class DemoRig:
         assert self.plant is not None
         return self.plant.sim_time_s
 
+    @property
+    def viz_session(self) -> zenoh.Session:
+        """A zenoh session that hears the plant and the pilot (the plant's: the pilot's
+        session connects to it)."""
+        return self._plant_session
+
+    def tap_can(self, listener: can.Listener) -> None:
+        """``listener`` hears every frame the pilot sends and receives, on its thread."""
+        assert self.service is not None
+        self.service.rover.add_listener(listener)
+
     @contextlib.contextmanager
     def sockets(self) -> Iterator[None]:
         """The block in which a ground station creates its socket (nothing to enter here;

@@ -14,7 +14,9 @@ AUTO and arm, and then cycles until the first of:
 It then disarms, tears the rig down (drives off first) and writes ``report.json``
 (``vcan_sim.report``), ``trajectory.png`` (``vcan_sim.plots``) and ``trajectory.csv``
 (truth and estimate at 10 Hz) into the output directory, where ``demo.log`` holds the
-run's log records (the service's journal of events). The wall time and the real-time
+run's log records (the service's journal of events) and ``run.mcap`` the Foxglove view
+of the whole run on sim time (``vcan_sim.demo_view``; ``record_mcap``), which
+``foxglove_port`` also serves live. The wall time and the real-time
 factor count from the first cycle to the end condition (set-up is ``setup_wall_s``);
 ``cpu_s`` is the process's CPU time (all threads) over the same span.
 """
@@ -30,7 +32,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, TextIO
+from typing import TYPE_CHECKING, Any, Literal, TextIO
 
 from pilot import events as pilot_events
 from vcan_sim.demo_gcs import GroundStation, GroundStationError, mavlink2_common
@@ -39,9 +41,13 @@ from vcan_sim.demo_processes import ProcessRig, ProcessSettings
 from vcan_sim.demo_progress import ProgressBar
 from vcan_sim.demo_record import Recording
 from vcan_sim.demo_rig import DemoRig, RigError, RigSettings
+from vcan_sim.demo_view import finish_view, open_view
 from vcan_sim.plots import plot_trajectory
 from vcan_sim.report import RunFacts, Track, build_report
 from vcan_sim.scenario import Scenario
+
+if TYPE_CHECKING:
+    from gateway.viz.view import RoverView
 
 LOG_FILE = "demo.log"
 REPORT_FILE = "report.json"
@@ -77,6 +83,8 @@ class DemoOptions:
     seed: int | None = None
     drives: Literal["rocky7", "cia402"] = "rocky7"
     """The drive protocol of plant and pilot (``docs/drives.md``)."""
+    record_mcap: bool = True
+    foxglove_port: int | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,12 +126,21 @@ def run_demo(options: DemoOptions) -> DemoResult:
     bar = ProgressBar(scenario.name, time_limit_s=limit_s, stream=options.progress)
     options.out_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
+    view: RoverView | None = None
     try:
         with (
             _log_to(options.out_dir / LOG_FILE),
             mavlink2_common(),
             _rig(options, recording) as rig,
         ):
+            view = open_view(
+                scenario=scenario,
+                rig=rig,
+                out_dir=options.out_dir,
+                facts=_facts(options),
+                record_mcap=options.record_mcap,
+                foxglove_port=options.foxglove_port,
+            )
             outcome.setup_wall_s = time.perf_counter() - started
             with rig.sockets():
                 gcs = GroundStation(
@@ -150,9 +167,22 @@ def run_demo(options: DemoOptions) -> DemoResult:
                 gcs.close()
     except RigError as exc:
         outcome.end_reason, outcome.detail = "rig_error", str(exc)
+    finally:
+        finish_view(view)  # after the rig: it has taken in all the rig published
     return _write_outputs(
         options=options, recording=recording, outcome=outcome, link=link, frame=frame
     )
+
+
+def _facts(options: DemoOptions) -> dict[str, str]:
+    """The recording's metadata beside its time base and Morca's version."""
+    return {
+        "scenario": options.scenario.name,
+        "seed": str(options.scenario.seed),
+        "speed_m_s": f"{options.speed_m_s:g}",
+        "rate_hz": f"{options.rate_hz:g}",
+        "source": "morca demo" + (" --processes" if options.processes else ""),
+    }
 
 
 def _rig(options: DemoOptions, recording: Recording) -> DemoRig | ProcessRig:

@@ -155,6 +155,7 @@ class RoverView:
         self._last_flush_s = time.monotonic()
         self._last_ns = 0
         self._camera_key: object = None
+        self._kept: list[object] = []
         self._paths = {
             "estimate": fm.Path(ODOM, step_m=PATH_STEP_M),
             "truth": fm.Path(WORLD, step_m=PATH_STEP_M),
@@ -316,6 +317,10 @@ class RoverView:
 
         return CanTap(submit, clock_ns=clock_ns)
 
+    def keep(self, subscriptions: object) -> None:
+        """Hold ``subscriptions`` (zenoh subscribers) for as long as the view lives."""
+        self._kept.append(subscriptions)
+
     def wait_idle(self, timeout_s: float) -> bool:
         """Whether everything queued before this call was handled within ``timeout_s``."""
         done = threading.Event()
@@ -334,6 +339,7 @@ class RoverView:
         if self._server is not None:
             self._server.stop()
             self._server = None
+        self._kept.clear()
 
     def __enter__(self) -> RoverView:
         return self

@@ -1,0 +1,108 @@
+"""The demo's Foxglove view: ``run.mcap`` beside ``report.json``, and ``--foxglove PORT``.
+
+``open_view`` opens a ``gateway.viz.RoverView`` on sim time with the
+scenario's rocks and start pose, subscribes it on the rig's zenoh session that hears
+both the plant and the pilot (a subscriber like any other), taps the CAN bus the pilot
+drives, records to ``DIR/run.mcap`` (unless ``record_mcap`` is off) and serves live on
+loopback when ``foxglove_port`` is set; ``finish_view`` takes in what is queued and
+finishes the file; the file's metadata names the scenario, seed, speed and Morca's
+version.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Protocol
+
+import can
+import zenoh
+
+from vcan_sim.scenario import Rock, RockShape, Scenario
+
+if TYPE_CHECKING:
+    from gateway.viz.scene import SceneRock
+    from gateway.viz.view import RoverView
+
+MCAP_FILE = "run.mcap"
+DRAIN_TIMEOUT_S = 60.0
+"""Longest wait at the end for the view to take in what is queued."""
+
+
+class ViewableRig(Protocol):
+    """What the view needs of a rig: a zenoh session hearing plant and pilot, the pilot's
+    CAN bus to listen to, and sim time."""
+
+    @property
+    def viz_session(self) -> zenoh.Session: ...
+
+    def tap_can(self, listener: can.Listener) -> None: ...
+
+    @property
+    def sim_time_s(self) -> float: ...
+
+
+def scene_rocks(rocks: Sequence[Rock]) -> list[SceneRock]:
+    """The scenario's rocks as the view draws them."""
+    from gateway.viz.scene import RockForm, SceneRock  # noqa: PLC0415 (the viz extra)
+
+    return [
+        SceneRock(
+            name=rock.name,
+            x_m=rock.x_m,
+            y_m=rock.y_m,
+            size_m=rock.size_m,
+            yaw_rad=rock.yaw_rad,
+            form=RockForm.BOX if rock.shape is RockShape.BOX else RockForm.ROUND,
+            base_m=rock.base_m,
+        )
+        for rock in rocks
+    ]
+
+
+def open_view(
+    *,
+    scenario: Scenario,
+    rig: ViewableRig,
+    out_dir: Path,
+    facts: dict[str, str],
+    record_mcap: bool,
+    foxglove_port: int | None,
+) -> RoverView | None:
+    """The view of the module docstring, subscribed and recording (None when neither
+    recording nor serving); ``finish_view`` it after the rig is closed, so that it takes
+    in everything the rig published."""
+    if not record_mcap and foxglove_port is None:
+        return None
+    from gateway.viz.view import RoverView, TimeBase  # noqa: PLC0415 (the viz extra)
+    from gateway.viz.zenoh_source import subscribe  # noqa: PLC0415
+
+    start = scenario.start
+    view = RoverView(
+        time_base=TimeBase.SIM,
+        rocks=scene_rocks(scenario.rocks),
+        start_pose=(start.x_m, start.y_m, start.heading_rad),
+    )
+    try:
+        if record_mcap:
+            view.record(out_dir / MCAP_FILE, facts)
+        if foxglove_port is not None:
+            port = view.serve("127.0.0.1", foxglove_port)
+            print(f"morca demo: Foxglove live view on ws://127.0.0.1:{port}", file=sys.stderr)
+        view.keep(subscribe(rig.viz_session, view))
+        rig.tap_can(view.can_tap(clock_ns=lambda: round(rig.sim_time_s * 1e9)))
+    except BaseException:
+        view.close()
+        raise
+    return view
+
+
+def finish_view(view: RoverView | None) -> None:
+    """Take in what is queued (at most ``DRAIN_TIMEOUT_S``) and finish the file."""
+    if view is not None:
+        view.wait_idle(DRAIN_TIMEOUT_S)
+        view.close()
+
+
+__all__ = ["MCAP_FILE", "ViewableRig", "finish_view", "open_view", "scene_rocks"]
