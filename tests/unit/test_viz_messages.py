@@ -10,6 +10,7 @@ import doctest
 import json
 import math
 import re
+from pathlib import Path
 from typing import Any
 
 import jsonschema  # type: ignore[import-untyped]  # jsonschema ships no type information
@@ -22,6 +23,8 @@ from hypothesis import strategies as st
 from drivers.codec import Codec, Frame
 from gateway.viz import frames, messages, watch
 from gateway.viz.can_frames import FrameJson, message_schema
+from gateway.viz.layout import layout_json
+from gateway.viz.view import RoverView, TimeBase
 from gateway.viz.watch import Listen
 
 CODEC = Codec.load()
@@ -166,3 +169,27 @@ def test_a_can_frame_becomes_the_json_its_schema_describes(frame: Frame) -> None
 def test_a_bad_listen_address_says_why(text: str, problem: str) -> None:
     with pytest.raises(ValueError, match=re.escape(problem)):
         Listen.parse(text)
+
+
+def test_the_shipped_layout_is_current_and_names_only_channels_of_the_view() -> None:
+    shipped = (Path(__file__).resolve().parents[2] / "docs" / "foxglove-layout.json").read_text()
+    assert shipped == layout_json(), "run: python -m gateway.viz.layout > docs/foxglove-layout.json"
+    with RoverView(time_base=TimeBase.SIM) as view:
+        topics = set(view.topics)
+    named: set[str] = set()
+
+    def walk(node: Any) -> None:
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if key == "topics" and isinstance(value, dict):
+                    named.update(value)
+                walk(value)
+        elif isinstance(node, list):
+            for value in node:
+                walk(value)
+        elif isinstance(node, str) and node.startswith("/"):
+            named.add(node.split(".", 1)[0])
+
+    walk(json.loads(shipped))
+    assert named
+    assert named <= topics, named - topics

@@ -1,0 +1,93 @@
+"""What recording costs the demo: fig13 with ``run.mcap`` beside the same run without.
+
+``morca demo --scenario fig13`` (``vcan_sim.demo_run.run_demo``, its defaults: lockstep at
+50 Hz, 0.1 m/s, stereo every 2 s), once with ``record_mcap=False`` (the baseline) and
+once recording ``run.mcap`` (every channel of ``docs/visualization.md``: telemetry, truth,
+events, the left image at the stereo rate, every CAN frame decoded by the DBC), in the
+same bench run, alternating when ``MORCA_BENCH_VIZ_PAIRS`` asks for more than one pair
+(medians then). The runs are deterministic: both fly the same ~1,020 s of sim time.
+
+- ``fig13_wall_s_recording``: wall time from the first cycle to the goal (the report's
+  ``wall_s``), beside ``fig13_wall_s_no_recording``; ``fig13_recording_overhead_pct``
+  the difference in % of the baseline. Target: <= 5 %.
+- ``fig13_recording_cpu_overhead_pct``: the same on the process's CPU time (all
+  threads; less sensitive to the other work on a shared machine).
+- ``fig13_mcap_mb``: the file's size (zstd chunks). Target: <= 50 MB.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[2]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+from benches.figure import Figure  # noqa: E402
+from vcan_sim.demo_run import DemoOptions, run_demo  # noqa: E402
+from vcan_sim.demo_view import MCAP_FILE  # noqa: E402
+from vcan_sim.scenario import load_scenario  # noqa: E402
+
+PAIRS = int(os.environ.get("MORCA_BENCH_VIZ_PAIRS", "1"))
+
+
+def fly(*, record: bool) -> tuple[dict[str, Any], float]:
+    """(report, MB of run.mcap; 0 without)."""
+    with tempfile.TemporaryDirectory(prefix="bench-viz-demo-") as out:
+        result = run_demo(
+            DemoOptions(scenario=load_scenario("fig13"), out_dir=Path(out), record_mcap=record)
+        )
+        path = Path(out) / MCAP_FILE
+        size_mb = path.stat().st_size / 1e6 if path.exists() else 0.0
+    return result.report, size_mb
+
+
+def run() -> list[Figure]:
+    walls: dict[bool, list[float]] = {False: [], True: []}
+    cpus: dict[bool, list[float]] = {False: [], True: []}
+    sizes: list[float] = []
+    reached = True
+    for _ in range(PAIRS):
+        for record in (False, True):
+            report, size_mb = fly(record=record)
+            reached = reached and bool(report["goal_reached"])
+            walls[record].append(report["wall_s"])
+            cpus[record].append(report["cpu_s"])
+            if record:
+                sizes.append(size_mb)
+    wall_off, wall_on = statistics.median(walls[False]), statistics.median(walls[True])
+    cpu_off, cpu_on = statistics.median(cpus[False]), statistics.median(cpus[True])
+    note = "" if reached else " (goal NOT reached in a run)"
+    return [
+        Figure("fig13_wall_s_no_recording", wall_off, "s", target="(baseline)" + note),
+        Figure(
+            "fig13_wall_s_recording",
+            wall_on,
+            "s",
+            baseline=wall_off,
+            baseline_name="fig13_wall_s_no_recording",
+        ),
+        Figure(
+            "fig13_recording_overhead_pct",
+            100.0 * (wall_on - wall_off) / wall_off,
+            "%",
+            target=f"<= 5 % ({PAIRS} pair(s), medians)",
+        ),
+        Figure(
+            "fig13_recording_cpu_overhead_pct",
+            100.0 * (cpu_on - cpu_off) / cpu_off,
+            "%",
+            target=f"(CPU time: {cpu_off:.0f} s without)",
+        ),
+        Figure("fig13_mcap_mb", statistics.median(sizes), "MB", target="<= 50 MB"),
+    ]
+
+
+if __name__ == "__main__":
+    for figure in run():
+        print(figure)
