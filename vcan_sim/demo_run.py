@@ -24,6 +24,7 @@ factor count from the first cycle to the end condition (set-up is ``setup_wall_s
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import logging
 import math
@@ -47,7 +48,7 @@ from vcan_sim.report import RunFacts, Track, build_report
 from vcan_sim.scenario import Scenario
 
 if TYPE_CHECKING:
-    from gateway.viz.view import RoverView
+    from gateway.viz.view import RoverView, ViewStats
 
 LOG_FILE = "demo.log"
 REPORT_FILE = "report.json"
@@ -95,6 +96,8 @@ class DemoResult:
     report_path: Path
     plot_path: Path
     csv_path: Path
+    view_stats: ViewStats | None = None
+    """What the Foxglove view took in (None without one)."""
 
     @property
     def success(self) -> bool:
@@ -169,9 +172,10 @@ def run_demo(options: DemoOptions) -> DemoResult:
         outcome.end_reason, outcome.detail = "rig_error", str(exc)
     finally:
         finish_view(view)  # after the rig: it has taken in all the rig published
-    return _write_outputs(
+    result = _write_outputs(
         options=options, recording=recording, outcome=outcome, link=link, frame=frame
     )
+    return dataclasses.replace(result, view_stats=view.stats if view is not None else None)
 
 
 def _facts(options: DemoOptions) -> dict[str, str]:

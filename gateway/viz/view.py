@@ -45,7 +45,7 @@ from foxglove.channels import (
     SceneUpdateChannel,
 )
 from foxglove.messages import FrameTransforms
-from foxglove.websocket import Capability, ChannelView, Client, ServerListener, WebSocketServer
+from foxglove.websocket import ChannelView, Client, ServerListener, WebSocketServer
 
 from drivers.codec import Codec
 from gateway import stereo_wire
@@ -104,6 +104,8 @@ class ViewStats:
     received: Counter[str] = field(default_factory=Counter)
     logged: Counter[str] = field(default_factory=Counter)
     problems: int = 0
+    worker_cpu_s: float = 0.0
+    """CPU time of the view's worker thread (set when it ends)."""
 
 
 def schema(name: str) -> dict[str, Any]:
@@ -295,7 +297,7 @@ class RoverView:
             name=f"morca {self.rover_id}",
             host=host,
             port=port,
-            capabilities=[Capability.Time] if self.time_base is TimeBase.SIM else [],
+            capabilities=[],  # read-only: no client publishing, services or parameters
             server_listener=_Resender(self._inbox),
             context=self.context,
             channel_filter=lambda channel: channel.metadata != _RECORDED,
@@ -350,6 +352,12 @@ class RoverView:
     # -- the worker ------------------------------------------------------------------
 
     def _run(self) -> None:
+        try:
+            self._work()
+        finally:
+            self.stats.worker_cpu_s = time.thread_time()
+
+    def _work(self) -> None:
         while True:
             try:
                 item = self._inbox.get(timeout=FLUSH_INTERVAL_S)

@@ -12,6 +12,8 @@ same bench run, alternating when ``MORCA_BENCH_VIZ_PAIRS`` asks for more than on
   the difference in % of the baseline. Target: <= 5 %.
 - ``fig13_recording_cpu_overhead_pct``: the same on the process's CPU time (all
   threads; less sensitive to the other work on a shared machine).
+- ``fig13_view_worker_cpu_s``: CPU time of the view's own thread (what recording costs
+  beyond the zenoh callbacks and the CAN tap, which only queue).
 - ``fig13_mcap_mb``: the file's size (zstd chunks). Target: <= 50 MB.
 """
 
@@ -36,30 +38,33 @@ from vcan_sim.scenario import load_scenario  # noqa: E402
 PAIRS = int(os.environ.get("MORCA_BENCH_VIZ_PAIRS", "1"))
 
 
-def fly(*, record: bool) -> tuple[dict[str, Any], float]:
-    """(report, MB of run.mcap; 0 without)."""
+def fly(*, record: bool) -> tuple[dict[str, Any], float, float]:
+    """(report, MB of run.mcap, CPU s of the view's worker thread; 0 without)."""
     with tempfile.TemporaryDirectory(prefix="bench-viz-demo-") as out:
         result = run_demo(
             DemoOptions(scenario=load_scenario("fig13"), out_dir=Path(out), record_mcap=record)
         )
         path = Path(out) / MCAP_FILE
         size_mb = path.stat().st_size / 1e6 if path.exists() else 0.0
-    return result.report, size_mb
+    worker_s = result.view_stats.worker_cpu_s if result.view_stats is not None else 0.0
+    return result.report, size_mb, worker_s
 
 
 def run() -> list[Figure]:
     walls: dict[bool, list[float]] = {False: [], True: []}
     cpus: dict[bool, list[float]] = {False: [], True: []}
     sizes: list[float] = []
+    workers: list[float] = []
     reached = True
     for _ in range(PAIRS):
         for record in (False, True):
-            report, size_mb = fly(record=record)
+            report, size_mb, worker_s = fly(record=record)
             reached = reached and bool(report["goal_reached"])
             walls[record].append(report["wall_s"])
             cpus[record].append(report["cpu_s"])
             if record:
                 sizes.append(size_mb)
+                workers.append(worker_s)
     wall_off, wall_on = statistics.median(walls[False]), statistics.median(walls[True])
     cpu_off, cpu_on = statistics.median(cpus[False]), statistics.median(cpus[True])
     note = "" if reached else " (goal NOT reached in a run)"
@@ -83,6 +88,14 @@ def run() -> list[Figure]:
             100.0 * (cpu_on - cpu_off) / cpu_off,
             "%",
             target=f"(CPU time: {cpu_off:.0f} s without)",
+        ),
+        Figure(
+            "fig13_view_worker_cpu_s",
+            statistics.median(workers),
+            "s",
+            target="the recorder's own thread (decoding, encoding, logging)",
+            baseline=cpu_off,
+            baseline_name="the run's CPU time without recording",
         ),
         Figure("fig13_mcap_mb", statistics.median(sizes), "MB", target="<= 50 MB"),
     ]

@@ -111,6 +111,7 @@ def test_a_client_subscribes_receives_and_decodes_every_channel() -> None:
         try:
             topics = client.handshake()
             assert client.server_info["name"] == "morca rocky7"
+            assert client.server_info["capabilities"] == []  # read-only (docs/security.md)
             wanted = {t for ts in KEYS_TO_TOPICS.values() for t in ts} | set(STATIC_TOPICS)
             assert wanted <= set(topics)
             assert {"/can/WHEEL_STATUS_LF", "/can/SYNC"} <= set(topics)
