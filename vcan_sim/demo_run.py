@@ -48,7 +48,8 @@ from vcan_sim.report import RunFacts, Track, build_report
 from vcan_sim.scenario import Scenario
 
 if TYPE_CHECKING:
-    from gateway.viz.view import RoverView, ViewStats
+    from gateway.viz.offload import ViewProcess
+    from gateway.viz.view import ViewStats
 
 LOG_FILE = "demo.log"
 REPORT_FILE = "report.json"
@@ -129,7 +130,7 @@ def run_demo(options: DemoOptions) -> DemoResult:
     bar = ProgressBar(scenario.name, time_limit_s=limit_s, stream=options.progress)
     options.out_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    view: RoverView | None = None
+    view: ViewProcess | None = None
     try:
         with (
             _log_to(options.out_dir / LOG_FILE),

@@ -1,12 +1,13 @@
 """The demo's Foxglove view: ``run.mcap`` beside ``report.json``, and ``--foxglove PORT``.
 
-``open_view`` opens a ``gateway.viz.RoverView`` on sim time with the
-scenario's rocks and start pose, subscribes it on the rig's zenoh session that hears
-both the plant and the pilot (a subscriber like any other), taps the CAN bus the pilot
-drives, records to ``DIR/run.mcap`` (unless ``record_mcap`` is off) and serves live on
-loopback when ``foxglove_port`` is set; ``finish_view`` takes in what is queued and
-finishes the file; the file's metadata names the scenario, seed, speed and Morca's
-version.
+``open_view`` starts a ``gateway.viz.RoverView`` on sim time with the scenario's rocks and
+start pose in a process of its own (``gateway.viz.offload``: the demo's process runs the
+plant and the pilot, which must not share its interpreter with the recorder), subscribes
+it on the rig's zenoh session that hears both the plant and the pilot (a subscriber like
+any other), taps the CAN bus the pilot drives, records to ``DIR/run.mcap`` (unless
+``record_mcap`` is off) and serves live on loopback when ``foxglove_port`` is set;
+``finish_view`` hands over what is queued and finishes the file. The file's metadata
+names the scenario, seed, speed and Morca's version.
 """
 
 from __future__ import annotations
@@ -22,12 +23,12 @@ import zenoh
 from vcan_sim.scenario import Rock, RockShape, Scenario
 
 if TYPE_CHECKING:
+    from gateway.viz.offload import ViewProcess
     from gateway.viz.scene import SceneRock
-    from gateway.viz.view import RoverView
 
 MCAP_FILE = "run.mcap"
-DRAIN_TIMEOUT_S = 60.0
-"""Longest wait at the end for the view to take in what is queued."""
+DRAIN_TIMEOUT_S = 300.0
+"""Longest wait at the end for the view to take in what is queued and finish."""
 
 
 class ViewableRig(Protocol):
@@ -69,27 +70,30 @@ def open_view(
     facts: dict[str, str],
     record_mcap: bool,
     foxglove_port: int | None,
-) -> RoverView | None:
+) -> ViewProcess | None:
     """The view of the module docstring, subscribed and recording (None when neither
     recording nor serving); ``finish_view`` it after the rig is closed, so that it takes
     in everything the rig published."""
     if not record_mcap and foxglove_port is None:
         return None
-    from gateway.viz.view import RoverView, TimeBase  # noqa: PLC0415 (the viz extra)
+    from gateway.viz.offload import ViewProcess, ViewSettings  # noqa: PLC0415 (viz extra)
+    from gateway.viz.view import TimeBase  # noqa: PLC0415
     from gateway.viz.zenoh_source import subscribe  # noqa: PLC0415
 
     start = scenario.start
-    view = RoverView(
-        time_base=TimeBase.SIM,
-        rocks=scene_rocks(scenario.rocks),
-        start_pose=(start.x_m, start.y_m, start.heading_rad),
+    view = ViewProcess(
+        ViewSettings(
+            time_base=TimeBase.SIM,
+            rocks=scene_rocks(scenario.rocks),
+            start_pose=(start.x_m, start.y_m, start.heading_rad),
+            record=out_dir / MCAP_FILE if record_mcap else None,
+            facts=facts,
+            serve_port=foxglove_port,
+        )
     )
     try:
-        if record_mcap:
-            view.record(out_dir / MCAP_FILE, facts)
-        if foxglove_port is not None:
-            port = view.serve("127.0.0.1", foxglove_port)
-            print(f"morca demo: Foxglove live view on ws://127.0.0.1:{port}", file=sys.stderr)
+        if view.port is not None:
+            print(f"morca demo: Foxglove live view on ws://127.0.0.1:{view.port}", file=sys.stderr)
         view.keep(subscribe(rig.viz_session, view))
         rig.tap_can(view.can_tap(clock_ns=lambda: round(rig.sim_time_s * 1e9)))
     except BaseException:
@@ -98,11 +102,11 @@ def open_view(
     return view
 
 
-def finish_view(view: RoverView | None) -> None:
-    """Take in what is queued (at most ``DRAIN_TIMEOUT_S``) and finish the file."""
+def finish_view(view: ViewProcess | None) -> None:
+    """Hand over what is queued and let the view finish the file (at most
+    ``DRAIN_TIMEOUT_S``)."""
     if view is not None:
-        view.wait_idle(DRAIN_TIMEOUT_S)
-        view.close()
+        view.close(timeout_s=DRAIN_TIMEOUT_S)
 
 
 __all__ = ["MCAP_FILE", "ViewableRig", "finish_view", "open_view", "scene_rocks"]

@@ -53,8 +53,9 @@ from pilot.elevation import CELL_LABELS
 from pilot.stereo_frame import StereoFrame
 
 JsonObject = Mapping[str, Any]
-JPEG_QUALITY = 85
-"""Left images are stored as JPEG at this quality (a 320 × 240 grey image ~15 kB)."""
+JPEG_QUALITY = 75
+"""Left images are stored as JPEG at this quality (a 320 × 240 view of textured ground
+~20 kB: two fifths of fig13's file at the stereo rate)."""
 
 _LOG_LEVELS = {
     0: LogLevel.Fatal,  # EMERGENCY

@@ -44,6 +44,7 @@ from foxglove.channels import (
     PosesInFrameChannel,
     SceneUpdateChannel,
 )
+from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import FrameTransforms
 from foxglove.websocket import ChannelView, Client, ServerListener, WebSocketServer
 
@@ -268,7 +269,11 @@ class RoverView:
 
     def record(self, path: Path, facts: Mapping[str, str] | None = None) -> None:
         """Record every channel to the MCAP file ``path`` (replaced if it exists), zstd
-        chunks; ``facts`` join the file's ``morca`` metadata (scenario, seed, speed …)."""
+        chunks; ``facts`` join the file's ``morca`` metadata (scenario, seed, speed …).
+
+        Chunks are indexed, messages inside them are not: a message index costs 16
+        uncompressed bytes a message, a third of fig13's file for its million CAN frames,
+        and readers find a chunk's messages by reading the chunk."""
         if self._writer is not None:
             raise RuntimeError("this view already records")
         writer = foxglove.open_mcap(
@@ -276,6 +281,7 @@ class RoverView:
             allow_overwrite=True,
             context=self.context,
             channel_filter=lambda channel: channel.metadata != _LIVE,
+            writer_options=MCAPWriteOptions(emit_message_indexes=False),
         )
         writer.write_metadata(
             "morca",
@@ -310,14 +316,14 @@ class RoverView:
         """Queue a payload of key ``rover/<id>/<suffix>`` (thread-safe; never blocks)."""
         self._inbox.put(_Item(suffix, payload, time.time_ns()))
 
+    def submit_frame(self, msg: can.Message, stamp_ns: int) -> None:
+        """Queue a CAN frame heard at ``stamp_ns`` (thread-safe; never blocks)."""
+        self._inbox.put(_Item("can", msg, stamp_ns))
+
     def can_tap(self, *, clock_ns: Callable[[], int] | None = None) -> CanTap:
         """A python-can listener queueing every frame it hears (``clock_ns``: see
         ``CanTap``; in ``SIM`` pass the sim clock)."""
-
-        def submit(msg: can.Message, stamp_ns: int) -> None:
-            self._inbox.put(_Item("can", msg, stamp_ns))
-
-        return CanTap(submit, clock_ns=clock_ns)
+        return CanTap(self.submit_frame, clock_ns=clock_ns)
 
     def keep(self, subscriptions: object) -> None:
         """Hold ``subscriptions`` (zenoh subscribers) for as long as the view lives."""

@@ -8,14 +8,23 @@ The callbacks only hand payloads to the view's queue (they run on zenoh's thread
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Protocol
 
 import zenoh
 
-from gateway.viz.view import SUFFIXES, RoverView
+from gateway.viz.view import SUFFIXES
 from gateway.zenoh_keys import rover_key
 
 
-def subscribe(session: zenoh.Session, view: RoverView) -> list[zenoh.Subscriber[None]]:
+class Sink(Protocol):
+    """A view, in this process or another (``gateway.viz.offload``)."""
+
+    rover_id: str
+
+    def submit(self, suffix: str, payload: bytes) -> None: ...
+
+
+def subscribe(session: zenoh.Session, view: Sink) -> list[zenoh.Subscriber[None]]:
     """Subscribe ``view`` to ``rover/<view.rover_id>/<suffix>`` for every suffix it shows;
     the caller undeclares the subscribers (or closes the session)."""
 

@@ -219,7 +219,7 @@ def check_schemas_and_content(path: Path, messages: list[tuple[Any, Any, Any]]) 
     assert pixels is not None
     original = stereo_wire.decode(samples.stereo_payload(3, 3 * PERIOD_S)).left
     assert pixels.shape == original.shape
-    assert np.abs(pixels.astype(int) - original).mean() < 25  # JPEG of noise, q=85
+    assert np.abs(pixels.astype(int) - original).mean() < 25  # JPEG of noise, q=75
     grid = by_topic["/elevation/grid"][0]
     heights = np.frombuffer(grid.data, "<f4")
     sample = samples.elevation(3, 0.06)["grid"]["height_m"]
