@@ -144,3 +144,22 @@ def test_unit_verifies_and_is_hardened(installed: Path) -> None:
     )
     score = float(security.stdout.rsplit("exposure level for", 1)[1].split(":")[1].split()[0])
     assert score <= 2.0, security.stdout[-400:]
+
+
+def test_the_wheel_carries_the_telemetry_schemas(installed: Path, tmp_path: Path) -> None:
+    """The recorder gives every JSON channel its schema: package data of the wheel."""
+    python = installed / "opt/morca/venv/bin/python"
+    code = (
+        "from importlib import resources; "
+        "print(sorted(p.name for p in resources.files('gateway').joinpath('schemas').iterdir()))"
+    )
+    out = subprocess.run(
+        [str(python), "-c", code],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=60,
+    ).stdout
+    assert "pose.schema.json" in out
+    assert "truth.schema.json" in out
