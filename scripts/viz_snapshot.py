@@ -38,6 +38,8 @@ from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
 BODY_M = (0.60, 0.40)
 WINDOW_M = 3.2
+PLOT_BEFORE_S, PLOT_AFTER_S = 30.0, 15.0
+"""The plots show this much before and after the instant (s)."""
 LEVEL_NAMES = {1: "DEBUG", 2: "INFO", 3: "WARNING", 4: "ERROR", 5: "FATAL"}
 LEVEL_COLOURS = {1: "#888888", 2: "#cfcfcf", 3: "#f2b134", 4: "#e8543f", 5: "#ff2d2d"}
 WHEELS = ("LF", "LM", "LR", "RF", "RM", "RR")
@@ -60,10 +62,12 @@ def read(path: Path) -> tuple[Series, dict[str, str]]:
     with path.open("rb") as stream:
         reader = make_reader(stream, decoder_factories=[ProtobufDecoderFactory(), _Json()])
         meta = next((m.metadata for m in reader.iter_metadata() if m.name == "morca"), {})
+        summary = reader.get_summary()
+        topics = [c.topic for c in summary.channels.values()] if summary else []
         start: int | None = None
-        for _schema, channel, message, decoded in reader.iter_decoded_messages():
-            if channel.topic.startswith("/can/"):
-                continue
+        for _schema, channel, message, decoded in reader.iter_decoded_messages(
+            topics=[t for t in topics if not t.startswith("/can/")]  # not drawn here
+        ):
             start = message.log_time if start is None else start
             series.setdefault(channel.topic, []).append(((message.log_time - start) / 1e9, decoded))
     return series, meta
@@ -251,6 +255,7 @@ def plot(
     for xs, ys, label in lines:
         ax.plot(xs, ys, lw=0.9, label=label)
     ax.axvline(t, color="#ff66cc", lw=1.0)
+    ax.set_xlim(t - PLOT_BEFORE_S, t + PLOT_AFTER_S)
     ax.legend(fontsize=6, facecolor=PANEL, labelcolor=TEXT, ncol=2, loc="upper right")
     ax.grid(color="#3a3b42", lw=0.5)
 
@@ -300,6 +305,7 @@ def plots(axes: Sequence[Axes], series: Series, t: float) -> None:
             start = (s, m["fsm_state"])
     ax.set_yticks(range(len(names)), names)
     ax.axvline(t, color="#ff66cc", lw=1.0)
+    ax.set_xlim(t - PLOT_BEFORE_S, t + PLOT_AFTER_S)
 
 
 def default_instant(series: Series) -> float:
