@@ -11,7 +11,8 @@ priority, a signed ground station flying a MOVE_TO at 0.1 m/s; root). In one run
    every channel.
 
 Beside each window a bare 50 Hz loop (``load_ticker.py``) shows the machine's share.
-Figures: the cycle's overruns in the live window (baseline: the quiet one); telemetry
+Figures: the cycle's overruns in the live window (baseline: the quiet one), and those
+that no stall of the machine explains (``bench_load.not_machine``); telemetry
 latency from the pilot's ``publish`` of ``telemetry/pose`` (probed on this process's
 ``CLOCK_MONOTONIC``) to a client's receipt of it (the same clock, another process), median
 and p99 over the 3 clients; poses a client missed; messages per second per client.
@@ -44,7 +45,7 @@ for entry in (str(HERE.parent), str(ROOT)):
     if entry not in sys.path:
         sys.path.insert(0, entry)
 
-from benches.bench_load import p99, quiet_journal, ticker  # noqa: E402
+from benches.bench_load import not_machine, p99, quiet_journal, ticker  # noqa: E402
 from benches.figure import Figure  # noqa: E402
 from benches.load_rig import Helper, Rig, RigUnavailableError, Window, load_rig  # noqa: E402
 
@@ -194,6 +195,17 @@ def figures(run: Run) -> list[Figure]:
             ),
             baseline=float(run.quiet.overruns),
             baseline_name=f"overruns of the quiet window ({run.quiet.cycles} cycles)",
+        ),
+        Figure(
+            "viz_live_cycle_overruns_not_machine",
+            float(not_machine(run.live, run.ticker_live)),
+            "cycles",
+            target=(
+                "0: overruns with no stall of the machine within their span (a bare "
+                "loop's wake-up > 5 ms late, or vCPU steal time)"
+            ),
+            baseline=float(not_machine(run.quiet, run.ticker_quiet)),
+            baseline_name="the same in the quiet window",
         ),
         Figure(
             "viz_live_bare_loop_late_wakeups",
