@@ -27,23 +27,12 @@ from collections import Counter
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
-from importlib import metadata, resources
+from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 import can
 import foxglove
-from foxglove.channels import (
-    CameraCalibrationChannel,
-    CompressedImageChannel,
-    FrameTransformChannel,
-    FrameTransformsChannel,
-    GridChannel,
-    LogChannel,
-    PoseInFrameChannel,
-    PosesInFrameChannel,
-    SceneUpdateChannel,
-)
 from foxglove.mcap import MCAPWriteOptions
 from foxglove.messages import FrameTransforms
 from foxglove.websocket import ChannelView, Client, ServerListener, WebSocketServer
@@ -51,28 +40,13 @@ from foxglove.websocket import ChannelView, Client, ServerListener, WebSocketSer
 from drivers.codec import Codec
 from gateway import stereo_wire
 from gateway.viz import messages as fm
-from gateway.viz.can_frames import (
-    REJECTED_SCHEMA,
-    REJECTED_TOPIC,
-    CanTap,
-    FrameDecoder,
-    message_schema,
-    message_topic,
-)
+from gateway.viz.can_frames import CanTap, FrameDecoder
+from gateway.viz.channels import JSON_TOPICS, LIVE, RECORDED, Channels, Latched
 from gateway.viz.frames import ODOM, WORLD
 from gateway.viz.scene import SceneRock, rocks_scene, rover_scene
 
 log = logging.getLogger(__name__)
 
-JSON_TOPICS = {
-    "telemetry/pose": "pose",
-    "telemetry/wheels": "wheels",
-    "telemetry/imu": "imu",
-    "telemetry/state": "state",
-    "telemetry/elevation": "elevation",
-    "sim/truth": "truth",
-}
-"""Zenoh key suffixes recorded as they are (topic ``/<suffix>``) -> their schema."""
 SUFFIXES = (*JSON_TOPICS, "events", "stereo")
 """Every key suffix the view subscribes to."""
 PATH_STEP_M = 0.2
@@ -80,8 +54,6 @@ PATH_STEP_M = 0.2
 FLUSH_INTERVAL_S = 1.0
 """The MCAP file's open chunk is finished at least this often (wall time): a recording
 cut off by SIGKILL loses at most about this much."""
-_LIVE = {"morca.sink": "live"}
-_RECORDED = {"morca.sink": "record"}
 
 
 class TimeBase(Enum):
@@ -109,29 +81,11 @@ class ViewStats:
     """CPU time of the view's worker thread (set when it ends)."""
 
 
-def schema(name: str) -> dict[str, Any]:
-    """The JSON Schema ``gateway/schemas/<name>.schema.json`` (installed with the package)."""
-    text = resources.files("gateway").joinpath("schemas", f"{name}.schema.json").read_text()
-    loaded: dict[str, Any] = json.loads(text)
-    return loaded
-
-
 def morca_version() -> str:
     try:
         return metadata.version("morca")
     except metadata.PackageNotFoundError:
         return "unknown"
-
-
-class _Latched:
-    """A static topic's two channels (recorded once; live, re-sent on subscription)."""
-
-    def __init__(self, make: Callable[[str, dict[str, str]], Any], topic: str) -> None:
-        self.topic = topic
-        self.recorded = make(topic, _RECORDED)
-        self.live = make(topic, _LIVE)
-        self.last: Any = None
-        self.last_ns = 0
 
 
 class RoverView:
@@ -163,64 +117,10 @@ class RoverView:
             "estimate": fm.Path(ODOM, step_m=PATH_STEP_M),
             "truth": fm.Path(WORLD, step_m=PATH_STEP_M),
         }
-        self._declare()
+        self._ch = Channels(self.context, self._codec)
         self._statics(rocks, start_pose)
         self._thread = threading.Thread(target=self._run, name="morca-viz", daemon=True)
         self._thread.start()
-
-    # -- channels --------------------------------------------------------------------
-
-    def _declare(self) -> None:
-        ctx = self.context
-        self._json = {
-            suffix: foxglove.Channel(
-                f"/{suffix}",
-                schema=foxglove.Schema(
-                    name=f"morca.{suffix.replace('/', '.')}",
-                    encoding="jsonschema",
-                    data=json.dumps(schema(name)).encode(),
-                ),
-                message_encoding="json",
-                context=ctx,
-            )
-            for suffix, name in JSON_TOPICS.items()
-        }
-        self._events = LogChannel("/events", context=ctx)
-        self._problems = LogChannel("/morca/problems", context=ctx)
-        self._pose = {
-            "estimate": PoseInFrameChannel("/pose/estimate", context=ctx),
-            "truth": PoseInFrameChannel("/pose/truth", context=ctx),
-        }
-        self._path = {
-            "estimate": PosesInFrameChannel("/path/estimate", context=ctx),
-            "truth": PosesInFrameChannel("/path/truth", context=ctx),
-        }
-        self._tf = FrameTransformChannel("/tf", context=ctx)
-        self._grid = GridChannel("/elevation/grid", context=ctx)
-        self._occupancy = SceneUpdateChannel("/elevation/occupancy", context=ctx)
-        self._image = CompressedImageChannel("/camera/left/image", context=ctx)
-        self._calibration = CameraCalibrationChannel("/camera/left/calibration", context=ctx)
-        self._can = {
-            info.name: foxglove.Channel(
-                message_topic(info.name), schema=message_schema(info), context=ctx
-            )
-            for info in self._codec.messages
-        }
-        self._can_topics = {message_topic(name): ch for name, ch in self._can.items()}
-        self._can_rejected = foxglove.Channel(REJECTED_TOPIC, schema=REJECTED_SCHEMA, context=ctx)
-
-        def scene(topic: str, meta: dict[str, str]) -> SceneUpdateChannel:
-            return SceneUpdateChannel(topic, metadata=meta, context=ctx)
-
-        def transforms(topic: str, meta: dict[str, str]) -> FrameTransformsChannel:
-            return FrameTransformsChannel(topic, metadata=meta, context=ctx)
-
-        self._rocks = _Latched(scene, "/scene/rocks")
-        self._rover = _Latched(scene, "/scene/rover")
-        self._tf_static = _Latched(transforms, "/tf_static")
-        self._latched = {
-            latched.live.id(): latched for latched in (self._rocks, self._rover, self._tf_static)
-        }
 
     def _statics(self, rocks: Sequence[SceneRock], start_pose: tuple[float, float, float]) -> None:
         stamp = 0 if self.time_base is TimeBase.SIM else time.time_ns()
@@ -229,11 +129,11 @@ class RoverView:
         self._static_transforms = {
             "odom": fm.transform(WORLD, ODOM, fm.placement(x, y, yaw_rad=heading), stamp),
         }
-        self._log_latched(self._rocks, rocks_scene(rocks, stamp), stamp)
-        self._log_latched(self._rover, rover_scene(stamp), stamp)
+        self._log_latched(self._ch.rocks, rocks_scene(rocks, stamp), stamp)
+        self._log_latched(self._ch.rover, rover_scene(stamp), stamp)
         self._log_static_transforms(stamp)
 
-    def _log_latched(self, latched: _Latched, message: Any, stamp_ns: int) -> None:
+    def _log_latched(self, latched: Latched, message: Any, stamp_ns: int) -> None:
         """Keep ``message`` as the topic's last and log it to the sinks open now."""
         latched.last, latched.last_ns = message, stamp_ns
         latched.recorded.log(message, log_time=stamp_ns)
@@ -241,29 +141,12 @@ class RoverView:
 
     def _log_static_transforms(self, stamp_ns: int) -> None:
         message = FrameTransforms(transforms=list(self._static_transforms.values()))
-        self._log_latched(self._tf_static, message, stamp_ns)
+        self._log_latched(self._ch.tf_static, message, stamp_ns)
 
     @property
     def topics(self) -> list[str]:
         """Every topic the view declares (each once, live twins aside)."""
-        fixed = [
-            *(f"/{s}" for s in JSON_TOPICS),
-            "/events",
-            "/morca/problems",
-            "/pose/estimate",
-            "/pose/truth",
-            "/path/estimate",
-            "/path/truth",
-            "/tf",
-            "/tf_static",
-            "/elevation/grid",
-            "/elevation/occupancy",
-            "/camera/left/image",
-            "/camera/left/calibration",
-            "/scene/rocks",
-            "/scene/rover",
-        ]
-        return [*fixed, *self._can_topics, REJECTED_TOPIC]
+        return self._ch.topics
 
     # -- sinks -----------------------------------------------------------------------
 
@@ -280,7 +163,7 @@ class RoverView:
             path,
             allow_overwrite=True,
             context=self.context,
-            channel_filter=lambda channel: channel.metadata != _LIVE,
+            channel_filter=lambda channel: channel.metadata != LIVE,
             writer_options=MCAPWriteOptions(emit_message_indexes=False),
         )
         writer.write_metadata(
@@ -306,7 +189,7 @@ class RoverView:
             capabilities=[],  # read-only: no client publishing, services or parameters
             server_listener=_Resender(self._inbox),
             context=self.context,
-            channel_filter=lambda channel: channel.metadata != _RECORDED,
+            channel_filter=lambda channel: channel.metadata != RECORDED,
         )
         return self._server.port
 
@@ -400,7 +283,7 @@ class RoverView:
     def _problem(self, text: str, item: _Item) -> None:
         self.stats.problems += 1
         stamp = self._last_ns if self.time_base is TimeBase.SIM else item.received_ns
-        self._problems.log(fm.problem_log(text, stamp, source=item.suffix), log_time=stamp)
+        self._ch.problems.log(fm.problem_log(text, stamp, source=item.suffix), log_time=stamp)
         self.stats.logged["/morca/problems"] += 1
         log.warning("morca viz: %s", text)
 
@@ -426,10 +309,10 @@ class RoverView:
         sim_s = message.get("sim_time_s" if suffix == "sim/truth" else "stamp_s")
         stamp = self._stamp(item, sim_s)
         if suffix == "events":
-            self._events.log(fm.event_log(message, stamp), log_time=stamp)
+            self._ch.events.log(fm.event_log(message, stamp), log_time=stamp)
             self.stats.logged["/events"] += 1
             return
-        channel = self._json.get(suffix)
+        channel = self._ch.json.get(suffix)
         if channel is None:
             raise ValueError(f"no channel for {suffix}")
         channel.log(item.payload, log_time=stamp)
@@ -443,22 +326,22 @@ class RoverView:
         elif suffix == "telemetry/elevation":
             grid = fm.elevation_grid(message, stamp)
             if grid is not None:
-                self._grid.log(grid, log_time=stamp)
+                self._ch.grid.log(grid, log_time=stamp)
                 self.stats.logged["/elevation/grid"] += 1
             cells = fm.occupancy_scene(message, stamp)
             if cells is not None:
-                self._occupancy.log(cells, log_time=stamp)
+                self._ch.occupancy.log(cells, log_time=stamp)
                 self.stats.logged["/elevation/occupancy"] += 1
 
     def _pose_and_path(self, which: str, body: Any, tf: Any, stamp: int) -> None:
         frame = ODOM if which == "estimate" else WORLD
-        self._pose[which].log(fm.pose_in(frame, body, stamp), log_time=stamp)
-        self._tf.log(tf, log_time=stamp)
+        self._ch.pose[which].log(fm.pose_in(frame, body, stamp), log_time=stamp)
+        self._ch.tf.log(tf, log_time=stamp)
         self.stats.logged[f"/pose/{which}"] += 1
         self.stats.logged["/tf"] += 1
         path = self._paths[which]
         if path.add(body):
-            self._path[which].log(path.message(stamp), log_time=stamp)
+            self._ch.path[which].log(path.message(stamp), log_time=stamp)
             self.stats.logged[f"/path/{which}"] += 1
 
     def _on_stereo(self, item: _Item) -> None:
@@ -468,8 +351,8 @@ class RoverView:
             self._problem(f"rover/{self.rover_id}/stereo: {exc}", item)
             return
         stamp = self._stamp(item, frame.stamp_s)
-        self._image.log(fm.left_image(frame, stamp), log_time=stamp)
-        self._calibration.log(fm.left_calibration(frame, stamp), log_time=stamp)
+        self._ch.image.log(fm.left_image(frame, stamp), log_time=stamp)
+        self._ch.calibration.log(fm.left_calibration(frame, stamp), log_time=stamp)
         self.stats.logged["/camera/left/image"] += 1
         self.stats.logged["/camera/left/calibration"] += 1
         key = (frame.camera_pose, frame.intrinsics)
@@ -483,7 +366,7 @@ class RoverView:
     def _on_can(self, item: _Item) -> None:
         topic, payload = self._decode_frame(item.payload)
         stamp = item.received_ns  # the tap's clock: sim time in SIM, the frame's in WALL
-        channel = self._can_topics.get(topic, self._can_rejected)
+        channel = self._ch.can_topics.get(topic, self._ch.can_rejected)
         channel.log(payload, log_time=stamp)
         self.stats.logged[topic] += 1
 
@@ -491,12 +374,12 @@ class RoverView:
         """Log the static topics' last messages again: all of them to a recording just
         opened (``_TO_RECORDING``), or one to the live clients (a live channel's id)."""
         if channel_id == _TO_RECORDING:
-            for static in self._latched.values():
+            for static in self._ch.latched.values():
                 if static.last is not None:
                     static.recorded.log(static.last, log_time=static.last_ns)
                     self.stats.logged[static.topic] += 1
             return
-        latched = self._latched.get(channel_id)
+        latched = self._ch.latched.get(channel_id)
         if latched is not None and latched.last is not None:
             latched.live.log(latched.last, log_time=latched.last_ns)
 
@@ -529,4 +412,4 @@ class _Resender(ServerListener):
         self._inbox.put(_Item("resend", channel.id, time.time_ns()))
 
 
-__all__ = ["JSON_TOPICS", "SUFFIXES", "RoverView", "TimeBase", "ViewStats", "schema"]
+__all__ = ["SUFFIXES", "RoverView", "TimeBase", "ViewStats"]

@@ -37,8 +37,9 @@ from mcap.stream_reader import StreamReader, breakup_chunk
 from drivers.codec import Codec
 from gateway import stereo_wire
 from gateway.config import ZenohSection
+from gateway.viz.channels import schema
 from gateway.viz.scene import SceneRock
-from gateway.viz.view import RoverView, TimeBase, schema
+from gateway.viz.view import RoverView, TimeBase
 from gateway.viz.zenoh_source import subscribe
 from gateway.zenoh_link import ZenohLink, rover_key, session_config
 from tests.contract import viz_samples as samples
