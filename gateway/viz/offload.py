@@ -5,16 +5,17 @@ Where the view shares a process with the pilot and the plant (``morca demo``), i
 them. ``ViewProcess`` has the same ``submit`` and ``can_tap`` as the view, but they only
 queue a tuple; a sender thread hands batches to the child over a pipe (pickled lists of
 plain tuples: key suffix and payload bytes, or CAN id, data and time), and the child runs
-the view (worker, MCAP file, live server) on the other core. A child that dies loses the
+the view (worker, MCAP file, live server) on the other core. The producers append to a
+deque and the sender wakes on a timer, never per item. A child that dies loses the
 recording, never the run: the sender stops and says so once.
 """
 
 from __future__ import annotations
 
+import collections
 import logging
 import os
 import pickle
-import queue
 import subprocess
 import sys
 import threading
@@ -33,8 +34,11 @@ from gateway.viz.view import RoverView, TimeBase, ViewStats
 
 log = logging.getLogger(__name__)
 
-BATCH_MAX = 512
-"""Items per pickled batch at most (a batch is sent as soon as the queue is empty)."""
+BATCH_MAX = 4096
+"""Items per pickled batch at most."""
+SEND_INTERVAL_S = 0.02
+"""How often the sender pipes what is pending (it adds at most this to the live view's
+latency)."""
 START_TIMEOUT_S = 60.0
 
 
@@ -118,7 +122,8 @@ class ViewProcess:
             raise RuntimeError(f"the view's process did not start within {START_TIMEOUT_S:g} s")
         _ready, self.port = self._replies.recv()
         self.stats: ViewStats | None = None
-        self._queue: queue.SimpleQueue[tuple[str, Any] | None] = queue.SimpleQueue()
+        self._pending: collections.deque[tuple[str, Any]] = collections.deque()
+        self._stop = threading.Event()
         self._failed = False
         self._kept: list[object] = []
         self._sender = threading.Thread(target=self._send, name="morca-viz-send", daemon=True)
@@ -130,41 +135,43 @@ class ViewProcess:
 
     def submit(self, suffix: str, payload: bytes) -> None:
         """Queue a payload of key ``rover/<id>/<suffix>`` (thread-safe; never blocks)."""
-        self._queue.put((suffix, payload))
+        self._pending.append((suffix, payload))
 
     def can_tap(self, *, clock_ns: Callable[[], int] | None = None) -> CanTap:
         """A python-can listener queueing every frame it hears (see ``RoverView``)."""
+        pending = self._pending
 
         def submit(msg: can.Message, stamp_ns: int) -> None:
-            self._queue.put((_CAN, (msg.arbitration_id, bytes(msg.data), stamp_ns)))
+            pending.append((_CAN, (msg.arbitration_id, bytes(msg.data), stamp_ns)))
 
         return CanTap(submit, clock_ns=clock_ns)
 
     def _send(self) -> None:
+        """Every ``SEND_INTERVAL_S``, pipe what is pending in batches: the producers only
+        append to a deque (no thread is woken per frame, which cost the pilot's process
+        more than the frames themselves)."""
+        pending = self._pending
         while True:
-            item = self._queue.get()
-            batch = [] if item is None else [item]
-            while item is not None and len(batch) < BATCH_MAX:
-                try:
-                    item = self._queue.get_nowait()
-                except queue.Empty:
-                    break
-                if item is not None:
-                    batch.append(item)
-            if batch and not self._failed:
-                try:
-                    self._conn.send_bytes(pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL))
-                except OSError as exc:
-                    self._failed = True
-                    log.error("the view's process is gone (%s): the recording stops here", exc)
-            if item is None:
+            stopping = self._stop.wait(SEND_INTERVAL_S)
+            while pending:
+                batch: list[tuple[str, Any]] = []
+                while pending and len(batch) < BATCH_MAX:
+                    batch.append(pending.popleft())
+                if not self._failed:
+                    try:
+                        data = pickle.dumps(batch, protocol=pickle.HIGHEST_PROTOCOL)
+                        self._conn.send_bytes(data)
+                    except OSError as exc:
+                        self._failed = True
+                        log.error("the view's process is gone (%s): the recording stops here", exc)
+            if stopping:
                 return
 
     def close(self, *, timeout_s: float = 600.0) -> None:
         """Hand over what is queued, let the child finish its file, keep its stats."""
         if not self._sender.is_alive():
             return
-        self._queue.put(None)
+        self._stop.set()
         self._sender.join()
         deadline = time.monotonic() + timeout_s
         try:

@@ -18,13 +18,13 @@ recording holds each once.
 
 from __future__ import annotations
 
+import collections
 import json
 import logging
-import queue
 import threading
 import time
 from collections import Counter
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import Enum
 from importlib import metadata
@@ -106,7 +106,7 @@ class RoverView:
         self.context = foxglove.Context()
         self._codec = codec or Codec.load()
         self._decode_frame = FrameDecoder(self._codec)
-        self._inbox: queue.SimpleQueue[_Item | threading.Event | None] = queue.SimpleQueue()
+        self._inbox: _Inbox = _Inbox()
         self._writer: foxglove.mcap.MCAPWriter | None = None
         self._server: WebSocketServer | None = None
         self._last_flush_s = time.monotonic()
@@ -215,14 +215,14 @@ class RoverView:
     def wait_idle(self, timeout_s: float) -> bool:
         """Whether everything queued before this call was handled within ``timeout_s``."""
         done = threading.Event()
-        self._inbox.put(done)
+        self._inbox.urgent(done)
         return done.wait(timeout_s)
 
     def close(self) -> None:
         """Handle what is queued, stop the worker, finish the MCAP file, stop the server
         (idempotent)."""
         if self._thread.is_alive():
-            self._inbox.put(None)
+            self._inbox.urgent(None)
             self._thread.join()
         if self._writer is not None:
             self._writer.close()
@@ -248,15 +248,12 @@ class RoverView:
 
     def _work(self) -> None:
         while True:
-            try:
-                item = self._inbox.get(timeout=FLUSH_INTERVAL_S)
-            except queue.Empty:
-                item = _IDLE
-            if item is None:
-                break
-            if isinstance(item, threading.Event):
-                item.set()
-            elif item is not _IDLE:
+            for item in self._inbox.take(FLUSH_INTERVAL_S):
+                if item is None:
+                    return
+                if isinstance(item, threading.Event):
+                    item.set()
+                    continue
                 try:
                     self._handle(item)
                 except Exception as exc:  # a bad payload must not end the recording
@@ -386,8 +383,36 @@ class RoverView:
 
 _TO_RECORDING = -1
 """A ``resend`` target: the recorded twins of every static topic."""
-_IDLE = _Item("", b"", 0)
-"""What the worker sees when nothing arrived for ``FLUSH_INTERVAL_S`` (it flushes)."""
+WAKE_INTERVAL_S = 0.02
+"""The worker takes what arrived this often (and at once for a marker or the end)."""
+
+
+class _Inbox:
+    """Items for the worker: ``put`` appends to a deque and wakes no one (a thread woken
+    per CAN frame cost the process that hands them over more than the frames); the
+    worker ``take``s everything every ``WAKE_INTERVAL_S``, or at once after ``urgent``."""
+
+    def __init__(self) -> None:
+        self._items: collections.deque[_Item | threading.Event | None] = collections.deque()
+        self._urgent = threading.Event()
+
+    def put(self, item: _Item | threading.Event | None) -> None:
+        self._items.append(item)
+
+    def urgent(self, item: threading.Event | None) -> None:
+        self._items.append(item)
+        self._urgent.set()
+
+    def take(self, timeout_s: float) -> Iterator[_Item | threading.Event | None]:
+        """Wait for at most ``timeout_s`` (less when urgent), then yield what is there."""
+        deadline = time.monotonic() + timeout_s
+        while not self._items and time.monotonic() < deadline:
+            if self._urgent.wait(min(WAKE_INTERVAL_S, max(0.0, deadline - time.monotonic()))):
+                break
+        self._urgent.clear()
+        items = self._items
+        while items:
+            yield items.popleft()
 
 
 def _parse(payload: bytes) -> dict[str, Any] | str:
@@ -405,7 +430,7 @@ class _Resender(ServerListener):
     """The server's listener: a live client subscribing to a static topic gets its last
     message again (through the worker, never on the server's thread)."""
 
-    def __init__(self, inbox: queue.SimpleQueue[_Item | threading.Event | None]) -> None:
+    def __init__(self, inbox: _Inbox) -> None:
         self._inbox = inbox
 
     def on_subscribe(self, client: Client, channel: ChannelView) -> None:
