@@ -99,6 +99,11 @@ class ZenohLink:
     def open(cls, section: ZenohSection, rover_id: str) -> ZenohLink:
         return cls(zenoh.open(session_config(section)), rover_id)
 
+    @property
+    def session(self) -> zenoh.Session:
+        """The session (a harness waits on it for a subscriber to match)."""
+        return self._session
+
     def key(self, suffix: str) -> str:
         return rover_key(self._rover_id, suffix)
 

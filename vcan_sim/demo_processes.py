@@ -71,7 +71,13 @@ from vcan_sim.demo_record import (
     contact_change,
     truth_row,
 )
-from vcan_sim.demo_rig import RigError, RigSettings, service_overrides, write_key
+from vcan_sim.demo_rig import (
+    RigError,
+    RigSettings,
+    service_overrides,
+    wait_for_subscriber,
+    write_key,
+)
 from vcan_sim.scenario import Scenario
 
 PILOT_MAVLINK_PORT = 14550
@@ -391,11 +397,18 @@ class ProcessRig:
         with self.sockets():
             return open_bus(BusConfig.parse(CAN_BUS))
 
-    @property
-    def viz_session(self) -> zenoh.Session:
-        """A zenoh session that hears the plant and the pilot (the observer's)."""
+    def viz_zenoh(self) -> ZenohSection:
+        """A zenoh session for a view: connected to the plant's, listening on a socket of
+        its own in the run's directory, which the pilot's session then connects to."""
+        return ZenohSection(listen=(self._endpoint("view"),), connect=(self._endpoint("plant"),))
+
+    def wait_for_view(self, rover_id: str, *, timeout_s: float) -> bool:
+        """Whether the observer's session knows a view's telemetry subscriber within
+        ``timeout_s`` (the pilot's session is in its own process; the observer, another
+        peer of the plant's, stands for it)."""
         assert self.observer is not None
-        return self.observer.session
+        key = rover_key(rover_id, "telemetry/pose")
+        return wait_for_subscriber(self.observer.session, key, timeout_s=timeout_s)
 
     def tap_can(self, listener: can.Listener) -> None:
         """``listener`` hears every frame of the run's CAN until the rig closes."""

@@ -162,6 +162,7 @@ class DemoRig:
         except Exception as exc:  # zenoh raises its own ZError
             raise RigError(f"cannot open the plant's zenoh session on {endpoint}: {exc}") from exc
         self._plant_session = session
+        self._plant_endpoint = endpoint
         self.plant_link = ZenohLink(session, settings.rover_id)
         self._closers.append(("plant zenoh", self.plant_link.close))
 
@@ -223,11 +224,25 @@ class DemoRig:
         assert self.plant is not None
         return self.plant.sim_time_s
 
-    @property
-    def viz_session(self) -> zenoh.Session:
-        """A zenoh session that hears the plant and the pilot (the plant's: the pilot's
-        session connects to it)."""
-        return self._plant_session
+    def viz_zenoh(self) -> ZenohSection:
+        """A zenoh session for a view: connected to the plant's, listening on a free
+        loopback endpoint of its own, which the pilot's session then connects to."""
+        return ZenohSection(
+            listen=(f"tcp/127.0.0.1:{free_tcp_port()}",), connect=(self._plant_endpoint,)
+        )
+
+    def wait_for_view(self, rover_id: str, *, timeout_s: float) -> bool:
+        """Whether the plant's and the pilot's sessions know a view's subscribers within
+        ``timeout_s`` (so it hears the run from the first cycle)."""
+        assert self.service is not None
+        assert self.service.zenoh is not None
+        pilot = self.service.zenoh.session
+        keys = [(self._plant_session, "sim/truth"), (self._plant_session, "stereo")]
+        keys += [(pilot, "telemetry/pose"), (pilot, "events")]
+        return all(
+            wait_for_subscriber(session, rover_key(rover_id, suffix), timeout_s=timeout_s)
+            for session, suffix in keys
+        )
 
     def tap_can(self, listener: can.Listener) -> None:
         """``listener`` hears every frame the pilot sends and receives, on its thread."""

@@ -2,10 +2,11 @@
 
 ``open_view`` starts a ``gateway.viz.RoverView`` on sim time with the scenario's rocks and
 start pose in a process of its own (``gateway.viz.offload``: the demo's process runs the
-plant and the pilot, which must not share its interpreter with the recorder), subscribes
-it on the rig's zenoh session that hears both the plant and the pilot (a subscriber like
-any other), taps the CAN bus the pilot drives, records to ``DIR/run.mcap`` (unless
-``record_mcap`` is off) and serves live on loopback when ``foxglove_port`` is set;
+plant and the pilot, which must not share its interpreter with the recorder) with a zenoh
+session of its own that the rig's plant and pilot reach (a subscriber like any other;
+the first cycle waits until they match it), taps the CAN bus the pilot drives, records
+to ``DIR/run.mcap`` (unless ``record_mcap`` is off) and serves live on loopback when
+``foxglove_port`` is set;
 ``finish_view`` hands over what is queued and finishes the file. The file's metadata
 names the scenario, seed, speed and Morca's version.
 """
@@ -18,8 +19,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 import can
-import zenoh
 
+from gateway.config import ZenohSection
 from vcan_sim.scenario import Rock, RockShape, Scenario
 
 if TYPE_CHECKING:
@@ -27,16 +28,19 @@ if TYPE_CHECKING:
     from gateway.viz.scene import SceneRock
 
 MCAP_FILE = "run.mcap"
+VIEW_READY_TIMEOUT_S = 20.0
 DRAIN_TIMEOUT_S = 300.0
 """Longest wait at the end for the view to take in what is queued and finish."""
 
 
 class ViewableRig(Protocol):
-    """What the view needs of a rig: a zenoh session hearing plant and pilot, the pilot's
-    CAN bus to listen to, and sim time."""
+    """What the view needs of a rig: a zenoh session for it that reaches the plant and
+    the pilot, a wait until their publishers match its subscribers, the pilot's CAN bus
+    to listen to, and sim time."""
 
-    @property
-    def viz_session(self) -> zenoh.Session: ...
+    def viz_zenoh(self) -> ZenohSection: ...
+
+    def wait_for_view(self, rover_id: str, *, timeout_s: float) -> bool: ...
 
     def tap_can(self, listener: can.Listener) -> None: ...
 
@@ -78,7 +82,6 @@ def open_view(
         return None
     from gateway.viz.offload import ViewProcess, ViewSettings  # noqa: PLC0415 (viz extra)
     from gateway.viz.view import TimeBase  # noqa: PLC0415
-    from gateway.viz.zenoh_source import subscribe  # noqa: PLC0415
 
     start = scenario.start
     view = ViewProcess(
@@ -89,12 +92,16 @@ def open_view(
             record=out_dir / MCAP_FILE if record_mcap else None,
             facts=facts,
             serve_port=foxglove_port,
+            zenoh=rig.viz_zenoh(),
         )
     )
     try:
+        if not rig.wait_for_view(view.rover_id, timeout_s=VIEW_READY_TIMEOUT_S):
+            raise RuntimeError(
+                f"the view's zenoh session was not matched within {VIEW_READY_TIMEOUT_S:g} s"
+            )
         if view.port is not None:
             print(f"morca demo: Foxglove live view on ws://127.0.0.1:{view.port}", file=sys.stderr)
-        view.keep(subscribe(rig.viz_session, view))
         rig.tap_can(view.can_tap(clock_ns=lambda: round(rig.sim_time_s * 1e9)))
     except BaseException:
         view.close()

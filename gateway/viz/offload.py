@@ -1,12 +1,13 @@
 """``ViewProcess``: a ``RoverView`` in a process of its own, fed over a pipe.
 
 Where the view shares a process with the pilot and the plant (``morca demo``), its work
-(decoding every CAN frame, encoding, compressing) would take the interpreter's lock from
-them. ``ViewProcess`` has the same ``submit`` and ``can_tap`` as the view, but they only
-queue a tuple; a sender thread hands batches to the child over a pipe (pickled lists of
-plain tuples: key suffix and payload bytes, or CAN id, data and time), and the child runs
-the view (worker, MCAP file, live server) on the other core. The producers append to a
-deque and the sender wakes on a timer, never per item. A child that dies loses the
+(decoding every CAN frame, encoding, compressing) and even its zenoh callbacks (each
+takes the interpreter's lock from the pilot's thread) would slow them. The child runs the
+view (worker, MCAP file, live server) with a zenoh session of its own (``zenoh``); the
+parent only hands over the CAN frames it hears: ``can_tap`` appends a tuple to a deque
+and a sender thread, waking on a timer (never per frame), pipes them in batches (pickled
+lists of plain tuples: CAN id, data and time). ``submit`` does the same for payloads the
+parent receives itself (a child without a session). A child that dies loses the
 recording, never the run: the sender stops and says so once.
 """
 
@@ -27,10 +28,14 @@ from pathlib import Path
 from typing import Any
 
 import can
+import zenoh
 
+from gateway.config import ZenohSection
 from gateway.viz.can_frames import CanTap
 from gateway.viz.scene import SceneRock
 from gateway.viz.view import RoverView, TimeBase, ViewStats
+from gateway.viz.zenoh_source import subscribe
+from gateway.zenoh_link import session_config
 
 log = logging.getLogger(__name__)
 
@@ -54,6 +59,10 @@ class ViewSettings:
     facts: Mapping[str, str] = field(default_factory=dict)
     serve_port: int | None = None
     serve_host: str = "127.0.0.1"
+    zenoh: ZenohSection | None = None
+    """The child's own zenoh session, subscribed to the rover (None: the parent hands the
+    payloads over with ``submit``). Listening on an endpoint of its own, it is reached by
+    every peer that knows the one it connects to (zenoh's gossip)."""
 
 
 _CAN = ""
@@ -69,12 +78,16 @@ def _child(conn: Connection, replies: Connection) -> None:
         rocks=settings.rocks,
         start_pose=settings.start_pose,
     )
+    session = None
     try:
         if settings.record is not None:
             view.record(settings.record, settings.facts)
         port = None
         if settings.serve_port is not None:
             port = view.serve(settings.serve_host, settings.serve_port)
+        if settings.zenoh is not None:
+            session = zenoh.open(session_config(settings.zenoh))
+            view.keep(subscribe(session, view))
         replies.send(("ready", port))
         while True:
             try:
@@ -90,8 +103,10 @@ def _child(conn: Connection, replies: Connection) -> None:
                     view.submit_frame(msg, stamp_ns)
                 else:
                     view.submit(suffix, payload)
-        view.wait_idle(600.0)
     finally:
+        if session is not None:
+            session.close()  # nothing more arrives; then the view takes in what did
+        view.wait_idle(600.0)
         view.close()
     replies.send(("stats", view.stats))
     replies.close()
