@@ -108,6 +108,7 @@ def _child(conn: Connection, replies: Connection) -> None:
             session.close()  # nothing more arrives; then the view takes in what did
         view.wait_idle(600.0)
         view.close()
+    view.stats.process_cpu_s = time.process_time()
     replies.send(("stats", view.stats))
     replies.close()
 

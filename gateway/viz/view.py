@@ -79,6 +79,8 @@ class ViewStats:
     problems: int = 0
     worker_cpu_s: float = 0.0
     """CPU time of the view's worker thread (set when it ends)."""
+    process_cpu_s: float = 0.0
+    """CPU time of the view's whole process when it ends, all threads (``offload`` only)."""
 
 
 def morca_version() -> str:
