@@ -21,7 +21,7 @@ import numpy as np
 from gateway.zenoh_link import ZenohLink
 from tests.contract import viz_samples as samples
 from tests.contract.foxglove_client import FoxgloveClient, Received
-from tests.contract.test_viz_recording import (
+from tests.contract.viz_samples import (
     PERIOD_S,
     payload,
     publish,

@@ -17,10 +17,7 @@ import signal
 import subprocess
 import sys
 import threading
-import time
 from collections import Counter
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
@@ -41,15 +38,20 @@ from gateway.viz.channels import schema
 from gateway.viz.scene import SceneRock
 from gateway.viz.view import RoverView, TimeBase
 from gateway.viz.zenoh_source import subscribe
-from gateway.zenoh_link import ZenohLink, rover_key, session_config
+from gateway.zenoh_link import session_config
 from tests.contract import viz_samples as samples
-from vcan_sim.demo_rig import free_tcp_port, wait_for_subscriber
+from tests.contract.viz_samples import (
+    PERIOD_S,
+    ROVER,
+    payload,
+    publish,
+    publisher,
+    wait_for_subscribers,
+    wait_until,
+)
 
-ROVER = "rocky7"
 CYCLES = 60
-PERIOD_S = 0.02
 TELEMETRY_EVERY = 5
-KEYS = (*samples.BUILDERS, "stereo")
 
 
 def plan() -> list[tuple[str, int, float]]:
@@ -65,40 +67,6 @@ def plan() -> list[tuple[str, int, float]]:
         if cycle % 20 == 7:
             out.append(("events", cycle, t))
     return out
-
-
-def payload(suffix: str, cycle: int, stamp_s: float) -> bytes:
-    if suffix == "stereo":
-        return samples.stereo_payload(cycle, stamp_s)
-    return samples.json_payload(suffix, cycle, stamp_s)
-
-
-def wait_until(condition: Callable[[], bool], *, timeout_s: float = 30.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, "condition not met in time"
-        time.sleep(0.01)  # polling a condition, not synchronising on time
-
-
-@contextmanager
-def publisher() -> Iterator[tuple[ZenohLink, str]]:
-    """The pilot's zenoh link (its own class), listening on a free loopback endpoint."""
-    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    with ZenohLink.open(ZenohSection(listen=(endpoint,)), ROVER) as link:
-        yield link, endpoint
-
-
-def publish(link: ZenohLink, suffix: str, body: bytes) -> None:
-    if suffix == "stereo":
-        link.publish_bytes(suffix, body)
-    else:
-        link.publish_json(suffix, json.loads(body))
-
-
-def wait_for_subscribers(link: ZenohLink) -> None:
-    session = link._session  # the publisher's session knows who subscribes
-    for suffix in KEYS:
-        assert wait_for_subscriber(session, rover_key(ROVER, suffix), timeout_s=20.0), suffix
 
 
 def test_sample_messages_are_what_the_schemas_describe() -> None:

@@ -1,14 +1,17 @@
 """What a pilot and a plant publish, for the Foxglove view's tests: one documented message
 per key and cycle (each valid against its schema in ``gateway/schemas/``, which the tests
-check), real stereo wire payloads, real DBC frames; and readers of an MCAP file as a
-user's tool reads it (the official ``mcap`` reader, protobuf and JSON decoders).
+check), real stereo wire payloads; the pilot's own zenoh link to publish them on a free
+loopback endpoint; and readers of an MCAP file as a user's tool reads it (the official
+``mcap`` reader, protobuf and JSON decoders).
 """
 
 from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterator
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
@@ -19,8 +22,11 @@ from mcap.records import Channel, Message, Schema
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
 from gateway import stereo_wire
+from gateway.config import ZenohSection
+from gateway.zenoh_link import ZenohLink, rover_key
 from pilot.elevation import CELL_LABELS
 from pilot.stereo_frame import CameraIntrinsics, CameraPose, StereoFrame
+from vcan_sim.demo_rig import free_tcp_port, wait_for_subscriber
 
 LABELS = [label for row in CELL_LABELS for label in row]
 WHEELS = ("LF", "LM", "LR", "RF", "RM", "RR")
@@ -214,3 +220,42 @@ def read_cut(stream: IO[bytes]) -> Iterator[tuple[Channel, Message]]:
     """The messages of a file cut off anywhere, in file order, up to the first damage."""
     reader = NonSeekingReader(stream, validate_crcs=True)
     return ((c, m) for _s, c, m in reader.iter_messages(log_time_order=False))
+
+
+ROVER = "rocky7"
+PERIOD_S = 0.02
+KEYS = (*BUILDERS, "stereo")
+
+
+def payload(suffix: str, cycle: int, stamp_s: float) -> bytes:
+    if suffix == "stereo":
+        return stereo_payload(cycle, stamp_s)
+    return json_payload(suffix, cycle, stamp_s)
+
+
+def wait_until(condition: Callable[[], bool], *, timeout_s: float = 30.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < deadline, "condition not met in time"
+        time.sleep(0.01)  # polling a condition, not synchronising on time
+
+
+@contextmanager
+def publisher() -> Iterator[tuple[ZenohLink, str]]:
+    """The pilot's zenoh link (its own class), listening on a free loopback endpoint."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    with ZenohLink.open(ZenohSection(listen=(endpoint,)), ROVER) as link:
+        yield link, endpoint
+
+
+def publish(link: ZenohLink, suffix: str, body: bytes) -> None:
+    if suffix == "stereo":
+        link.publish_bytes(suffix, body)
+    else:
+        link.publish_json(suffix, json.loads(body))
+
+
+def wait_for_subscribers(link: ZenohLink) -> None:
+    session = link._session  # the publisher's session knows who subscribes
+    for suffix in KEYS:
+        assert wait_for_subscriber(session, rover_key(ROVER, suffix), timeout_s=20.0), suffix

@@ -10,19 +10,38 @@ flies exactly as without it (the same ``trajectory.csv``, byte for byte: lockste
 
 from __future__ import annotations
 
+import json
 import re
 import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from tests.contract import viz_samples as samples
 from tests.contract.foxglove_client import FoxgloveClient
-from tests.e2e.test_demo import Run, morca_demo, read_report
 
 pytestmark = pytest.mark.sim
+
+Run = tuple[subprocess.CompletedProcess[str], Path]
+
+
+def morca_demo(*args: str, timeout_s: float = 300.0) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "gateway.cli", "demo", *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout_s,
+        check=False,
+    )
+
+
+def read_report(out: Path) -> dict[str, Any]:
+    report: dict[str, Any] = json.loads((out / "report.json").read_text())
+    return report
+
 
 VIEW_TOPICS = {
     "/telemetry/pose",
