@@ -21,6 +21,7 @@ from pilot.reaction_table import REACTION_TABLE, ReactionState
 from pilot.types import EventSpec, Severity
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
+SCHEMAS = Path(__file__).resolve().parents[2] / "gateway" / "schemas"
 
 
 def test_every_kind_is_declared_once_in_the_catalogue() -> None:
@@ -80,8 +81,8 @@ def test_the_docs_list_every_event() -> None:
 
 
 def test_the_schemas_name_the_kinds_and_states_as_declared() -> None:
-    events_schema = json.loads((DOCS / "schemas" / "events.schema.json").read_text())
+    events_schema = json.loads((SCHEMAS / "events.schema.json").read_text())
     pattern = re.compile(events_schema["properties"]["kind"]["pattern"])
     assert all(pattern.match(s.kind) for s in service_events.SERVICE_EVENTS)
-    state_schema = json.loads((DOCS / "schemas" / "state.schema.json").read_text())
+    state_schema = json.loads((SCHEMAS / "state.schema.json").read_text())
     assert state_schema["properties"]["fsm_state"]["enum"] == [s.value for s in ReactionState]
