@@ -9,6 +9,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Protocol
 
+import can
+
 from drivers.bus_stats import BusStats, StatsSnapshot
 from drivers.cycle import NodeCycleCounters
 from drivers.lifecycle import LifecycleState
@@ -46,6 +48,10 @@ class RoverBusInterface(Protocol):
     def disable_drives(self, *, node: str | None = None) -> None: ...
 
     def finalize(self) -> None: ...
+
+    def add_listener(self, listener: can.Listener) -> None:
+        """``listener`` sees every frame received and sent."""
+        ...
 
     def send_sync(self) -> int: ...
 

@@ -144,6 +144,7 @@ def run_demo(options: DemoOptions) -> DemoResult:
                 facts=_facts(options),
                 record_mcap=options.record_mcap,
                 foxglove_port=options.foxglove_port,
+                can_frames=options.drives == "rocky7",
             )
             outcome.setup_wall_s = time.perf_counter() - started
             with rig.sockets():
@@ -187,6 +188,7 @@ def _facts(options: DemoOptions) -> dict[str, str]:
         "speed_m_s": f"{options.speed_m_s:g}",
         "rate_hz": f"{options.rate_hz:g}",
         "source": "morca demo" + (" --processes" if options.processes else ""),
+        "drives": options.drives,
     }
 
 

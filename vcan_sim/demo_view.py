@@ -74,10 +74,12 @@ def open_view(
     facts: dict[str, str],
     record_mcap: bool,
     foxglove_port: int | None,
+    can_frames: bool = True,
 ) -> ViewProcess | None:
     """The view of the module docstring, subscribed and recording (None when neither
     recording nor serving); ``finish_view`` it after the rig is closed, so that it takes
-    in everything the rig published."""
+    in everything the rig published. ``can_frames`` off: no CAN tap (the CiA 402 drives
+    speak CANopen, which ``dbc/rocky7.dbc`` does not describe)."""
     if not record_mcap and foxglove_port is None:
         return None
     from gateway.viz.offload import ViewProcess, ViewSettings  # noqa: PLC0415 (viz extra)
@@ -102,7 +104,8 @@ def open_view(
             )
         if view.port is not None:
             print(f"morca demo: Foxglove live view on ws://127.0.0.1:{view.port}", file=sys.stderr)
-        rig.tap_can(view.can_tap(clock_ns=lambda: round(rig.sim_time_s * 1e9)))
+        if can_frames:
+            rig.tap_can(view.can_tap(clock_ns=lambda: round(rig.sim_time_s * 1e9)))
     except BaseException:
         view.close()
         raise
