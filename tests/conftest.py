@@ -9,7 +9,7 @@ from collections.abc import Iterator
 
 import pytest
 
-from vcan_sim.demo_netns import PrivateNetns, netns_unavailable
+from vcan_sim.harness.netns import PrivateNetns, netns_unavailable
 
 # Threads owned by libraries for the life of the process, not by a test.
 _PROCESS_THREADS = ("pyo3", "zenoh", "tokio", "rx-", "tx-", "acc-", "net-", "app-")

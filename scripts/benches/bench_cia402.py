@@ -5,7 +5,7 @@
   it received, decoded and assembled, the 8 RPDOs built and sent (the worst cycle, every
   10th, adds the 6 wheels' current/temperature TPDO). Baseline: the same through rocky7's
   ``RoverBus``. The node side is the plant's electronics on a kinematic rover
-  (``vcan_sim.kinematic_rover``); its answers are queued before the timed part.
+  (``vcan_sim.plant.kinematic_rover``); its answers are queued before the timed part.
 - ``cia402_load_50hz_pct``: the bus load computed from the PDO mapping and the DBC
   (``drivers.cia402.bus_load``), beside rocky7's nominal load; ``..._measured``: every
   frame a sniffer saw on the bus over 10 s of lockstep cycles (sim time), with worst-case
@@ -54,9 +54,9 @@ from drivers.rover_bus import RoverBus  # noqa: E402
 from drivers.rover_config import RoverBusConfig  # noqa: E402
 from pilot.stereo_frame import StereoFrame  # noqa: E402
 from pilot.types import Setpoints  # noqa: E402
-from vcan_sim.kinematic_rover import PlantThread, build_plant  # noqa: E402
-from vcan_sim.plant import Plant, TruthSample  # noqa: E402
-from vcan_sim.scenario import load_scenario  # noqa: E402
+from vcan_sim.plant.kinematic_rover import PlantThread, build_plant  # noqa: E402
+from vcan_sim.plant.loop import Plant, TruthSample  # noqa: E402
+from vcan_sim.scenarios.reader import load_scenario  # noqa: E402
 
 CYCLES = 3000
 WARMUP = 200

@@ -3,7 +3,7 @@
 Plant (pybullet, nine ECUs, stereo rendered every 2 s of sim time), pilot service (CAN
 drivers, the pilot, SGBM elevation maps), zenoh stereo and a signed MAVLink ground
 station, in one process on a python-can ``virtual`` bus in lockstep at 50 Hz and 0.1 m/s
-(``vcan_sim.demo_run.run_demo``, exactly what ``morca demo --scenario fig13`` runs).
+(``vcan_sim.demo.run.run_demo``, exactly what ``morca demo --scenario fig13`` runs).
 
 - ``fig13_wall_s``: wall time from the first cycle to the goal (100, 0) m (about 1,000 s
   of sim time). Target: ≤ 100 s on this machine.
@@ -20,8 +20,8 @@ import tempfile
 from pathlib import Path
 
 from benches.figure import Figure
-from vcan_sim.demo_run import DemoOptions, run_demo
-from vcan_sim.scenario import load_scenario
+from vcan_sim.demo.run import DemoOptions, run_demo
+from vcan_sim.scenarios.reader import load_scenario
 
 
 def run() -> list[Figure]:

@@ -1,4 +1,4 @@
-"""The physical plant alone (vcan_sim/rover_model.py): physics speed, render cost, climbing.
+"""The physical plant alone (vcan_sim/plant/rover_model.py): physics speed, render cost, climbing.
 
 - ``plant_physics_rtf``: sim seconds per wall second of ``RoverModel.step`` at the 50 Hz
   cycle on ``marsyard`` (heightfield + 120 rocks), the rover driving a gentle arc at
@@ -21,9 +21,9 @@ import statistics
 import time
 
 from benches.figure import Figure
-from vcan_sim.params import DEFAULT_PARAMS, RoverParams, TerrainRenderParams
-from vcan_sim.rover_model import RoverModel
-from vcan_sim.scenario import Scenario, load_scenario, parse_scenario
+from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams, TerrainRenderParams
+from vcan_sim.plant.rover_model import RoverModel
+from vcan_sim.scenarios.reader import Scenario, load_scenario, parse_scenario
 
 PERIOD_S = 0.02
 SIM_S = 20.0

@@ -25,9 +25,9 @@ import can
 from benches.figure import Figure
 from drivers.codec import Codec
 from drivers.protocol import STEER_NODES, WHEEL_NODES, NmtCommand
-from vcan_sim.plant import Plant
-from vcan_sim.rover_model import RoverModel
-from vcan_sim.scenario import load_scenario
+from vcan_sim.plant.loop import Plant
+from vcan_sim.plant.rover_model import RoverModel
+from vcan_sim.scenarios.reader import load_scenario
 
 SCENARIO = "marsyard"
 PERIOD_S = 0.02

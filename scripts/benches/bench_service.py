@@ -45,9 +45,9 @@ from gateway.cycle_clock import Tick  # noqa: E402
 from gateway.runtime import PilotService  # noqa: E402
 from gateway.zenoh_link import rover_key, session_config  # noqa: E402
 from pilot.commands import MoveTo  # noqa: E402
-from pilot.outputs import CycleOutput, Mode  # noqa: E402
-from vcan_sim.plant import Plant  # noqa: E402
-from vcan_sim.scenario import load_scenario  # noqa: E402
+from pilot.piloting import CycleOutput  # noqa: E402
+from vcan_sim.plant.loop import Plant  # noqa: E402
+from vcan_sim.scenarios.reader import load_scenario  # noqa: E402
 
 WALL_S = 8.0
 WARMUP_CYCLES = 100  # 2 s: armed at cycle 25, driving well before the window opens

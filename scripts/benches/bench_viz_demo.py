@@ -1,6 +1,6 @@
 """What recording costs the demo: fig13 with ``run.mcap`` beside the same run without.
 
-``morca demo --scenario fig13`` (``vcan_sim.demo_run.run_demo``, its defaults: lockstep at
+``morca demo --scenario fig13`` (``vcan_sim.demo.run.run_demo``, its defaults: lockstep at
 50 Hz, 0.1 m/s, stereo every 2 s), once with ``record_mcap=False`` (the baseline) and
 once recording ``run.mcap`` (every channel of ``docs/visualization.md``: telemetry, truth,
 events, the left image at the stereo rate, every CAN frame decoded by the DBC), in the
@@ -31,9 +31,9 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from benches.figure import Figure  # noqa: E402
-from vcan_sim.demo_run import DemoOptions, run_demo  # noqa: E402
-from vcan_sim.demo_view import MCAP_FILE  # noqa: E402
-from vcan_sim.scenario import load_scenario  # noqa: E402
+from vcan_sim.demo.run import DemoOptions, run_demo  # noqa: E402
+from vcan_sim.demo.view import MCAP_FILE  # noqa: E402
+from vcan_sim.scenarios.reader import load_scenario  # noqa: E402
 
 PAIRS = int(os.environ.get("MORCA_BENCH_VIZ_PAIRS", "1"))
 

@@ -3,13 +3,13 @@ the plant, a signed ground station, and the load processes.
 
 - The plant is ``morca sim`` (wall clock, no stereo) in a process of its own, as the
   rover's electronics are other hardware: inside a private network namespace
-  (``vcan_sim.demo_netns``, root) on python-can ``udp_multicast``, its truth published
+  (``vcan_sim.harness.netns``, root) on python-can ``udp_multicast``, its truth published
   on zenoh over a unix socket (``PlantProcess``). ``PilotService`` (``cycle.clock =
   "wall"``, 50 Hz, zenoh listening on a free loopback endpoint, MAVLink on a free
   loopback port, signing required, as deployed) cycles on a thread of this process; only
   its CAN socket is made inside the namespace. Without root the rig cannot be built
   (``RigUnavailableError`` says why).
-- The ground station is ``vcan_sim.demo_gcs.GroundStation`` (pymavlink, signed) on the
+- The ground station is ``vcan_sim.harness.ground_station.GroundStation`` (pymavlink, signed) on the
   test's or benchmark's thread; its waits select on its socket, sim time is wall time.
   ``command`` resends a COMMAND_LONG (confirmation + 1) every ``RESEND_S`` until its
   COMMAND_ACK arrives, as ground stations do, since a flooded socket drops datagrams.
@@ -67,11 +67,11 @@ from gateway.cycle_clock import Tick  # noqa: E402
 from gateway.runtime import PilotService  # noqa: E402
 from gateway.zenoh_link import rover_key, session_config  # noqa: E402
 from pilot.commands import MoveTo  # noqa: E402
-from pilot.outputs import CycleOutput  # noqa: E402
-from vcan_sim.demo_gcs import GroundStation, GroundStationError, mavlink2_common  # noqa: E402
-from vcan_sim.demo_netns import NetnsError, PrivateNetns, netns_unavailable  # noqa: E402
-from vcan_sim.demo_processes import CAN_BUS, sim_ready_line  # noqa: E402
-from vcan_sim.demo_rig import write_key  # noqa: E402
+from pilot.piloting import CycleOutput  # noqa: E402
+from vcan_sim.harness.ground_station import GroundStation, GroundStationError, mavlink2_common  # noqa: E402
+from vcan_sim.harness.in_process import write_key  # noqa: E402
+from vcan_sim.harness.netns import NetnsError, PrivateNetns, netns_unavailable  # noqa: E402
+from vcan_sim.harness.processes import CAN_BUS, sim_ready_line  # noqa: E402
 
 ROVER = "rocky7"
 RATE_HZ = 50.0

@@ -8,7 +8,7 @@ bus the RoverBus under test uses) and ``nodes`` (starts the fake nodes of
   nodes in a thread (``virtual``; ``socketcan`` on vcan0, where two sockets see each
   other's frames).
 - ``netns_udp_bus_pair(netns)``: ``udp_multicast`` with the nodes in a second process;
-  both ends live in a private network namespace (``vcan_sim.demo_netns.PrivateNetns``)
+  both ends live in a private network namespace (``vcan_sim.harness.netns.PrivateNetns``)
   created for the test.
 """
 
@@ -28,7 +28,7 @@ import can
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
 from drivers.codec import Codec
 from tests.contract.responder import ResponderSpec, serve
-from vcan_sim.demo_netns import PrivateNetns
+from vcan_sim.harness.netns import PrivateNetns
 
 ROOT = Path(__file__).resolve().parents[2]
 

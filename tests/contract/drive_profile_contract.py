@@ -5,7 +5,7 @@ One class of tests, run for the rocky7 profile (``RoverBus``) and the CiA 402 pr
 here (configure, start, activate, SYNC / collect / setpoints, deactivate, samples, node
 health, events, statistics), so passing it is what "the pilot above the drivers does not
 change with the profile" means. The node side is the plant's own electronics
-(``vcan_sim.kinematic_rover``). A backend subclasses ``DriveProfileContract`` and
+(``vcan_sim.plant.kinematic_rover``). A backend subclasses ``DriveProfileContract`` and
 provides the fixture ``profile_pair`` (a ``ProfilePair``), parametrized over the profiles.
 """
 
@@ -27,7 +27,7 @@ from drivers.rover_config import RoverBusConfig
 from gateway.config import DrivesSection
 from gateway.drive_profile import AnyRoverBus, build_rover_bus
 from pilot.types import NodeHealth, Samples, Setpoints
-from vcan_sim.kinematic_rover import Profile
+from vcan_sim.plant.kinematic_rover import Profile
 
 
 @dataclass

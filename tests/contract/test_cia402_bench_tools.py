@@ -14,7 +14,7 @@ import pytest
 from drivers.bus_cli import cia402_ids, monitor
 from drivers.cia402.drive_check import check
 from drivers.codec import Codec
-from vcan_sim.kinematic_rover import PlantThread
+from vcan_sim.plant.kinematic_rover import PlantThread
 
 
 @pytest.fixture

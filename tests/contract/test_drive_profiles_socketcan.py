@@ -1,5 +1,5 @@
 """The drive-profile contract on the real kernel SocketCAN stack (``vcan0``), both profiles:
-the pilot's bus and the plant's electronics (``vcan_sim.kinematic_rover``, on a thread)
+the pilot's bus and the plant's electronics (``vcan_sim.plant.kinematic_rover``, on a thread)
 are two raw CAN sockets on ``vcan0``. Runs where a real ``vcan0`` exists
 (``scripts/vcan-vm``); the waits are wider there (Python runs 12-15x slower in the VM),
 and only ``ON_VCAN0`` of the contract runs there (the VM's minutes are few; the other
@@ -14,7 +14,7 @@ import pytest
 from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair
 from tests.contract.socketcan_vcan0 import require, socketcan_bus, vcan0_problem
 from tests.contract.test_drive_profiles_virtual import ENCODER_NEAR_WRAP, fault_hooks
-from vcan_sim.kinematic_rover import PROFILES, PlantThread, Profile
+from vcan_sim.plant.kinematic_rover import PROFILES, PlantThread, Profile
 
 ON_VCAN0 = (
     "test_started_nodes_answer_every_sync",

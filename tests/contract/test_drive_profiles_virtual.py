@@ -11,9 +11,9 @@ import pytest
 
 from drivers.cia402.rover_bus import Cia402RoverBus
 from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair, all_valid
-from vcan_sim.faults import NodeFaults
-from vcan_sim.kinematic_rover import PROFILES, PlantThread, Profile
-from vcan_sim.scenario import FaultKind, FaultSpec
+from vcan_sim.plant.faults import NodeFaults
+from vcan_sim.plant.kinematic_rover import PROFILES, PlantThread, Profile
+from vcan_sim.scenarios.reader import FaultKind, FaultSpec
 
 ENCODER_NEAR_WRAP = (2**31 - 600, 2**32 - 600, 0, 0, 0, 0)
 """WD_LF crosses the signed 32-bit wrap (CiA 402 0x6064), WD_LM the unsigned one (rocky7)."""

@@ -19,7 +19,7 @@ from drivers.rover_bus import RoverBus
 from tests.contract.bus_pairs import BusPair, netns_udp_bus_pair
 from tests.contract.driver_contract import DriverContract
 from tests.contract.responder import ResponderSpec
-from vcan_sim.demo_netns import PrivateNetns
+from vcan_sim.harness.netns import PrivateNetns
 
 
 @pytest.mark.netns

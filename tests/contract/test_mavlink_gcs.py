@@ -27,8 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from gateway.mavlink import AddressError, LinkSettings, MavlinkVehicle, SigningPolicy
 from gateway.mavlink.mission_codec import WireItem
 from pilot.commands import MoveTo
-from pilot.outputs import Mode
-from vcan_sim.demo_gcs import mavlink2_common
+from vcan_sim.harness.ground_station import mavlink2_common
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 GCS_SYSTEM = 255

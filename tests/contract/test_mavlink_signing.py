@@ -25,7 +25,7 @@ from tests.contract.test_mavlink_gcs import (
     waypoints,
     write_key,
 )
-from vcan_sim.demo_gcs import mavlink2_common
+from vcan_sim.harness.ground_station import mavlink2_common
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 KEY = bytes(range(32))

@@ -4,7 +4,6 @@ progress bar. (The whole chain, from a real run, is ``test_demo.py``.)"""
 
 from __future__ import annotations
 
-import doctest
 import io
 import math
 from collections.abc import Sequence
@@ -13,16 +12,14 @@ from typing import Any
 import numpy as np
 import pytest
 
-import vcan_sim.demo
-from pilot import events
 from pilot.commands import Follow, MoveTo
-from vcan_sim.demo import with_seed
-from vcan_sim.demo_geometry import RoverFootprint, clearances_m, rock_outline
-from vcan_sim.demo_mission import PilotFrame
-from vcan_sim.demo_progress import ProgressBar
-from vcan_sim.demo_record import ContactChange, PilotRow, Recording, TruthRow
-from vcan_sim.report import RunFacts, build_report
-from vcan_sim.scenario import (
+from pilot.types import Event, Severity
+from vcan_sim.demo.footprints import RoverFootprint, clearances_m, rock_outline
+from vcan_sim.demo.mission import PilotFrame
+from vcan_sim.demo.progress import ProgressBar
+from vcan_sim.demo.report import RunFacts, build_report
+from vcan_sim.harness.recording import ContactChange, PilotRow, Recording, TruthRow
+from vcan_sim.scenarios.reader import (
     Rock,
     RockShape,
     Scenario,
@@ -306,10 +303,9 @@ def test_the_pilot_frame_is_the_world_moved_to_the_start() -> None:
     assert follow.heading_rad == pytest.approx(0.0)
 
 
-def test_with_seed_redraws_the_rock_field_and_nothing_else() -> None:
+def test_a_seed_redraws_the_rock_field_and_nothing_else() -> None:
     base = load_scenario("marsyard")
-    text = (scenario_dir() / "marsyard.toml").read_text()
-    one, two = (parse_scenario(with_seed(text, s), source="m.toml") for s in (1, 2))
+    one, two = (load_scenario("marsyard", seed=s) for s in (1, 2))
     assert (one.seed, two.seed) == (1, 2)
     assert len(one.rocks) == len(two.rocks) == len(base.rocks)
     assert [r.x_m for r in one.rocks] != [r.x_m for r in two.rocks]
@@ -317,8 +313,12 @@ def test_with_seed_redraws_the_rock_field_and_nothing_else() -> None:
     assert one.terrain.extent_m == base.terrain.extent_m
 
 
-def test_the_seed_doctest_runs() -> None:
-    assert doctest.testmod(vcan_sim.demo).failed == 0
+def test_a_seed_given_is_the_files_own_seed() -> None:
+    text = (scenario_dir() / "marsyard.toml").read_text()
+    written = parse_scenario(text.replace("seed = 1997", "seed = 3"), source="marsyard.toml")
+    given = load_scenario("marsyard", seed=3)
+    assert (given.seed, given.rocks, given.terrain) == (3, written.rocks, written.terrain)
+    assert given.source == "marsyard.toml (seed 3)"
 
 
 class Terminal(io.StringIO):

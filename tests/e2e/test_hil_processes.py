@@ -4,7 +4,7 @@
 namespace on python-can ``udp_multicast``, in lockstep (the pilot's SYNC drives the
 plant); a signed pymavlink ground station in this process (its socket made inside the
 namespace) flies the paper's Fig. 11 mission, and the plant's own truth, received over
-zenoh, says where the rover ended. The rig is ``vcan_sim.demo_processes.ProcessRig``,
+zenoh, says where the rover ended. The rig is ``vcan_sim.harness.processes.ProcessRig``,
 the one ``morca demo --processes`` uses.
 """
 
@@ -17,11 +17,11 @@ import pytest
 
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7
-from vcan_sim.demo_gcs import GroundStation, mavlink2_common
-from vcan_sim.demo_netns import netns_unavailable
-from vcan_sim.demo_processes import ProcessRig, ProcessSettings
-from vcan_sim.demo_record import Recording
-from vcan_sim.scenario import load_scenario, scenario_dir
+from vcan_sim.harness.ground_station import GroundStation, mavlink2_common
+from vcan_sim.harness.netns import netns_unavailable
+from vcan_sim.harness.processes import ProcessRig, ProcessSettings
+from vcan_sim.harness.recording import Recording
+from vcan_sim.scenarios.reader import load_scenario, scenario_dir
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 

@@ -1,7 +1,7 @@
 """Process faults (issue #7): the plant killed, the pilot killed, the pilot restarted.
 
 ``morca sim`` and ``morca pilot`` run as separate processes on python-can
-``udp_multicast`` in a private network namespace (``vcan_sim.demo_processes``), fig11
+``udp_multicast`` in a private network namespace (``vcan_sim.harness.processes``), fig11
 without stereo (it has no rocks). A tap on the same CAN (a python-can bus in the
 namespace, read on a thread of this process) records every frame with its receive time;
 the measured figures are printed (``pytest -s``) and checked against the protocol's
@@ -46,11 +46,11 @@ from gateway.mission_store import MISSION_STATE_FILE
 from gateway.runtime import PilotService
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7, WHEEL_NAMES
-from vcan_sim.demo_gcs import AUTO_MODE, GroundStation, mavlink2_common
-from vcan_sim.demo_netns import netns_unavailable
-from vcan_sim.demo_processes import Clock, ProcessRig, ProcessSettings
-from vcan_sim.demo_record import Recording, TruthRow
-from vcan_sim.scenario import load_scenario, scenario_dir
+from vcan_sim.harness.ground_station import AUTO_MODE, GroundStation, mavlink2_common
+from vcan_sim.harness.netns import netns_unavailable
+from vcan_sim.harness.processes import Clock, ProcessRig, ProcessSettings
+from vcan_sim.harness.recording import Recording, TruthRow
+from vcan_sim.scenarios.reader import load_scenario, scenario_dir
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 

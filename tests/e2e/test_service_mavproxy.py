@@ -33,9 +33,9 @@ from gateway.cycle_clock import Tick
 from gateway.mavlink.model import MissionState
 from gateway.runtime import PilotService
 from pilot.commands import MoveTo
-from pilot.outputs import CycleOutput
-from vcan_sim.plant import Plant
-from vcan_sim.scenario import load_scenario
+from pilot.piloting import CycleOutput
+from vcan_sim.plant.loop import Plant
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
 

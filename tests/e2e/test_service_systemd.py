@@ -34,7 +34,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
 from drivers.codec import Codec, Frame
 from drivers.protocol import NmtCommand
-from vcan_sim.demo_netns import PrivateNetns
+from vcan_sim.harness.netns import PrivateNetns
 
 ROOT = Path(__file__).resolve().parents[2]
 MORCA = Path(sys.executable).with_name("morca")
@@ -201,7 +201,7 @@ def sim_available() -> str | None:
     """None if ``morca sim`` can run here (the sim extra), else why not."""
     try:
         importlib.import_module("pybullet")
-        importlib.import_module("vcan_sim.cli")
+        importlib.import_module("vcan_sim.plant.command")
     except ImportError as exc:
         return f"morca sim is not available: {exc}"
     return None

@@ -1,4 +1,4 @@
-"""The rendered hazard stereo pair (vcan_sim/cameras.py) supports stereo matching: OpenCV
+"""The rendered hazard stereo pair (vcan_sim/plant/cameras.py) supports stereo matching: OpenCV
 SGBM disparities agree with the renderer's true depth, and the frame's calibration is the
 one the parameters document."""
 
@@ -12,9 +12,9 @@ import numpy.typing as npt
 import pytest
 
 from gateway.stereo_wire import decode, encode
-from vcan_sim.params import DEFAULT_PARAMS
-from vcan_sim.rover_model import RoverModel
-from vcan_sim.scenario import load_scenario
+from vcan_sim.plant.params import DEFAULT_PARAMS
+from vcan_sim.plant.rover_model import RoverModel
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
 

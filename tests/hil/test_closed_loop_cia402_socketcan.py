@@ -34,9 +34,9 @@ from tests.hil.test_closed_loop_socketcan import (
     kernel_tx_packets,
 )
 from tests.hil.test_service_plant import BASE_OVERRIDES, ServiceStation
-from vcan_sim.demo_gcs import mavlink2_common
-from vcan_sim.plant import Plant
-from vcan_sim.scenario import load_scenario
+from vcan_sim.harness.ground_station import mavlink2_common
+from vcan_sim.plant.loop import Plant
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = [pytest.mark.socketcan, pytest.mark.sim]
 

@@ -36,9 +36,9 @@ from pilot.outputs import CycleOutput
 from tests.contract.socketcan_vcan0 import CHANNEL, require, socketcan_bus, vcan0_problem
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_service_plant import BASE_OVERRIDES, ServiceStation, TruthPoint
-from vcan_sim.demo_gcs import mavlink2_common
-from vcan_sim.plant import Plant
-from vcan_sim.scenario import load_scenario
+from vcan_sim.harness.ground_station import mavlink2_common
+from vcan_sim.plant.loop import Plant
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = [pytest.mark.socketcan, pytest.mark.sim]
 

@@ -17,8 +17,8 @@ import pytest
 from drivers.codec import Frame, Rejection, RejectReason
 from drivers.protocol import WHEEL_NODES, DriveState, EmcyCode
 from tests.hil.test_plant_harness import Rig, close_rig, named, open_rig, scenario_text
-from vcan_sim.params import DEFAULT_PARAMS
-from vcan_sim.scenario import load_scenario
+from vcan_sim.plant.params import DEFAULT_PARAMS
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
 

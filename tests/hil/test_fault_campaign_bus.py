@@ -1,5 +1,5 @@
 """Fault campaign, bus faults (issue #7): the real ``PilotService`` against the real plant
-with a fault plan injected at the plant's edge of the bus (``vcan_sim.faults``), each case
+with a fault plan injected at the plant's edge of the bus (``vcan_sim.plant.faults``), each case
 asserting the documented outcome (``docs/faults.md``) and printing what it measured.
 
 The rig is ``service_rig`` (plant thread, service, pymavlink ground station, lockstep on a
@@ -45,7 +45,7 @@ from pilot.outputs import CycleOutput, Mode
 from pilot.reaction_table import ReactionState
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_service_plant import Rig, TruthPoint, service_rig
-from vcan_sim.scenario import SCENARIO_SUFFIX, scenario_dir
+from vcan_sim.scenarios.reader import SCENARIO_SUFFIX, scenario_dir
 
 pytestmark = pytest.mark.sim
 

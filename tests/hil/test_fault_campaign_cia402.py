@@ -42,7 +42,7 @@ from tests.hil.test_fault_campaign_bus import (
     scenario_with_faults,
 )
 from tests.hil.test_fault_campaign_rover import reached
-from vcan_sim.ecus.cia402_drive import Cia402WheelDrive
+from vcan_sim.plant.ecus.cia402_drive import Cia402WheelDrive
 
 pytestmark = pytest.mark.sim
 

@@ -23,7 +23,7 @@ from gateway import stereo_wire
 from gateway.cli import main
 from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink
-from vcan_sim.demo_netns import PrivateNetns
+from vcan_sim.harness.netns import PrivateNetns
 
 pytestmark = pytest.mark.sim
 

@@ -14,8 +14,8 @@ import pytest
 from drivers.codec import Frame, Rejection, RejectReason
 from drivers.protocol import DriveState, EmcyCode
 from tests.hil.test_plant_harness import Rig, close_rig, named, open_rig
-from vcan_sim.faults import parse_fault_option
-from vcan_sim.scenario import load_scenario
+from vcan_sim.plant.faults import parse_fault_option
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
 

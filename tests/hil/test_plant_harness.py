@@ -20,9 +20,9 @@ import pytest
 from drivers.codec import Codec, Frame, Rejection, SignalValue
 from drivers.protocol import STEER_NODES, WHEEL_NODES, NmtCommand, NmtState
 from pilot.stereo_frame import StereoFrame
-from vcan_sim.params import DEFAULT_PARAMS, RoverParams
-from vcan_sim.plant import Plant, TruthSample
-from vcan_sim.scenario import FaultSpec, Scenario, load_scenario, parse_scenario
+from vcan_sim.plant.loop import Plant, TruthSample
+from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
+from vcan_sim.scenarios.reader import FaultSpec, Scenario, load_scenario, parse_scenario
 
 pytestmark = pytest.mark.sim
 
@@ -130,7 +130,7 @@ def open_rig(
     faults: Sequence[FaultSpec] = (),
     stereo_period_s: float | None = None,
     encoder_offsets_ticks: Sequence[int] = (0, 0, 0, 0, 0, 0),
-    stereo_workers: bool = False,
+    render_workers: bool = False,
 ) -> Rig:
     """The plant of ``scenario`` on a fresh ``virtual`` channel, and a MiniPilot on it."""
     channel = f"plant-test-{next(_channels)}"
@@ -147,7 +147,7 @@ def open_rig(
             outputs=[recorder],
             encoder_offsets_ticks=encoder_offsets_ticks,
             owns_bus=True,
-            stereo_workers=stereo_workers,
+            render_workers=render_workers,
         )
     except BaseException:
         plant_bus.shutdown()

@@ -13,9 +13,9 @@ import pytest
 
 from drivers.codec import Frame
 from tests.hil.test_plant_harness import MiniPilot, Rig, close_rig, named, open_rig
-from vcan_sim.faults import parse_fault_option
-from vcan_sim.plant import Plant
-from vcan_sim.scenario import Scenario, load_scenario
+from vcan_sim.plant.faults import parse_fault_option
+from vcan_sim.plant.loop import Plant
+from vcan_sim.scenarios.reader import Scenario, load_scenario
 
 pytestmark = pytest.mark.sim
 

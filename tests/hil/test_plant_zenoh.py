@@ -17,8 +17,9 @@ from gateway import stereo_wire
 from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink
 from tests.hil.test_plant_harness import MiniPilot
-from vcan_sim.plant import Plant, ZenohOutput
-from vcan_sim.scenario import load_scenario
+from vcan_sim.plant.loop import Plant
+from vcan_sim.plant.outputs import ZenohOutput
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
 

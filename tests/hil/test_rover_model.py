@@ -1,4 +1,4 @@
-"""The pybullet Rocky 7 (vcan_sim/rover_model.py) behaves like the rover: kinematics,
+"""The pybullet Rocky 7 (vcan_sim/plant/rover_model.py) behaves like the rover: kinematics,
 rocker-bogie climbing, slopes, the differential, slip, determinism.
 
 These drive the physics directly through ``RoverModel`` (the API the emulated ECUs use);
@@ -18,9 +18,9 @@ import pytest
 
 from drivers.rover_config import RoverBusConfig
 from pilot.geometry import ROCKY7
-from vcan_sim.params import DEFAULT_PARAMS
-from vcan_sim.rover_model import RoverModel
-from vcan_sim.scenario import load_scenario, parse_scenario
+from vcan_sim.plant.params import DEFAULT_PARAMS
+from vcan_sim.plant.rover_model import RoverModel
+from vcan_sim.scenarios.reader import load_scenario, parse_scenario
 
 pytestmark = pytest.mark.sim
 

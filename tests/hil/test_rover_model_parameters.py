@@ -1,4 +1,4 @@
-"""docs/parameters.md mirrors vcan_sim/params.py: every parameter, with its default and a
+"""docs/parameters.md mirrors vcan_sim/plant/params.py: every parameter, with its default and a
 source, and nothing the file does not have."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from vcan_sim.params import DEFAULT_PARAMS
+from vcan_sim.plant.params import DEFAULT_PARAMS
 
 DOC = Path(__file__).parents[2] / "docs" / "parameters.md"
 GROUPS = [f.name for f in dataclasses.fields(DEFAULT_PARAMS)]

@@ -37,7 +37,7 @@ if SCRIPTS not in sys.path:  # the benchmark's rig: scripts/benches/load_rig.py
 
 from benches.load_rig import PROBE_COMMAND, Helper, Rig, load, load_rig  # noqa: E402
 
-from vcan_sim.demo_netns import netns_unavailable  # noqa: E402
+from vcan_sim.harness.netns import netns_unavailable  # noqa: E402
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 

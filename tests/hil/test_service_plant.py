@@ -26,9 +26,9 @@ from gateway.cycle_clock import Tick
 from gateway.runtime import PilotService
 from pilot.outputs import CycleOutput
 from tests.contract.test_mavlink_gcs import GCS_SYSTEM, GroundStation, waypoints
-from vcan_sim.demo_gcs import mavlink2_common
-from vcan_sim.plant import Plant, PlantOutput
-from vcan_sim.scenario import load_scenario
+from vcan_sim.harness.ground_station import mavlink2_common
+from vcan_sim.plant.loop import Plant, PlantOutput
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
 _channels = itertools.count()

@@ -32,7 +32,7 @@ from gateway.zenoh_link import TELEMETRY_TOPICS, ZenohLink, rover_key, session_c
 from tests.contract.test_mavlink_gcs import waypoints
 from tests.contract.test_telemetry_schemas import validate
 from tests.hil.test_service_plant import Rig, service_rig
-from vcan_sim.plant import ZenohOutput
+from vcan_sim.plant.outputs import ZenohOutput
 
 pytestmark = pytest.mark.sim
 

@@ -13,7 +13,7 @@ Frames: the body frame of ``pilot.geometry`` (x forward, y left, z up, origin on
 ground under the centre of the footprint); the camera pose convention of
 ``pilot.stereo_frame.CameraPose`` (body-aligned camera frame, roll-pitch-yaw applied as
 R = Rz(yaw)·Ry(pitch)·Rx(roll), pitch positive nose down). The default rig is the plant's
-hazard pair (``vcan_sim.params.CameraParams``: 320×240, 7 cm baseline, left camera at
+hazard pair (``vcan_sim.plant.params.CameraParams``: 320×240, 7 cm baseline, left camera at
 (0.25, 0.035, 0.29)) except for its aim: 64° vertical field of view tilted 36° down
 instead of 60° and 40°, because with the plant's aim the top image row looks 10° below the
 horizon and cuts off everything higher than 6 cm at the far edge of the grid (x = 1.55 m);

@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from drivers.protocol import NmtCommand, NmtState, WheelMode
-from vcan_sim.ecus.drive_models import (
+from vcan_sim.plant.ecus.drive_models import (
     ENCODER_MODULUS,
     CommandWatchdog,
     Encoder,
@@ -18,7 +18,7 @@ from vcan_sim.ecus.drive_models import (
     VelocityEstimator,
     VelocityLoop,
 )
-from vcan_sim.ecus.imu_models import (
+from vcan_sim.plant.ecus.imu_models import (
     GyroModel,
     GyroParams,
     TiltParams,
@@ -26,7 +26,7 @@ from vcan_sim.ecus.imu_models import (
     specific_force_at_rest,
     tilt_from_specific_force,
 )
-from vcan_sim.ecus.nmt import HeartbeatTimer, NmtStateMachine, diagram
+from vcan_sim.plant.ecus.nmt import HeartbeatTimer, NmtStateMachine, diagram
 
 # --- velocity loop -------------------------------------------------------------------------
 

@@ -1,7 +1,7 @@
 """The emulated nodes on their own: frames in through the real DBC codec, frames out.
 
 The physics is a small stand-in (``SimpleHardware``) that honours the contract the nodes
-use from ``vcan_sim.rover_model`` (set a wheel velocity with a torque limit, read back
+use from ``vcan_sim.plant.rover_model`` (set a wheel velocity with a torque limit, read back
 angle, velocity and applied torque; set a steering position; body rates and gravity).
 It is used here, and not pybullet, so that the node logic is tested in milliseconds and
 a stalled wheel is an exact stall; the HIL tests run the same nodes on the real plant.
@@ -19,11 +19,9 @@ import pytest
 
 from drivers.codec import Codec, Frame, SignalValue
 from drivers.protocol import DriveState, EmcyCode, NmtCommand, NmtState, WheelMode
-from vcan_sim.ecus.node import EcuNode
-from vcan_sim.ecus.rover_nodes import RoverNodes, build_nodes
-from vcan_sim.ecus.steering_drive import SteeringDrive
-from vcan_sim.ecus.wheel_drive import WheelDrive
-from vcan_sim.params import DEFAULT_PARAMS, RoverParams
+from vcan_sim.plant.ecus.node import EcuNode
+from vcan_sim.plant.ecus.rover_nodes import RoverNodes, build_nodes
+from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
 
 PERIOD_S = 0.02
 

@@ -9,7 +9,7 @@ import pytest
 
 from drivers.codec import Codec, Frame, Rejection, RejectReason
 from tests.unit.test_ecu_models_nodes import Bench
-from vcan_sim.faults import (
+from vcan_sim.plant.faults import (
     DelayLine,
     FaultPlan,
     FrameFaults,
@@ -17,7 +17,7 @@ from vcan_sim.faults import (
     Release,
     parse_fault_option,
 )
-from vcan_sim.scenario import FaultKind, ScenarioError
+from vcan_sim.scenarios.reader import FaultKind, ScenarioError
 
 CODEC = Codec.load()
 

@@ -13,7 +13,7 @@ from gateway.perception import Perception
 from pilot.elevation.mapper import ElevationMapper
 from pilot.types import Event
 from tests.unit.test_fuzz_stereo import _valid_for
-from vcan_sim.scenario import ScenarioError, parse_scenario
+from vcan_sim.scenarios.reader import ScenarioError, parse_scenario
 
 
 @pytest.mark.parametrize("text", ["nan", "+nan", "-nan", "inf", "-inf"])
@@ -87,7 +87,7 @@ def test_config_reads_integer_literals_of_any_length(tmp_path: Path) -> None:
     assert info.value.problems[0].startswith("--set cycle.rate_hz: the value cannot be read: ")
 
 
-# -- vcan_sim.scenario ------------------------------------------------------------------
+# -- vcan_sim.scenarios.reader ------------------------------------------------------------------
 
 
 def test_scenario_refuses_integers_too_large_for_a_float() -> None:

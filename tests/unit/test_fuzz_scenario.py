@@ -1,4 +1,4 @@
-"""Fuzzing the scenario loader (``vcan_sim.scenario``): mutated scenario files.
+"""Fuzzing the scenario loader (``vcan_sim.scenarios.reader``): mutated scenario files.
 
 Inputs: the shipped scenarios (``vcan_sim/scenarios/*.toml``) read as data and mutated
 1..3 times (a value replaced by any TOML value: wrong types, huge integers, NaN and
@@ -33,7 +33,7 @@ from hypothesis import strategies as st
 
 from tests.fuzz_profiles import fuzz
 from tests.unit.test_fuzz_config import toml_string, toml_value
-from vcan_sim.scenario import (
+from vcan_sim.scenarios.reader import (
     Scenario,
     ScenarioError,
     available_scenarios,
@@ -286,7 +286,9 @@ _GRID_CELLS_BUILT = 300_000
 def test_a_loaded_scenario_builds_its_terrain_grid(data: dict[str, Any]) -> None:
     """What the loader accepts, the plant can build: the height grid of every layer
     (roughness octaves, slopes) comes out finite within the deadline."""
-    terrain = pytest.importorskip("vcan_sim.terrain", reason="the terrain needs the sim extra")
+    terrain = pytest.importorskip(
+        "vcan_sim.plant.terrain", reason="the terrain needs the sim extra"
+    )
     result = parsed(toml_text(data))
     if not isinstance(result, Scenario):
         return
@@ -317,7 +319,9 @@ def test_terrain_layers_of_any_value_build_or_are_refused(
 ) -> None:
     """Roughness and slope parameters of any value: refused by the loader, or a terrain
     the plant builds within the deadline (a 10 × 10 m yard)."""
-    terrain = pytest.importorskip("vcan_sim.terrain", reason="the terrain needs the sim extra")
+    terrain = pytest.importorskip(
+        "vcan_sim.plant.terrain", reason="the terrain needs the sim extra"
+    )
     data = {
         "terrain": {
             "extent_m": [-5.0, -5.0, 5.0, 5.0],

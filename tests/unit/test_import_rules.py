@@ -1,5 +1,5 @@
-"""DESIGN §2: dependencies point one way, pilot ← drivers ← gateway ← vcan_sim, and
-``pilot/`` imports no I/O library."""
+"""DESIGN §2: dependencies point one way, pilot ← drivers ← gateway ← vcan_sim, inside
+``vcan_sim/`` scenarios ← plant ← harness ← demo, and ``pilot/`` imports no I/O library."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 LAYERS = ["pilot", "drivers", "gateway", "vcan_sim"]
+ROOMS = ["scenarios", "plant", "harness", "demo"]
+"""The rooms of ``vcan_sim/`` in import order: each imports only the rooms before it."""
 IO_LIBRARIES = {
     "can",
     "cantools",
@@ -36,6 +38,27 @@ def imported_roots(path: Path) -> set[str]:
     return roots
 
 
+def imported_modules(path: Path) -> set[str]:
+    """Dotted names of every module that ``path`` imports (absolute imports only)."""
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module)
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return names
+
+
+def rooms_imported(path: Path) -> set[str]:
+    """The ``vcan_sim`` rooms that ``path`` imports from."""
+    return {
+        name.split(".")[1]
+        for name in imported_modules(path)
+        if name.startswith("vcan_sim.") and name.split(".")[1] in ROOMS
+    }
+
+
 def sources(layer: str) -> list[Path]:
     return sorted((ROOT / layer).rglob("*.py"))
 
@@ -56,6 +79,40 @@ def test_no_upward_imports(layer: str) -> None:
     assert not offenders, f"{layer}/ imports upward: {offenders}"
 
 
+def test_vcan_sim_is_in_rooms() -> None:
+    loose = sorted(
+        path.name for path in (ROOT / "vcan_sim").glob("*.py") if path.name != "__init__.py"
+    )
+    assert not loose, f"vcan_sim/ modules outside a room: {loose}"
+    assert sorted(
+        p.name for p in (ROOT / "vcan_sim").iterdir() if p.is_dir() and p.name != "__pycache__"
+    ) == sorted(ROOMS)
+
+
+@pytest.mark.parametrize("room", ROOMS)
+def test_rooms_import_only_rooms_before_them(room: str) -> None:
+    later = set(ROOMS[ROOMS.index(room) + 1 :])
+    offenders = {
+        str(path.relative_to(ROOT)): sorted(rooms_imported(path) & later)
+        for path in sorted((ROOT / "vcan_sim" / room).rglob("*.py"))
+        if rooms_imported(path) & later
+    }
+    assert not offenders, f"vcan_sim/{room}/ imports a later room: {offenders}"
+
+
+def test_nothing_in_the_product_imports_the_demo() -> None:
+    """The demo is a leaf: ``morca sim``, the harness and the rest never need it (a
+    benchmark or a test of the demo may)."""
+    demo = ROOT / "vcan_sim" / "demo"
+    importers = [
+        str(path.relative_to(ROOT))
+        for layer in LAYERS
+        for path in sources(layer)
+        if "demo" in rooms_imported(path) and demo not in path.parents
+    ]
+    assert not importers, f"the product imports vcan_sim.demo: {importers}"
+
+
 def test_pilot_imports_no_io_library() -> None:
     offenders = {
         str(path.relative_to(ROOT)): sorted(imported_roots(path) & IO_LIBRARIES)
@@ -69,3 +126,9 @@ def test_the_rule_detects_an_upward_import(tmp_path: Path) -> None:
     bad = tmp_path / "bad.py"
     bad.write_text("import gateway.cli\nfrom vcan_sim import plant\nimport can\n")
     assert imported_roots(bad) == {"gateway", "vcan_sim", "can"}
+
+
+def test_the_room_rule_detects_a_later_room(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.py"
+    bad.write_text("from vcan_sim.harness.recording import Recording\nfrom vcan_sim import demo\n")
+    assert rooms_imported(bad) == {"harness", "demo"}

@@ -1,4 +1,4 @@
-"""Scenario files (vcan_sim/scenario.py, docs/scenarios.md): every shipped scenario loads
+"""Scenario files (vcan_sim/scenarios/reader.py, docs/scenarios.md): every shipped scenario loads
 and is what its name promises; broken files fail with an error naming the file and key."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import pytest
 
 from pilot.commands import Border, Cardinal, Climb, Follow, MoveTo, Reach
 from pilot.forward import Side
-from vcan_sim.scenario import (
+from vcan_sim.scenarios.reader import (
     FaultKind,
     RockShape,
     ScenarioError,

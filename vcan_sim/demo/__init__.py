@@ -1,0 +1,1 @@
+"""``morca demo``: a scenario flown end to end, its report, trajectory plot and CSV."""

@@ -1,0 +1,209 @@
+"""``morca demo``: the paper's experiments end to end, on the embedded default.
+
+    morca demo --scenario fig13 --out out/fig13
+    morca demo --scenario marsyard --seed 3 --speed 0.3
+
+runs the plant (``vcan_sim.plant.loop``) and ``morca pilot``'s service in one process on a
+python-can ``virtual`` bus in lockstep (no root, no kernel module, no network set-up),
+stereo frames from the plant to the pilot over real zenoh sessions on loopback, and a
+signed pymavlink ground station that uploads the scenario's mission, sets the speed,
+AUTO, arms and waits for the mission to complete (``vcan_sim.demo.run``). It writes
+``DIR/report.json``, ``DIR/trajectory.png`` and ``DIR/trajectory.csv`` (``docs/demo.md``).
+
+Exit status: 0 when the goal was reached without collision, 1 otherwise, 2 for bad
+arguments (or a missing sim extra).
+
+Like ``morca sim``, this module imports nothing heavy: ``morca`` loads it to list its
+options, also on a rover without the sim extra; pybullet and matplotlib load when the
+command runs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from vcan_sim.scenarios.reader import (
+    SCENARIO_SUFFIX,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+    scenario_dir,
+)
+
+if TYPE_CHECKING:
+    from vcan_sim.demo.run import DemoResult
+
+Run = Callable[[argparse.Namespace], int]
+
+DEFAULT_SCENARIO = "fig13"
+DEFAULT_SPEED_M_S = 0.1
+MAX_SPEED_M_S = 0.5
+"""The pilot's ``max_speed_m_s``: DO_CHANGE_SPEED above it is refused."""
+MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 100.0
+EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
+MISSING_SIM_EXTRA = (
+    "morca demo needs {module} ({why}), which is not installed here.\n"
+    "Install the sim extra:  pip install 'morca[sim]'"
+)
+_NEEDED = (("pybullet", "the plant's physics engine"), ("matplotlib", "the trajectory plot"))
+
+
+def configure(parser: argparse.ArgumentParser) -> Run:
+    """Run a scenario end to end: plant, pilot, zenoh and a MAVLink ground station."""
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument(
+        "--scenario",
+        metavar="NAME",
+        help=f"a shipped scenario: fig11, fig13, marsyard, … (default {DEFAULT_SCENARIO})",
+    )
+    which.add_argument("--scenario-file", type=Path, metavar="FILE", help="a scenario file")
+    parser.add_argument(
+        "--seed", type=int, help="replace the scenario's seed (a rock field is drawn from it)"
+    )
+    parser.add_argument(
+        "--speed",
+        type=float,
+        default=DEFAULT_SPEED_M_S,
+        metavar="M_S",
+        help=f"cruise speed in m/s, sent as DO_CHANGE_SPEED (default {DEFAULT_SPEED_M_S}, "
+        f"at most {MAX_SPEED_M_S})",
+    )
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="output directory (default out/<scenario>)"
+    )
+    parser.add_argument(
+        "--rate-hz",
+        type=float,
+        default=50.0,
+        metavar="HZ",
+        help="control cycle (SYNC) rate, 10–100 Hz; physics advances 1/rate per SYNC (default 50)",
+    )
+    parser.add_argument(
+        "--time-limit-s",
+        type=float,
+        metavar="S",
+        help="stop after this much sim time (default: the scenario's time_limit_s)",
+    )
+    parser.add_argument(
+        "--drives",
+        choices=("rocky7", "cia402"),
+        default="rocky7",
+        help="the drive protocol of plant and pilot: rocky7 (dbc/rocky7.dbc) or cia402 "
+        "(CANopen CiA 402 drives, docs/drives.md); default rocky7",
+    )
+    parser.add_argument(
+        "--no-mcap",
+        action="store_true",
+        help="do not record DIR/run.mcap (the Foxglove view of the run)",
+    )
+    parser.add_argument(
+        "--foxglove",
+        type=int,
+        metavar="PORT",
+        help="serve the run live to Foxglove over its WebSocket protocol on "
+        "127.0.0.1:PORT (0: any free port, printed)",
+    )
+    parser.add_argument(
+        "--processes",
+        action="store_true",
+        help="run the plant and the pilot as separate processes (morca sim, morca pilot) over "
+        "udp_multicast in a private network namespace (needs root)",
+    )
+    return run
+
+
+def run(args: argparse.Namespace) -> int:
+    """``morca demo`` itself (see the module docstring)."""
+    for module, why in _NEEDED:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            print(MISSING_SIM_EXTRA.format(module=module, why=why), file=sys.stderr)
+            return EXIT_USAGE
+    problem = _check(args)
+    if problem is not None:
+        print(f"morca demo: {problem}", file=sys.stderr)
+        return EXIT_USAGE
+    try:
+        scenario = _scenario(args)
+    except ScenarioError as exc:
+        print(f"morca demo: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    if args.processes:
+        from vcan_sim.harness.netns import netns_unavailable  # noqa: PLC0415
+
+        reason = netns_unavailable()
+        if reason is not None:
+            print(
+                f"morca demo: --processes {reason}; without --processes the demo runs in "
+                "one process on a virtual bus, which needs none",
+                file=sys.stderr,
+            )
+            return EXIT_USAGE
+    from vcan_sim.demo.run import DemoOptions, run_demo  # noqa: PLC0415 (heavy: see above)
+
+    options = DemoOptions(
+        scenario=scenario,
+        out_dir=args.out if args.out is not None else Path("out") / scenario.name,
+        speed_m_s=args.speed,
+        rate_hz=args.rate_hz,
+        time_limit_s=args.time_limit_s,
+        command_line=tuple(sys.argv),
+        processes=args.processes,
+        scenario_file=scenario_file(args),
+        seed=args.seed,
+        drives=args.drives,
+        record_mcap=not args.no_mcap,
+        foxglove_port=args.foxglove,
+    )
+    result = run_demo(options)
+    print(summary(result))
+    return EXIT_OK if result.success else EXIT_FAILED
+
+
+def _check(args: argparse.Namespace) -> str | None:
+    if not 0.0 < args.speed <= MAX_SPEED_M_S:
+        return f"--speed {args.speed:g} is outside (0, {MAX_SPEED_M_S:g}] m/s"
+    if not MIN_RATE_HZ <= args.rate_hz <= MAX_RATE_HZ:
+        return f"--rate-hz {args.rate_hz:g} is outside {MIN_RATE_HZ:g}–{MAX_RATE_HZ:g} Hz"
+    if args.time_limit_s is not None and not args.time_limit_s > 0:
+        return f"--time-limit-s {args.time_limit_s:g} must be > 0"
+    if args.seed is not None and args.seed < 0:
+        return f"--seed {args.seed} must be >= 0"
+    if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
+        return f"--foxglove {args.foxglove} is outside 0-65535"
+    return None
+
+
+def _scenario(args: argparse.Namespace) -> Scenario:
+    """The scenario the arguments name, with ``--seed`` applied (ScenarioError if not)."""
+    return load_scenario(scenario_file(args), seed=args.seed)
+
+
+def scenario_file(args: argparse.Namespace) -> Path:
+    """The file of the scenario ``--scenario`` / ``--scenario-file`` name."""
+    if args.scenario_file is not None:
+        return Path(args.scenario_file)
+    return scenario_dir() / f"{args.scenario or DEFAULT_SCENARIO}{SCENARIO_SUFFIX}"
+
+
+def summary(result: DemoResult) -> str:
+    """The one-line outcome printed at the end."""
+    r = result.report
+    goal = "goal reached" if r["goal_reached"] else f"goal not reached ({r['end_reason']})"
+    error = r["estimator_error_pct"]
+    return (
+        f"morca demo: {r['scenario']} seed {r['seed']} at {r['speed_m_s']:g} m/s: {goal}; "
+        f"{r['collisions']} collisions, {r['stops']} stops, {r['avoidance_manoeuvres']} "
+        f"manoeuvres ({r['backups']} backups), {r['distance_m']:.1f} m in {r['sim_s']:.0f} s "
+        f"sim / {r['wall_s']:.1f} s wall ({r['rtf'] or 0:.1f}x), estimator error "
+        f"{'n/a' if error is None else f'{error:.2f} %'}; {result.report_path.parent}/"
+    )
+
+
+__all__ = ["configure", "run", "summary"]
