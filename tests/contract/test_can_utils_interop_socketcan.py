@@ -36,7 +36,7 @@ from drivers.receive_path import ReceivePath
 from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
 from pilot.types import Setpoints
-from tests.contract.socketcan_vcan0 import (
+from tests.support.socketcan_vcan0 import (
     CHANNEL,
     can_utils_problem,
     require,

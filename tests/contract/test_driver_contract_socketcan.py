@@ -17,9 +17,9 @@ from collections.abc import Iterator
 import pytest
 
 from drivers.bus_config import BusConfig
-from tests.contract.bus_pairs import BusPair, thread_bus_pair
-from tests.contract.driver_contract import DriverContract
-from tests.contract.socketcan_vcan0 import CHANNEL, require, vcan0_problem
+from tests.support.bus_pairs import BusPair, thread_bus_pair
+from tests.support.driver_contract import DriverContract
+from tests.support.socketcan_vcan0 import CHANNEL, require, vcan0_problem
 
 
 @pytest.mark.socketcan

@@ -16,10 +16,10 @@ import pytest
 
 from drivers.bus_config import UDP_MULTICAST_GROUP
 from drivers.rover_bus import RoverBus
-from tests.contract.bus_pairs import BusPair, netns_udp_bus_pair
-from tests.contract.driver_contract import DriverContract
-from tests.contract.responder import ResponderSpec
+from tests.support.bus_pairs import BusPair, netns_udp_bus_pair
+from tests.support.driver_contract import DriverContract
 from vcan_sim.harness.netns import PrivateNetns
+from vcan_sim.harness.responder import ResponderSpec
 
 
 @pytest.mark.netns

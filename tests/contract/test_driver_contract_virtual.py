@@ -8,8 +8,8 @@ from collections.abc import Iterator
 import pytest
 
 from drivers.bus_config import BusConfig
-from tests.contract.bus_pairs import BusPair, thread_bus_pair
-from tests.contract.driver_contract import DriverContract
+from tests.support.bus_pairs import BusPair, thread_bus_pair
+from tests.support.driver_contract import DriverContract
 
 
 class TestDriverContractVirtual(DriverContract):

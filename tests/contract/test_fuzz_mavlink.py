@@ -20,7 +20,7 @@ every non-empty datagram is counted (received, bad or unknown), nothing is acted
 unless a packet the parser accepts carries it (and, with signing, a genuine signed
 packet), and valid datagrams between the junk are all handled. A parameter read answered
 after the junk proves the junk was processed first (loopback UDP keeps one sender's
-order). Example counts: ``tests/fuzz_profiles.py``.
+order). Example counts: ``tests/support/fuzz_profiles.py``.
 """
 
 from __future__ import annotations
@@ -41,14 +41,9 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import LinkStats, MavlinkVehicle, SigningPolicy
-from tests.contract.test_mavlink_gcs import (
-    GroundStation,
-    item_message,
-    open_link,
-    waypoints,
-    write_key,
-)
-from tests.fuzz_profiles import fuzz
+from tests.support.fuzz_profiles import fuzz
+from tests.support.mavlink_link import open_link, write_key
+from vcan_sim.harness.ground_station import GroundStation, mission_item_message, waypoints
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 KEY = bytes(range(32))
@@ -259,7 +254,7 @@ GUIDED, AUTO = 15, 10
 
 def base_messages() -> list[Any]:
     """One valid message of each kind the vehicle acts on or answers."""
-    item = item_message(waypoints((2.0, 1.0))[0], 0)
+    item = mission_item_message(waypoints((2.0, 1.0))[0], 0)
     return [
         mavlink.MAVLink_command_long_message(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0),
         mavlink.MAVLink_command_long_message(1, 1, 176, 0, 1, GUIDED, 0, 0, 0, 0, 0),

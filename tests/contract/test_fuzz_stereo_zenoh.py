@@ -10,7 +10,7 @@ sent, because the worker keeps only the newest frame by design.
 
 Properties: every malformed payload is one counted failure with its reason kept, every
 valid frame becomes an elevation map of that frame's cycle, and the worker keeps going.
-Example counts: ``tests/fuzz_profiles.py``.
+Example counts: ``tests/support/fuzz_profiles.py``.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from gateway.config import ZenohSection
 from gateway.perception import Perception
 from gateway.zenoh_link import ZenohLink
 from pilot.elevation.mapper import ElevationMapper
-from tests.fuzz_profiles import fuzz
+from tests.support.fuzz_profiles import fuzz
 from tests.unit.test_fuzz_stereo import _valid_for, mutated_payloads, spec_valid
 
 

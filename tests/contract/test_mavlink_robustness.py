@@ -18,14 +18,8 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink.mission_codec import WireItem
-from tests.contract.test_mavlink_gcs import (
-    GroundStation,
-    SimClock,
-    item_message,
-    moves,
-    open_link,
-    waypoints,
-)
+from tests.support.mavlink_link import SimClock, moves, open_link, station
+from vcan_sim.harness.ground_station import GroundStation, mission_item_message, waypoints
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
@@ -125,11 +119,11 @@ def test_an_out_of_order_item_ends_the_upload_with_invalid_sequence() -> None:
         gcs.upload(waypoints((9.0, 9.0)))
         gcs.mav.mission_count_send(1, 1, 3, MISSION)
         assert gcs.wait("MISSION_REQUEST_INT").seq == 0
-        gcs.send(item_message(items[2], 2))
+        gcs.send(mission_item_message(items[2], 2))
         assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_INVALID_SEQUENCE
         assert not vehicle.missions.uploading
         assert model.mission == moves((9.0, 9.0))
-        gcs.send(item_message(items[0], 0))  # too late: no upload any more
+        gcs.send(mission_item_message(items[0], 0))  # too late: no upload any more
         assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_ERROR
         assert model.mission == moves((9.0, 9.0))
 
@@ -140,11 +134,11 @@ def test_a_duplicate_item_is_re_requested_not_refused() -> None:
         gcs.hello()
         gcs.mav.mission_count_send(1, 1, 2, MISSION)
         gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 0)
-        gcs.send(item_message(items[0], 0))
+        gcs.send(mission_item_message(items[0], 0))
         gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 1)
-        gcs.send(item_message(items[0], 0))
+        gcs.send(mission_item_message(items[0], 0))
         gcs.wait("MISSION_REQUEST_INT", lambda m: m.seq == 1)
-        gcs.send(item_message(items[1], 1))
+        gcs.send(mission_item_message(items[1], 1))
         assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_ACCEPTED
         assert model.mission == moves((1.0, 0.0), (2.0, 0.0))
 
@@ -188,7 +182,7 @@ def test_a_silent_ground_station_is_re_requested_then_the_upload_cancelled() -> 
 
 def test_a_second_ground_station_cannot_interleave_an_upload() -> None:
     with open_link() as (vehicle, gcs, model):
-        other = GroundStation(vehicle, system=254)
+        other = station(vehicle, system=254)
         try:
             gcs.hello()
             other.hello()
@@ -196,9 +190,9 @@ def test_a_second_ground_station_cannot_interleave_an_upload() -> None:
             gcs.wait("MISSION_REQUEST_INT")
             other.mav.mission_count_send(1, 1, 1, MISSION)
             assert other.wait("MISSION_ACK").type == mavlink.MAV_MISSION_DENIED
-            other.send(item_message(waypoints((5.0, 5.0))[0], 0))
+            other.send(mission_item_message(waypoints((5.0, 5.0))[0], 0))
             assert other.wait("MISSION_ACK").type == mavlink.MAV_MISSION_DENIED
-            gcs.send(item_message(waypoints((1.0, 1.0))[0], 0))
+            gcs.send(mission_item_message(waypoints((1.0, 1.0))[0], 0))
             assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_ACCEPTED
             assert model.mission == moves((1.0, 1.0))
         finally:

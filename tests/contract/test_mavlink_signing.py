@@ -19,13 +19,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import LinkSettings, MavlinkVehicle, SigningError, SigningPolicy
-from tests.contract.test_mavlink_gcs import (
-    GroundStation,
-    open_link,
-    waypoints,
-    write_key,
-)
-from vcan_sim.harness.ground_station import mavlink2_common
+from tests.support.mavlink_link import open_link, station, write_key
+from vcan_sim.harness.ground_station import mavlink2_common, waypoints
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 KEY = bytes(range(32))
@@ -170,7 +165,7 @@ def test_signing_needs_a_key_file(tmp_path: Path) -> None:
 
 def test_two_signed_ground_stations_are_separate_streams(tmp_path: Path) -> None:
     with open_link(key=KEY, **signed(tmp_path)) as (vehicle, gcs, model):
-        other = GroundStation(vehicle, key=KEY, system=254, link_id=2)
+        other = station(vehicle, key=KEY, system=254, link_id=2)
         try:
             assert gcs.command(ARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
             assert other.command(ARM, 0).result == mavlink.MAV_RESULT_ACCEPTED

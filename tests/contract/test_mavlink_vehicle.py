@@ -20,9 +20,9 @@ from gateway.mavlink.mission_codec import encode
 from pilot import events
 from pilot.commands import Border, Climb, Follow, Landmark, MoveTo, PlannerCommand, Reach
 from pilot.forward import Side
-from pilot.outputs import Mode
-from pilot.types import EventSpec, Pose2D, Severity
-from tests.contract.test_mavlink_gcs import SimClock, moves, open_link, waypoints
+from pilot.types import Event, Pose2D, Severity
+from tests.support.mavlink_link import SimClock, collect_all_sent, moves, open_link
+from vcan_sim.harness.ground_station import waypoints
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
@@ -236,15 +236,15 @@ def test_streams_carry_the_pose_in_ned() -> None:
 def test_streams_arrive_at_their_configured_rates_and_set_message_interval_changes_one() -> None:
     clock = SimClock(step_s=0.01)
     rates = {"ATTITUDE": 20.0, "LOCAL_POSITION_NED": 5.0, "SYS_STATUS": 2.0}
-    with open_link(clock=clock, stream_rates_hz=rates) as (_vehicle, gcs, _model):
+    with open_link(clock=clock, stream_rates_hz=rates) as (vehicle, gcs, _model):
         gcs.hello()
 
         def count_over(duration_s: float) -> dict[str, int]:
             gcs.inbox.clear()
             start = clock.now_s
             while clock.now_s - start < duration_s:
-                gcs.pump()
-            gcs.collect_all_sent()
+                gcs.step()
+            collect_all_sent(gcs, vehicle)
             counts: dict[str, int] = {}
             for m in gcs.inbox:
                 counts[m.get_type()] = counts.get(m.get_type(), 0) + 1

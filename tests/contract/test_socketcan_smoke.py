@@ -14,7 +14,7 @@ import can
 import pytest
 from can.interfaces.socketcan.socketcan import CyclicSendTask
 
-from tests.contract.socketcan_vcan0 import require, socketcan_bus, vcan0_problem
+from tests.support.socketcan_vcan0 import require, socketcan_bus, vcan0_problem
 
 pytestmark = pytest.mark.socketcan
 

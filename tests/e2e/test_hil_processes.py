@@ -17,10 +17,8 @@ import pytest
 
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7
-from vcan_sim.harness.ground_station import GroundStation, mavlink2_common
 from vcan_sim.harness.netns import netns_unavailable
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
-from vcan_sim.harness.recording import Recording
 from vcan_sim.scenarios.reader import load_scenario, scenario_dir
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
@@ -45,27 +43,17 @@ def reference_point(x_m: float, y_m: float, yaw_rad: float) -> tuple[float, floa
 
 
 @pytest.fixture
-def fig11_rig() -> Iterator[tuple[ProcessRig, GroundStation, Recording]]:
-    scenario = load_scenario("fig11")
-    recording = Recording()
+def fig11_rig() -> Iterator[ProcessRig]:
     settings = ProcessSettings(
-        scenario=scenario, scenario_file=scenario_dir() / "fig11.toml", stereo=False
+        scenario=load_scenario("fig11"), scenario_file=scenario_dir() / "fig11.toml", stereo=False
     )
-    with mavlink2_common(), ProcessRig(settings, recording) as rig:
-        with rig.sockets():
-            gcs = GroundStation(
-                rig.mavlink_port, key=rig.key, cycle=rig.cycle, clock=lambda: rig.sim_time_s
-            )
-        try:
-            yield rig, gcs, recording
-        finally:
-            gcs.close()
+    with ProcessRig(settings) as rig:
+        yield rig
 
 
-def test_fig11_flown_to_the_goal_across_processes(
-    fig11_rig: tuple[ProcessRig, GroundStation, Recording],
-) -> None:
-    rig, gcs, recording = fig11_rig
+def test_fig11_flown_to_the_goal_across_processes(fig11_rig: ProcessRig) -> None:
+    rig = fig11_rig
+    gcs, recording = rig.gcs, rig.recording
     scenario = load_scenario("fig11")
     goal = scenario.mission[-1]
     assert isinstance(goal, MoveTo)

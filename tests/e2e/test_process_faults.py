@@ -41,15 +41,16 @@ from drivers.codec import Codec, Frame
 from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.protocol import EmcyCode, NmtCommand
 from gateway.config import load_config
-from gateway.mavlink.mission_codec import encode
+from gateway.mavlink.mission_codec import WireItem, encode
 from gateway.mission_store import MISSION_STATE_FILE
 from gateway.runtime import PilotService
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7, WHEEL_NAMES
-from vcan_sim.harness.ground_station import AUTO_MODE, GroundStation, mavlink2_common
+from vcan_sim.harness.ground_station import AUTO_MODE, GroundStation
 from vcan_sim.harness.netns import netns_unavailable
-from vcan_sim.harness.processes import Clock, ProcessRig, ProcessSettings
+from vcan_sim.harness.processes import ProcessRig, ProcessSettings
 from vcan_sim.harness.recording import Recording, TruthRow
+from vcan_sim.harness.rig import Clock
 from vcan_sim.scenarios.reader import load_scenario, scenario_dir
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
@@ -156,12 +157,9 @@ def open_run(
     rate_hz: float = 50.0,
 ) -> Iterator[Run]:
     """fig11 without stereo on ``clock``, the pilot counting a node silent after
-    ``silent_cycles`` SYNCs not answered within ``answer_timeout_s`` (None: the rig's),
-    plant and pilot on the drive protocol ``drives``, SYNC at ``rate_hz``."""
-    scenario = load_scenario("fig11")
-    recording = Recording()
+    ``silent_cycles`` SYNCs not answered within ``answer_timeout_s`` (None: the rig's)."""
     settings = ProcessSettings(
-        scenario=scenario,
+        scenario=load_scenario("fig11"),
         scenario_file=scenario_dir() / "fig11.toml",
         clock=clock,
         rate_hz=rate_hz,
@@ -170,16 +168,11 @@ def open_run(
         pilot_overrides=(f"cycle.silent_cycles={silent_cycles}", f'drives.profile="{drives}"'),
         sim_args=("--drives", drives),
     )
-    with mavlink2_common(), ProcessRig(settings, recording) as rig:
+    with ProcessRig(settings) as rig:
         tap = BusTap(rig.open_bus())
-        with rig.sockets():
-            gcs = GroundStation(
-                rig.mavlink_port, key=rig.key, cycle=rig.cycle, clock=lambda: rig.sim_time_s
-            )
         try:
-            yield Run(rig, gcs, recording, tap)
+            yield Run(rig, rig.gcs, rig.recording, tap)
         finally:
-            gcs.close()
             tap.close()
 
 
@@ -351,7 +344,7 @@ def check_pilot_restarted(run: Run) -> None:
     gcs.reached.clear()
     heartbeat = gcs.wait("HEARTBEAT", lambda m: m.type != mavlink.MAV_TYPE_GCS, timeout_s=60.0)
     assert not heartbeat.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    kept = gcs.download()
+    kept = [WireItem.from_message(m) for m in gcs.download()]
     uploaded = [encode(command) for command in scenario.mission]
     assert [(i.frame, i.command, i.x, i.y) for i in kept] == [
         (i.frame, i.command, i.x, i.y) for i in uploaded

@@ -7,9 +7,9 @@ printed the answer to the previous one: ``signing key`` (when the service requir
 signing), ``set wp_use_mission_int 0`` (local-frame waypoints in metres, see
 ``docs/mavlink.md``), ``wp load``, ``mode AUTO``, ``arm throttle``, ``disarm``.
 
-The service and the plant run lockstep on their own threads in this process; MAVProxy
-talks to the service's UDP port on loopback. The rover's position is the plant's ground
-truth, recorded on the service's thread after each cycle.
+The service and the plant run lockstep on their own threads in this process (the
+harness's in-process rig); MAVProxy talks to the service's UDP port on loopback. The
+rover's position is the plant's ground truth.
 """
 
 from __future__ import annotations
@@ -25,16 +25,11 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-import can
 import pytest
 
-from gateway.config import load_config
-from gateway.cycle_clock import Tick
 from gateway.mavlink.model import MissionState
-from gateway.runtime import PilotService
 from pilot.commands import MoveTo
-from pilot.piloting import CycleOutput
-from vcan_sim.plant.loop import Plant
+from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
@@ -114,50 +109,19 @@ class MavProxy:
 
 
 @contextmanager
-def running_service(
-    overrides: list[str],
-) -> Iterator[tuple[PilotService, list[tuple[float, float]]]]:
-    channel = f"mavproxy-test-{os.getpid()}-{len(overrides)}"
-    plant = Plant.create(
-        load_scenario("fig11"),
-        bus=can.Bus(interface="virtual", channel=channel),
-        stereo_period_s=None,
-        owns_bus=True,
+def running_service(key: bytes | None) -> Iterator[InProcessRig]:
+    """fig11 without stereo or zenoh; plant and service on threads of their own, in
+    lockstep; signing required with ``key`` (None: off)."""
+    settings = InProcessSettings(
+        scenario=load_scenario("fig11"),
+        stereo=False,
+        zenoh=False,
+        signing=key is not None,
+        key=key,
+        service_thread=True,
     )
-    service_bus = can.Bus(interface="virtual", channel=channel)
-    config = load_config(
-        None,
-        overrides=[
-            'mavlink.address="udpin:127.0.0.1:0"',
-            'cycle.clock="lockstep"',
-            "cycle.answer_timeout_s=5.0",
-            *overrides,
-        ],
-    )
-    stop = threading.Event()
-    path: list[tuple[float, float]] = []
-    threads: list[threading.Thread] = []
-    try:
-        service = PilotService(config, bus=service_bus, zenoh=False)
-
-        def record(_tick: Tick, _out: CycleOutput) -> None:
-            pose = plant.truth().pose  # on the service's thread: the plant is idle
-            path.append((pose.x_m, pose.y_m))
-
-        service.on_cycle = record
-        threads = [
-            threading.Thread(target=plant.run, args=(stop,), name="plant"),
-            threading.Thread(target=service.run, args=(stop,), name="service"),
-        ]
-        for thread in threads:
-            thread.start()
-        yield service, path
-    finally:
-        stop.set()
-        for thread in threads:
-            thread.join(timeout=20)
-        plant.close()
-        service_bus.shutdown()
+    with InProcessRig(settings) as rig:
+        yield rig
 
 
 @pytest.mark.parametrize("signing", ["off", "required"])
@@ -165,16 +129,14 @@ def test_mavproxy_flies_a_mission_with_its_stock_commands(tmp_path: Path, signin
     executable = mavproxy()
     if executable is None:
         pytest.skip("MAVProxy is not installed (set MORCA_MAVPROXY to a mavproxy.py to run)")
-    overrides = [f'mavlink.signing="{signing}"']
-    if signing != "off":
-        key = tmp_path / "mavlink.key"  # MAVProxy's `signing key` hashes the passphrase
-        key.write_text(hashlib.sha256(PASSPHRASE.encode()).hexdigest() + "\n")
-        key.chmod(0o600)
-        overrides += [f'mavlink.key_file="{key}"', f'state.dir="{tmp_path}"']
+    # MAVProxy's `signing key` hashes the passphrase into the key.
+    key = hashlib.sha256(PASSPHRASE.encode()).digest() if signing != "off" else None
     mission = tmp_path / "mission.txt"
     mission.write_text(MISSION)
-    with running_service(overrides) as (service, path):
-        proxy = MavProxy(executable, service.mavlink.local_address[1], tmp_path)
+    with running_service(key) as rig:
+        service, path = rig.service, rig.recording.truth
+        assert service is not None
+        proxy = MavProxy(executable, rig.mavlink_port, tmp_path)
         try:
             proxy.command("module list", "signing")  # its modules are loaded
             if signing != "off":
@@ -189,7 +151,7 @@ def test_mavproxy_flies_a_mission_with_its_stock_commands(tmp_path: Path, signin
             while service.vehicle.snapshot().mission_state is not MissionState.COMPLETE:
                 assert time.monotonic() < deadline, f"mission not complete; at {path[-1]}"
                 threading.Event().wait(0.05)
-            x, y = path[-1]
+            x, y = path[-1].x_m, path[-1].y_m
             assert math.hypot(x - 0.6, y) < 0.15
             proxy.command("disarm", "COMPONENT_ARM_DISARM: ACCEPTED")
             assert service.mavlink.stats.handler_errors == 0

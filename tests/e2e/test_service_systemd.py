@@ -23,17 +23,17 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import ExitStack
 from pathlib import Path
-from typing import Any
 
 import can
 import pytest
-from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
 from drivers.codec import Codec, Frame
 from drivers.protocol import NmtCommand
+from vcan_sim.harness.ground_station import GroundStation, mavlink2_common, waypoints
 from vcan_sim.harness.netns import PrivateNetns
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -61,10 +61,11 @@ class Recorder:
                 with self._lock:
                     self.frames.append(msg)
 
-    def decoded(self) -> list[Frame]:
+    def decoded(self, *, last: int | None = None) -> list[Frame]:
+        """Every frame recorded (the ``last`` ones only), decoded."""
         codec = Codec.load()
         with self._lock:
-            frames = list(self.frames)
+            frames = list(self.frames if last is None else self.frames[-last:])
         out = []
         for msg in frames:
             result = codec.decode(msg)
@@ -207,33 +208,6 @@ def sim_available() -> str | None:
     return None
 
 
-class NetnsGroundStation:
-    """A pymavlink ground station whose UDP socket lives in the namespace."""
-
-    def __init__(self, netns: PrivateNetns) -> None:
-        with netns.entered():
-            self.conn: Any = mavutil.mavlink_connection(
-                "udpout:127.0.0.1:14550", source_system=255, source_component=190, dialect="common"
-            )
-        self.mav: Any = self.conn.mav
-
-    def wait(self, kind: str, *, timeout_s: float = 20.0, **fields: int) -> Any:
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-            msg = self.conn.recv_match(type=kind, blocking=True, timeout=0.5)
-            if msg is not None and all(getattr(msg, k) == v for k, v in fields.items()):
-                return msg
-        raise AssertionError(f"no {kind} {fields} from the pilot")
-
-    def command(self, command: int, *params: float) -> int:
-        self.mav.command_long_send(1, 1, command, 0, *params, *[0.0] * (7 - len(params)))
-        return int(self.wait("COMMAND_ACK", command=command).result)
-
-    def close(self) -> None:
-        self.conn.close()
-
-
 @pytest.mark.netns
 @pytest.mark.sim
 def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
@@ -252,9 +226,9 @@ def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
         text=True,
     )
     pilot: subprocess.Popen[str] | None = None
-    gcs: NetnsGroundStation | None = None
-    saved = os.environ.get("MAVLINK20")
-    os.environ["MAVLINK20"] = "1"
+    gcs: GroundStation | None = None
+    dialect = ExitStack()
+    dialect.enter_context(mavlink2_common())
     try:
         assert sim.stdout is not None
         assert sim.stdout.readline().startswith("morca sim: ready")
@@ -265,26 +239,22 @@ def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
             stderr=subprocess.PIPE,
             text=True,
         )
-        gcs = NetnsGroundStation(netns)
-        gcs.wait("HEARTBEAT")
-        gcs.mav.mission_count_send(1, 1, 1, mavlink.MAV_MISSION_TYPE_MISSION)
-        gcs.wait("MISSION_REQUEST_INT", seq=0)
-        gcs.mav.mission_item_int_send(
-            1, 1, 0, mavlink.MAV_FRAME_LOCAL_NED, 16, 1, 1, 0, 0, 0, 0, 50_000, 0, 0,
-            mavlink.MAV_MISSION_TYPE_MISSION,
-        )  # fmt: skip
-        assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_ACCEPTED
-        assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10) == 0
+        with netns.entered():  # the ground station's UDP socket lives in the namespace
+            gcs = GroundStation(14550)
+        gcs.hello(timeout_s=20.0)
+        assert gcs.upload(waypoints((5.0, 0.0))).type == mavlink.MAV_MISSION_ACCEPTED
+        assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10, timeout_s=20.0).result == 0
         deadline = time.monotonic() + 20.0
-        while gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) != 0:  # nodes booting
+        arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+        while gcs.command(arm, 1, timeout_s=20.0).result != 0:  # nodes booting
             assert time.monotonic() < deadline, "the pilot never armed"
         deadline = time.monotonic() + 30.0
         while not any(
             f.name.startswith("WHEEL_STATUS") and abs(float(f.signals["velocity"])) > 1.0
-            for f in recorder.decoded()[-40:]
+            for f in recorder.decoded(last=40)
         ):
-            assert time.monotonic() < deadline, "the rover never drove"
-            threading.Event().wait(0.05)
+            assert time.monotonic() < deadline, f"never drove: {[t.text for t in gcs.texts]}"
+            gcs.step()
         pilot.send_signal(signal.SIGTERM)
         _, stderr = pilot.communicate(timeout=20)
         assert pilot.returncode == 0, stderr
@@ -300,10 +270,7 @@ def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
                     process.kill()
                     process.communicate()
         recorder.close()
-        if saved is None:
-            os.environ.pop("MAVLINK20", None)
-        else:
-            os.environ["MAVLINK20"] = saved
+        dialect.close()
     codec = Codec.load()
     frames = recorder.decoded()
     pilot_frames = [f for f in frames if codec.info(f.name).sender == "PILOT"]

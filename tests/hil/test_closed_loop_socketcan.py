@@ -18,26 +18,18 @@ tests/hil/test_closed_loop_socketcan.py`` (``-s`` prints the figures it measured
 from __future__ import annotations
 
 import math
-import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.codec import Codec
-from gateway.config import load_config
-from gateway.cycle_clock import Tick
-from gateway.runtime import PilotService
-from pilot.outputs import CycleOutput
-from tests.contract.socketcan_vcan0 import CHANNEL, require, socketcan_bus, vcan0_problem
-from tests.contract.test_mavlink_gcs import waypoints
-from tests.hil.test_service_plant import BASE_OVERRIDES, ServiceStation, TruthPoint
-from vcan_sim.harness.ground_station import mavlink2_common
-from vcan_sim.plant.loop import Plant
+from tests.support.socketcan_vcan0 import CHANNEL, require, vcan0_problem
+from vcan_sim.harness.ground_station import waypoints
+from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = [pytest.mark.socketcan, pytest.mark.sim]
@@ -46,7 +38,7 @@ GOAL_XY_M = (1.0, 1.0)
 DRIVE_S = 8.0
 """Sim seconds of driving after arming: at the paper's 0.1 m/s, a good part of the 1.41 m."""
 GUEST_TIMEOUT_S = 600.0
-"""Wall-clock limit of any wait: generous, for software emulation on a loaded machine."""
+"""Wall-clock limit of the test: generous, for software emulation on a loaded machine."""
 KERNEL_COUNTER = Path(f"/sys/class/net/{CHANNEL}/statistics/tx_packets")
 
 
@@ -55,52 +47,18 @@ def kernel_tx_packets() -> int:
     return int(KERNEL_COUNTER.read_text())
 
 
-@dataclass
-class Loop:
-    plant: Plant
-    service: PilotService
-    gcs: ServiceStation
-    path: list[TruthPoint] = field(default_factory=list)
-
-    def record(self, _tick: Tick, _out: CycleOutput) -> None:
-        pose = self.plant.truth().pose
-        self.path.append(TruthPoint(self.plant.sim_time_s, pose.x_m, pose.y_m, pose.yaw_rad))
-
-    def run_for(self, duration_s: float) -> None:
-        end = self.plant.sim_time_s + duration_s
-        self.gcs.wait_until(lambda: self.plant.sim_time_s >= end - 1e-9, timeout_s=GUEST_TIMEOUT_S)
-
-
 @contextmanager
-def closed_loop() -> Iterator[Loop]:
+def closed_loop() -> Iterator[InProcessRig]:
     """The fig11 plant on a thread and the service on vcan0, both socketcan, lockstep."""
-    config = load_config(
-        None,
-        overrides=[*BASE_OVERRIDES, 'can.interface="socketcan"', f'can.channel="{CHANNEL}"'],
+    settings = InProcessSettings(
+        scenario=load_scenario("fig11"),
+        can=f"socketcan:{CHANNEL}",
+        zenoh=False,
+        stereo=False,
+        signing=False,
     )
-    with socketcan_bus() as plant_bus:
-        plant = Plant.create(load_scenario("fig11"), bus=plant_bus, stereo_period_s=None)
-        stop = threading.Event()
-        thread = threading.Thread(target=plant.run, args=(stop,), name="plant")
-        thread.start()
-        try:
-            with mavlink2_common():
-                service = PilotService(config, zenoh=False)
-                try:
-                    service.start()
-                    gcs = ServiceStation(service)
-                    loop = Loop(plant, service, gcs)
-                    service.on_cycle = loop.record
-                    try:
-                        yield loop
-                    finally:
-                        gcs.close()
-                finally:
-                    service.stop()
-        finally:
-            stop.set()
-            thread.join(30.0)
-            plant.close()
+    with InProcessRig(settings) as rig:
+        yield rig
 
 
 @pytest.fixture(autouse=True)
@@ -117,6 +75,7 @@ def test_short_fig11_drive_toward_the_goal_over_vcan0(capsys: pytest.CaptureFixt
     kernel_before = kernel_tx_packets()
     wall_start_s = time.monotonic()
     with closed_loop() as loop:
+        assert loop.service is not None
         assert loop.service.bus.channel_info.startswith("socketcan"), loop.service.bus.channel_info
         gcs = loop.gcs
         assert gcs.hello().type == mavlink.MAV_TYPE_GROUND_ROVER
@@ -124,15 +83,15 @@ def test_short_fig11_drive_toward_the_goal_over_vcan0(capsys: pytest.CaptureFixt
         assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10).result == mavlink.MAV_RESULT_ACCEPTED
         arm = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         assert arm.result == mavlink.MAV_RESULT_ACCEPTED, arm
-        start = len(loop.path)
+        start = len(loop.recording.truth)
         drive_wall_start_s = time.monotonic()
-        loop.run_for(DRIVE_S)
+        gcs.run_for(DRIVE_S)
         drive_wall_s = time.monotonic() - drive_wall_start_s
         stats = loop.service.rover.stats
         tx_frames = sum(stats.tx_by_id.values())
         rx_frames = sum(stats.rx_by_id.values())
         syncs = stats.tx_by_id[sync_id]
-        first, last = loop.path[start], loop.path[-1]
+        first, last = loop.recording.truth[start], loop.recording.truth[-1]
     kernel_frames = kernel_tx_packets() - kernel_before
     wall_s = time.monotonic() - wall_start_s
 
@@ -145,7 +104,7 @@ def test_short_fig11_drive_toward_the_goal_over_vcan0(capsys: pytest.CaptureFixt
     assert math.degrees(last.yaw_rad) > 20.0, f"heading {math.degrees(last.yaw_rad):.1f} deg"
     # The frames crossed the kernel's vcan0: the pilot sent a SYNC and six wheel commands
     # every cycle and heard the six drives answer, and the kernel counted them all.
-    cycles = len(loop.path)
+    cycles = len(loop.recording.truth)
     assert syncs >= cycles
     assert all(stats.tx_by_id[i] >= cycles - 1 for i in wheel_cmd_ids), dict(stats.tx_by_id)
     assert all(stats.rx_by_id[i] >= cycles - 1 for i in wheel_status_ids), dict(stats.rx_by_id)

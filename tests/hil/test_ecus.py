@@ -16,7 +16,7 @@ import pytest
 
 from drivers.codec import Frame, Rejection, RejectReason
 from drivers.protocol import WHEEL_NODES, DriveState, EmcyCode
-from tests.hil.test_plant_harness import Rig, close_rig, named, open_rig, scenario_text
+from tests.support.mini_pilot import PlantBench, close_bench, named, open_bench, scenario_text
 from vcan_sim.plant.params import DEFAULT_PARAMS
 from vcan_sim.scenarios.reader import load_scenario
 
@@ -38,10 +38,10 @@ shape = "box"
 
 
 @pytest.fixture
-def rig() -> Iterator[Rig]:
-    rig = open_rig(load_scenario("fig11"))
+def rig() -> Iterator[PlantBench]:
+    rig = open_bench(load_scenario("fig11"))
     yield rig
-    close_rig(rig)
+    close_bench(rig)
 
 
 def test_a_wheel_stalled_against_a_wall_overheats_and_sends_emcy() -> None:
@@ -50,7 +50,7 @@ def test_a_wheel_stalled_against_a_wall_overheats_and_sends_emcy() -> None:
     cannot climb it) the rover stops and wheels stall at the current limit."""
     smooth_rocks = dataclasses.replace(DEFAULT_PARAMS.contact, rock_lateral_friction=0.05)
     params = dataclasses.replace(DEFAULT_PARAMS, contact=smooth_rocks)
-    rig = open_rig(scenario_text(WALL_SCENARIO), params=params)
+    rig = open_bench(scenario_text(WALL_SCENARIO), params=params)
     try:
         pilot = rig.pilot
         pilot.start_drives()
@@ -80,10 +80,10 @@ def test_a_wheel_stalled_against_a_wall_overheats_and_sends_emcy() -> None:
         assert named(after, f"WHEEL_DIAG_{hot}")[-1].signals["fault_overtemp"] == 1
         assert named(after, f"WHEEL_STATUS_{hot}")[-1].signals["state"] == DriveState.FAULT
     finally:
-        close_rig(rig)
+        close_bench(rig)
 
 
-def test_no_command_for_200_ms_stops_every_wheel_and_sends_emcy_timeout(rig: Rig) -> None:
+def test_no_command_for_200_ms_stops_every_wheel_and_sends_emcy_timeout(rig: PlantBench) -> None:
     pilot, plant = rig.pilot, rig.plant
     pilot.start_drives()
     moving = pilot.run(2.0, wheel_rad_s=3.0)
@@ -114,7 +114,9 @@ def test_no_command_for_200_ms_stops_every_wheel_and_sends_emcy_timeout(rig: Rig
     assert plant.truth().pose.x_m == pytest.approx(x_before, abs=0.002)
 
 
-def test_bad_crc_and_repeated_counter_commands_are_rejected_and_not_acted_on(rig: Rig) -> None:
+def test_bad_crc_and_repeated_counter_commands_are_rejected_and_not_acted_on(
+    rig: PlantBench,
+) -> None:
     pilot, plant, codec = rig.pilot, rig.plant, rig.plant.codec
     pilot.start_drives()
     pilot.run(0.5, wheel_rad_s=0.0)  # a good command stream, at rest
@@ -154,7 +156,7 @@ def test_bad_crc_and_repeated_counter_commands_are_rejected_and_not_acted_on(rig
     assert len(timeouts) == 6
 
 
-def test_bad_crc_alone_moves_nothing(rig: Rig) -> None:
+def test_bad_crc_alone_moves_nothing(rig: PlantBench) -> None:
     pilot, plant, codec = rig.pilot, rig.plant, rig.plant.codec
     pilot.start_drives()
     start_x = plant.truth().pose.x_m
@@ -185,12 +187,12 @@ def test_imu_statistics_at_rest_match_the_configured_noise_and_bias() -> None:
         / 20,
     )
     params = dataclasses.replace(DEFAULT_PARAMS, imu=imu)
-    rig = open_rig(load_scenario("fig11"), params=params)
+    rig = open_bench(load_scenario("fig11"), params=params)
     try:
         frames = rig.pilot.run(60.0)
         truth = rig.plant.truth().pose
     finally:
-        close_rig(rig)
+        close_bench(rig)
     rates = np.array(
         [[f.signals[a] for a in ("rate_x", "rate_y", "rate_z")] for f in named(frames, "IMU_RATE")]
     )
@@ -203,7 +205,7 @@ def test_imu_statistics_at_rest_match_the_configured_noise_and_bias() -> None:
     assert tilt.mean(axis=0) == pytest.approx([truth.roll_rad, truth.pitch_rad], abs=5e-4)
 
 
-def test_steering_follows_its_target_at_the_rate_limit(rig: Rig) -> None:
+def test_steering_follows_its_target_at_the_rate_limit(rig: PlantBench) -> None:
     pilot = rig.pilot
     pilot.start_drives()
     frames = pilot.run(2.5, steer_rad=0.8)
@@ -217,14 +219,16 @@ def test_steering_follows_its_target_at_the_rate_limit(rig: Rig) -> None:
     assert right["state"] == DriveState.ENABLED
 
 
-def test_encoder_ticks_wrap_at_2_pow_32(rig: Rig) -> None:
-    rig_wrap = open_rig(load_scenario("fig11"), encoder_offsets_ticks=[2**32 - 500] * 3 + [200] * 3)
+def test_encoder_ticks_wrap_at_2_pow_32(rig: PlantBench) -> None:
+    rig_wrap = open_bench(
+        load_scenario("fig11"), encoder_offsets_ticks=[2**32 - 500] * 3 + [200] * 3
+    )
     try:
         pilot = rig_wrap.pilot
         pilot.start_drives()
         frames = pilot.run(1.0, wheel_rad_s=1.5)
     finally:
-        close_rig(rig_wrap)
+        close_bench(rig_wrap)
     left = [f.signals["position"] for f in named(frames, "WHEEL_STATUS_LF")]
     assert left[0] > 2**32 - 600
     assert left[-1] < 10_000  # wrapped through 0
@@ -233,7 +237,7 @@ def test_encoder_ticks_wrap_at_2_pow_32(rig: Rig) -> None:
     assert travelled == pytest.approx(ticks_per_rev * 1.5 * 0.95 / (2 * np.pi), rel=0.15)
 
 
-def test_rejections_never_escape_the_plant(rig: Rig) -> None:
+def test_rejections_never_escape_the_plant(rig: PlantBench) -> None:
     """Garbage on the bus (unknown ids, short frames) is counted, and the plant carries on."""
     pilot, plant = rig.pilot, rig.plant
     pilot.send_raw(can.Message(arbitration_id=0x555, data=b"\x01", is_extended_id=False))

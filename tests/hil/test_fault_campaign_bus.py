@@ -41,10 +41,10 @@ from gateway.config import ZenohSection
 from gateway.cycle_clock import Tick
 from gateway.mavlink.mission_codec import WireItem
 from gateway.zenoh_link import rover_key, session_config
-from pilot.outputs import CycleOutput, Mode
-from pilot.reaction_table import ReactionState
-from tests.contract.test_mavlink_gcs import waypoints
-from tests.hil.test_service_plant import Rig, TruthPoint, service_rig
+from pilot.piloting import CycleOutput
+from tests.support.service_rig import service_rig
+from vcan_sim.harness.ground_station import waypoints
+from vcan_sim.harness.in_process import InProcessRig
 from vcan_sim.scenarios.reader import SCENARIO_SUFFIX, scenario_dir
 
 pytestmark = pytest.mark.sim
@@ -106,7 +106,7 @@ class Sniffed:
 
 @dataclass
 class Campaign:
-    rig: Rig
+    rig: InProcessRig
     sniffer: can.BusABC
     codec: Codec
     log: list[CycleRecord] = field(default_factory=list)
@@ -116,9 +116,9 @@ class Campaign:
     _cycle: int = -1
 
     def on_cycle(self, _tick: Tick, out: CycleOutput) -> None:
+        assert self.rig.plant is not None
         truth = self.rig.plant.truth()
         pose = truth.pose
-        self.rig.path.append(TruthPoint(truth.sim_time_s, pose.x_m, pose.y_m, pose.yaw_rad))
         tel, est = out.telemetry, out.telemetry.estimate
         self.log.append(
             CycleRecord(
@@ -197,7 +197,14 @@ def campaign(
     with service_rig(scenario, overrides=keys, zenoh=with_zenoh, drives=drives) as rig:
         sniffer = can.Bus(interface="virtual", channel=rig.channel)
         c = Campaign(rig, sniffer, Codec.load())
-        rig.service.on_cycle = c.on_cycle
+        recorder = rig.service.on_cycle
+        assert recorder is not None
+
+        def on_cycle(tick: Tick, out: CycleOutput) -> None:
+            recorder(tick, out)
+            c.on_cycle(tick, out)
+
+        rig.service.on_cycle = on_cycle
         ground: zenoh.Session | None = None
         subscriber: Any = None
         try:
@@ -257,7 +264,7 @@ def nmt_frames(c: Campaign, command: NmtCommand) -> list[Sniffed]:
 
 
 def truth_at(c: Campaign, sim_time_s: float) -> tuple[float, float]:
-    point = next(p for p in c.rig.path if p.sim_time_s >= sim_time_s - 1e-9)
+    point = next(p for p in c.rig.recording.truth if p.sim_time_s >= sim_time_s - 1e-9)
     return point.x_m, point.y_m
 
 
@@ -293,11 +300,11 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
     with campaign(scenario, overrides=overrides, with_zenoh=True) as c:
         gcs, pilot = c.rig.gcs, c.rig.service.pilot
         fly(c, waypoints((1.2, 0.0)))
-        silent = c.wait_for_event("node.silent")
-        assert c.first("recovery.safe_stop").cycle == silent.cycle
-        recovered = c.wait_for_event("node.recovered")
-        c.rig.run_for(2.0)  # the node is back: the rover must stay stopped
-        assert pilot.state is ReactionState.SAFE_STOP
+        silent = c.wait_for_event("node_silent")
+        assert c.first("safe_stop").cycle == silent.cycle
+        recovered = c.wait_for_event("node_recovered")
+        c.rig.gcs.run_for(2.0)  # the node is back: the rover must stay stopped
+        assert pilot.state == "SAFE_STOP"
         stopped_until_s = c.rig.plant.sim_time_s
 
         # Detection: cycles from the node's last answer to the event.
@@ -336,7 +343,7 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
         assert gcs.command(ARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
         assert gcs.command(ARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
         assert gcs.wait("MISSION_ITEM_REACHED", timeout_s=60.0).seq == 0
-        last = c.rig.path[-1]
+        last = c.rig.recording.truth[-1]
         assert math.hypot(last.x_m - 1.2, last.y_m) < 0.15
         print(
             f"\nsilent node: detected {detection_cycles} cycles after its last answer; "
@@ -369,8 +376,8 @@ def test_a_node_silent_for_a_few_cycles_stops_the_rover_then_resumes(tmp_path: P
         assert stopped
         assert all(f.signals["velocity_target"] == 0.0 for f in stopped)
         assert not [s for s in nmt_frames(c, NmtCommand.DISABLE_DRIVES) if s.cycle > 0]
-        assert any(t.startswith("recovery.safe_stop_over") for t in c.statustexts())
-        last = c.rig.path[-1]
+        assert any(t.startswith("safe_stop_over") for t in c.statustexts())
+        last = c.rig.recording.truth[-1]
         assert math.hypot(last.x_m - GOAL[0], last.y_m - GOAL[1]) < 0.15
         print(
             f"\nbrief silence: stopped {over.cycle - silent.cycle} cycles, resumed by itself; "
@@ -432,7 +439,7 @@ def test_lost_or_late_frames_leave_the_mission_running_and_are_counted(
     with campaign(scenario, overrides=overrides) as c:
         fly(c, waypoints(GOAL))
         assert c.rig.gcs.wait("MISSION_ITEM_REACHED", timeout_s=90.0).seq == 0
-        last = c.rig.path[-1]
+        last = c.rig.recording.truth[-1]
         assert math.hypot(last.x_m - GOAL[0], last.y_m - GOAL[1]) < 0.15
         applied = dict(c.rig.plant.counters.faults_applied)
         counters = c.rig.service.rover.node_counters
@@ -492,12 +499,13 @@ def test_corrupted_commands_are_rejected_by_the_drives_and_nothing_moves(
         accepted_before = {n: nodes.by_name(n).accepted for n in NODES if n != "IMU"}
         fly(c, waypoints(GOAL))
         armed = c.log[-1]
-        stop = c.wait_for_event("recovery.safe_stop")
-        assert "node.fault" in stop.kinds
-        c.rig.run_for(0.5)
-        assert c.rig.service.pilot.state is ReactionState.SAFE_STOP
-        start = c.rig.path[0]
-        assert all(math.hypot(p.x_m - start.x_m, p.y_m - start.y_m) < 0.001 for p in c.rig.path)
+        stop = c.wait_for_event("safe_stop")
+        assert "node_fault" in stop.kinds
+        c.rig.gcs.run_for(0.5)
+        assert c.rig.service.pilot.state == "SAFE_STOP"
+        path = c.rig.recording.truth
+        start = path[0]
+        assert all(math.hypot(p.x_m - start.x_m, p.y_m - start.y_m) < 0.001 for p in path)
         for node, command in zip(NODES, (*WHEEL_CMDS, *STEER_CMDS), strict=False):
             ecu = nodes.by_name(node)
             on_wire = len(c.frames(command))
@@ -541,7 +549,7 @@ def test_repeated_command_counters_are_rejected_by_the_drive(tmp_path: Path) -> 
         assert abs(lr.rejected["repeated_counter"] - copies) <= 1
         assert abs(lr.accepted - lm.accepted) <= 1
         assert lr.rejected["repeated_counter"] > 100
-        last = c.rig.path[-1]
+        last = c.rig.recording.truth[-1]
         assert math.hypot(last.x_m - GOAL[0], last.y_m - GOAL[1]) < 0.15
         print(f"\nrepeated counters: {copies} copies rejected, {lr.accepted} acted on")
 
@@ -576,7 +584,7 @@ def test_corrupted_status_frames_are_rejected_by_the_pilot(tmp_path: Path) -> No
         for node, name in (("WD_LF", CORRUPTED_STATUS[0]), ("SD_RF", CORRUPTED_STATUS[1])):
             ruined = sum(1 for r in bad_on_wire if r.name == name)
             assert counters[node].missing_answers >= ruined
-        last = c.rig.path[-1]
+        last = c.rig.recording.truth[-1]
         assert math.hypot(last.x_m - GOAL[0], last.y_m - GOAL[1]) < 0.15
         print(f"\ncorrupted status: {corrupted} corrupted, {stats.rejected_by_reason} rejected")
 

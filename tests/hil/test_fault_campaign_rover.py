@@ -17,9 +17,6 @@ from drivers.codec import Frame
 from drivers.protocol import EmcyCode, NmtCommand, WheelMode
 from gateway.mavlink.mission_codec import encode
 from pilot.commands import Climb, PlannerCommand
-from pilot.outputs import Mode
-from pilot.reaction_table import ReactionState
-from tests.contract.test_mavlink_gcs import waypoints
 from tests.hil.test_fault_campaign_bus import (
     Campaign,
     FaultEntry,
@@ -31,6 +28,7 @@ from tests.hil.test_fault_campaign_bus import (
     truth_at,
     wheel_commands,
 )
+from vcan_sim.harness.ground_station import waypoints
 
 pytestmark = pytest.mark.sim
 
@@ -41,7 +39,7 @@ FAST = "pilot.cruise_speed_m_s=0.2"
 def reached(c: Campaign, goal: tuple[float, float], *, timeout_s: float = 60.0) -> float:
     """Wait for MISSION_ITEM_REACHED; the truth's distance to ``goal`` (m)."""
     assert c.rig.gcs.wait("MISSION_ITEM_REACHED", timeout_s=timeout_s).seq == 0
-    last = c.rig.path[-1]
+    last = c.rig.recording.truth[-1]
     return math.hypot(last.x_m - goal[0], last.y_m - goal[1])
 
 
@@ -75,7 +73,7 @@ def test_a_stuck_encoder_is_excluded_and_the_mission_goes_on(tmp_path: Path) -> 
         assert all("LR" in r.stuck_wheels and "LR" in r.excluded_wheels for r in after)
         assert not any("LR" in r.stuck_wheels for r in c.log if r.cycle < stuck.cycle)
         assert any(t.startswith("estimator.encoder_stuck") for t in c.statustexts())
-        final, truth = c.log[-1], c.rig.path[-1]
+        final, truth = c.log[-1], c.rig.recording.truth[-1]
         estimate_error_m = math.hypot(
             final.estimate_xy[0] - truth.x_m, final.estimate_xy[1] - truth.y_m
         )
@@ -183,10 +181,10 @@ def test_a_jammed_steering_is_detected_and_stops_the_rover_safely(tmp_path: Path
     faults: list[FaultEntry] = [{"kind": "jammed_steering", "target": "SD_LF", "start_s": 0.0}]
     with campaign(scenario_with_faults("fig11", faults, tmp_path), overrides=[FAST]) as c:
         fly(c, waypoints((1.0, 1.0)))
-        jam = c.wait_for_event("steering.jammed")
-        assert "recovery.safe_stop" in jam.kinds
-        c.rig.run_for(3.0)
-        assert c.rig.service.pilot.state is ReactionState.SAFE_STOP
+        jam = c.wait_for_event("steering_jam")
+        assert "safe_stop" in jam.kinds
+        c.rig.gcs.run_for(3.0)
+        assert c.rig.service.pilot.state == "SAFE_STOP"
         # Detected from commanded vs measured: the first cycle they were 10° apart.
         commanded = {
             s.cycle: float(s.frame.signals["angle_target"])
@@ -244,14 +242,12 @@ def test_a_large_tilt_backs_down_then_holds_without_rolling_over() -> None:
     with campaign("slope_steep", overrides=[FAST]) as c:
         climb: PlannerCommand = Climb(0.0, 5.0)
         fly(c, [encode(climb)])
-        hold = c.wait_for_event("recovery.mission_held", timeout_s=90.0)
-        c.rig.run_for(1.0)
-        first = c.first("tilt.large")
-        assert first.fsm_state is ReactionState.RECOVERING
-        cleared = c.first("tilt.cleared", after_cycle=first.cycle)
-        back_done = next(
-            r for r in c.log if r.cycle > first.cycle and r.fsm_state is ReactionState.DRIVING
-        )
+        hold = c.wait_for_event("recovery_hold", timeout_s=90.0)
+        c.rig.gcs.run_for(1.0)
+        first = c.first("large_tilt")
+        assert first.fsm_state == "RECOVERING"
+        cleared = c.first("tilt_cleared", after_cycle=first.cycle)
+        back_done = next(r for r in c.log if r.cycle > first.cycle and r.fsm_state == "DRIVING")
         assert back_done.cycle > cleared.cycle
         (x0, _), (x1, _) = truth_at(c, first.sim_time_s), truth_at(c, back_done.sim_time_s)
         backed_m = x0 - x1

@@ -24,9 +24,10 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.cycle_clock import Tick
-from pilot.outputs import CycleOutput
-from tests.contract.test_mavlink_gcs import waypoints
-from tests.hil.test_service_plant import Rig, service_rig
+from pilot.piloting import CycleOutput
+from tests.support.service_rig import service_rig
+from vcan_sim.harness.ground_station import waypoints
+from vcan_sim.harness.in_process import InProcessRig
 
 pytestmark = pytest.mark.sim
 
@@ -82,15 +83,17 @@ class Sample:
 
 
 @pytest.fixture
-def stepped(tmp_path: Path) -> Iterator[tuple[Rig, list[Sample], list[str]]]:
+def stepped(tmp_path: Path) -> Iterator[tuple[InProcessRig, list[Sample], list[str]]]:
     scenario = tmp_path / "gyro-bias-step.toml"
     scenario.write_text(SCENARIO, encoding="utf-8")
     with service_rig(str(scenario)) as rig:
         samples: list[Sample] = []
         kinds: list[str] = []
+        recorder = rig.service.on_cycle
+        assert recorder is not None
 
         def record(tick: Tick, out: CycleOutput) -> None:
-            rig.record(tick, out)
+            recorder(tick, out)
             kinds.extend(e.kind for e in out.events)
             estimate = out.telemetry.estimate
             if estimate is None:
@@ -123,7 +126,7 @@ def _at(samples: list[Sample], time_s: float) -> Sample:
 
 
 def test_a_gyro_bias_step_while_driving_is_reacquired_and_the_run_stays_in_budget(
-    stepped: tuple[Rig, list[Sample], list[str]],
+    stepped: tuple[InProcessRig, list[Sample], list[str]],
 ) -> None:
     rig, samples, kinds = stepped
     gcs = rig.gcs

@@ -12,7 +12,7 @@ import can
 import pytest
 
 from drivers.codec import Frame
-from tests.hil.test_plant_harness import MiniPilot, Rig, close_rig, named, open_rig
+from tests.support.mini_pilot import MiniPilot, PlantBench, close_bench, named, open_bench
 from vcan_sim.plant.faults import parse_fault_option
 from vcan_sim.plant.loop import Plant
 from vcan_sim.scenarios.reader import Scenario, load_scenario
@@ -23,13 +23,13 @@ Trajectory = tuple[int, float, float, float, float, float]
 
 
 @pytest.fixture
-def fig11_rig() -> Iterator[Rig]:
-    rig = open_rig(load_scenario("fig11"))
+def fig11_rig() -> Iterator[PlantBench]:
+    rig = open_bench(load_scenario("fig11"))
     yield rig
-    close_rig(rig)
+    close_bench(rig)
 
 
-def drive_pattern(rig: Rig) -> tuple[list[Trajectory], list[bytes]]:
+def drive_pattern(rig: PlantBench) -> tuple[list[Trajectory], list[bytes]]:
     """A few seconds of driving and turning; the truth trajectory and every frame's bytes."""
     pilot = rig.pilot
     pilot.start_drives()
@@ -50,14 +50,14 @@ def drive_pattern(rig: Rig) -> tuple[list[Trajectory], list[bytes]]:
 
 
 def run_once(scenario: Scenario) -> tuple[list[Trajectory], list[bytes]]:
-    rig = open_rig(
+    rig = open_bench(
         scenario,
         faults=[parse_fault_option("drop_frames:target=WD_RM,start_s=1,end_s=2,probability=0.3")],
     )
     try:
         return drive_pattern(rig)
     finally:
-        close_rig(rig)
+        close_bench(rig)
 
 
 def test_two_lockstep_runs_of_a_scenario_and_seed_are_identical_over_can() -> None:
@@ -73,7 +73,9 @@ def test_two_lockstep_runs_of_a_scenario_and_seed_are_identical_over_can() -> No
     assert third_frames != first_frames  # IMU noise and the dropped frames follow the seed
 
 
-def test_each_sync_advances_exactly_one_period_and_a_repeated_sync_none(fig11_rig: Rig) -> None:
+def test_each_sync_advances_exactly_one_period_and_a_repeated_sync_none(
+    fig11_rig: PlantBench,
+) -> None:
     plant, pilot = fig11_rig.plant, fig11_rig.pilot
     assert plant.sim_time_s == 0.0
     for k in range(1, 301):  # beyond the 8-bit wrap of the counter
@@ -88,7 +90,7 @@ def test_each_sync_advances_exactly_one_period_and_a_repeated_sync_none(fig11_ri
     assert plant.counters.syncs_rejected == 1
 
 
-def test_a_skipped_sync_counter_still_extends_the_cycle(fig11_rig: Rig) -> None:
+def test_a_skipped_sync_counter_still_extends_the_cycle(fig11_rig: PlantBench) -> None:
     plant, pilot = fig11_rig.plant, fig11_rig.pilot
     pilot.sync()
     pilot.sync_counter = 250
@@ -130,12 +132,12 @@ def test_configured_period_sets_the_physics_step() -> None:
 
 
 def test_stereo_frames_at_the_stereo_period_of_sim_time_with_the_extended_counter() -> None:
-    rig = open_rig(load_scenario("fig11"), stereo_period_s=2.0)
+    rig = open_bench(load_scenario("fig11"), stereo_period_s=2.0)
     try:
         rig.pilot.run(6.0)
         frames = rig.recorder.frames
     finally:
-        close_rig(rig)
+        close_bench(rig)
     # The first cycle, then every 2 s of sim time on the grid 2, 4, 6 s.
     assert [f.stamp_s for f in frames] == pytest.approx([0.02, 2.0, 4.0, 6.0])
     assert [f.cycle for f in frames] == [0, 99, 199, 299]
@@ -144,7 +146,7 @@ def test_stereo_frames_at_the_stereo_period_of_sim_time_with_the_extended_counte
     assert left.std() > 5.0  # textured, not blank
 
 
-def test_truth_every_cycle(fig11_rig: Rig) -> None:
+def test_truth_every_cycle(fig11_rig: PlantBench) -> None:
     fig11_rig.pilot.run(0.5)
     truths = fig11_rig.recorder.truths
     assert [t.cycle for t in truths] == list(range(25))

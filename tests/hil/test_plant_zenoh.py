@@ -16,7 +16,7 @@ import pytest
 from gateway import stereo_wire
 from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink
-from tests.hil.test_plant_harness import MiniPilot
+from tests.support.mini_pilot import MiniPilot
 from vcan_sim.plant.loop import Plant
 from vcan_sim.plant.outputs import ZenohOutput
 from vcan_sim.scenarios.reader import load_scenario

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from pilot.stereo_frame import StereoFrame
-from tests.hil.test_plant_harness import Rig, close_rig, open_rig
+from tests.support.mini_pilot import PlantBench, close_bench, open_bench
 from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
@@ -26,7 +26,7 @@ pytestmark = pytest.mark.sim
 STEREO_PERIOD_S = 1.0
 
 
-def drive(rig: Rig, seconds: float) -> None:
+def drive(rig: PlantBench, seconds: float) -> None:
     """A curve (the same commands every cycle, so the drive may be cut in two)."""
     rig.pilot.run(seconds, wheel_rad_s=[2.0, 3.0, 4.0, 2.0, 3.0, 4.0], steer_rad=0.3)
 
@@ -42,7 +42,7 @@ def frames_of(
     *, workers: bool, kill_after_s: float | None = None
 ) -> tuple[list[StereoFrame], str | None]:
     """The frames of 6 s of driving on marsyard (a worker killed after ``kill_after_s``)."""
-    rig = open_rig(
+    rig = open_bench(
         load_scenario("marsyard"), stereo_period_s=STEREO_PERIOD_S, render_workers=workers
     )
     try:
@@ -63,7 +63,7 @@ def frames_of(
         pool = rig.plant.render_workers
         failed = "no workers" if pool is None else pool.failed
     finally:
-        close_rig(rig)  # delivers the frames still in flight
+        close_bench(rig)  # delivers the frames still in flight
     return rig.recorder.frames, failed
 
 

@@ -7,9 +7,9 @@ Everything is real: the plant is ``morca sim`` in a process of its own on python
 why), the service runs on a thread of this process (both paced by the monotonic clock);
 the ground station is pymavlink, signed, on loopback UDP; the subscribers are ten zenoh
 sessions and the flood is random bytes and mutated MAVLink messages, each in a process
-of its own (``scripts/benches/load_subscribers.py``, ``load_flood.py``). The rig is the
-load benchmark's (``scripts/benches/load_rig.py``), which measures what this test must
-not assert: overruns and timing. Here only behaviour is asserted: the mission is still
+of its own (``vcan_sim.harness.zenoh_subscribers``, ``mavlink_flood``). The rig is the
+load benchmark's (``vcan_sim.harness.load``), which measures what this test must not
+assert: overruns and timing. Here only behaviour is asserted: the mission is still
 driven to its end, every command among the flood is answered, every subscriber gets
 every telemetry sample the service publishes at its rate (every 5th cycle: 10 Hz of a
 50 Hz cycle), the overrun counter is reported, and the garbage is counted.
@@ -23,7 +23,6 @@ safe stop happen anyway, the ground station re-arms as an operator would.
 from __future__ import annotations
 
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -31,15 +30,12 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-SCRIPTS = str(Path(__file__).resolve().parents[2] / "scripts")
-if SCRIPTS not in sys.path:  # the benchmark's rig: scripts/benches/load_rig.py
-    sys.path.insert(0, SCRIPTS)
-
-from benches.load_rig import PROBE_COMMAND, Helper, Rig, load, load_rig  # noqa: E402
-
-from vcan_sim.harness.netns import netns_unavailable  # noqa: E402
+from vcan_sim.harness.load import PROBE_COMMAND, LoadProcess, LoadRig, load, load_rig, unit_nice
+from vcan_sim.harness.netns import netns_unavailable
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
+
+UNIT = Path(__file__).resolve().parents[2] / "scripts" / "morca-pilot.service"
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -60,13 +56,13 @@ EVERY_SAMPLE = ("telemetry/pose", "telemetry/wheels", "telemetry/state")
 """Published every due cycle; ``telemetry/imu`` only when the IMU answered that cycle."""
 
 
-def telemetry_cycle(rig: Rig) -> int:
+def telemetry_cycle(rig: LoadRig) -> int:
     out = rig.service.last_output
     assert out is not None
     return out.telemetry.cycle
 
 
-def caught_up(subs: Helper, rig: Rig, cycle: int) -> list[dict[str, Any]]:
+def caught_up(subs: LoadProcess, rig: LoadRig, cycle: int) -> list[dict[str, Any]]:
     """The subscribers' summaries once every session has the pose of ``cycle`` or later."""
     deadline = time.monotonic() + 20.0
     while True:
@@ -78,10 +74,8 @@ def caught_up(subs: Helper, rig: Rig, cycle: int) -> list[dict[str, Any]]:
         rig.gcs.step()
 
 
-def test_under_load_the_mission_is_driven_commands_answered_and_telemetry_flows(
-    tmp_path: Path,
-) -> None:
-    with load_rig(tmp_path, overrides=["cycle.silent_cycles=50"]) as rig:
+def test_under_load_the_mission_is_driven_commands_answered_and_telemetry_flows() -> None:
+    with load_rig(nice=unit_nice(UNIT), overrides=["cycle.silent_cycles=50"]) as rig:
         rig.fly(GOAL, speed_m_s=0.1)
         with load(rig, subscribers=SUBSCRIBERS, flood_rate_per_s=FLOOD_RATE_PER_S) as (
             subs,
@@ -92,7 +86,7 @@ def test_under_load_the_mission_is_driven_commands_answered_and_telemetry_flows(
             subscribed_by = telemetry_cycle(rig)
             first = rig.command(PROBE_COMMAND, mavlink.MAVLINK_MSG_ID_ATTITUDE)
             driven = rig.window(0.0, until=lambda: 0 in rig.gcs.reached)
-            end = rig.plant.position()
+            end = rig.position()
             summaries = caught_up(subs, rig, telemetry_cycle(rig) - EVERY)
             flooded = flood.finish()
             rig.check()

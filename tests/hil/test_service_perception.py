@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from tests.contract.test_mavlink_gcs import waypoints
-from tests.hil.test_service_plant import service_rig
+from tests.support.service_rig import service_rig, speed_m_s
+from vcan_sim.harness.ground_station import waypoints
 
 pytestmark = pytest.mark.sim
 
@@ -20,10 +20,10 @@ def test_no_map_for_too_long_holds_the_rover_and_tells_the_operator() -> None:
         assert gcs.upload(waypoints((5.0, 0.0))).type == mavlink.MAV_MISSION_ACCEPTED
         assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10).result == 0
         assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
-        rig.run_for(1.5)
-        assert rig.speed_m_s(0.5) > 0.05  # driving within the allowed age
+        rig.gcs.run_for(1.5)
+        assert speed_m_s(rig, 0.5) > 0.05  # driving within the allowed age
         text = gcs.wait("STATUSTEXT", lambda m: "perception.stale" in m.text, timeout_s=30.0)
         assert "holding" in text.text
         assert rig.service.pilot.mode.value == "HOLD"
-        rig.run_for(2.0)
-        assert rig.speed_m_s(1.0) < 0.005  # held
+        rig.gcs.run_for(2.0)
+        assert speed_m_s(rig, 1.0) < 0.005  # held

@@ -20,8 +20,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink.mission_codec import WireItem
 from pilot.commands import MoveTo
-from tests.contract.test_mavlink_gcs import item_message, seq_is, waypoints
-from tests.hil.test_service_plant import Rig, service_rig
+from tests.support.service_rig import service_rig
+from vcan_sim.harness.ground_station import mission_item_message, seq_is, waypoints
+from vcan_sim.harness.in_process import InProcessRig
 
 pytestmark = pytest.mark.sim
 
@@ -39,44 +40,44 @@ class Snapshot:
     y_m: float
 
 
-def snapshot(rig: Rig) -> Snapshot:
-    pilot, truth = rig.service.pilot, rig.path[-1]
+def snapshot(rig: InProcessRig) -> Snapshot:
+    pilot, truth = rig.service.pilot, rig.recording.truth[-1]
     return Snapshot(pilot.mission, pilot.mode.value, pilot.armed, truth.x_m, truth.y_m)
 
 
-def unchanged(rig: Rig, before: Snapshot) -> None:
+def unchanged(rig: InProcessRig, before: Snapshot) -> None:
     now = snapshot(rig)
     assert now.mission == before.mission
     assert (now.mode, now.armed) == (before.mode, before.armed)
     assert math.hypot(now.x_m - before.x_m, now.y_m - before.y_m) < 0.002
 
 
-def barrier(rig: Rig) -> None:
+def barrier(rig: InProcessRig) -> None:
     """Everything sent before this has been handled: a harmless command is answered."""
     ack = rig.gcs.command(GET_INTERVAL, mavlink.MAVLINK_MSG_ID_ATTITUDE)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
 
 
 @pytest.fixture
-def rig() -> Iterator[Rig]:
+def rig() -> Iterator[InProcessRig]:
     with service_rig("fig11") as rig:
         rig.gcs.hello()
         assert rig.gcs.upload(waypoints(*MISSION)).type == mavlink.MAV_MISSION_ACCEPTED
         assert rig.service.pilot.mission == (MoveTo(1.0, 0.0, seq=0),)
-        rig.run_for(0.5)
+        rig.gcs.run_for(0.5)
         yield rig
 
 
-def flies_its_mission(rig: Rig) -> None:
+def flies_its_mission(rig: InProcessRig) -> None:
     gcs = rig.gcs
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10).result == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.command(ARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.wait("MISSION_ITEM_REACHED", timeout_s=60.0).seq == 0
-    last = rig.path[-1]
+    last = rig.recording.truth[-1]
     assert math.hypot(last.x_m - 1.0, last.y_m) < 0.15
 
 
-def test_garbage_bytes_are_counted_and_the_service_flies_on(rig: Rig) -> None:
+def test_garbage_bytes_are_counted_and_the_service_flies_on(rig: InProcessRig) -> None:
     gcs, stats = rig.gcs, rig.service.mavlink.stats
     before, cycles, bad = snapshot(rig), rig.service.cycles, stats.bad_packets
     rng = random.Random(5)
@@ -95,7 +96,7 @@ def test_garbage_bytes_are_counted_and_the_service_flies_on(rig: Rig) -> None:
     flies_its_mission(rig)
 
 
-def test_messages_for_other_ids_are_ignored(rig: Rig) -> None:
+def test_messages_for_other_ids_are_ignored(rig: InProcessRig) -> None:
     gcs, stats = rig.gcs, rig.service.mavlink.stats
     before, ignored = snapshot(rig), stats.not_for_us
     for target in [(7, 1), (1, 99), (255, 0)]:
@@ -133,7 +134,7 @@ def test_messages_for_other_ids_are_ignored(rig: Rig) -> None:
     ids=["global-frame", "land-command", "hold-time"],
 )
 def test_a_mission_the_pilot_cannot_fly_is_refused_and_the_old_one_kept(
-    rig: Rig, item: WireItem, expected: int
+    rig: InProcessRig, item: WireItem, expected: int
 ) -> None:
     before = snapshot(rig)
     good = waypoints((2.0, 0.0))[0]
@@ -144,17 +145,17 @@ def test_a_mission_the_pilot_cannot_fly_is_refused_and_the_old_one_kept(
     flies_its_mission(rig)
 
 
-def test_an_out_of_order_item_ends_the_upload_and_changes_nothing(rig: Rig) -> None:
+def test_an_out_of_order_item_ends_the_upload_and_changes_nothing(rig: InProcessRig) -> None:
     gcs = rig.gcs
     before = snapshot(rig)
     items = waypoints((2.0, 0.0), (3.0, 0.0))
     gcs.mav.mission_count_send(1, 1, len(items), mavlink.MAV_MISSION_TYPE_MISSION)
     gcs.wait("MISSION_REQUEST_INT", seq_is(0))
-    gcs.send(item_message(items[1], 1))
+    gcs.send(mission_item_message(items[1], 1))
     ack = gcs.wait("MISSION_ACK")
     assert ack.type == mavlink.MAV_MISSION_INVALID_SEQUENCE
     # The upload is over: a late item 0 is not taken as the start of a new one.
-    gcs.send(item_message(items[0], 0))
+    gcs.send(mission_item_message(items[0], 0))
     assert gcs.wait("MISSION_ACK").type == mavlink.MAV_MISSION_ERROR
     assert [(i.x, i.y) for i in gcs.download()] == [(10_000, 0)]
     unchanged(rig, before)

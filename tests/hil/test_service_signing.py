@@ -9,7 +9,6 @@ not move.
 
 from __future__ import annotations
 
-import math
 import stat
 from pathlib import Path
 from typing import Any
@@ -18,8 +17,9 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.runtime import SIGNING_STATE_FILE
-from tests.contract.test_mavlink_gcs import waypoints, write_key
-from tests.hil.test_service_plant import Rig, ServiceStation, service_rig
+from tests.support.service_rig import moved_m, service_rig
+from vcan_sim.harness.ground_station import waypoints
+from vcan_sim.harness.in_process import InProcessRig
 
 pytestmark = pytest.mark.sim
 
@@ -27,27 +27,11 @@ KEY = bytes(range(32))
 ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 
 
-def signed_overrides(tmp_path: Path) -> list[str]:
-    key_file = write_key(tmp_path / "mavlink.key", KEY)
-    state_dir = tmp_path / "state"
-    state_dir.mkdir(exist_ok=True)
-    return [
-        'mavlink.signing="required"',
-        f'mavlink.key_file="{key_file}"',
-        f'state.dir="{state_dir}"',
-    ]
-
-
 def arm_message(on: bool) -> Any:
     return mavlink.MAVLink_command_long_message(1, 1, ARM, 0, float(on), 0, 0, 0, 0, 0, 0)
 
 
-def moved_m(rig: Rig, since: int) -> float:
-    a, b = rig.path[since], rig.path[-1]
-    return math.hypot(b.x_m - a.x_m, b.y_m - a.y_m)
-
-
-def ready_to_drive(rig: Rig) -> None:
+def ready_to_drive(rig: InProcessRig) -> None:
     """The signed ground station loads a mission and selects AUTO: only arming is left."""
     gcs = rig.gcs
     assert gcs.hello()._signed
@@ -56,10 +40,10 @@ def ready_to_drive(rig: Rig) -> None:
 
 
 def test_unsigned_arm_is_refused_signed_accepted_replay_rejected(tmp_path: Path) -> None:
-    with service_rig("fig11", overrides=signed_overrides(tmp_path), key=KEY) as rig:
+    with service_rig("fig11", key=KEY, state_dir=tmp_path) as rig:
         gcs, stats = rig.gcs, rig.service.mavlink.stats
         ready_to_drive(rig)
-        intruder = ServiceStation(rig.service, system=200)
+        intruder = rig.ground_station(key=None, system=200)
         try:
             ack = intruder.command(ARM, 1)
             assert ack.result == mavlink.MAV_RESULT_DENIED
@@ -70,35 +54,34 @@ def test_unsigned_arm_is_refused_signed_accepted_replay_rejected(tmp_path: Path)
             intruder.close()
         told = gcs.wait("STATUSTEXT", lambda m: "refused" in m.text)  # the operator is told
         assert "from 200/" in told.text
-        still = len(rig.path) - 1
-        rig.run_for(2.0)
+        still = len(rig.recording.truth) - 1
+        rig.gcs.run_for(2.0)
         assert not rig.service.pilot.armed
         assert moved_m(rig, still) < 0.002
 
         captured_arm = gcs.packed(arm_message(True))
         gcs.send_raw(captured_arm)
         assert gcs.wait("COMMAND_ACK", lambda m: m.command == ARM).result == 0
-        start = len(rig.path) - 1
-        rig.run_for(2.0)
+        start = len(rig.recording.truth) - 1
+        rig.gcs.run_for(2.0)
         assert moved_m(rig, start) > 0.1  # obeyed: the rover drives its mission
         assert gcs.command(ARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
-        rig.run_for(1.0)
+        rig.gcs.run_for(1.0)
 
         gcs.send_raw(captured_arm)  # the same bytes again
         ack = gcs.wait("COMMAND_ACK", lambda m: m.command == ARM)
         assert ack.result == mavlink.MAV_RESULT_DENIED
         assert "400" in gcs.wait("STATUSTEXT", lambda m: "refused: replayed" in m.text).text
         assert stats.replayed == 1
-        stopped = len(rig.path) - 1
-        rig.run_for(2.0)
+        stopped = len(rig.recording.truth) - 1
+        rig.gcs.run_for(2.0)
         assert not rig.service.pilot.armed
         assert moved_m(rig, stopped) < 0.002
 
 
 def test_the_signing_state_in_state_dir_survives_a_service_restart(tmp_path: Path) -> None:
-    overrides = signed_overrides(tmp_path)
-    state_file = tmp_path / "state" / SIGNING_STATE_FILE
-    with service_rig("fig11", overrides=overrides, key=KEY) as rig:
+    state_file = tmp_path / SIGNING_STATE_FILE
+    with service_rig("fig11", key=KEY, state_dir=tmp_path) as rig:
         ready_to_drive(rig)
         captured_arm = rig.gcs.packed(arm_message(True))
         rig.gcs.send_raw(captured_arm)
@@ -107,7 +90,7 @@ def test_the_signing_state_in_state_dir_survives_a_service_restart(tmp_path: Pat
         assert first_life is not None
     assert stat.S_IMODE(state_file.stat().st_mode) == 0o600
 
-    with service_rig("fig11", overrides=overrides, key=KEY) as rig:
+    with service_rig("fig11", key=KEY, state_dir=tmp_path) as rig:
         vehicle = rig.service.mavlink
         assert vehicle.signing_timestamp is not None
         assert vehicle.signing_timestamp >= first_life
@@ -117,12 +100,12 @@ def test_the_signing_state_in_state_dir_survives_a_service_restart(tmp_path: Pat
         ack = rig.gcs.wait("COMMAND_ACK", lambda m: m.command == ARM)
         assert ack.result == mavlink.MAV_RESULT_DENIED
         assert vehicle.stats.replayed == 1
-        start = len(rig.path) - 1
-        rig.run_for(1.0)
+        start = len(rig.recording.truth) - 1
+        rig.gcs.run_for(1.0)
         assert not rig.service.pilot.armed
         assert moved_m(rig, start) < 0.002
         # The operator's ground station, with fresh timestamps, is obeyed.
         ready_to_drive(rig)
         assert rig.gcs.command(ARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
-        rig.run_for(2.0)
+        rig.gcs.run_for(2.0)
         assert moved_m(rig, start) > 0.1

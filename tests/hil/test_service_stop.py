@@ -27,8 +27,9 @@ from drivers.lifecycle import LifecycleState
 from drivers.protocol import NmtCommand, WheelMode
 from gateway.config import load_config
 from gateway.runtime import PilotService
-from tests.contract.test_mavlink_gcs import waypoints
-from tests.hil.test_service_plant import Rig, service_rig
+from tests.support.service_rig import moved_m, service_rig, speed_m_s
+from vcan_sim.harness.ground_station import waypoints
+from vcan_sim.harness.in_process import InProcessRig
 
 pytestmark = pytest.mark.sim
 
@@ -36,7 +37,7 @@ ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
 
 
 @contextmanager
-def recorder(rig: Rig) -> Iterator[can.BusABC]:
+def recorder(rig: InProcessRig) -> Iterator[can.BusABC]:
     bus = can.Bus(interface="virtual", channel=rig.channel)
     try:
         yield bus
@@ -61,14 +62,14 @@ def nmt(frame: Frame) -> NmtCommand | None:
     return NmtCommand(int(frame.signals["command"])) if frame.name == "NMT" else None
 
 
-def driving(rig: Rig) -> None:
+def driving(rig: InProcessRig) -> None:
     gcs = rig.gcs
     gcs.hello()
     assert gcs.upload(waypoints((5.0, 0.0))).type == mavlink.MAV_MISSION_ACCEPTED
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10).result == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.command(ARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
-    rig.run_for(2.0)
-    assert rig.speed_m_s(0.5) == pytest.approx(0.1, rel=0.15)
+    rig.gcs.run_for(2.0)
+    assert speed_m_s(rig, 0.5) == pytest.approx(0.1, rel=0.15)
 
 
 def wait_for(condition: Callable[[], bool], *, timeout_s: float = 30.0) -> None:
@@ -79,20 +80,15 @@ def wait_for(condition: Callable[[], bool], *, timeout_s: float = 30.0) -> None:
         threading.Event().wait(0.01)
 
 
-def moved_m(rig: Rig, since: int) -> float:
-    a, b = rig.path[since], rig.path[-1]
-    return math.hypot(b.x_m - a.x_m, b.y_m - a.y_m)
-
-
 def test_disarm_brakes_to_rest_before_the_drives_are_released() -> None:
     with service_rig("fig11") as rig:
         driving(rig)
         with recorder(rig) as bus:
             assert rig.gcs.command(ARM, 0).result == mavlink.MAV_RESULT_ACCEPTED
             rig.gcs.wait_until(lambda: rig.service.rover.state is LifecycleState.INACTIVE)
-            released = len(rig.path) - 1
-            assert rig.speed_m_s(0.1) < 0.005  # at rest when the drives were released
-            rig.run_for(2.0)
+            released = len(rig.recording.truth) - 1
+            assert speed_m_s(rig, 0.1) < 0.005  # at rest when the drives were released
+            rig.gcs.run_for(2.0)
             assert moved_m(rig, released) < 0.002  # and it stays there
             sent = frames(bus)
         disable = next(i for i, f in enumerate(sent) if nmt(f) is NmtCommand.DISABLE_DRIVES)
@@ -124,7 +120,7 @@ def test_stopping_the_service_brakes_then_leaves_zero_commands_and_nmt_stop_last
             wait_for(acked)
             ack = next(m for m in gcs.inbox if m.get_type() == "COMMAND_ACK")
             assert ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # no re-arming now
-            assert rig.speed_m_s(0.1) < 0.005
+            assert speed_m_s(rig, 0.1) < 0.005
             sent = frames(bus)
             assert nmt(sent[-1]) is NmtCommand.STOP
             assert nmt(sent[-2]) is NmtCommand.DISABLE_DRIVES

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import socket
 import threading
 import time
 from collections import defaultdict
@@ -26,13 +25,13 @@ import pytest
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
-from gateway import stereo_wire
 from gateway.config import ZenohSection
-from gateway.zenoh_link import TELEMETRY_TOPICS, ZenohLink, rover_key, session_config
-from tests.contract.test_mavlink_gcs import waypoints
+from gateway.zenoh_link import TELEMETRY_TOPICS, rover_key, session_config
 from tests.contract.test_telemetry_schemas import validate
-from tests.hil.test_service_plant import Rig, service_rig
-from vcan_sim.plant.outputs import ZenohOutput
+from tests.support.service_rig import service_rig
+from vcan_sim.harness.ground_station import waypoints
+from vcan_sim.harness.in_process import InProcessRig
+from vcan_sim.harness.rig import free_zenoh_endpoint
 
 pytestmark = pytest.mark.sim
 
@@ -41,12 +40,6 @@ STEREO_PERIOD_S = 1.0
 LATENCY_CYCLES = 2
 TELEMETRY_EVERY = 5  # 50 Hz cycle, 10 Hz telemetry
 TOPICS = [f"telemetry/{t}" for t in TELEMETRY_TOPICS] + ["events"]
-
-
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
 
 
 @dataclass
@@ -94,7 +87,7 @@ def wait_for(condition: Callable[[], bool], *, timeout_s: float = 20.0) -> None:
 
 @dataclass
 class ZenohRig:
-    rig: Rig
+    rig: InProcessRig
     ground: zenoh.Session
     plant_session: zenoh.Session
     inbox: Inbox
@@ -104,27 +97,23 @@ class ZenohRig:
 def zenoh_rig(topology: str) -> Iterator[ZenohRig]:
     """fig13 with stereo every second; the three sessions as ``topology`` says."""
     router: zenoh.Session | None = None
+    plant_side: ZenohSection | None = None
     if topology == "router":
-        hub = free_endpoint()
+        hub = free_zenoh_endpoint()
         conf = session_config(ZenohSection(listen=(hub,)))
         conf.insert_json5("mode", '"router"')
         router = zenoh.open(conf)
         plant_side = ground_side = ZenohSection(mode="client", listen=(), connect=(hub,))
         service_keys = ['zenoh.mode="client"', "zenoh.listen=[]", f'zenoh.connect=["{hub}"]']
     else:
-        plant_ep, service_ep = free_endpoint(), free_endpoint()
-        plant_side = ZenohSection(listen=(plant_ep,))
+        service_ep = free_zenoh_endpoint()
         ground_side = ZenohSection(listen=(), connect=(service_ep,))
-        service_keys = [f'zenoh.listen=["{service_ep}"]', f'zenoh.connect=["{plant_ep}"]']
-    plant_session = zenoh.open(session_config(plant_side))
+        service_keys = [f'zenoh.listen=["{service_ep}"]']
     ground = zenoh.open(session_config(ground_side))
-    plant_link = ZenohLink(plant_session, ROVER)
     inbox = Inbox()
     subscribers = [ground.declare_subscriber(rover_key(ROVER, t), inbox.handler(t)) for t in TOPICS]
-    output = ZenohOutput(plant_link, encode_stereo=stereo_wire.encode, truth_every=50)
     overrides = [
         *service_keys,
-        f"perception.stereo_period_s={STEREO_PERIOD_S}",
         f"perception.latency_cycles={LATENCY_CYCLES}",
         "zenoh.telemetry_rate_hz=10.0",
     ]
@@ -133,18 +122,18 @@ def zenoh_rig(topology: str) -> Iterator[ZenohRig]:
             "fig13",
             overrides=overrides,
             stereo_period_s=STEREO_PERIOD_S,
-            plant_outputs=[output],
             zenoh=True,
+            plant_zenoh=plant_side,
         ) as rig:
-            # Before the first SYNC: the plant must know the service's stereo
-            # subscription, and the service the ground segment's subscriptions.
-            until_answered(plant_session)
+            # Before the first SYNC: the service must know the ground segment's
+            # subscriptions (the rig has waited for its stereo subscription).
+            assert rig.plant_session is not None
+            until_answered(rig.plant_session)
             until_answered(ground)
-            yield ZenohRig(rig, ground, plant_session, inbox)
+            yield ZenohRig(rig, ground, rig.plant_session, inbox)
     finally:
         for subscriber in subscribers:
             subscriber.undeclare()
-        plant_link.close()
         ground.close()
         if router is not None:
             router.close()
@@ -159,7 +148,7 @@ def test_every_topic_at_its_rate_valid_and_status_answers(topology: str) -> None
         assert gcs.upload(waypoints((2.0, 0.0))).type == mavlink.MAV_MISSION_ACCEPTED
         assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 10).result == 0
         assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
-        rig.run_for(2.5)
+        rig.gcs.run_for(2.5)
         last_cycle = rig.service.last_output.telemetry.cycle if rig.service.last_output else 0
         last_due = last_cycle - last_cycle % TELEMETRY_EVERY
         wait_for(lambda: any(m["cycle"] == last_due for m in inbox.of("telemetry/state")))

@@ -1,7 +1,7 @@
 """The rover's own track, and rule 1's backup along it (``pilot.avoidance.DrivenTrack``,
 ``pilot.commands.ObstacleBackup`` with ``track_xy``).
 
-Closed loop on the kinematic rover of ``tests/unit/kinematic_model.py`` through the real
+Closed loop on the kinematic rover of ``tests/support/kinematic_model.py`` through the real
 wheel coordinator (steering slew and wheel limits included): a fake plant honest to the
 kinematic contract, enough to check the geometry of retracing a path.
 """
@@ -19,7 +19,7 @@ from pilot.forward import reference_point_m
 from pilot.geometry import ROCKY7
 from pilot.motion import BodyMotion, WheelCoordinator
 from pilot.types import Pose2D
-from tests.unit.kinematic_model import KinematicRover
+from tests.support.kinematic_model import KinematicRover
 
 DT_S = 0.02
 SPEED_M_S = 0.1

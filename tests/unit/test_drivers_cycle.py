@@ -1,7 +1,7 @@
 """Assembling the answers to SYNC k over a real ``virtual`` bus: missing and late answers
 are counted per node, staleness grows, and the diagnostics are expected every 10th SYNC.
 
-The answers come from the fake nodes of ``tests.contract.responder`` (they honour the
+The answers come from the fake nodes of ``vcan_sim.harness.responder`` (they honour the
 DBC); the test decides which of them reach the bus and when.
 """
 
@@ -20,7 +20,7 @@ from drivers.protocol import NODE_IDS, SYNC_MODULUS, NmtState, diag_due
 from drivers.rover_bus import RoverBus
 from drivers.sync import SyncProducer
 from pilot.types import NodeHealth
-from tests.contract.responder import Responder, ResponderSpec
+from vcan_sim.harness.responder import Responder, ResponderSpec
 
 CODEC = Codec.load()
 

@@ -1,7 +1,7 @@
 """Bad input on a real python-can bus: every junk frame is rejected and counted by reason,
 nothing escapes the receive path, and every valid frame is still used.
 
-The valid traffic comes from the fake nodes of ``tests.contract.responder`` (they answer
+The valid traffic comes from the fake nodes of ``vcan_sim.harness.responder`` (they answer
 SYNC per the DBC through the codec: a fake that honours the contract), sent over a real
 ``virtual`` bus with 10,000 junk frames mixed in.
 """
@@ -18,7 +18,7 @@ from drivers.bus_config import BusConfig, open_bus
 from drivers.codec import Codec, RejectReason
 from drivers.protocol import ALL_NODES
 from drivers.rover_bus import RoverBus
-from tests.contract.responder import Responder, ResponderSpec
+from vcan_sim.harness.responder import Responder, ResponderSpec
 
 CODEC = Codec.load()
 NODE_MESSAGES = [m for m in CODEC.messages if m.sender != "PILOT"]

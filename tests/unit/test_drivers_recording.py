@@ -1,7 +1,7 @@
 """Recording: the bus as the pilot sees it goes to a candump -L log (python-can's
 ``CanutilsLogWriter``) that ``cantools decode`` reads back.
 
-The nodes are the fake of ``tests.contract.responder`` in a thread (a fake that honours
+The nodes are the fake of ``vcan_sim.harness.responder`` in a thread (a fake that honours
 the DBC), on a real ``virtual`` bus.
 """
 
@@ -18,8 +18,8 @@ from drivers.bus_config import BusConfig
 from drivers.recording import open_recording
 from drivers.rover_bus import RoverBus
 from pilot.types import Setpoints
-from tests.contract.bus_pairs import thread_bus_pair
-from tests.contract.responder import ResponderSpec
+from tests.support.bus_pairs import thread_bus_pair
+from vcan_sim.harness.responder import ResponderSpec
 
 CANTOOLS = Path(sys.executable).with_name("cantools")
 

@@ -1,6 +1,6 @@
 """Elevation map (paper §5, Figs. 8–9) on ray-cast synthetic stereo pairs.
 
-The pairs come from ``tests.unit.synthetic_stereo``: real geometry (rays from each camera
+The pairs come from ``tests.support.synthetic_stereo``: real geometry (rays from each camera
 centre, a textured ground and rocks), so OpenCV's matcher does the real work here and a
 wrong sign, frame or threshold anywhere in the chain moves the rock to another cell.
 """
@@ -24,7 +24,7 @@ from pilot.elevation import (
 )
 from pilot.stereo_frame import StereoFrame
 from pilot.types import Pose2D
-from tests.unit.synthetic_stereo import Box, Rock, Scene, StereoRig, render_pair, rig_intrinsics
+from tests.support.synthetic_stereo import Box, Rock, Scene, StereoRig, render_pair, rig_intrinsics
 
 ROCK_RADIUS_M = 0.10
 ROCK_HEIGHT_M = 0.15

@@ -28,7 +28,7 @@ from pilot.forward import (
 from pilot.fuzzy import WeightedAverage
 from pilot.geometry import ROCKY7
 from pilot.types import Pose2D
-from tests.unit.kinematic_model import drive
+from tests.support.kinematic_model import drive
 
 
 def pose_with_reference_at(x_m: float, y_m: float, heading_rad: float) -> Pose2D:

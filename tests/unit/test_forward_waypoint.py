@@ -11,7 +11,7 @@ from pilot.forward import GoToWaypoint, WaypointParams, orientation_rule_base, r
 from pilot.fuzzy import WeightedAverage
 from pilot.geometry import ROCKY7
 from pilot.types import Pose2D
-from tests.unit.kinematic_model import Sample, drive
+from tests.support.kinematic_model import Sample, drive
 
 GOAL = (1.0, 1.0)
 REACHED_M = 0.05  # the test's own final-condition detector

@@ -8,9 +8,9 @@ what gets past the E2E check to the range checks and the device handlers).
 The oracle for ``decode`` is written from ``docs/can-protocol.md`` independently of the
 codec: the first check that fails decides the rejection reason, and the CRC comes from
 crccheck's CRC-8/SAE-J1850. ``RoverBus`` runs on a real python-can ``virtual`` bus;
-the valid traffic comes from ``tests.contract.responder`` (a fake of the nodes that
+the valid traffic comes from ``vcan_sim.harness.responder`` (a fake of the nodes that
 speaks the DBC through the codec and honours the CAN contract), with fuzzed junk mixed
-in. Example counts: ``tests/fuzz_profiles.py``.
+in. Example counts: ``tests/support/fuzz_profiles.py``.
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ from drivers.protocol import ALL_NODES, PILOT_NODE, SYNC_MODULUS
 from drivers.receive_path import ReceivePath
 from drivers.rover_bus import RoverBus
 from pilot.types import NodeHealth
-from tests.contract.responder import Responder, ResponderSpec
-from tests.fuzz_profiles import fuzz
+from tests.support.fuzz_profiles import fuzz
 from tests.unit.test_codec import message_values
+from vcan_sim.harness.responder import Responder, ResponderSpec
 
 CODEC = Codec.load()
 MESSAGES = CODEC.messages

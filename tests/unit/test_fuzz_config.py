@@ -34,7 +34,7 @@ from hypothesis import strategies as st
 
 from gateway.config import ConfigError, ServiceConfig, load_config
 from gateway.mavlink.streams import STREAM_IDS
-from tests.fuzz_profiles import fuzz
+from tests.support.fuzz_profiles import fuzz
 
 # -- the declared schema, read from the dataclasses -------------------------------------
 

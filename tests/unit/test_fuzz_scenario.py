@@ -31,7 +31,7 @@ import pytest
 from hypothesis import event, given
 from hypothesis import strategies as st
 
-from tests.fuzz_profiles import fuzz
+from tests.support.fuzz_profiles import fuzz
 from tests.unit.test_fuzz_config import toml_string, toml_value
 from vcan_sim.scenarios.reader import (
     Scenario,

@@ -13,7 +13,7 @@ the frame that ``encode`` turns back into the same bytes; otherwise ``StereoWire
 with a message, and nothing else. Accepted frames then go through the real
 ``ElevationMapper`` (only ``ValueError`` may come out), and through the runtime's
 lockstep ``Perception`` mixed with junk (every junk payload is rejected with an event,
-every valid frame used). Example counts: ``tests/fuzz_profiles.py``.
+every valid frame used). Example counts: ``tests/support/fuzz_profiles.py``.
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from gateway.stereo_wire import MAX_SIDE_PX, StereoWireError, decode, encode
 from pilot.elevation.mapper import ElevationMap, ElevationMapper
 from pilot.stereo_frame import CameraIntrinsics, CameraPose, StereoFrame
 from pilot.types import Event
-from tests.fuzz_profiles import fuzz
+from tests.support.fuzz_profiles import fuzz
 
 # -- the documented layout, independently of the module -----------------------------------
 

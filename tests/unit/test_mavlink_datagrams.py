@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import LinkSettings, MavlinkVehicle, SigningPolicy
 from gateway.mavlink.datagrams import parse_datagram
-from tests.fuzz_profiles import fuzz
+from tests.support.fuzz_profiles import fuzz
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 

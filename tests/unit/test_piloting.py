@@ -51,7 +51,7 @@ from pilot.types import (
     SteerSample,
     WheelSample,
 )
-from tests.unit import synthetic_stereo
+from tests.support import synthetic_stereo
 
 DT_S = 0.02
 GRID = ElevationParams()

@@ -42,7 +42,7 @@ from pilot.reaction_table import AVOIDING, COOLING, DRIVING, RECOVERING
 from pilot.stereo_frame import StereoFrame
 from pilot.tunables import PilotTunable, pilot_tunables
 from pilot.types import Pose2D
-from tests.unit import synthetic_stereo
+from tests.support import synthetic_stereo
 from tests.unit.test_piloting import Loop, Rock, make_pilot, reference_xy
 
 Mission = Sequence[PlannerCommand]

@@ -39,10 +39,11 @@ from vcan_sim.demo.mission import PilotFrame, final_goal_xy, goal_tolerance_m
 from vcan_sim.demo.plots import plot_trajectory
 from vcan_sim.demo.progress import ProgressBar
 from vcan_sim.demo.report import RunFacts, Track, build_report
-from vcan_sim.harness.ground_station import GroundStation, GroundStationError, mavlink2_common
-from vcan_sim.harness.in_process import DemoRig, RigError, RigSettings
+from vcan_sim.harness.ground_station import GroundStation, GroundStationError
+from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
 from vcan_sim.harness.recording import Recording
+from vcan_sim.harness.rig import Rig, RigError
 from vcan_sim.scenarios.reader import Scenario
 
 if TYPE_CHECKING:
@@ -130,25 +131,9 @@ def run_demo(options: DemoOptions) -> DemoResult:
     started = time.perf_counter()
     view: ViewProcess | None = None
     try:
-        with (
-            _log_to(options.out_dir / LOG_FILE),
-            mavlink2_common(),
-            _rig(options, recording) as rig,
-        ):
-            view = open_view(
-                scenario=scenario,
-                rig=rig,
-                out_dir=options.out_dir,
-                facts=_facts(options),
-                record_mcap=options.record_mcap,
-                foxglove_port=options.foxglove_port,
-                can_frames=options.drives == "rocky7",
-            )
+        with _log_to(options.out_dir / LOG_FILE), _rig(options, recording) as rig:
             outcome.setup_wall_s = time.perf_counter() - started
-            with rig.sockets():
-                gcs = GroundStation(
-                    rig.mavlink_port, key=rig.key, cycle=rig.cycle, clock=lambda: rig.sim_time_s
-                )
+            gcs = rig.gcs
             first_cycle, first_cpu = time.perf_counter(), rig.cpu_s()
             try:
                 _fly(
@@ -167,7 +152,6 @@ def run_demo(options: DemoOptions) -> DemoResult:
                 outcome.cpu_s = rig.cpu_s() - first_cpu
                 bar.close()
                 link = _link_summary(rig, gcs)
-                gcs.close()
     except RigError as exc:
         outcome.end_reason, outcome.detail = "rig_error", str(exc)
     finally:
@@ -190,17 +174,18 @@ def _facts(options: DemoOptions) -> dict[str, str]:
     }
 
 
-def _rig(options: DemoOptions, recording: Recording) -> DemoRig | ProcessRig:
+def _rig(options: DemoOptions, recording: Recording) -> Rig:
+    """The in-process rig, or with ``processes`` ``morca sim`` + ``morca pilot``; both
+    signed, lockstep, stereo as the scenario says."""
     if not options.processes:
-        settings = RigSettings(
-            scenario=options.scenario,
-            rate_hz=options.rate_hz,
-            latency_cycles=options.latency_cycles,
-            drives=options.drives,
+        return InProcessRig(
+            InProcessSettings(
+                scenario=options.scenario,
+                rate_hz=options.rate_hz,
+                latency_cycles=options.latency_cycles,
+            ),
+            recording,
         )
-        return DemoRig(settings, recording)
-    if options.scenario_file is None:
-        raise RigError("--processes needs the scenario's file (morca sim loads it)")
     return ProcessRig(
         ProcessSettings(
             scenario=options.scenario,
@@ -236,7 +221,7 @@ def _log_to(path: Path) -> Iterator[None]:
 
 def _fly(
     *,
-    rig: DemoRig | ProcessRig,
+    rig: Rig,
     gcs: GroundStation,
     mission: tuple[Any, ...],
     options: DemoOptions,
@@ -263,7 +248,7 @@ def _fly(
 
 def _drive(
     *,
-    rig: DemoRig | ProcessRig,
+    rig: Rig,
     gcs: GroundStation,
     items: int,
     limit_s: float,
@@ -288,7 +273,7 @@ def _drive(
             return "time_limit"
 
 
-def _link_summary(rig: DemoRig | ProcessRig, gcs: GroundStation) -> dict[str, Any]:
+def _link_summary(rig: Rig, gcs: GroundStation) -> dict[str, Any]:
     return {
         "mavlink_received_by_gcs": gcs.received,
         "mavlink_signed_by_vehicle": gcs.signed,

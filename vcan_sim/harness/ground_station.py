@@ -1,21 +1,23 @@
-"""The demo's ground station: a pymavlink script on loopback UDP, signed, as an operator's.
+"""The ground station: pymavlink's ``mavutil`` on loopback UDP, as an operator's script.
 
-It speaks MAVLink 2 (common dialect) through ``mavutil`` with signing set up from the
-same freshly generated key the vehicle reads from its key file, so every message it
-sends carries a good signature and pymavlink checks the vehicle's signatures on what it
-receives. It flies a mission the stock way (``docs/mavlink.md``): MISSION_COUNT /
-MISSION_REQUEST_INT / MISSION_ITEM_INT / MISSION_ACK, DO_CHANGE_SPEED, DO_SET_MODE AUTO,
-COMPONENT_ARM_DISARM, then watches for MISSION_ITEM_REACHED and STATUSTEXT.
+It speaks MAVLink 2 (common dialect), signs what it sends when given the vehicle's key
+(pymavlink then checks the vehicle's signatures too), and flies a mission the stock way
+(``docs/mavlink.md``): MISSION_COUNT / MISSION_REQUEST_INT / MISSION_ITEM_INT /
+MISSION_ACK, DO_CHANGE_SPEED, DO_SET_MODE AUTO, COMPONENT_ARM_DISARM.
 
-The vehicle only acts when the service cycles and, in lockstep, sim time only moves when
-it does; so every wait here runs cycles (``cycle``) and its timeout is in sim seconds
-(``clock``). A ground station sends its own HEARTBEAT once a (sim) second.
+Waiting never sleeps: each round calls ``advance`` (a service cycle in lockstep, a poll of
+the vehicle; by default a wait of at most ``SELECT_S`` for data on its own socket, for a
+vehicle that runs by itself) and then collects what arrived; timeouts count on ``clock``
+(sim time in lockstep, else the monotonic clock). It sends its own HEARTBEAT once per
+``heartbeat_period_s`` of that clock.
 """
 
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Iterator
+import select
+import time
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -28,25 +30,13 @@ from pilot.commands import PlannerCommand
 
 GCS_SYSTEM = 255
 GCS_COMPONENT = mavlink.MAV_COMP_ID_MISSIONPLANNER
-GCS_LINK_ID = 1
 VEHICLE = (1, 1)
 AUTO_MODE = 10
 """ArduPilot Rover's custom mode number for AUTO (``docs/mavlink.md``, Identity and modes)."""
 HEARTBEAT_PERIOD_S = 1.0
-_KEPT = frozenset(
-    {
-        "COMMAND_ACK",
-        "MISSION_REQUEST_INT",
-        "MISSION_REQUEST",
-        "MISSION_ACK",
-        "MISSION_COUNT",
-        "MISSION_ITEM_INT",
-        "MISSION_ITEM_REACHED",
-        "STATUSTEXT",
-        "HEARTBEAT",
-    }
-)
-"""Message types a wait may look for; streamed ones only update ``latest``."""
+SELECT_S = 0.01
+INBOX_LIMIT = 4096
+"""Messages kept for ``wait``; the oldest go first."""
 
 
 class GroundStationError(RuntimeError):
@@ -72,50 +62,75 @@ def mavlink2_common() -> Iterator[None]:
 
 @dataclass(frozen=True, slots=True)
 class StatusText:
-    """A STATUSTEXT as received, with the sim time it arrived at."""
+    """A STATUSTEXT as received, with the clock time it arrived at."""
 
-    sim_time_s: float
+    time_s: float
     severity: int
     text: str
 
 
 class GroundStation:
-    """A signed mavutil ``udpout`` link to the vehicle at 127.0.0.1:``port``.
+    """A mavutil ``udpout`` link to the vehicle at ``host``:``port`` (module docstring).
 
-    ``cycle`` runs one service cycle (the vehicle polls its socket there); ``clock``
-    returns the sim time in seconds. Call inside ``mavlink2_common()``.
+    ``key`` None sends unsigned. Call inside ``mavlink2_common()``.
     """
 
     def __init__(
         self,
         port: int,
         *,
-        key: bytes,
-        cycle: Callable[[], object],
-        clock: Callable[[], float],
+        host: str = "127.0.0.1",
+        key: bytes | None = None,
+        system: int = GCS_SYSTEM,
+        component: int = GCS_COMPONENT,
+        link_id: int = 1,
+        advance: Callable[[], object] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+        heartbeat_period_s: float | None = HEARTBEAT_PERIOD_S,
     ) -> None:
-        self._cycle = cycle
-        self._clock = clock
+        self._advance = advance if advance is not None else self._wait_for_data
+        self.clock = clock
+        self._heartbeat_period_s = heartbeat_period_s
         self.conn: Any = mavutil.mavlink_connection(
-            f"udpout:127.0.0.1:{port}",
-            source_system=GCS_SYSTEM,
-            source_component=GCS_COMPONENT,
+            f"udpout:{host}:{port}",
+            source_system=system,
+            source_component=component,
             dialect="common",
         )
-        self.conn.setup_signing(key, sign_outgoing=True, link_id=GCS_LINK_ID)
+        if key is not None:
+            self.conn.setup_signing(key, sign_outgoing=True, link_id=link_id)
         self.mav: Any = self.conn.mav
         self.inbox: list[Any] = []
         self.latest: dict[str, Any] = {}
         self.texts: list[StatusText] = []
+        self.reached: list[int] = []
         self.received = 0
         self.signed = 0
-        self.reached: list[int] = []
         self._last_heartbeat_s = float("-inf")
 
     def close(self) -> None:
         self.conn.close()
 
+    def _wait_for_data(self) -> None:
+        select.select([self.conn.port.fileno()], [], [], SELECT_S)
+
     # -- the link ----------------------------------------------------------------------
+
+    def send(self, msg: Any) -> None:
+        self.mav.send(msg)
+
+    def packed(self, msg: Any) -> bytes:
+        """The bytes ``send(msg)`` would put on the wire (signed if signing is set up)."""
+        data = bytes(msg.pack(self.mav))
+        self.mav.seq = (self.mav.seq + 1) % 256
+        return data
+
+    def send_raw(self, data: bytes) -> None:
+        self.conn.write(data)
+
+    def send_heartbeat(self) -> None:
+        self._last_heartbeat_s = self.clock()
+        self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
 
     def collect(self) -> None:
         """Take what has arrived (never waits); send our heartbeat when one is due."""
@@ -127,128 +142,172 @@ class GroundStation:
             self.signed += bool(getattr(msg, "_signed", False))
             self.latest[kind] = msg
             if kind == "STATUSTEXT":
-                self.texts.append(StatusText(self._clock(), int(msg.severity), str(msg.text)))
+                self.texts.append(StatusText(self.clock(), int(msg.severity), str(msg.text)))
             elif kind == "MISSION_ITEM_REACHED":
                 self.reached.append(int(msg.seq))
-            if kind in _KEPT:
-                self.inbox.append(msg)
-        del self.inbox[:-256]
-        now_s = self._clock()
-        if now_s - self._last_heartbeat_s >= HEARTBEAT_PERIOD_S:
-            self._last_heartbeat_s = now_s
-            self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self.inbox.append(msg)
+        del self.inbox[:-INBOX_LIMIT]
+        period_s = self._heartbeat_period_s
+        if period_s is not None and self.clock() - self._last_heartbeat_s >= period_s:
+            self.send_heartbeat()
 
     def step(self) -> None:
-        """One service cycle, then collect."""
-        self._cycle()
+        """One round: ``advance``, then collect."""
+        self._advance()
         self.collect()
 
     def wait(
-        self, kind: str, where: Callable[[Any], bool] = lambda _m: True, *, timeout_s: float
+        self, kind: str, where: Callable[[Any], bool] = lambda _m: True, *, timeout_s: float = 5.0
     ) -> Any:
         """The first message of type ``kind`` matching ``where`` (removed from the inbox),
-        running cycles for up to ``timeout_s`` of sim time."""
-        deadline_s = self._clock() + timeout_s
+        stepping for up to ``timeout_s`` of clock time."""
+        deadline_s = self.clock() + timeout_s
         while True:
             for i, msg in enumerate(self.inbox):
                 if msg.get_type() == kind and where(msg):
                     return self.inbox.pop(i)
-            if self._clock() > deadline_s:
-                raise GroundStationError(f"no {kind} from the vehicle within {timeout_s:g} s")
+            if self.clock() > deadline_s:
+                raise GroundStationError(
+                    f"no {kind} from the vehicle within {timeout_s:g} s{self._last_text()}"
+                )
             self.step()
+
+    def wait_until(self, condition: Callable[[], bool], *, timeout_s: float = 5.0) -> None:
+        """Step until ``condition()`` holds, for up to ``timeout_s`` of clock time."""
+        deadline_s = self.clock() + timeout_s
+        while not condition():
+            if self.clock() > deadline_s:
+                raise GroundStationError(f"condition not met within {timeout_s:g} s")
+            self.step()
+
+    def run_for(self, duration_s: float, *, timeout_s: float = 60.0) -> None:
+        """Step until ``duration_s`` of clock time has passed."""
+        end_s = self.clock() + duration_s
+        self.wait_until(lambda: self.clock() >= end_s - 1e-9, timeout_s=timeout_s)
 
     # -- the flight --------------------------------------------------------------------
 
     def hello(self, *, timeout_s: float = 5.0) -> Any:
         """Make ourselves known (a heartbeat) and wait for the vehicle's."""
-        self.collect()
-        return self.wait("HEARTBEAT", timeout_s=timeout_s)
+        self.send_heartbeat()
+        return self.wait("HEARTBEAT", lambda m: m.type != mavlink.MAV_TYPE_GCS, timeout_s=timeout_s)
 
-    def command(self, command: int, *params: float, timeout_s: float = 5.0) -> None:
-        """COMMAND_LONG, then its COMMAND_ACK; anything but ACCEPTED is an error."""
+    def command(
+        self,
+        command: int,
+        *params: float,
+        confirmation: int = 0,
+        target: tuple[int, int] = VEHICLE,
+        timeout_s: float = 5.0,
+    ) -> Any:
+        """COMMAND_LONG to ``target`` (system, component), then its COMMAND_ACK (whatever
+        its result)."""
         p = [*params, *[0.0] * (7 - len(params))]
-        self.mav.command_long_send(*VEHICLE, command, 0, *p)
-        ack = self.wait("COMMAND_ACK", lambda m: m.command == command, timeout_s=timeout_s)
+        self.mav.command_long_send(*target, command, confirmation, *p)
+        return self.wait("COMMAND_ACK", lambda m: m.command == command, timeout_s=timeout_s)
+
+    def command_accepted(self, command: int, *params: float, timeout_s: float = 5.0) -> None:
+        """COMMAND_LONG; an ACK but ACCEPTED is an error."""
+        ack = self.command(command, *params, timeout_s=timeout_s)
         if ack.result != mavlink.MAV_RESULT_ACCEPTED:
             name = mavlink.enums["MAV_CMD"][command].name
             result = mavlink.enums["MAV_RESULT"][ack.result].name
             raise GroundStationError(f"{name} refused: {result}{self._last_text()}")
 
-    def upload(self, mission: tuple[PlannerCommand, ...], *, timeout_s: float = 10.0) -> None:
-        """Upload the mission (MISSION_ITEM_INT, LOCAL_NED); an ACK but ACCEPTED is an error."""
-        items = [encode(command) for command in mission]
+    def upload(
+        self, items: Sequence[WireItem], *, as_int: bool = True, timeout_s: float = 10.0
+    ) -> Any:
+        """Upload a mission as a ground station does; returns the vehicle's MISSION_ACK."""
         self.mav.mission_count_send(*VEHICLE, len(items), mavlink.MAV_MISSION_TYPE_MISSION)
-        deadline_s = self._clock() + timeout_s
-        while self._clock() <= deadline_s:
+        deadline_s = self.clock() + timeout_s
+        while self.clock() <= deadline_s:
             for i, msg in enumerate(self.inbox):
                 kind = msg.get_type()
                 if kind == "MISSION_ACK":
-                    del self.inbox[i]
-                    if msg.type != mavlink.MAV_MISSION_ACCEPTED:
-                        result = mavlink.enums["MAV_MISSION_RESULT"][msg.type].name
-                        raise GroundStationError(f"mission refused: {result}{self._last_text()}")
-                    return
+                    return self.inbox.pop(i)
                 if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST") and msg.seq < len(items):
                     del self.inbox[i]
-                    self.mav.send(_item_message(items[msg.seq], msg.seq))
+                    self.send(mission_item_message(items[msg.seq], msg.seq, as_int=as_int))
                     break
             else:
                 self.step()
         raise GroundStationError(f"mission upload did not finish within {timeout_s:g} s")
 
-    def download(self, *, timeout_s: float = 10.0) -> list[WireItem]:
-        """The vehicle's stored mission (MISSION_REQUEST_LIST, then MISSION_REQUEST_INT for
-        each item), as MISSION_ITEM_INT fields."""
+    def download(self, *, as_int: bool = True, timeout_s: float = 10.0) -> list[Any]:
+        """The vehicle's stored mission: MISSION_REQUEST_LIST, then MISSION_REQUEST_INT (or
+        MISSION_REQUEST) for each item; the MISSION_ITEM_INT (MISSION_ITEM) messages."""
         self.mav.mission_request_list_send(*VEHICLE, mavlink.MAV_MISSION_TYPE_MISSION)
         count = self.wait("MISSION_COUNT", timeout_s=timeout_s).count
-        items: list[WireItem] = []
+        kind = "MISSION_ITEM_INT" if as_int else "MISSION_ITEM"
+        items = []
         for seq in range(count):
-            self.mav.mission_request_int_send(*VEHICLE, seq, mavlink.MAV_MISSION_TYPE_MISSION)
-            msg = self.wait("MISSION_ITEM_INT", _seq_is(seq), timeout_s=timeout_s)
-            items.append(WireItem.from_message(msg))
+            if as_int:
+                self.mav.mission_request_int_send(*VEHICLE, seq, mavlink.MAV_MISSION_TYPE_MISSION)
+            else:
+                self.mav.mission_request_send(*VEHICLE, seq, mavlink.MAV_MISSION_TYPE_MISSION)
+            items.append(self.wait(kind, seq_is(seq), timeout_s=timeout_s))
         self.mav.mission_ack_send(
             *VEHICLE, mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_TYPE_MISSION
         )
         return items
 
-    def fly(self, mission: tuple[PlannerCommand, ...], *, speed_m_s: float) -> None:
+    def fly(self, mission: Sequence[PlannerCommand], *, speed_m_s: float) -> None:
         """Upload, set the speed, AUTO, arm: the rover drives when this returns."""
         self.hello()
-        self.upload(mission)
-        self.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, speed_m_s, -1)
-        self.command(
+        ack = self.upload([encode(command) for command in mission])
+        if ack.type != mavlink.MAV_MISSION_ACCEPTED:
+            result = mavlink.enums["MAV_MISSION_RESULT"][ack.type].name
+            raise GroundStationError(f"mission refused: {result}{self._last_text()}")
+        self.command_accepted(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, speed_m_s, -1)
+        self.command_accepted(
             mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO_MODE
         )
-        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        self.command_accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
 
     def disarm(self) -> None:
-        self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+        self.command_accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
 
     def _last_text(self) -> str:
         return f" ({self.texts[-1].text})" if self.texts else ""
 
 
-def _seq_is(seq: int) -> Callable[[Any], bool]:
+def seq_is(seq: int) -> Callable[[Any], bool]:
+    """A ``wait`` condition: the message's ``seq`` is ``seq``."""
     return lambda msg: bool(msg.seq == seq)
 
 
-def _item_message(item: WireItem, seq: int) -> Any:
-    return mavlink.MAVLink_mission_item_int_message(
-        *VEHICLE,
-        seq,
-        item.frame,
-        item.command,
-        int(seq == 0),
-        item.autocontinue,
-        item.param1,
-        item.param2,
-        item.param3,
-        item.param4,
-        item.x,
-        item.y,
-        item.z,
-        mavlink.MAV_MISSION_TYPE_MISSION,
+def mission_item_message(item: WireItem, seq: int, *, as_int: bool = True) -> Any:
+    """MISSION_ITEM_INT (or MISSION_ITEM, float x and y) ``seq`` of an upload."""
+    head = (*VEHICLE, seq, item.frame, item.command, int(seq == 0), item.autocontinue)
+    params = (item.param1, item.param2, item.param3, item.param4)
+    if as_int:
+        return mavlink.MAVLink_mission_item_int_message(
+            *head, *params, item.x, item.y, item.z, mavlink.MAV_MISSION_TYPE_MISSION
+        )
+    x, y = item.float_xy()
+    return mavlink.MAVLink_mission_item_message(
+        *head, *params, x, y, item.z, mavlink.MAV_MISSION_TYPE_MISSION
     )
 
 
-__all__ = ["GroundStation", "GroundStationError", "StatusText", "mavlink2_common"]
+def waypoints(*xy: tuple[float, float]) -> list[WireItem]:
+    """MOVE_TO items (world x, y) as a ground station writes LOCAL_NED waypoints (north =
+    x, east = -y, metres * 1e4; params 0: no hold, the pilot's acceptance radius)."""
+    return [
+        WireItem(mavlink.MAV_FRAME_LOCAL_NED, 16, 0, 0, 0, 0, round(x * 1e4), round(-y * 1e4), 0)
+        for x, y in xy
+    ]
+
+
+__all__ = [
+    "AUTO_MODE",
+    "GCS_COMPONENT",
+    "GCS_SYSTEM",
+    "GroundStation",
+    "GroundStationError",
+    "StatusText",
+    "mavlink2_common",
+    "mission_item_message",
+    "seq_is",
+    "waypoints",
+]

@@ -1,21 +1,26 @@
-"""The demo's rig: the plant and ``morca pilot``'s service in one process, wired for real.
+"""``InProcessRig``: ``morca pilot``'s service in this process against the plant.
 
-- CAN: two python-can ``virtual`` buses on one private channel (the embedded default: no
-  root, no kernel module, no network set-up); the plant runs its lockstep loop on its own
-  thread (one physics period per SYNC), the service cycles on the caller's thread.
-- Zenoh: two real peer sessions on loopback, scouting off: the plant's listens on
-  ``tcp/127.0.0.1:<free port>`` and publishes stereo frames (and truth, 10 Hz) there; the
-  service's connects to it and subscribes to ``rover/<id>/stereo``. The rig waits until
-  the plant's side sees the service's subscriber before the first cycle, so no frame is
-  published into the void. In lockstep the service applies the frame of SYNC k at cycle
-  k + ``latency_cycles`` (``[perception]``), waiting for it if it has not arrived.
-- MAVLink: the service's endpoint on ``udpin:127.0.0.1:0`` with signing required; the key
-  is 32 fresh random bytes in a key file of mode 0600 in a private temporary directory,
-  which also holds the signing state. The ground station (``demo_gcs``) gets the same key.
+- CAN: by default two python-can ``virtual`` buses on one private channel (the embedded
+  default: no root, no kernel module, no network set-up); ``can`` may name another bus
+  (``socketcan:vcan0``), which the service then opens from its configuration.
+- The plant runs its loop on a thread of its own (``plant="thread"``), is polled by the
+  caller (``"caller"``), or is ``morca sim`` in a private network namespace
+  (``"process"``: ``PlantProcess`` on ``udp_multicast``; only the service's CAN socket is
+  made inside the namespace).
+- The service cycles on the caller's thread (``rig.cycle()``, what the ground station runs
+  while it waits: in lockstep sim time moves only then), or with ``service_thread`` on a
+  thread of its own, paced by its clock.
+- Zenoh (``zenoh``): real peer sessions on loopback, scouting off. When the plant renders
+  stereo (or ``plant_zenoh`` is given), the plant's session listens on a free endpoint
+  (or as ``plant_zenoh`` says) and publishes stereo frames and truth (10 Hz) there, the
+  service's connects to it, and the rig waits for the service's stereo subscriber before
+  the first cycle, so no frame is published into the void. Otherwise (and with a plant
+  process) only the service's session is opened.
+- MAVLink: the service's endpoint on ``udpin:127.0.0.1:0``, signing required with the
+  rig's key (``RigSettings.signing``).
 
-``DemoRig`` is a context manager: leaving it stops the service (zero commands, drives
-off, NMT STOP), the plant thread, both zenoh sessions and the buses, and removes the
-temporary directory.
+The recording holds the plant's truth and contacts of every physics cycle and the pilot's
+view of every cycle (``vcan_sim.harness.recording``).
 """
 
 from __future__ import annotations
@@ -24,236 +29,272 @@ import contextlib
 import itertools
 import json
 import os
-import secrets
-import socket
-import tempfile
 import threading
 import time
-from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
-from pathlib import Path
-from types import TracebackType
 from typing import Any, Literal
 
 import can
 import zenoh
 
+from drivers.bus_config import BusConfig, open_bus
 from gateway import stereo_wire
-from gateway.config import ServiceConfig, ZenohSection, load_config
+from gateway.config import ZenohSection, load_config
 from gateway.runtime import PilotService
 from gateway.zenoh_link import ZenohLink, rover_key, session_config
-from pilot.piloting import CycleOutput
+from vcan_sim.harness.ground_station import GroundStation
+from vcan_sim.harness.netns import PrivateNetns
+from vcan_sim.harness.processes import CAN_BUS, Observer, PlantProcess
 from vcan_sim.harness.recording import PilotRecorder, PlantRecorder, Recording
-from vcan_sim.plant.loop import Plant
+from vcan_sim.harness.rig import RigBase, RigError, RigSettings, free_zenoh_endpoint
+from vcan_sim.plant.loop import Plant, PlantOutput
 from vcan_sim.plant.outputs import ZenohOutput, wait_for_subscriber
-from vcan_sim.scenarios.reader import Scenario
 
 ZENOH_READY_TIMEOUT_S = 10.0
 TRUTH_RATE_HZ = 10.0
+THREAD_JOIN_S = 20.0
 _channels = itertools.count()
 
-
-class RigError(RuntimeError):
-    """The rig could not be set up (a port, a zenoh session, the service)."""
+PlantRunner = Literal["thread", "caller", "process"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
-class RigSettings:
-    """How to wire one run: the scenario, the cycle rate (Hz) and perception latency."""
+class InProcessSettings(RigSettings):
+    """``RigSettings`` and how this rig wires them (see the module docstring).
 
-    scenario: Scenario
-    rate_hz: float = 50.0
-    latency_cycles: int = 2
-    rover_id: str = "rocky7"
-    drives: Literal["rocky7", "cia402"] = "rocky7"
-    """The drive protocol of plant and pilot (``docs/drives.md``)."""
+    ``plant_outputs`` go beside the rig's own.
+    """
 
-
-def free_tcp_port() -> int:
-    """A TCP port on 127.0.0.1 that nothing listens on right now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
-        probe.bind(("127.0.0.1", 0))
-        port: int = probe.getsockname()[1]
-        return port
+    can: str = "virtual"
+    plant: PlantRunner = "thread"
+    service_thread: bool = False
+    zenoh: bool = True
+    plant_zenoh: ZenohSection | None = None
+    render_workers: bool = True
+    plant_outputs: tuple[PlantOutput, ...] = ()
 
 
-def write_key(directory: Path) -> tuple[bytes, Path]:
-    """32 fresh random bytes, written as 64 hex characters to a 0600 key file."""
-    key = secrets.token_bytes(32)
-    path = directory / "mavlink.key"
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(fd, "w") as out:
-        out.write(key.hex() + "\n")
-    return key, path
-
-
-def service_config(
-    settings: RigSettings, *, zenoh_endpoint: str, key_file: Path, state_dir: Path
-) -> ServiceConfig:
-    """The service's configuration for the rig (the keys of ``docs/configuration.md``)."""
-    overrides = [
-        *service_overrides(settings, key_file=key_file, state_dir=state_dir),
-        'zenoh.mode="peer"',
-        "zenoh.listen=[]",
-        f"zenoh.connect={json.dumps([zenoh_endpoint])}",
-        'mavlink.address="udpin:127.0.0.1:0"',
-    ]
-    return load_config(None, overrides=overrides)
-
-
-def service_overrides(settings: RigSettings, *, key_file: Path, state_dir: Path) -> list[str]:
-    """The ``--set`` overrides every demo pilot runs with, in-process or as ``morca pilot``:
-    lockstep, the rate, perception as the scenario's stereo needs, signing required."""
-    stereo = settings.scenario.stereo
-    return [
-        f"rover.id={json.dumps(settings.rover_id)}",
-        'cycle.clock="lockstep"',
-        f"cycle.rate_hz={settings.rate_hz!r}",
-        # In lockstep the plant answers after its physics (and, on stereo cycles, its
-        # rendering): give it time rather than count it silent.
-        "cycle.answer_timeout_s=5.0",
-        f"perception.stereo_period_s={stereo.period_s if stereo.enabled else 0.0!r}",
-        f"perception.latency_cycles={settings.latency_cycles}",
-        'mavlink.signing="required"',
-        f"mavlink.key_file={json.dumps(str(key_file))}",
-        f"state.dir={json.dumps(str(state_dir))}",
-        f"drives.profile={json.dumps(settings.drives)}",
-    ]
-
-
-class DemoRig:
+class InProcessRig(RigBase):
     """Plant + service + links for one run (see the module docstring)."""
 
-    def __init__(self, settings: RigSettings, recording: Recording) -> None:
-        self.settings = settings
-        self.recording = recording
-        self._tmp = tempfile.TemporaryDirectory(prefix="morca-demo-")
-        self._closers: list[tuple[str, Callable[[], object]]] = []
-        self.key = b""
-        self.plant: Plant | None = None
-        self.service: PilotService | None = None
+    settings: InProcessSettings
+
+    def __init__(self, settings: InProcessSettings, recording: Recording | None = None) -> None:
+        super().__init__(settings, recording, prefix="morca-rig-")
+        self._plant: Plant | None = None
+        self.plant_process: PlantProcess | None = None
+        self.observer: Observer | None = None
+        """With a plant process: the session that records its truth."""
+        self.plant_session: zenoh.Session | None = None
+        self._service: PilotService | None = None
+        self.netns: PrivateNetns | None = None
+        self.channel = ""
+        """The python-can ``virtual`` channel (another bus on it sees every frame)."""
         self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self._threads: list[threading.Thread] = []
+        self._failure: list[BaseException] = []
+
+    @property
+    def plant(self) -> Plant:
+        """The plant (in this process: ``plant`` "thread" or "caller")."""
+        if self._plant is None:
+            raise RigError("the plant does not run in this process")
+        return self._plant
+
+    @property
+    def service(self) -> PilotService:
+        if self._service is None:
+            raise RigError("the rig is not open")
+        return self._service
 
     # -- set-up ------------------------------------------------------------------------
 
-    def __enter__(self) -> DemoRig:
-        try:
-            self._open()
-        except BaseException:
-            self.close()
-            raise
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.close()
-
     def _open(self) -> None:
-        settings = self.settings
-        tmp = Path(self._tmp.name)
-        self.key, key_file = write_key(tmp)
-        endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+        s = self.settings
+        plant_publishes = s.plant_stereo_period_s is not None or s.plant_zenoh is not None
+        in_process = s.plant != "process"
+        endpoint = self._open_plant_zenoh() if s.zenoh and in_process and plant_publishes else None
+        plant_bus, service_bus = self._open_plant()
+        if service_bus is not None:
+            self.stack.callback(service_bus.shutdown)
+        overrides = self.service_overrides()
+        overrides += ['mavlink.address="udpin:127.0.0.1:0"']
+        if service_bus is None:  # the service opens its bus from its configuration
+            bus = BusConfig.parse(s.can)
+            overrides += [
+                f"can.interface={json.dumps(bus.interface)}",
+                f"can.channel={json.dumps(bus.channel)}",
+            ]
+        if endpoint is not None:
+            overrides += [
+                'zenoh.mode="peer"',
+                "zenoh.listen=[]",
+                f"zenoh.connect={json.dumps([endpoint])}",
+            ]
+        config = load_config(None, overrides=[*overrides, *s.pilot_overrides])
+        if plant_bus is not None:
+            self._create_plant(plant_bus)
+        service = self._service = PilotService(config, bus=service_bus, zenoh=s.zenoh)
+        self.stack.callback(self._stop_service)
+        service.on_cycle = PilotRecorder(self.recording)
+        service.start()
+        plant = self._plant
+        if endpoint is not None and plant is not None and plant.stereo_period_s:
+            self._wait_for_stereo_subscriber()
+        if plant is not None and s.plant == "thread":
+            self._start_thread(plant.run, "plant")
+        if s.service_thread:
+            self._start_thread(self._run_service, "pilot-service")
+
+    def _open_plant_zenoh(self) -> str:
+        """The plant's zenoh session; returns the endpoint the service connects to."""
+        s = self.settings
+        section = s.plant_zenoh
+        endpoint = free_zenoh_endpoint()
+        if section is None:
+            section = ZenohSection(listen=(endpoint,))
+        else:
+            endpoint = (section.listen or section.connect)[0]
         try:
-            session = zenoh.open(session_config(ZenohSection(listen=(endpoint,))))
+            self.plant_session = zenoh.open(session_config(section))
         except Exception as exc:  # zenoh raises its own ZError
-            raise RigError(f"cannot open the plant's zenoh session on {endpoint}: {exc}") from exc
-        self._plant_session = session
-        self._plant_endpoint = endpoint
-        self.plant_link = ZenohLink(session, settings.rover_id)
-        self._closers.append(("plant zenoh", self.plant_link.close))
+            raise RigError(f"cannot open the plant's zenoh session: {exc}") from exc
+        self.plant_link = ZenohLink(self.plant_session, s.rover_id)
+        self.stack.callback(self.plant_link.close)
+        return endpoint
 
-        channel = f"morca-demo-{os.getpid()}-{next(_channels)}"
-        plant_bus = can.Bus(interface="virtual", channel=channel)
-        service_bus = can.Bus(interface="virtual", channel=channel)
-        self._closers.append(("service bus", service_bus.shutdown))
+    def _open_plant(self) -> tuple[can.BusABC | None, can.BusABC | None]:
+        """(the plant's bus, None for a plant process; the service's bus, None when the
+        service opens it from its configuration)."""
+        s = self.settings
+        if s.plant == "process":
+            self.netns = self.stack.enter_context(PrivateNetns())
+            self.plant_process = PlantProcess(
+                netns=self.netns,
+                settings=s,
+                endpoint=f"unixsock-stream/{self.tmp / 'plant.sock'}",
+                log_dir=self.tmp,
+                contacts=False,
+            )
+            self.stack.callback(self.plant_process.close)
+            observer = self.observer = Observer(
+                listen=(),
+                connect=(self.plant_process.endpoint,),
+                rover_id=s.rover_id,
+                recording=self.recording,
+            )
+            self.stack.callback(observer.close)
+            with self.netns.entered():
+                return None, open_bus(BusConfig.parse(CAN_BUS))
+        if s.can == "virtual":
+            self.channel = f"morca-rig-{os.getpid()}-{next(_channels)}"
+            return (
+                can.Bus(interface="virtual", channel=self.channel),
+                can.Bus(interface="virtual", channel=self.channel),
+            )
+        return open_bus(BusConfig.parse(s.can)), None
 
-        period_s = 1.0 / settings.rate_hz
-        plant_recorder = PlantRecorder(self.recording)
-        zenoh_output = ZenohOutput(
-            self.plant_link,
-            encode_stereo=stereo_wire.encode,
-            truth_every=max(1, round(settings.rate_hz / TRUTH_RATE_HZ)),
-        )
-        self.plant = Plant.create(
-            settings.scenario,
-            bus=plant_bus,
-            period_s=period_s,
-            outputs=[plant_recorder, zenoh_output],
-            owns_bus=True,
-            render_workers=True,
-        )
-        plant_recorder.attach(self.plant.model)
-        self._closers.append(("plant", self.plant.close))
-        # The plant answers from the start: a CiA 402 pilot configures its drives (SDO)
-        # in ``start``. In lockstep nothing moves before the first SYNC.
-        self._thread = threading.Thread(
-            target=self.plant.run, args=(self._stop,), name="demo-plant", daemon=True
-        )
-        self._thread.start()
-
-        config = service_config(settings, zenoh_endpoint=endpoint, key_file=key_file, state_dir=tmp)
-        self.service = PilotService(config, bus=service_bus)
-        self._closers.append(("service", self.service.stop))
-        self.service.on_cycle = PilotRecorder(self.recording)
-        self.service.start()
-        self._wait_for_stereo_subscriber()
+    def _create_plant(self, bus: can.BusABC) -> None:
+        s = self.settings
+        outputs: list[PlantOutput] = [PlantRecorder(self.recording), *s.plant_outputs]
+        if self.plant_session is not None:
+            outputs.append(
+                ZenohOutput(
+                    self.plant_link,
+                    encode_stereo=stereo_wire.encode,
+                    truth_every=max(1, round(s.rate_hz / TRUTH_RATE_HZ)),
+                )
+            )
+        try:
+            plant = self._plant = Plant.create(
+                s.scenario,
+                bus=bus,
+                clock=s.clock,
+                period_s=1.0 / s.rate_hz,
+                stereo_period_s=s.plant_stereo_period_s,
+                outputs=outputs,
+                owns_bus=True,
+                render_workers=s.render_workers,
+            )
+        except BaseException:
+            bus.shutdown()
+            raise
+        recorder = outputs[0]
+        assert isinstance(recorder, PlantRecorder)
+        recorder.attach(plant.model)
+        self.stack.callback(plant.close)
+        self.stack.callback(self._stop_threads)
 
     def _wait_for_stereo_subscriber(self) -> None:
         """Block until the plant's session knows the service's stereo subscriber."""
+        assert self.plant_session is not None
         key = rover_key(self.settings.rover_id, "stereo")
-        if not wait_for_subscriber(self._plant_session, key, timeout_s=ZENOH_READY_TIMEOUT_S):
+        if not wait_for_subscriber(self.plant_session, key, timeout_s=ZENOH_READY_TIMEOUT_S):
             raise RigError(
                 "the pilot's zenoh session did not subscribe to the plant's stereo "
                 f"frames within {ZENOH_READY_TIMEOUT_S:g} s"
             )
 
+    def _start_thread(self, target: Any, name: str) -> None:
+        thread = threading.Thread(target=self._guarded, args=(target,), name=name, daemon=True)
+        self._threads.append(thread)
+        thread.start()
+
+    def _guarded(self, target: Any) -> None:
+        try:
+            target(self._stop)
+        except BaseException as exc:
+            self._failure.append(exc)
+
+    def _run_service(self, stop: threading.Event) -> None:
+        self.service.run(stop)
+
     # -- running -----------------------------------------------------------------------
 
     @property
     def mavlink_port(self) -> int:
-        assert self.service is not None
         return int(self.service.mavlink.local_address[1])
 
     @property
     def sim_time_s(self) -> float:
-        assert self.plant is not None
-        return self.plant.sim_time_s
+        if self._plant is not None:
+            return self._plant.sim_time_s
+        truth = self.recording.truth
+        return truth[-1].sim_time_s if truth else 0.0
 
-    def viz_zenoh(self) -> ZenohSection:
-        """A zenoh session for a view: connected to the plant's, listening on a free
-        loopback endpoint of its own, which the pilot's session then connects to."""
-        return ZenohSection(
-            listen=(f"tcp/127.0.0.1:{free_tcp_port()}",), connect=(self._plant_endpoint,)
-        )
+    def sockets(self) -> AbstractContextManager[None]:
+        """Nothing to enter: the ground station's socket is on this machine's loopback."""
+        return contextlib.nullcontext()
 
-    def wait_for_view(self, rover_id: str, *, timeout_s: float) -> bool:
-        """Whether the plant's and the pilot's sessions know a view's subscribers within
-        ``timeout_s`` (so it hears the run from the first cycle)."""
-        assert self.service is not None
-        assert self.service.zenoh is not None
-        pilot = self.service.zenoh.session
-        keys = [(self._plant_session, "sim/truth"), (self._plant_session, "stereo")]
-        keys += [(pilot, "telemetry/pose"), (pilot, "events")]
-        return all(
-            wait_for_subscriber(session, rover_key(rover_id, suffix), timeout_s=timeout_s)
-            for session, suffix in keys
-        )
+    def ground_station(self, **options: Any) -> GroundStation:
+        """A ground station on the service's MAVLink port, signed with the rig's key.
 
-    def tap_can(self, listener: can.Listener) -> None:
-        """``listener`` hears every frame the pilot sends and receives, on its thread."""
-        assert self.service is not None
-        self.service.rover.add_listener(listener)
+        With the service cycling here, its waiting runs the cycles and its clock is sim
+        time; with the service on its thread, it waits on its socket, on the wall clock.
+        """
+        if self.settings.service_thread:
+            defaults: dict[str, Any] = {"clock": time.monotonic}
+        else:
+            defaults = {"advance": self.cycle, "clock": lambda: self.sim_time_s}
+        return GroundStation(self.mavlink_port, **{"key": self.key or None, **defaults, **options})
 
-    @contextlib.contextmanager
-    def sockets(self) -> Iterator[None]:
-        """The block in which a ground station creates its socket (nothing to enter here;
-        ``ProcessRig`` enters its network namespace)."""
-        yield
+    def cycle(self) -> None:
+        """One service cycle (or, with the service on its thread, a check that it runs)."""
+        self.check()
+        if not self.settings.service_thread:
+            self.service.run_cycle()
+
+    def check(self) -> None:
+        """RigError when a thread of the rig failed or the plant's process ended."""
+        if self._failure:
+            raise RigError(f"a thread of the rig failed: {self._failure[0]!r}") from self._failure[
+                0
+            ]
+        if any(not t.is_alive() for t in self._threads):
+            raise RigError("a thread of the rig has stopped")
+        if self.plant_process is not None:
+            self.plant_process.check()
 
     def cpu_s(self) -> float:
         """CPU time of this process (all threads), s: plant and service both run here."""
@@ -261,7 +302,7 @@ class DemoRig:
 
     def link_summary(self) -> dict[str, Any]:
         """What the service's links did (for the report's ``link``)."""
-        service = self.service
+        service = self._service
         if service is None:
             return {}
         stats = service.mavlink.stats
@@ -273,46 +314,24 @@ class DemoRig:
             "cycles": service.cycles,
         }
 
-    def cycle(self) -> CycleOutput:
-        """One service cycle (the plant's thread answers its SYNC)."""
-        assert self.service is not None
-        if self._thread is not None and not self._thread.is_alive():
-            raise RigError("the plant's loop has stopped")
-        return self.service.run_cycle()
-
     # -- tear-down ---------------------------------------------------------------------
 
-    def close(self) -> None:
-        """Stop everything in reverse order of set-up (idempotent); the plant thread is
-        stopped after the service has sent its last frames."""
-        closers, self._closers = self._closers, []
-        errors: list[str] = []
-        for name, close in reversed(closers):
-            if name == "plant":
-                self._stop_plant_thread()
-            try:
-                close()
-            except Exception as exc:
-                errors.append(f"{name}: {exc}")
-        self._stop_plant_thread()
-        self._tmp.cleanup()
-        if errors:
-            raise RigError("; ".join(errors))
+    def _stop_service(self) -> None:
+        """The service stops first (zero commands, drives off, NMT STOP), on its thread
+        when it runs on one."""
+        service = self.service
+        if self.settings.service_thread:
+            self._stop.set()
+            for thread in self._threads:
+                if thread.name == "pilot-service":
+                    thread.join(THREAD_JOIN_S)
+        service.stop()
 
-    def _stop_plant_thread(self) -> None:
+    def _stop_threads(self) -> None:
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(10.0)
-            self._thread = None
+        for thread in self._threads:
+            thread.join(THREAD_JOIN_S)
+        self._threads.clear()
 
 
-__all__ = [
-    "DemoRig",
-    "RigError",
-    "RigSettings",
-    "free_tcp_port",
-    "service_config",
-    "service_overrides",
-    "wait_for_subscriber",
-    "write_key",
-]
+__all__ = ["InProcessRig", "InProcessSettings"]

@@ -1,7 +1,7 @@
 """The driver contract: one test class, re-run on every bus backend.
 
 A backend subclasses ``DriverContract`` and provides one fixture, ``bus_pair``, yielding a
-``tests.contract.bus_pairs.BusPair`` (python-can's own back-to-back tests are organised
+``tests.support.bus_pairs.BusPair`` (python-can's own back-to-back tests are organised
 the same way). For example, SocketCAN on vcan0::
 
     @pytest.mark.socketcan
@@ -13,7 +13,7 @@ the same way). For example, SocketCAN on vcan0::
             with thread_bus_pair(BusConfig.parse("socketcan:vcan0")) as pair:
                 yield pair
 
-The node side is the fake of ``tests.contract.responder`` (it honours the protocol; see
+The node side is the fake of ``vcan_sim.harness.responder`` (it honours the protocol; see
 its docstring). Tests run SYNC cycles in lockstep: ``collect`` returns as soon as all
 answers are in, so ``collect_timeout_s`` only bounds a failure, and ``answer_timeout_s``
 is the wait in the cycles where some node is expected not to answer.
@@ -33,8 +33,8 @@ from drivers.protocol import ALL_NODES, STEER_NODES, WHEEL_NODES, NmtState
 from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
 from pilot.types import NodeHealth, Samples, Setpoints
-from tests.contract.bus_pairs import BusPair
-from tests.contract.responder import ENCODER_MODULUS, ResponderSpec
+from tests.support.bus_pairs import BusPair
+from vcan_sim.harness.responder import ENCODER_MODULUS, ResponderSpec
 
 ZERO = Setpoints((0.0,) * 6, (0.0,) * 2, drive_enabled=True)
 

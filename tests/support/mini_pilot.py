@@ -1,30 +1,25 @@
-"""A minimal pilot for the plant's HIL tests, and the tests of the boot-up it relies on.
-
-``MiniPilot`` is the pilot's side of the protocol, as small as it can be: it speaks only
-through a real python-can bus with the DBC codec (SYNC, NMT, WHEEL_CMD, STEER_CMD out;
-every answer decoded), and runs the plant in-process in lockstep by calling
-``plant.poll()`` after each batch it sends, so a test is single-threaded and repeatable.
-The real pilot service comes later; this loop is what a test needs to drive the plant.
+"""A minimal pilot for the plant's HIL tests: ``MiniPilot`` is the pilot's side of the
+protocol, as small as it can be. It speaks only through a real python-can bus with the DBC
+codec (SYNC, NMT, WHEEL_CMD, STEER_CMD out; every answer decoded), and runs the plant
+in-process in lockstep by calling ``plant.poll()`` after each batch it sends, so a test is
+single-threaded and repeatable.
 """
 
 from __future__ import annotations
 
 import itertools
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import can
-import pytest
 
 from drivers.codec import Codec, Frame, Rejection, SignalValue
-from drivers.protocol import STEER_NODES, WHEEL_NODES, NmtCommand, NmtState
+from drivers.protocol import STEER_NODES, WHEEL_NODES, NmtCommand
 from pilot.stereo_frame import StereoFrame
 from vcan_sim.plant.loop import Plant, TruthSample
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
-from vcan_sim.scenarios.reader import FaultSpec, Scenario, load_scenario, parse_scenario
-
-pytestmark = pytest.mark.sim
+from vcan_sim.scenarios.reader import FaultSpec, Scenario, parse_scenario
 
 _channels = itertools.count()
 
@@ -117,13 +112,15 @@ class MiniPilot:
 
 
 @dataclass
-class Rig:
+class PlantBench:
+    """The plant, the MiniPilot driving it and what the plant output."""
+
     plant: Plant
     pilot: MiniPilot
     recorder: Recorder
 
 
-def open_rig(
+def open_bench(
     scenario: Scenario,
     *,
     params: RoverParams = DEFAULT_PARAMS,
@@ -131,7 +128,7 @@ def open_rig(
     stereo_period_s: float | None = None,
     encoder_offsets_ticks: Sequence[int] = (0, 0, 0, 0, 0, 0),
     render_workers: bool = False,
-) -> Rig:
+) -> PlantBench:
     """The plant of ``scenario`` on a fresh ``virtual`` channel, and a MiniPilot on it."""
     channel = f"plant-test-{next(_channels)}"
     plant_bus = can.Bus(interface="virtual", channel=channel)
@@ -153,19 +150,12 @@ def open_rig(
         plant_bus.shutdown()
         pilot_bus.shutdown()
         raise
-    return Rig(plant, MiniPilot(pilot_bus, plant, plant.codec), recorder)
+    return PlantBench(plant, MiniPilot(pilot_bus, plant, plant.codec), recorder)
 
 
-def close_rig(rig: Rig) -> None:
-    rig.plant.close()
-    rig.pilot.bus.shutdown()
-
-
-@pytest.fixture
-def fig11_rig() -> Iterator[Rig]:
-    rig = open_rig(load_scenario("fig11"))
-    yield rig
-    close_rig(rig)
+def close_bench(bench: PlantBench) -> None:
+    bench.plant.close()
+    bench.pilot.bus.shutdown()
 
 
 def scenario_text(text: str, tmp_path: Path | None = None) -> Scenario:
@@ -175,27 +165,3 @@ def scenario_text(text: str, tmp_path: Path | None = None) -> Scenario:
 
 def named(frames: Sequence[Frame | Rejection], name: str) -> list[Frame]:
     return [f for f in frames if isinstance(f, Frame) and f.name == name]
-
-
-# --------------------------------------------------------------------------- tests
-
-
-def test_every_node_announces_itself_at_boot(fig11_rig: Rig) -> None:
-    boot = fig11_rig.pilot.exchange()
-    beats = [f for f in boot if isinstance(f, Frame) and f.name.startswith("HEARTBEAT_")]
-    assert len(beats) == 9
-    assert {f.signals["nmt_state"] for f in beats} == {NmtState.BOOT}
-
-
-def test_pre_operational_answers_sync_and_operational_moves(fig11_rig: Rig) -> None:
-    pilot, plant = fig11_rig.pilot, fig11_rig.plant
-    answers = pilot.sync()
-    assert len(named(answers, "WHEEL_STATUS_LF")) == 1
-    assert named(answers, "WHEEL_STATUS_LF")[0].sequence == 0
-    start_x = plant.truth().pose.x_m
-    pilot.run(1.0, wheel_rad_s=2.0)
-    assert plant.truth().pose.x_m == pytest.approx(start_x, abs=0.005)  # refused
-    pilot.start_drives()
-    pilot.run(2.0, wheel_rad_s=2.0)
-    assert plant.truth().pose.x_m - start_x > 0.15
-    assert plant.sim_time_s == pytest.approx(3.0 + plant.period_s)

@@ -24,7 +24,7 @@ answer. Heartbeats are SYNC-driven (lockstep time), which is what a plant in loc
 
 Run in a thread (``serve``) or as a process::
 
-    python -m tests.contract.responder --bus udp_multicast:239.74.163.2 --spec '{...}'
+    python -m vcan_sim.harness.responder --bus udp_multicast:239.74.163.2 --spec '{...}'
 
 which prints ``ready`` once its bus is open and exits when its standard input closes.
 """

@@ -2,7 +2,7 @@
 
 A ``BusPair`` is what ``DriverContract`` needs from a backend: ``pilot`` (a python-can
 bus the RoverBus under test uses) and ``nodes`` (starts the fake nodes of
-``tests.contract.responder`` on the other end of that bus, in a thread or a process).
+``vcan_sim.harness.responder`` on the other end of that bus, in a thread or a process).
 
 - ``thread_bus_pair(config)``: two buses of the same configuration in this process, the
   nodes in a thread (``virtual``; ``socketcan`` on vcan0, where two sockets see each
@@ -27,8 +27,8 @@ import can
 
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
 from drivers.codec import Codec
-from tests.contract.responder import ResponderSpec, serve
 from vcan_sim.harness.netns import PrivateNetns
+from vcan_sim.harness.responder import ResponderSpec, serve
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -97,7 +97,7 @@ class ProcessNodes:
     def start(self, spec: ResponderSpec) -> None:
         if self._process is not None:
             raise RuntimeError("nodes already started")
-        argv = [sys.executable, "-m", "tests.contract.responder", "--bus", self._bus_text]
+        argv = [sys.executable, "-m", "vcan_sim.harness.responder", "--bus", self._bus_text]
         self._process = subprocess.Popen(
             self._netns.command([*argv, "--spec", spec.to_json()]),
             cwd=ROOT,

@@ -1,5 +1,5 @@
-"""A MAVLink flood for the load benchmark and test: a process of its own sending UDP
-datagrams of garbage to a vehicle's port on loopback at a fixed rate.
+"""A MAVLink flood for the load rig (``vcan_sim.harness.load``): a process of its own
+sending UDP datagrams of garbage to a vehicle's port on loopback at a fixed rate.
 
 Two kinds of datagram, drawn from a pool built once from ``--seed`` (so the flood costs
 a ``sendto`` a packet, not its generation):
@@ -17,7 +17,8 @@ It runs until its standard input closes (the parent's end of the pipe), then pri
 JSON line: ``sent``, ``send_errors``, ``elapsed_s``, ``rate_per_s`` (achieved) and
 ``kinds`` (datagrams sent per kind). It prints ``ready`` when the pool is built.
 
-    load_flood.py --port PORT [--rate 10000] [--seed 7] [--mutated-fraction 0.2]
+    python -m vcan_sim.harness.mavlink_flood --port PORT [--rate 10000] [--seed 7] \\
+        [--mutated-fraction 0.2]
 """
 
 from __future__ import annotations

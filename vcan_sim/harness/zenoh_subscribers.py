@@ -1,5 +1,5 @@
-"""Telemetry subscribers for the load benchmark and test: N real zenoh sessions in a
-process of their own, each subscribed to a rover's ``telemetry/*`` and ``events`` keys
+"""Telemetry subscribers for the load rig (``vcan_sim.harness.load``): N real zenoh sessions
+in a process of their own, each subscribed to a rover's ``telemetry/*`` and ``events`` keys
 (``gateway.zenoh_keys``), counting what arrives.
 
 Each session is a peer connecting to the pilot's zenoh endpoint (``--connect``), with
@@ -14,7 +14,8 @@ between consecutive ``cycle`` fields occurred, ``{"5": 99}`` at 10 Hz telemetry 
 cycle; events carry no cycle) and ``last``, the last message; and ``bad_json``, messages
 that did not parse.
 
-    load_subscribers.py --connect tcp/127.0.0.1:PORT [--rover rocky7] [--sessions 10]
+    python -m vcan_sim.harness.zenoh_subscribers --connect tcp/127.0.0.1:PORT \\
+        [--rover rocky7] [--sessions 10]
 """
 
 from __future__ import annotations
@@ -26,18 +27,13 @@ import threading
 import time
 from collections import Counter
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
+import zenoh
 
-import zenoh  # noqa: E402
-
-from gateway.config import ZenohSection  # noqa: E402
-from gateway.zenoh_keys import rover_key  # noqa: E402
-from gateway.zenoh_link import session_config  # noqa: E402
+from gateway.config import ZenohSection
+from gateway.zenoh_keys import rover_key
+from gateway.zenoh_link import session_config
 
 READY_TIMEOUT_S = 30.0
 
