@@ -1,4 +1,5 @@
-"""Run every benchmark in ``scripts/benches/`` and print one table.
+"""Run every benchmark in ``scripts/benches/`` and print one table
+(``python -m scripts.bench`` from the project root; ``scripts/bench`` does that).
 
 Each module there defines ``run() -> list[Figure]``; a figure carries its value, its
 unit, the baseline measured in the same run (if any) and the target from the issues.
@@ -8,28 +9,20 @@ Figures are measured, never asserted: this script reports, tests decide behaviou
 from __future__ import annotations
 
 import argparse
-import importlib.util
+import importlib
 import json
 import sys
 import time
 from pathlib import Path
 from types import ModuleType
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent))
+from scripts.benches.figure import Figure
 
-from benches.figure import Figure  # noqa: E402
+BENCHES = Path(__file__).resolve().parent / "benches"
 
 
 def load(path: Path) -> ModuleType:
-    spec = importlib.util.spec_from_file_location(f"benches.{path.stem}", path)
-    assert spec is not None
-    assert spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # dataclasses look their module up while it executes
-    spec.loader.exec_module(module)
-    return module
+    return importlib.import_module(f"scripts.benches.{path.stem}")
 
 
 def main() -> int:
@@ -38,7 +31,7 @@ def main() -> int:
     parser.add_argument("--only", nargs="*", default=[], help="run only these bench modules")
     args = parser.parse_args()
     figures: list[Figure] = []
-    for path in sorted((HERE / "benches").glob("bench_*.py")):
+    for path in sorted(BENCHES.glob("bench_*.py")):
         if args.only and path.stem.removeprefix("bench_") not in args.only:
             continue
         t0 = time.perf_counter()

@@ -4,7 +4,7 @@ Measured: the pilot-side work of one cycle through ``drivers.rover_bus.RoverBus`
 send SYNC, receive and assemble the answers to it, build and send the 8 commands (with
 the SYNC, the 9 command frames of the cycle). The worst cycle, one every 10th SYNC, has
 16 answers (6 WHEEL_STATUS, 2 STEER_STATUS, IMU_RATE, IMU_TILT, 6 WHEEL_DIAG); the other
-cycles have 10. The node side (the fake nodes of ``tests.contract.responder``) encodes and
+cycles have 10. The node side (the fake nodes of ``vcan_sim.harness.responder``) encodes and
 queues its answers before the timed part, so only pilot-side work is timed.
 
 Baseline, in the same run: raw cantools ``decode_message`` of the same answer frames and
@@ -17,26 +17,20 @@ the same raw cantools baseline.
 from __future__ import annotations
 
 import statistics
-import sys
 import time
 import uuid
-from pathlib import Path
 from typing import Any
 
 import can
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from benches.figure import Figure  # noqa: E402
-from drivers.bus_config import BusConfig, open_bus  # noqa: E402
-from drivers.bus_stats import nominal_load  # noqa: E402
-from drivers.codec import Codec, Frame  # noqa: E402
-from drivers.protocol import diag_due  # noqa: E402
-from drivers.rover_bus import RoverBus  # noqa: E402
-from pilot.types import Setpoints  # noqa: E402
-from tests.contract.responder import Responder, ResponderSpec  # noqa: E402
+from drivers.bus_config import BusConfig, open_bus
+from drivers.bus_stats import nominal_load
+from drivers.codec import Codec, Frame
+from drivers.protocol import diag_due
+from drivers.rover_bus import RoverBus
+from pilot.types import Setpoints
+from scripts.benches.figure import Figure
+from vcan_sim.harness.responder import Responder, ResponderSpec
 
 CYCLES = 4000
 WARMUP = 200

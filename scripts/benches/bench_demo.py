@@ -19,7 +19,7 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from benches.figure import Figure
+from scripts.benches.figure import Figure
 from vcan_sim.demo.run import DemoOptions, run_demo
 from vcan_sim.scenarios.reader import load_scenario
 

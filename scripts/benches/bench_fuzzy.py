@@ -23,7 +23,6 @@ import numpy as np
 import skfuzzy  # the test extra, which `make bench` installs
 from skfuzzy import control as ctrl
 
-from benches.figure import Figure
 from pilot.forward.waypoint import ORIENTATION, TURN, orientation_rule_base
 from pilot.fuzzy import (
     Is,
@@ -36,6 +35,7 @@ from pilot.fuzzy import (
     right_shoulder,
     triangle,
 )
+from scripts.benches.figure import Figure
 
 BAND_RAD = math.radians(5.0)
 SIGN = {"N": -1, "Z": 0, "P": 1}

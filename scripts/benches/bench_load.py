@@ -1,43 +1,20 @@
-"""The service under load (issue #7): ten telemetry subscribers and a MAVLink flood of
-10,000 garbage datagrams a second while the rover drives, ``wall`` clock at 50 Hz.
+"""The service under load: ten telemetry subscribers and a MAVLink flood of 10,000
+garbage datagrams a second while the rover drives, ``wall`` clock at 50 Hz.
 
-The rig is ``load_rig.py``'s: the plant (``morca sim``, fig11's flat ground, no stereo,
-wall clock) in a process of its own on ``udp_multicast`` inside a private network
-namespace (root), and ``PilotService`` (``cycle.clock = "wall"``, 50 Hz, zenoh on a
-loopback endpoint, signing required, as deployed) on a thread of this process;
-the process at the unit's ``Nice=`` as systemd runs the service (root; the figure says
-which nice value the run had); a signed pymavlink ground station uploads a MOVE_TO
-straight along +x, sets 0.1 m/s, AUTO, and arms, before any load. Then, in one run and one mission:
+The rig is ``vcan_sim.harness.load``'s (plant process, service thread, signed ground
+station, the unit's ``Nice=``); a MOVE_TO straight along +x at 0.1 m/s, AUTO, armed,
+before any load. Then, in one run and one mission:
 
 1. Quiet window (the baseline), ``MORCA_BENCH_LOAD_S`` seconds (60 by default).
-2. Load window: ``load_subscribers.py`` (10 zenoh sessions in another process) on
-   ``telemetry/*`` and ``events``, and ``load_flood.py`` (another process) sending random
-   bytes and mutated MAVLink messages to the service's MAVLink port at 10,000/s. It lasts
-   ``MORCA_BENCH_LOAD_S`` seconds and then on until the mission item is reached (the goal
-   is placed to be reached ~6 s after; at most 60 s more): its figures cover all of it.
+2. Load window: ``vcan_sim.harness.zenoh_subscribers`` (10 sessions) and
+   ``vcan_sim.harness.mavlink_flood`` (10,000 datagrams/s), each in a process of its own,
+   for ``MORCA_BENCH_LOAD_S`` seconds and on until the mission item is reached.
 
-In both windows the ground station sends a harmless COMMAND_LONG (GET_MESSAGE_INTERVAL)
-every 2 s, resent every 0.25 s until its COMMAND_ACK arrives; after a safe stop that does
-not end by itself it re-arms, as an operator would (counted). The cycle is probed on the
-service's own clock: the period is ``Tick.dt_s``, the work the time from the tick to the
-end of the cycle. ``cycle_overruns_under_load`` is ``WallClock.overruns`` over the load
-window (a cycle whose work ran past its period; the schedule then skips ahead).
+Beside each window, ``load_ticker`` runs a bare 50 Hz loop at the same nice value: its
+late wake-ups are the machine's share of the overruns. ``docs/experiments.md`` lists the
+figures and what each one means.
 
-Beside each window, ``load_ticker.py`` runs a bare 50 Hz loop in a process of its own at
-the same nice value: its wake-ups later than 18 ms (the period less the cycle's work)
-are overruns any 50 Hz loop would have had then, the machine's share of the figure.
-
-Figures (``…_under_load`` with the quiet window as baseline where it has one): overruns,
-the bare loop's late wake-ups and latest one, cycle period p99 / max, cycle work p99,
-the service thread's CPU time per cycle (the cost of the load, whatever the machine's
-scheduling), the MAVLink poll's p99, the plant's own overruns over the whole run
-(``morca sim``'s last line), telemetry received per subscriber (baseline: what the
-service published) and samples missed, flood rate achieved, flood datagrams dropped by
-the kernel (the socket was full), read by the service and counted as bad, the command
-round trip and its sends, operator re-arms, distance driven, and whether the mission was
-completed.
-
-    MORCA_BENCH_LOAD_S=10 .venv/bin/python scripts/benches/bench_load.py   # a quick run
+    MORCA_BENCH_LOAD_S=10 python -m scripts.benches.bench_load   # a quick run
     scripts/bench --only load
 """
 
@@ -48,30 +25,25 @@ import math
 import os
 import statistics
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NamedTuple
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parents[1]
-for entry in (str(HERE.parent), str(ROOT)):
-    if entry not in sys.path:
-        sys.path.insert(0, entry)
-
-from benches.figure import Figure  # noqa: E402
-from benches.load_rig import (  # noqa: E402
+from scripts.benches.figure import Figure
+from vcan_sim.harness.load import (
     RATE_HZ,
     RESEND_S,
-    Helper,
-    RigUnavailableError,
+    LoadProcess,
     Window,
     load,
     load_rig,
+    unit_nice,
 )
+from vcan_sim.harness.rig import RigError
 
+UNIT = Path(__file__).resolve().parents[1] / "morca-pilot.service"
 DURATION_S = float(os.environ.get("MORCA_BENCH_LOAD_S", "60"))
 SUBSCRIBERS = 10
 FLOOD_RATE_PER_S = 10_000.0
@@ -118,8 +90,7 @@ def drive(duration_s: float = DURATION_S) -> Run:
     goal_x_m = CRUISE_M_S * (WARMUP_S + 2 * duration_s + FINISH_MARGIN_S)
     with (
         quiet_journal(),
-        tempfile.TemporaryDirectory(prefix="morca-bench-load-") as tmp,
-        load_rig(Path(tmp)) as rig,
+        load_rig(nice=unit_nice(UNIT)) as rig,
     ):
         gcs = rig.gcs
         rig.fly((goal_x_m, 0.0), speed_m_s=CRUISE_M_S)
@@ -153,14 +124,14 @@ def drive(duration_s: float = DURATION_S) -> Run:
         rig.nice,
         ticker_quiet,
         ticker_load,
-        rig.plant.overruns,
+        rig.plant_overruns,
     )
 
 
 @contextmanager
-def ticker(nice: int, *, pump: Callable[[], None]) -> Iterator[Helper]:
-    """``load_ticker.py`` at ``nice`` (ready: ticking); killed if still running after."""
-    bare = Helper("load_ticker.py", "--rate", str(RATE_HZ), "--nice", str(nice))
+def ticker(nice: int, *, pump: Callable[[], None]) -> Iterator[LoadProcess]:
+    """``load_ticker`` at ``nice`` (ready: ticking); killed if still running after."""
+    bare = LoadProcess("scripts.benches.load_ticker", "--rate", str(RATE_HZ), "--nice", str(nice))
     try:
         if bare.line(30.0, pump=pump) != "ready":
             raise RuntimeError("the bare 50 Hz loop did not get ready")
@@ -409,7 +380,7 @@ def run() -> list[Figure]:
     """The figures, or none (saying why on stderr) where the rig cannot be built."""
     try:
         return figures(drive())
-    except RigUnavailableError as exc:
+    except RigError as exc:
         print(f"# bench_load: skipped: {exc}", file=sys.stderr)
         return []
 

@@ -28,17 +28,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parents[1]
-for entry in (str(HERE.parent), str(ROOT)):
-    if entry not in sys.path:
-        sys.path.insert(0, entry)
+from pymavlink.dialects.v20 import common as mavlink
 
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
-
-from benches.figure import Figure  # noqa: E402
-from gateway.mavlink import LinkSettings, MavlinkVehicle, SigningPolicy  # noqa: E402
-from vcan_sim.harness.memory_vehicle import InMemoryVehicle  # noqa: E402
+from gateway.mavlink import LinkSettings, MavlinkVehicle, SigningPolicy
+from scripts.benches.figure import Figure
+from vcan_sim.harness.memory_vehicle import InMemoryVehicle
 
 ROUND_TRIPS = 400
 WARMUP = 40
@@ -106,11 +100,10 @@ class _Client:
     def __init__(self, kind: str) -> None:
         self.kind = kind
         self.server = subprocess.Popen(
-            [sys.executable, __file__, "--serve", kind],
+            [sys.executable, "-m", "scripts.benches.bench_mavlink", "--serve", kind],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
             text=True,
-            cwd=ROOT,
         )
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))

@@ -18,7 +18,6 @@ import math
 import statistics
 import time
 
-from benches.figure import Figure
 from pilot.commands import MoveTo
 from pilot.estimation import PositionEstimator
 from pilot.geometry import ROCKY7
@@ -27,6 +26,7 @@ from pilot.motion import WheelCoordinator
 from pilot.outputs import Mode
 from pilot.reaction_table import ReactionState
 from pilot.types import ImuSample, NodeHealth, Samples, Setpoints, SteerSample, WheelSample
+from scripts.benches.figure import Figure
 
 DT_S = 0.02
 CYCLES = 5000

@@ -20,10 +20,12 @@ import math
 import statistics
 import time
 
-from benches.figure import Figure
+from vcan_sim.scenarios.model import Scenario
+
+from scripts.benches.figure import Figure
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams, TerrainRenderParams
 from vcan_sim.plant.rover_model import RoverModel
-from vcan_sim.scenarios.reader import Scenario, load_scenario, parse_scenario
+from vcan_sim.scenarios.reader import load_scenario, parse_scenario
 
 PERIOD_S = 0.02
 SIM_S = 20.0

@@ -22,9 +22,9 @@ from collections.abc import Callable
 
 import can
 
-from benches.figure import Figure
 from drivers.codec import Codec
 from drivers.protocol import STEER_NODES, WHEEL_NODES, NmtCommand
+from scripts.benches.figure import Figure
 from vcan_sim.plant.loop import Plant
 from vcan_sim.plant.rover_model import RoverModel
 from vcan_sim.scenarios.reader import load_scenario

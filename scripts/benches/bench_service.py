@@ -20,58 +20,43 @@ cycle time of ``PilotService.run_cycle`` in lockstep with the plant's time taken
 
 from __future__ import annotations
 
-import itertools
-import socket
 import statistics
-import sys
 import threading
 import time
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parents[1]
-for entry in (str(HERE.parent), str(ROOT)):
-    if entry not in sys.path:
-        sys.path.insert(0, entry)
+import zenoh
 
-import can  # noqa: E402
-import zenoh  # noqa: E402
-
-from benches.figure import Figure  # noqa: E402
-from gateway.config import ServiceConfig, ZenohSection, load_config  # noqa: E402
-from gateway.cycle_clock import Tick  # noqa: E402
-from gateway.runtime import PilotService  # noqa: E402
-from gateway.zenoh_link import rover_key, session_config  # noqa: E402
-from pilot.commands import MoveTo  # noqa: E402
-from pilot.piloting import CycleOutput  # noqa: E402
-from vcan_sim.plant.loop import Plant  # noqa: E402
-from vcan_sim.scenarios.reader import load_scenario  # noqa: E402
+from gateway.config import ZenohSection
+from gateway.cycle_clock import Tick
+from gateway.mavlink.model import Mode
+from gateway.runtime import PilotService
+from gateway.zenoh_link import rover_key, session_config
+from pilot.commands import MoveTo
+from pilot.piloting import CycleOutput
+from scripts.benches.figure import Figure
+from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
+from vcan_sim.harness.rig import Clock, free_zenoh_endpoint
+from vcan_sim.scenarios.reader import load_scenario
 
 WALL_S = 8.0
 WARMUP_CYCLES = 100  # 2 s: armed at cycle 25, driving well before the window opens
 LOCKSTEP_CYCLES = 1500
-_channels = itertools.count()
 
 
-def free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
-def config(clock: str, endpoint: str, *, telemetry_rate_hz: float = 10.0) -> ServiceConfig:
-    return load_config(
-        None,
-        overrides=[
-            'mavlink.signing="off"',
-            'mavlink.address="udpin:127.0.0.1:0"',
-            f'cycle.clock="{clock}"',
-            "cycle.answer_timeout_s=0.008" if clock == "wall" else "cycle.answer_timeout_s=5.0",
-            f'zenoh.listen=["{endpoint}"]',
+def settings(clock: Clock, *, telemetry_rate_hz: float = 10.0, **rig: Any) -> InProcessSettings:
+    """fig11 without stereo or signing; the service's zenoh on a free loopback endpoint."""
+    return InProcessSettings(
+        scenario=load_scenario("fig11"),
+        clock=clock,
+        stereo=False,
+        signing=False,
+        pilot_overrides=(
+            f'zenoh.listen=["{free_zenoh_endpoint()}"]',
             f"zenoh.telemetry_rate_hz={telemetry_rate_hz}",
-        ],
+        ),
+        **rig,
     )
 
 
@@ -97,44 +82,32 @@ def arm_at(cycle: int, service: PilotService) -> Callable[[Tick, CycleOutput], N
 
 def telemetry_rate(telemetry_rate_hz: float) -> tuple[float, float, int]:
     """(published/s, received/s, overruns) in the window after warm-up, wall clock."""
-    channel = f"bench-service-{next(_channels)}"
-    endpoint = free_endpoint()
-    plant = Plant.create(
-        load_scenario("fig11"),
-        bus=can.Bus(interface="virtual", channel=channel),
-        clock="wall",
-        stereo_period_s=None,
-        owns_bus=True,
-    )
-    plant.start()
-    service_bus = can.Bus(interface="virtual", channel=channel)
-    service = PilotService(
-        config("wall", endpoint, telemetry_rate_hz=telemetry_rate_hz), bus=service_bus
-    )
-    ground = zenoh.open(session_config(ZenohSection(listen=(), connect=(endpoint,))))
-    received = [0]
-    subscriber = ground.declare_subscriber(
-        rover_key("rocky7", "**"), lambda _s: received.__setitem__(0, received[0] + 1)
-    )
-    marks: dict[str, Any] = {}
-    arm = arm_at(25, service)
-    window_cycles = round(WALL_S * 50)
+    with InProcessRig(settings("wall", telemetry_rate_hz=telemetry_rate_hz)) as rig:
+        service = rig.service
+        endpoint = service.config.zenoh.listen[0]
+        ground = zenoh.open(session_config(ZenohSection(listen=(), connect=(endpoint,))))
+        received = [0]
+        subscriber = ground.declare_subscriber(
+            rover_key("rocky7", "**"), lambda _s: received.__setitem__(0, received[0] + 1)
+        )
+        marks: dict[str, Any] = {}
+        arm = arm_at(25, service)
+        window_cycles = round(WALL_S * 50)
 
-    def on_cycle(tick: Tick, out: CycleOutput) -> None:
-        arm(tick, out)
-        if service.cycles == WARMUP_CYCLES - 1:
-            marks["start"] = (time.perf_counter(), _published(service), received[0])
-            marks["overruns"] = service.clock.overruns
+        def on_cycle(tick: Tick, out: CycleOutput) -> None:
+            arm(tick, out)
+            if service.cycles == WARMUP_CYCLES - 1:
+                marks["start"] = (time.perf_counter(), _published(service), received[0])
+                marks["overruns"] = service.clock.overruns
 
-    service.on_cycle = on_cycle
-    try:
-        service.run(threading.Event(), max_cycles=WARMUP_CYCLES + window_cycles)
-        end = (time.perf_counter(), _published(service), received[0])
-    finally:
-        subscriber.undeclare()
-        ground.close()
-        plant.close()
-        service_bus.shutdown()
+        service.on_cycle = on_cycle
+        first = service.cycles
+        try:
+            service.run(threading.Event(), max_cycles=first + WARMUP_CYCLES + window_cycles)
+            end = (time.perf_counter(), _published(service), received[0])
+        finally:
+            subscriber.undeclare()
+            ground.close()
     t0, published0, received0 = marks["start"]
     elapsed = end[0] - t0
     return (
@@ -150,35 +123,26 @@ def _published(service: PilotService) -> int:
 
 def lockstep_cycle_ms() -> tuple[list[float], list[float]]:
     """(own ms, whole ms) of each lockstep cycle, the plant stepped in the same thread."""
-    channel = f"bench-service-{next(_channels)}"
-    plant = Plant.create(
-        load_scenario("fig11"),
-        bus=can.Bus(interface="virtual", channel=channel),
-        stereo_period_s=None,
-        owns_bus=True,
-    )
-    service_bus = can.Bus(interface="virtual", channel=channel)
-    service = PilotService(config("lockstep", free_endpoint()), bus=service_bus)
-    plant_s = [0.0]
-    rover = service.rover
-    send_sync, send_setpoints = rover.send_sync, rover.send_setpoints
+    with InProcessRig(settings("lockstep", plant="caller")) as rig:
+        plant, service = rig.plant, rig.service
+        plant_s = [0.0]
+        rover = service.rover
+        send_sync, send_setpoints = rover.send_sync, rover.send_setpoints
 
-    def stepped(send: Callable[..., Any]) -> Callable[..., Any]:
-        def wrapper(*args: Any) -> Any:
-            result = send(*args)
-            t0 = time.perf_counter()
-            plant.poll()
-            plant_s[0] += time.perf_counter() - t0
-            return result
+        def stepped(send: Callable[..., Any]) -> Callable[..., Any]:
+            def wrapper(*args: Any) -> Any:
+                result = send(*args)
+                t0 = time.perf_counter()
+                plant.poll()
+                plant_s[0] += time.perf_counter() - t0
+                return result
 
-        return wrapper
+            return wrapper
 
-    rover.send_sync = stepped(send_sync)  # type: ignore[method-assign]  # bench probe
-    rover.send_setpoints = stepped(send_setpoints)  # type: ignore[method-assign]  # bench probe
-    service.on_cycle = arm_at(25, service)
-    own, whole = [], []
-    try:
-        service.start()
+        rover.send_sync = stepped(send_sync)  # type: ignore[method-assign]  # bench probe
+        rover.send_setpoints = stepped(send_setpoints)  # type: ignore[method-assign]  # probe
+        service.on_cycle = arm_at(25, service)
+        own, whole = [], []
         plant.poll()  # the NMT START
         for _ in range(LOCKSTEP_CYCLES):
             plant_s[0] = 0.0
@@ -189,10 +153,6 @@ def lockstep_cycle_ms() -> tuple[list[float], list[float]]:
             own.append((total - plant_s[0]) * 1e3)
         if not service.pilot.armed:
             raise RuntimeError("the pilot did not drive during the benchmark")
-    finally:
-        service.stop()
-        plant.close()
-        service_bus.shutdown()
     return own[WARMUP_CYCLES:], whole[WARMUP_CYCLES:]
 
 

@@ -2,8 +2,8 @@
 
 Measured: ``pilot.elevation.ElevationMapper.process`` (validation, left-padded StereoSGBM,
 3-D points in the body frame, robust ground plane, fine grid, 3×3 cells, nearest obstacle)
-on ray-cast synthetic pairs (``tests.unit.synthetic_stereo``: flat ground, and rocks in
-several cells), alternating between the frames.
+on the plant's own pairs (the rover's cameras at the start of fig11, fig13, marsyard and
+slope: flat ground, rocks, a rough yard, a ramp), alternating between the frames.
 
 Baseline, in the same run and interleaved with it: the raw OpenCV ``StereoSGBM.compute``
 with the same matching parameters on the same unpadded pairs: the matching cost that any
@@ -13,33 +13,29 @@ pipeline pays, so the ratio shows what padding, reprojection and gridding add on
 from __future__ import annotations
 
 import statistics
-import sys
 import time
-from pathlib import Path
 
 import cv2
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from benches.figure import Figure  # noqa: E402
-from pilot.elevation import ElevationMapper, ElevationParams  # noqa: E402
-from pilot.stereo_frame import StereoFrame  # noqa: E402
-from tests.unit.synthetic_stereo import Rock, Scene, render_pair  # noqa: E402
+from pilot.elevation import ElevationMapper, ElevationParams
+from pilot.stereo_frame import StereoFrame
+from scripts.benches.figure import Figure
+from vcan_sim.plant.rover_model import RoverModel
+from vcan_sim.scenarios.reader import load_scenario
 
 FRAMES = 200
 WARMUP = 10
 
 
+SCENARIOS = ("fig11", "fig13", "marsyard", "slope")
+
+
 def _frames() -> list[StereoFrame]:
-    scenes = [
-        Scene(),
-        Scene(rocks=(Rock(0.55, 0.0, 0.1, 0.15),)),
-        Scene(rocks=(Rock(1.05, -0.33, 0.1, 0.15), Rock(1.55, 0.33, 0.1, 0.15))),
-        Scene(rocks=(Rock(1.05, 0.0, 0.12, 0.2),), slope_x=0.1),
-    ]
-    return [render_pair(scene, seed=k) for k, scene in enumerate(scenes)]
+    frames = []
+    for name in SCENARIOS:
+        with RoverModel.create(load_scenario(name)) as model:
+            frames.append(model.render_stereo(cycle=0, stamp_s=0.0))
+    return frames
 
 
 def _raw_sgbm(params: ElevationParams) -> cv2.StereoSGBM:
