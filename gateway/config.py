@@ -2,11 +2,10 @@
 
 Every key is declared once, in the dataclasses below, with its type, default, allowed
 range and a one-line description; ``docs/configuration.md`` and
-``scripts/morca.example.toml`` list the same keys. Loading validates the whole file and
-reports every problem as one line naming the key (unknown keys, wrong types, values out
-of range, missing files), so a rover team sees the mistake before the rover moves. A key
-that is not a bare TOML key (letters, digits, ``_``, ``-``) is named quoted, as Python
-writes a string, so a problem stays one line whatever the file holds.
+``scripts/morca.example.toml`` list the same keys. Loading reads the whole file through
+the shared schema layer (``gateway.toml_schema``, the scenarios' too) and reports every
+problem as one line naming the key (unknown keys, wrong types, values out of range,
+missing files), so a rover team sees the mistake before the rover moves.
 
 Overrides use the same dotted names as the errors: ``--set can.channel=vcan0``; the value
 is read as a TOML value when it parses as one (``cycle.rate_hz=20``), else as a string.
@@ -15,9 +14,7 @@ is read as a TOML value when it parses as one (``cycle.rate_hz=20``), else as a 
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import json
-import math
 import re
 import stat
 import tomllib
@@ -35,17 +32,12 @@ from gateway.drive_profile import drive_problems
 from gateway.mavlink.signing import SigningError, load_key
 from gateway.mavlink.streams import STREAM_IDS
 from gateway.mavlink.transport import AddressError, UdpAddress
+from gateway.toml_schema import Problems, SchemaError, Table, key_text, parse_toml
 from gateway.zenoh_keys import rover_key
 
-_BARE_KEY = re.compile(r"[A-Za-z0-9_-]+")
 
-
-class ConfigError(Exception):
+class ConfigError(SchemaError):
     """The configuration is invalid; ``problems`` holds one line per problem."""
-
-    def __init__(self, problems: Sequence[str]) -> None:
-        super().__init__("\n".join(problems))
-        self.problems = list(problems)
 
 
 def _key(
@@ -299,89 +291,44 @@ def _type_name(tp: Any) -> str:
     return {str: "string", int: "integer", float: "number", bool: "boolean"}.get(tp, str(tp))
 
 
-def _check_value(name: str, tp: Any, meta: Mapping[str, Any], value: Any) -> list[str]:
-    """Problems with ``value`` for key ``name`` of declared type ``tp`` (empty if fine)."""
+def _read_key(table: Table, name: str, tp: Any, meta: Mapping[str, Any], default: Any) -> Any:
+    """The value of key ``name`` of declared type ``tp`` (its default when absent)."""
     origin = typing.get_origin(tp)
     if origin is tuple:
-        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
-            return [f"{name}: expected an array of strings, got {value!r}"]
-        return []
+        return table.strings(name, default)
     if origin in (dict, Mapping):
-        return [] if isinstance(value, dict) else [f"{name}: expected a table, got {value!r}"]
-    ok = (
-        isinstance(value, tp) and not (tp is int and isinstance(value, bool))
-        if tp is not float
-        else isinstance(value, int | float) and not isinstance(value, bool)
-    )
-    if not ok:
-        return [f"{name}: expected {_type_name(tp)}, got {value!r}"]
-    if tp is float and not _finite(value):
-        return [f"{name}: expected a finite number, got {value!r}"]
-    problems = []
-    if meta["choices"] and value not in meta["choices"]:
-        problems.append(f"{name}: {value!r} is not one of {', '.join(meta['choices'])}")
-    if meta["min"] is not None and value < meta["min"]:
-        problems.append(f"{name}: {value!r} is below the minimum {meta['min']}")
-    if meta["max"] is not None and value > meta["max"]:
-        problems.append(f"{name}: {value!r} is above the maximum {meta['max']}")
-    return problems
+        return types.MappingProxyType(table.mapping(name, default))
+    if tp is float:
+        return table.number(name, default, minimum=meta["min"], maximum=meta["max"])
+    if tp is int:
+        return table.integer(name, default, minimum=meta["min"], maximum=meta["max"])
+    if tp is bool:
+        return table.boolean(name, default)
+    return table.string(name, default, choices=meta["choices"])
 
 
-def _finite(number: float) -> bool:
-    """Whether ``number`` is finite; an integer too large for a float is not."""
-    try:
-        return math.isfinite(number)
-    except OverflowError:
-        return False
-
-
-def _frozen(tp: Any, value: Any) -> Any:
-    """The validated ``value`` in the immutable form the dataclass declares."""
-    origin = typing.get_origin(tp)
-    if origin is tuple:
-        return tuple(value)
-    if origin in (dict, Mapping):
-        return types.MappingProxyType(dict(value))
-    return float(value) if tp is float else value
-
-
-def _key_text(key: str) -> str:
-    """``key`` as it appears in a problem: bare when TOML allows it, else quoted."""
-    return key if _BARE_KEY.fullmatch(key) else repr(key)
+def _read_section(cls: type[Any], table: Table) -> Any:
+    """The dataclass ``cls`` from ``table``: every key read, every problem recorded."""
+    hints = typing.get_type_hints(cls)
+    values: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        tp = hints[f.name]
+        with table.problems.guard():
+            if dataclasses.is_dataclass(tp):
+                section = table.table(f.name)
+                if section is not None:
+                    values[f.name] = _read_section(typing.cast(type[Any], tp), section)
+                continue
+            default = f.default if f.default_factory is dataclasses.MISSING else f.default_factory()
+            values[f.name] = _read_key(table, f.name, tp, f.metadata, default)
+    with table.problems.guard():
+        table.finish()
+    return cls(**values)
 
 
 def _dotted(key: str) -> str:
-    """An override's dotted key as it appears in a problem (each part as ``_key_text``)."""
-    return ".".join(_key_text(part) for part in key.strip().split("."))
-
-
-def _unknown(name: str, key: str, known: Sequence[str]) -> str:
-    close = difflib.get_close_matches(key, known, n=1)
-    hint = f" (did you mean '{close[0]}'?)" if close else ""
-    return f"{name}: unknown key{hint}"
-
-
-def _build(cls: type[Any], data: Mapping[str, Any], prefix: str, problems: list[str]) -> Any:
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    values: dict[str, Any] = {}
-    for key, value in data.items():
-        name = f"{prefix}{_key_text(key)}"
-        if key not in fields:
-            problems.append(_unknown(name, key, list(fields)))
-            continue
-        tp = hints[key]
-        if dataclasses.is_dataclass(tp):
-            if not isinstance(value, dict):
-                problems.append(f"{name}: expected a table [{name}], got {value!r}")
-                continue
-            values[key] = _build(typing.cast(type[Any], tp), value, f"{name}.", problems)
-            continue
-        found = _check_value(name, tp, fields[key].metadata, value)
-        problems.extend(found)
-        if not found:
-            values[key] = _frozen(tp, value)
-    return cls(**values)
+    """An override's dotted key as it appears in a problem (each part as ``key_text``)."""
+    return ".".join(key_text(part) for part in key.strip().split("."))
 
 
 def _apply_override(data: dict[str, Any], override: str, problems: list[str]) -> None:
@@ -404,7 +351,7 @@ def _apply_override(data: dict[str, Any], override: str, problems: list[str]) ->
     for part in parents:
         child = node.setdefault(part, {})
         if not isinstance(child, dict):
-            problems.append(f"--set {_dotted(key)}: {_key_text(part)} is not a table")
+            problems.append(f"--set {_dotted(key)}: {key_text(part)} is not a table")
             return
         node = child
     node[leaf] = value
@@ -538,12 +485,12 @@ def _check_files(config: ServiceConfig, problems: list[str]) -> None:
     for name, rate in config.mavlink.stream_rates_hz.items():
         if name not in STREAM_IDS:
             problems.append(
-                f"mavlink.stream_rates_hz.{_key_text(name)}: unknown stream; streams are "
+                f"mavlink.stream_rates_hz.{key_text(name)}: unknown stream; streams are "
                 f"{', '.join(sorted(STREAM_IDS))}"
             )
         elif isinstance(rate, bool) or not isinstance(rate, int | float) or not 0 <= rate <= 50:
             problems.append(
-                f"mavlink.stream_rates_hz.{_key_text(name)}: expected a rate 0..50 Hz, got {rate!r}"
+                f"mavlink.stream_rates_hz.{key_text(name)}: expected a rate 0..50 Hz, got {rate!r}"
             )
     if config.mavlink.signing != "off":
         key = Path(config.mavlink.key_file)
@@ -568,29 +515,25 @@ def load_config(
     path: Path | None, *, overrides: Sequence[str] = (), check_files: bool = True
 ) -> ServiceConfig:
     """Read, override and validate; raise ``ConfigError`` listing every problem."""
-    problems: list[str] = []
+    problems = Problems()
     data: dict[str, Any] = {}
     if path is not None:
         try:
-            data = tomllib.loads(path.read_text())
+            data = parse_toml(path.read_text(), where=str(path))
         except OSError as exc:
             raise ConfigError([f"{path}: cannot read: {exc.strerror}"]) from exc
         except UnicodeDecodeError as exc:
             raise ConfigError([f"{path}: not UTF-8 text ({exc.reason})"]) from exc
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError([f"{path}: not valid TOML: {exc}"]) from exc
-        except RecursionError as exc:  # tomllib recurses once per level of nesting
-            raise ConfigError([f"{path}: values are nested too deeply"]) from exc
-        except ValueError as exc:  # e.g. an integer of more than 4,300 digits
-            raise ConfigError([f"{path}: a value cannot be read: {exc}"]) from exc
+        except SchemaError as exc:
+            raise ConfigError(exc.problems) from exc
     for override in overrides:
-        _apply_override(data, override, problems)
-    config = _build(ServiceConfig, data, "", problems)
+        _apply_override(data, override, problems.lines)
+    config = _read_section(ServiceConfig, Table(data, path="", problems=problems))
     if not problems and check_files:
-        _check_consistency(config, problems)
-        _check_files(config, problems)
+        _check_consistency(config, problems.lines)
+        _check_files(config, problems.lines)
     if problems:
-        raise ConfigError(problems)
+        raise ConfigError(problems.lines)
     return typing.cast(ServiceConfig, config)
 
 

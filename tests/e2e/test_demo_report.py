@@ -19,15 +19,8 @@ from vcan_sim.demo.mission import PilotFrame
 from vcan_sim.demo.progress import ProgressBar
 from vcan_sim.demo.report import RunFacts, build_report
 from vcan_sim.harness.recording import ContactChange, PilotRow, Recording, TruthRow
-from vcan_sim.scenarios.reader import (
-    Rock,
-    RockShape,
-    Scenario,
-    StartPose,
-    load_scenario,
-    parse_scenario,
-    scenario_dir,
-)
+from vcan_sim.scenarios.model import Rock, RockShape, Scenario, StartPose
+from vcan_sim.scenarios.reader import load_scenario, parse_scenario, scenario_dir
 
 pytestmark = pytest.mark.sim  # the footprints come from the plant's rock meshes
 

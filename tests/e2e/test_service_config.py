@@ -132,8 +132,8 @@ def test_every_problem_at_once_one_line_each(tmp_path: Path) -> None:
     found = problems(morca_pilot("--check-config", str(config), cwd=tmp_path))
     assert sorted(found) == [
         "can.bitrat: unknown key (did you mean 'bitrate'?)",
-        "cycle.clock: 'fast' is not one of wall, lockstep",
-        "cycle.rate_hz: 500 is above the maximum 100.0",
+        "cycle.clock: must be one of wall, lockstep; got 'fast'",
+        "cycle.rate_hz: must be <= 100, got 500",
     ]
 
 

@@ -14,7 +14,7 @@ import pytest
 from drivers.codec import Frame, Rejection, RejectReason
 from drivers.protocol import DriveState, EmcyCode
 from tests.support.mini_pilot import PlantBench, close_bench, named, open_bench
-from vcan_sim.plant.faults import parse_fault_option
+from vcan_sim.scenarios.fault_entries import parse_fault_option
 from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim

@@ -13,9 +13,10 @@ import pytest
 
 from drivers.codec import Frame
 from tests.support.mini_pilot import MiniPilot, PlantBench, close_bench, named, open_bench
-from vcan_sim.plant.faults import parse_fault_option
 from vcan_sim.plant.loop import Plant
-from vcan_sim.scenarios.reader import Scenario, load_scenario
+from vcan_sim.scenarios.fault_entries import parse_fault_option
+from vcan_sim.scenarios.model import Scenario
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
 

@@ -19,7 +19,8 @@ from drivers.protocol import STEER_NODES, WHEEL_NODES, NmtCommand
 from pilot.stereo_frame import StereoFrame
 from vcan_sim.plant.loop import Plant, TruthSample
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
-from vcan_sim.scenarios.reader import FaultSpec, Scenario, parse_scenario
+from vcan_sim.scenarios.model import FaultSpec, Scenario
+from vcan_sim.scenarios.reader import parse_scenario
 
 _channels = itertools.count()
 

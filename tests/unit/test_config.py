@@ -39,12 +39,15 @@ def test_overrides_set_typed_values() -> None:
     [
         ("[can]\nbitrat = 5\n", "can.bitrat: unknown key (did you mean 'bitrate'?)"),
         ("[cann]\n", "cann: unknown key (did you mean 'can'?)"),
-        ("[can]\nchannel = 3\n", "can.channel: expected string, got 3"),
-        ("[cycle]\nrate_hz = 200\n", "cycle.rate_hz: 200 is above the maximum 100.0"),
-        ("[cycle]\nrate_hz = true\n", "cycle.rate_hz: expected number, got True"),
-        ("[cycle]\nclock = 'fast'\n", "cycle.clock: 'fast' is not one of wall, lockstep"),
-        ("[zenoh]\nlisten = 'tcp/x'\n", "zenoh.listen: expected an array of strings, got 'tcp/x'"),
-        ("can = 1\n", "can: expected a table [can], got 1"),
+        ("[can]\nchannel = 3\n", "can.channel: expected a string, got integer 3"),
+        ("[cycle]\nrate_hz = 200\n", "cycle.rate_hz: must be <= 100, got 200"),
+        ("[cycle]\nrate_hz = true\n", "cycle.rate_hz: expected a number, got boolean true"),
+        ("[cycle]\nclock = 'fast'\n", "cycle.clock: must be one of wall, lockstep; got 'fast'"),
+        (
+            "[zenoh]\nlisten = 'tcp/x'\n",
+            "zenoh.listen: expected an array of strings, got string 'tcp/x'",
+        ),
+        ("can = 1\n", "can: expected a table ([can]), got integer 1"),
     ],
 )
 def test_each_problem_is_one_line_naming_the_key(tmp_path: Path, text: str, expected: str) -> None:

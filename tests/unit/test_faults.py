@@ -9,15 +9,9 @@ import pytest
 
 from drivers.codec import Codec, Frame, Rejection, RejectReason
 from tests.unit.test_ecu_models_nodes import Bench
-from vcan_sim.plant.faults import (
-    DelayLine,
-    FaultPlan,
-    FrameFaults,
-    NodeFaults,
-    Release,
-    parse_fault_option,
-)
-from vcan_sim.scenarios.reader import FaultKind, ScenarioError
+from vcan_sim.plant.faults import DelayLine, FaultPlan, FrameFaults, NodeFaults, Release
+from vcan_sim.scenarios.fault_entries import parse_fault_option
+from vcan_sim.scenarios.model import FaultKind, ScenarioError
 
 CODEC = Codec.load()
 

@@ -12,7 +12,7 @@ with exactly those values; a broken value is reported under its dotted key, and 
 broken key is reported at once; a loaded configuration satisfies every declared
 constraint (type, range, choices, finite numbers). The documents are written as TOML
 text by the small writer below and read back by the loader itself, through a file.
-Example counts: ``tests/fuzz_profiles.py``.
+Example counts: ``tests/support/fuzz_profiles.py``.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from hypothesis import strategies as st
 from gateway.config import ConfigError, ServiceConfig, load_config
 from gateway.mavlink.streams import STREAM_IDS
 from tests.support.fuzz_profiles import fuzz
+from tests.support.toml_text import toml_document, toml_value
 
 # -- the declared schema, read from the dataclasses -------------------------------------
 
@@ -74,55 +75,6 @@ def _schema() -> dict[str, dict[str, Key]]:
 
 SCHEMA = _schema()
 KEYS = [key for section in SCHEMA.values() for key in section.values()]
-
-# -- a TOML writer (values as tomllib reads them back) ----------------------------------
-
-_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f"}
-_ESCAPES["\r"] = "\\r"
-
-
-def toml_string(text: str) -> str:
-    out = []
-    for char in text:
-        if char in _ESCAPES:
-            out.append(_ESCAPES[char])
-        elif ord(char) < 0x20 or ord(char) == 0x7F:
-            out.append(f"\\u{ord(char):04X}")
-        else:
-            out.append(char)
-    return '"' + "".join(out) + '"'
-
-
-def toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isnan(value):
-            return "nan"
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, str):
-        return toml_string(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(toml_value(v) for v in value) + "]"
-    assert isinstance(value, dict), value
-    return "{" + ", ".join(f"{toml_string(k)} = {toml_value(v)}" for k, v in value.items()) + "}"
-
-
-def toml_document(data: Mapping[str, Any]) -> str:
-    """Top-level scalars first, then one ``[section]`` per table."""
-    lines = [
-        f"{toml_string(k)} = {toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)
-    ]
-    for name, table in data.items():
-        if isinstance(table, dict):
-            lines.append(f"[{toml_string(name)}]")
-            lines += [f"{toml_string(k)} = {toml_value(v)}" for k, v in table.items()]
-    return "\n".join(lines) + "\n"
-
 
 # -- values ---------------------------------------------------------------------------------
 

@@ -13,7 +13,8 @@ from gateway.perception import Perception
 from pilot.elevation.mapper import ElevationMapper
 from pilot.types import Event
 from tests.unit.test_fuzz_stereo import _valid_for
-from vcan_sim.scenarios.reader import ScenarioError, parse_scenario
+from vcan_sim.scenarios.model import ScenarioError
+from vcan_sim.scenarios.reader import parse_scenario
 
 
 @pytest.mark.parametrize("text", ["nan", "+nan", "-nan", "inf", "-inf"])
@@ -54,7 +55,11 @@ def test_config_problems_stay_one_line_whatever_the_key(tmp_path: Path) -> None:
     )
     with pytest.raises(ConfigError) as info:
         load_config(path)
-    assert info.value.problems == ["'a\\nb': unknown key", "can.'x y': unknown key"]
+    assert info.value.problems == [
+        "can.'x y': unknown key (known here: bitrate, channel, dbc, interface, options)",
+        "'a\\nb': unknown key (known here: can, cycle, mavlink, perception, pilot, rover, "
+        "state, zenoh)",
+    ]
     path.write_text(
         '[mavlink]\nsigning = "off"\nstream_rates_hz = { "\\n" = 1.0, "ATTITUD" = 1 }\n'
     )
@@ -78,7 +83,9 @@ def test_config_reads_integer_literals_of_any_length(tmp_path: Path) -> None:
     path.write_text(f"[cycle]\nrate_hz = {'9' * 400}\n[mavlink]\nsigning = 'off'\n")
     with pytest.raises(ConfigError) as info:
         load_config(path)
-    assert info.value.problems == [f"cycle.rate_hz: expected a finite number, got {'9' * 400}"]
+    assert info.value.problems == [
+        "cycle.rate_hz: expected a finite number, got an integer too large for a float"
+    ]
     path.write_text(f"[cycle]\nrate_hz = {'9' * 5000}\n")
     with pytest.raises(ConfigError, match="a value cannot be read: Exceeds the limit"):
         load_config(path)

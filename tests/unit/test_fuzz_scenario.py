@@ -8,10 +8,10 @@ back as TOML text; heightfield files of any dtype, shape and content (``.npy`` a
 ``.csv``) referenced by any path; and random text.
 
 Properties: ``parse_scenario`` / ``load_scenario`` give a ``Scenario`` or raise
-``ScenarioError`` whose one-line message names the file, and nothing else escapes; it
-finishes within the deadline (a hang is a failure); a loaded scenario holds only finite
-numbers and can be turned into its terrain grid. Example counts:
-``tests/fuzz_profiles.py``.
+``ScenarioError`` whose problems are one line each naming the file, and nothing else
+escapes; it finishes within the deadline (a hang is a failure); a loaded scenario holds
+only finite numbers and can be turned into its terrain grid. Example counts:
+``tests/support/fuzz_profiles.py``.
 """
 
 from __future__ import annotations
@@ -32,10 +32,9 @@ from hypothesis import event, given
 from hypothesis import strategies as st
 
 from tests.support.fuzz_profiles import fuzz
-from tests.unit.test_fuzz_config import toml_string, toml_value
+from tests.support.toml_text import toml_string, toml_value
+from vcan_sim.scenarios.model import Scenario, ScenarioError
 from vcan_sim.scenarios.reader import (
-    Scenario,
-    ScenarioError,
     available_scenarios,
     load_scenario,
     parse_scenario,
@@ -143,10 +142,12 @@ def parsed(text: str, *, base_dir: Path | None = None) -> Scenario | ScenarioErr
     try:
         scenario = parse_scenario(text, source=SOURCE, base_dir=base_dir)
     except ScenarioError as error:
-        message = str(error)
-        event("rejected: " + message.split(":")[1].strip().split("[")[0].split(".")[0])
-        assert message.startswith(f"{SOURCE}: "), message
-        assert "\n" not in message, message
+        problems = error.problems
+        assert problems, "a ScenarioError lists its problems"
+        event("rejected: " + problems[0].split(":")[1].strip().split("[")[0].split(".")[0])
+        for problem in problems:
+            assert problem.startswith(f"{SOURCE}: "), problem
+            assert "\n" not in problem, f"a problem is one line: {problem!r}"
         return error
     event("accepted")
     finite_everywhere(scenario)
@@ -270,7 +271,7 @@ def test_rock_fields_of_any_size_load_quickly_or_are_refused(
     count: int, region: list[Any], diameter: list[Any], gap: Any
 ) -> None:
     """Placement is bounded: a field too large or too crowded is refused, never a hang
-    (the deadline of ``tests/fuzz_profiles.py`` fails a slow example)."""
+    (the deadline of ``tests/support/fuzz_profiles.py`` fails a slow example)."""
     field = {"count": count, "region_m": region, "diameter_m": diameter, "min_gap_m": gap}
     result = parsed(toml_text({"rock_field": field}))
     if isinstance(result, Scenario):

@@ -11,14 +11,8 @@ import pytest
 
 from pilot.commands import Border, Cardinal, Climb, Follow, MoveTo, Reach
 from pilot.forward import Side
-from vcan_sim.scenarios.reader import (
-    FaultKind,
-    RockShape,
-    ScenarioError,
-    available_scenarios,
-    load_scenario,
-    parse_scenario,
-)
+from vcan_sim.scenarios.model import FaultKind, RockShape, ScenarioError
+from vcan_sim.scenarios.reader import available_scenarios, load_scenario, parse_scenario
 
 SHIPPED = ("fig11", "fig13", "marsyard", "sand", "slope")
 

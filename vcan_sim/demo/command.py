@@ -27,13 +27,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from vcan_sim.scenarios.reader import (
-    SCENARIO_SUFFIX,
-    Scenario,
-    ScenarioError,
-    load_scenario,
-    scenario_dir,
-)
+from vcan_sim.scenarios.model import Scenario, ScenarioError
+from vcan_sim.scenarios.reader import SCENARIO_SUFFIX, load_scenario, scenario_dir
 
 if TYPE_CHECKING:
     from vcan_sim.demo.run import DemoResult

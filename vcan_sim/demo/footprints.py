@@ -25,7 +25,7 @@ import numpy.typing as npt
 
 from vcan_sim.plant.params import DEFAULT_PARAMS, GeometryParams
 from vcan_sim.plant.terrain import rock_mesh
-from vcan_sim.scenarios.reader import Rock, RockShape
+from vcan_sim.scenarios.model import Rock, RockShape
 
 FloatArray = npt.NDArray[np.float64]
 

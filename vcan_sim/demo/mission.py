@@ -15,7 +15,7 @@ import math
 from dataclasses import dataclass
 
 from pilot.commands import Border, Climb, Follow, MoveTo, PlannerCommand, Reach
-from vcan_sim.scenarios.reader import StartPose
+from vcan_sim.scenarios.model import StartPose
 
 
 @dataclass(frozen=True, slots=True)

@@ -26,7 +26,7 @@ from matplotlib.patches import Circle, Polygon, Rectangle
 from pilot.geometry import ROCKY7
 from vcan_sim.demo.footprints import RoverFootprint, rock_outline
 from vcan_sim.demo.report import OBSTACLE_HEIGHT_M, Track
-from vcan_sim.scenarios.reader import Scenario
+from vcan_sim.scenarios.model import Scenario
 
 FloatArray = npt.NDArray[np.float64]
 ZOOM_WHEN_RATIO = 3.0

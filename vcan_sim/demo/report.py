@@ -48,7 +48,7 @@ from pilot.types import Event
 from vcan_sim.demo.footprints import RoverFootprint, clearances_m, rock_outline
 from vcan_sim.demo.mission import PilotFrame
 from vcan_sim.harness.recording import ContactChange, Recording
-from vcan_sim.scenarios.reader import Scenario
+from vcan_sim.scenarios.model import Scenario
 
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]

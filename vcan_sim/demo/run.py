@@ -44,7 +44,7 @@ from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
 from vcan_sim.harness.recording import Recording
 from vcan_sim.harness.rig import Rig, RigError
-from vcan_sim.scenarios.reader import Scenario
+from vcan_sim.scenarios.model import Scenario
 
 if TYPE_CHECKING:
     from gateway.viz.offload import ViewProcess

@@ -23,7 +23,7 @@ from typing import Any, Literal, Protocol, Self
 
 from vcan_sim.harness.ground_station import GroundStation, mavlink2_common
 from vcan_sim.harness.recording import Recording
-from vcan_sim.scenarios.reader import Scenario
+from vcan_sim.scenarios.model import Scenario
 
 Clock = Literal["lockstep", "wall"]
 LOCKSTEP_ANSWER_TIMEOUT_S = 5.0

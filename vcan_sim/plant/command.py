@@ -31,8 +31,9 @@ from gateway import stereo_wire
 from gateway.config import ZenohSection, check_zenoh_file
 from gateway.zenoh_keys import rover_key
 from gateway.zenoh_link import ZenohLink, session_config
-from vcan_sim.plant.faults import parse_fault_option
-from vcan_sim.scenarios.reader import ScenarioError, load_scenario
+from vcan_sim.scenarios.fault_entries import parse_fault_option
+from vcan_sim.scenarios.model import ScenarioError
+from vcan_sim.scenarios.reader import load_scenario
 
 if TYPE_CHECKING:
     from vcan_sim.plant.loop import Plant

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import heapq
 import itertools
-import math
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -37,52 +36,9 @@ import numpy as np
 
 from drivers.codec import Codec
 from vcan_sim.plant.ecus.rover_nodes import RoverNodes
-from vcan_sim.scenarios.reader import (
-    FRAME_FAULTS,
-    FaultKind,
-    FaultSpec,
-    ScenarioError,
-    parse_scenario,
-)
+from vcan_sim.scenarios.model import FRAME_FAULTS, FaultKind, FaultSpec
 
 AXES = {"x": 0, "y": 1, "z": 2}
-
-
-def parse_fault_option(text: str) -> FaultSpec:
-    """A fault from the command line: ``KIND:KEY=VALUE,KEY=VALUE…``.
-
-    The keys are those of a scenario's ``[[faults]]`` entry (``docs/plant.md``), read and
-    checked by the scenario parser itself, so both ways of giving a fault agree:
-
-    >>> spec = parse_fault_option("drop_frames:target=WD_LF,start_s=2,end_s=4")
-    >>> spec.kind.value, spec.target, spec.start_s, spec.end_s
-    ('drop_frames', 'WD_LF', 2.0, 4.0)
-
-    Raises ``ScenarioError`` naming the bad part.
-    """
-    kind, sep, rest = text.strip().partition(":")
-    if not sep or not kind:
-        raise ScenarioError(
-            f"--fault {text!r}: expected KIND:KEY=VALUE,... (e.g. "
-            "dead_node:target=WD_LF,start_s=5,end_s=10)"
-        )
-    lines = ["[[faults]]", f"kind = {_toml_value(kind.strip())}"]
-    for pair in filter(None, (p.strip() for p in rest.split(","))):
-        key, eq, value = pair.partition("=")
-        if not eq or not key.strip().isidentifier():
-            raise ScenarioError(f"--fault {text!r}: {pair!r} is not KEY=VALUE")
-        lines.append(f"{key.strip()} = {_toml_value(value.strip())}")
-    scenario = parse_scenario("\n".join(lines), source=f"--fault {text!r}")
-    return scenario.faults[0]
-
-
-def _toml_value(text: str) -> str:
-    """A command-line value as TOML: a number when it reads as one, else a string."""
-    try:
-        number = float(text)
-    except ValueError:
-        return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    return repr(number) if math.isfinite(number) else '"' + text + '"'
 
 
 @dataclass(frozen=True, slots=True)

@@ -50,7 +50,7 @@ from vcan_sim.plant.faults import DelayLine, FaultPlan
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
 from vcan_sim.plant.render_workers import RenderWorkerError, RenderWorkers
 from vcan_sim.plant.rover_model import RoverModel, TruthPose
-from vcan_sim.scenarios.reader import FaultSpec, Scenario
+from vcan_sim.scenarios.model import FaultSpec, Scenario
 
 LOG = logging.getLogger(__name__)
 

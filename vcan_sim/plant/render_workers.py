@@ -47,7 +47,7 @@ from vcan_sim.plant.cameras import StereoRig
 from vcan_sim.plant.params import RoverParams
 from vcan_sim.plant.rover_model import StereoViews
 from vcan_sim.plant.terrain import Terrain
-from vcan_sim.scenarios.reader import Scenario
+from vcan_sim.scenarios.model import Scenario
 
 LOG = logging.getLogger(__name__)
 

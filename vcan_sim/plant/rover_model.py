@@ -44,7 +44,7 @@ from pilot.stereo_frame import StereoFrame
 from vcan_sim.plant.cameras import EyeView, StereoRig, StereoTruth
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
 from vcan_sim.plant.terrain import GroundContact, Terrain
-from vcan_sim.scenarios.reader import Scenario
+from vcan_sim.scenarios.model import Scenario
 
 WHEEL_JOINTS: tuple[str, ...] = (
     "wheel_LF",

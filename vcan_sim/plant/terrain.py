@@ -28,7 +28,7 @@ import numpy.typing as npt
 import pybullet as pb
 
 from vcan_sim.plant.params import ContactParams, TerrainRenderParams
-from vcan_sim.scenarios.reader import (
+from vcan_sim.scenarios.model import (
     HeightfieldFile,
     Rock,
     RockShape,
