@@ -184,11 +184,17 @@ class Table:
             self.fail(key, f"expected a finite number, got {number}")
         if positive and number <= 0.0:
             self.fail(key, f"must be > 0, got {number:g}")
-        if minimum is not None and number < minimum:
-            self.fail(key, f"must be >= {minimum:g}, got {number:g}")
-        if maximum is not None and number > maximum:
-            self.fail(key, f"must be <= {maximum:g}, got {number:g}")
+        self._check_range(key, number, minimum, maximum)
         return number
+
+    def _check_range(
+        self, key: str, value: float, minimum: float | None, maximum: float | None
+    ) -> None:
+        shown = str(value) if isinstance(value, int) else f"{value:g}"
+        if minimum is not None and value < minimum:
+            self.fail(key, f"must be >= {minimum:g}, got {shown}")
+        if maximum is not None and value > maximum:
+            self.fail(key, f"must be <= {maximum:g}, got {shown}")
 
     def integer(
         self,
@@ -201,10 +207,7 @@ class Table:
         value = self._get(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             self.fail(key, f"expected an integer, got {describe(value)}")
-        if minimum is not None and value < minimum:
-            self.fail(key, f"must be >= {minimum:g}, got {value}")
-        if maximum is not None and value > maximum:
-            self.fail(key, f"must be <= {maximum:g}, got {value}")
+        self._check_range(key, value, minimum, maximum)
         return value
 
     def boolean(self, key: str, default: bool = REQUIRED) -> bool:

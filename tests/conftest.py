@@ -1,8 +1,10 @@
 """Suite-wide fixtures: every test must leave no thread behind (a leaked bus notifier,
-zenoh session or plant loop would otherwise hide in later tests)."""
+zenoh session or plant loop would otherwise hide in later tests); a test marked
+``netns`` skips, saying why, where no private network namespace can be made."""
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from collections.abc import Iterator
@@ -36,11 +38,25 @@ def no_leaked_threads() -> Iterator[None]:
     assert not leaked, f"test leaked threads: {sorted(t.name for t in leaked)}"
 
 
+@functools.cache
+def _netns_problem() -> str | None:
+    return netns_unavailable()
+
+
+@pytest.fixture(autouse=True)
+def netns_required(request: pytest.FixtureRequest) -> None:
+    """Skip a test marked ``netns`` where a private network namespace cannot be made."""
+    if request.node.get_closest_marker("netns") is not None:
+        reason = _netns_problem()
+        if reason is not None:
+            pytest.skip(reason)
+
+
 @pytest.fixture(scope="module")
 def netns() -> Iterator[PrivateNetns]:
     """A private network namespace (lo with multicast) for ``udp_multicast`` tests; the
     test skips, saying why, where one cannot be made (not root, no ``unshare``)."""
-    reason = netns_unavailable()
+    reason = _netns_problem()
     if reason is not None:
         pytest.skip(reason)
     namespace = PrivateNetns()

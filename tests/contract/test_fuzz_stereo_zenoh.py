@@ -15,9 +15,8 @@ Example counts: ``tests/support/fuzz_profiles.py``.
 
 from __future__ import annotations
 
-import socket
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 
 import pytest
@@ -29,32 +28,14 @@ from gateway.perception import Perception
 from gateway.zenoh_link import ZenohLink
 from pilot.elevation.mapper import ElevationMapper
 from tests.support.fuzz_profiles import fuzz
-from tests.unit.test_fuzz_stereo import _valid_for, mutated_payloads, spec_valid
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def holds_within(condition: Callable[[], bool], timeout_s: float) -> bool:
-    """Whether ``condition()`` becomes true within ``timeout_s`` (polled every ms)."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        if time.monotonic() > deadline:
-            return False
-        time.sleep(0.001)
-    return True
-
-
-def wait_for(condition: Callable[[], bool], *, timeout_s: float = 10.0) -> None:
-    assert holds_within(condition, timeout_s), "condition not met in time"
+from tests.support.stereo_payloads import mutated_payloads, spec_valid, valid_payload
+from tests.support.waiting import holds_within, wait_until
+from vcan_sim.harness.rig import free_tcp_port
 
 
 @contextmanager
 def stereo_link() -> Iterator[tuple[ZenohLink, Perception]]:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     pilot = ZenohLink.open(ZenohSection(listen=(endpoint,)), "rocky7")
     plant = ZenohLink.open(ZenohSection(listen=(), connect=(endpoint,)), "rocky7")
     perception = Perception(
@@ -85,20 +66,20 @@ def test_malformed_stereo_payloads_over_zenoh_are_counted_and_frames_still_mappe
         deadline = time.monotonic() + 10.0
         while not holds_within(lambda: worker.received > 0, 0.05):
             assert time.monotonic() < deadline, "no stereo frame arrived over zenoh"
-            plant.publish_bytes("stereo", _valid_for(0, seed=0))
-        wait_for(lambda: worker.superseded + handled(perception) == worker.received)
+            plant.publish_bytes("stereo", valid_payload(0, seed=0))
+        wait_until(lambda: worker.superseded + handled(perception) == worker.received)
         perception.worker.take_results()
         superseded = worker.superseded
 
         payloads = st.one_of(
             mutated_payloads(),
             st.binary(max_size=512),
-            st.integers(1, 2**32).map(lambda cycle: _valid_for(cycle, seed=cycle)),
+            st.integers(1, 2**32).map(lambda cycle: valid_payload(cycle, seed=cycle)),
         )
 
         def wait_received(count: int) -> None:
-            wait_for(lambda: worker.received == count)
-            wait_for(lambda: handled(perception) == count + superseded)
+            wait_until(lambda: worker.received == count)
+            wait_until(lambda: handled(perception) == count + superseded)
 
         @fuzz(80, io=True)
         @given(st.lists(payloads, min_size=1, max_size=6))

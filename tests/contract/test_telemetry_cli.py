@@ -12,11 +12,11 @@ from pathlib import Path
 from gateway.config import ZenohSection
 from gateway.telemetry_cli import parse_payload, render
 from gateway.zenoh_link import ZenohLink
-from tests.contract.test_zenoh_link import free_port
+from vcan_sim.harness.rig import free_tcp_port
 
 
 def test_records_every_topic_and_keeps_malformed_payloads(tmp_path: Path) -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     record = tmp_path / "telemetry.jsonl"
     with ZenohLink.open(ZenohSection(listen=(endpoint,)), "rocky7") as pilot:
         proc = subprocess.Popen(

@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import json
 import queue
-import socket
 import subprocess
 import sys
 import time
@@ -29,18 +28,13 @@ import zenoh
 
 from gateway.config import ConfigError, ZenohSection, load_config
 from gateway.zenoh_link import ZenohLink, rover_key
+from vcan_sim.harness.rig import free_tcp_port
 
 SCRIPTS = Path(__file__).resolve().parents[2] / "scripts"
 ROVER = "rocky7"
 HUB_DICTIONARY = "/etc/morca/zenoh-users.txt"
 ROUTER_DICTIONARY = "/etc/zenoh/morca-users.txt"
 Publish = Callable[[int], None]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @dataclass(frozen=True)
@@ -187,7 +181,7 @@ def tagged(into: queue.Queue[bytes]) -> Callable[[bytes], None]:
 @pytest.fixture
 def hub(secrets: Secrets, links: Links) -> tuple[str, ZenohLink]:
     """The pilot's link on the shipped configuration, listening on a free port."""
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     config = secrets.shipped("zenoh-acl.json5", HUB_DICTIONARY)
     pilot = links.open(ZenohSection(listen=(endpoint,), config_file=str(config)))
     return endpoint, pilot
@@ -317,7 +311,7 @@ class Fleet:
 
 
 def open_router(secrets: Secrets, *, access_control: bool) -> tuple[zenoh.Session, str]:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     conf = zenoh.Config.from_file(str(secrets.shipped("zenoh-acl-router.json5", ROUTER_DICTIONARY)))
     conf.insert_json5("listen/endpoints", json.dumps([endpoint]))
     conf.insert_json5("access_control/enabled", json.dumps(access_control))

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import queue
-import socket
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -15,12 +14,7 @@ import zenoh
 
 from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink, rover_key, session_config
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from vcan_sim.harness.rig import free_tcp_port
 
 
 def receive_while_publishing(
@@ -40,7 +34,7 @@ def receive_while_publishing(
 
 @pytest.fixture
 def peers() -> Iterator[tuple[ZenohLink, ZenohLink]]:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     pilot = ZenohLink.open(ZenohSection(listen=(endpoint,)), "rocky7")
     ground = ZenohLink.open(ZenohSection(listen=(), connect=(endpoint,)), "rocky7")
     yield pilot, ground
@@ -84,7 +78,7 @@ def test_status_queryable_answers(peers: tuple[ZenohLink, ZenohLink]) -> None:
 
 
 def test_through_a_router_with_both_ends_as_clients() -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     router_conf = session_config(ZenohSection(listen=(endpoint,)))
     router_conf.insert_json5("mode", '"router"')
     router = zenoh.open(router_conf)

@@ -192,8 +192,6 @@ def test_processes_fly_fig11_as_in_one_process(fig11: Run, tmp_path: Path) -> No
     network namespace, the report made from the plant's truth heard on zenoh: the same
     outcome as in one process (the sim time at which the ground station arms differs:
     here the pilot cycles while the ground station's messages travel)."""
-    if os.geteuid() != 0:
-        pytest.skip("--processes needs root (a private network namespace)")
     done = morca_demo("--scenario", "fig11", "--processes", "--out", str(tmp_path))
     assert done.returncode == 0, done.stderr + done.stdout
     report = read_report(tmp_path)

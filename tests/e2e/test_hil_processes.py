@@ -17,7 +17,6 @@ import pytest
 
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7
-from vcan_sim.harness.netns import netns_unavailable
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
 from vcan_sim.scenarios.reader import load_scenario, scenario_dir
 
@@ -25,13 +24,6 @@ pytestmark = [pytest.mark.sim, pytest.mark.netns]
 
 SPEED_M_S = 0.3
 SIM_LIMIT_S = 60.0
-
-
-@pytest.fixture(scope="module", autouse=True)
-def needs_netns() -> None:
-    reason = netns_unavailable()
-    if reason is not None:
-        pytest.skip(reason)
 
 
 def reference_point(x_m: float, y_m: float, yaw_rad: float) -> tuple[float, float]:

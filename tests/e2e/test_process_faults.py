@@ -33,11 +33,10 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import can
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from drivers.codec import Codec, Frame
+from drivers.codec import Frame
 from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.protocol import EmcyCode, NmtCommand
 from gateway.config import load_config
@@ -46,8 +45,8 @@ from gateway.mission_store import MISSION_STATE_FILE
 from gateway.runtime import PilotService
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7, WHEEL_NAMES
+from tests.support.bus_tap import BusTap, Heard
 from vcan_sim.harness.ground_station import AUTO_MODE, GroundStation
-from vcan_sim.harness.netns import netns_unavailable
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
 from vcan_sim.harness.recording import Recording, TruthRow
 from vcan_sim.harness.rig import Clock
@@ -66,62 +65,6 @@ WALL_ANSWER_TIMEOUT_S = 0.01
 WALL_SILENT_CYCLES = 10
 """On the wall clock a loaded machine delays answers now and then: 200 ms before silent."""
 WALL_LIMIT_S = 30.0
-
-
-@pytest.fixture(scope="module", autouse=True)
-def needs_netns() -> None:
-    reason = netns_unavailable()
-    if reason is not None:
-        pytest.skip(reason)
-
-
-@dataclass(frozen=True, slots=True)
-class Heard:
-    """A frame the tap decoded, with its receive time (s, the bus's clock)."""
-
-    time_s: float
-    frame: Frame
-
-
-class BusTap:
-    """Every frame on the run's CAN, decoded by the DBC codec, on a thread of its own."""
-
-    def __init__(self, bus: can.BusABC) -> None:
-        self.bus = bus
-        self.codec = Codec.load()
-        self.heard: list[Heard] = []
-        self.raw: list[can.Message] = []
-        """Every frame, decoded or not (the CANopen frames of CiA 402 drives)."""
-        self.changed = threading.Condition()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="bus-tap")
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            msg = self.bus.recv(timeout=0.05)
-            if msg is None:
-                continue
-            result = self.codec.decode(msg)
-            with self.changed:
-                self.raw.append(msg)
-                if isinstance(result, Frame):
-                    self.heard.append(Heard(msg.timestamp, result))
-                self.changed.notify_all()
-
-    def wait_for(self, condition: Callable[[], bool], *, timeout_s: float) -> bool:
-        with self.changed:
-            return self.changed.wait_for(condition, timeout=timeout_s)
-
-    def named(self, prefix: str, *, after_s: float = -math.inf) -> list[Heard]:
-        return [
-            h for h in list(self.heard) if h.frame.name.startswith(prefix) and h.time_s > after_s
-        ]
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5)
-        self.bus.shutdown()
 
 
 @dataclass

@@ -26,13 +26,13 @@ import time
 from contextlib import ExitStack
 from pathlib import Path
 
-import can
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
-from drivers.codec import Codec, Frame
+from drivers.codec import Codec
 from drivers.protocol import NmtCommand
+from tests.support.bus_tap import BusTap
 from vcan_sim.harness.ground_station import GroundStation, mavlink2_common, waypoints
 from vcan_sim.harness.netns import PrivateNetns
 
@@ -40,43 +40,6 @@ ROOT = Path(__file__).resolve().parents[2]
 MORCA = Path(sys.executable).with_name("morca")
 BUS = f"udp_multicast:{UDP_MULTICAST_GROUP}"
 WATCHDOG_USEC = 400_000  # WATCHDOG=1 is due every 0.2 s
-
-
-class Recorder:
-    """Every frame on the namespace's multicast group, in arrival order, on a thread."""
-
-    def __init__(self, netns: PrivateNetns) -> None:
-        with netns.entered():
-            self._bus: can.BusABC = open_bus(BusConfig.parse(BUS))
-        self.frames: list[can.Message] = []
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="can-recorder")
-        self._thread.start()
-
-    def _run(self) -> None:
-        while not self._stop.is_set():
-            msg = self._bus.recv(timeout=0.05)
-            if msg is not None:
-                with self._lock:
-                    self.frames.append(msg)
-
-    def decoded(self, *, last: int | None = None) -> list[Frame]:
-        """Every frame recorded (the ``last`` ones only), decoded."""
-        codec = Codec.load()
-        with self._lock:
-            frames = list(self.frames if last is None else self.frames[-last:])
-        out = []
-        for msg in frames:
-            result = codec.decode(msg)
-            assert isinstance(result, Frame), result
-            out.append(result)
-        return out
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join(timeout=5.0)
-        self._bus.shutdown()
 
 
 class NotifySocket:
@@ -141,7 +104,8 @@ def test_ready_watchdog_stopping_and_sigterm_leaves_the_bus_safe(
     netns: PrivateNetns, tmp_path: Path
 ) -> None:
     notify = NotifySocket(tmp_path / "notify.sock")
-    recorder = Recorder(netns)
+    with netns.entered():
+        recorder = BusTap(open_bus(BusConfig.parse(BUS)))
     env = {
         **os.environ,
         "NOTIFY_SOCKET": str(notify.path),
@@ -161,14 +125,14 @@ def test_ready_watchdog_stopping_and_sigterm_leaves_the_bus_safe(
         assert ready["READY"] == "1"
         for _ in range(3):
             assert notify.wait_for("WATCHDOG")["WATCHDOG"] == "1"
-        syncs_before = sum(1 for f in recorder.decoded() if f.name == "SYNC")
+        syncs_before = sum(1 for f in recorder.frames() if f.name == "SYNC")
         assert syncs_before > 0  # cycling: SYNC is on the bus
         process.send_signal(signal.SIGTERM)
         assert notify.wait_for("STOPPING")["STOPPING"] == "1"
         _, stderr = process.communicate(timeout=20)
         assert process.returncode == 0, stderr
         deadline = time.monotonic() + 10.0
-        while not any(f.name == "NMT" for f in recorder.decoded()[-2:]):
+        while not any(f.name == "NMT" for f in recorder.frames()[-2:]):
             assert time.monotonic() < deadline, "NMT STOP never reached the bus"
             threading.Event().wait(0.02)
     finally:
@@ -177,7 +141,8 @@ def test_ready_watchdog_stopping_and_sigterm_leaves_the_bus_safe(
             process.communicate()
         recorder.close()
         notify.close()
-    frames = recorder.decoded()
+    frames = recorder.frames()
+    assert not recorder.rejected, recorder.rejected
     kinds = [next(k for k in ("READY", "WATCHDOG", "STOPPING") if k in m) for m in notify.messages]
     assert kinds[0] == "READY"
     assert set(kinds[1:-1]) == {"WATCHDOG"}
@@ -216,7 +181,8 @@ def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
     reason = sim_available()
     if reason is not None:
         pytest.skip(reason)
-    recorder = Recorder(netns)
+    with netns.entered():
+        recorder = BusTap(open_bus(BusConfig.parse(BUS)))
     sim_argv = ["sim", "--scenario", "fig11", "--can", BUS, "--clock", "wall", "--no-zenoh"]
     sim = subprocess.Popen(
         netns.command([str(MORCA), *sim_argv, "--no-stereo"]),
@@ -251,7 +217,7 @@ def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
         deadline = time.monotonic() + 30.0
         while not any(
             f.name.startswith("WHEEL_STATUS") and abs(float(f.signals["velocity"])) > 1.0
-            for f in recorder.decoded(last=40)
+            for f in recorder.frames(last=40)
         ):
             assert time.monotonic() < deadline, f"never drove: {[t.text for t in gcs.texts]}"
             gcs.step()
@@ -272,7 +238,8 @@ def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
         recorder.close()
         dialect.close()
     codec = Codec.load()
-    frames = recorder.decoded()
+    frames = recorder.frames()
+    assert not recorder.rejected, recorder.rejected
     pilot_frames = [f for f in frames if codec.info(f.name).sender == "PILOT"]
     assert [f.name for f in pilot_frames[-2:]] == ["NMT", "NMT"]
     assert [NmtCommand(int(f.signals["command"])) for f in pilot_frames[-2:]] == [

@@ -2,10 +2,10 @@
 with a fault plan injected at the plant's edge of the bus (``vcan_sim.plant.faults``), each case
 asserting the documented outcome (``docs/faults.md``) and printing what it measured.
 
-The rig is ``service_rig`` (plant thread, service, pymavlink ground station, lockstep on a
-python-can ``virtual`` channel). A second ``virtual`` bus on the rig's channel, the
-*sniffer*, sees every frame both sides put on the wire and is decoded with the DBC codec,
-so "zero commands, drives disabled" is judged on the bus, not on the pilot's intent. Faults
+The rig is ``tests.support.fault_campaign`` (``service_rig`` in lockstep on a python-can
+``virtual`` channel, with a *sniffer* on that channel decoding every frame both sides put
+on the wire), so "zero commands, drives disabled" is judged on the bus, not on the
+pilot's intent. Faults
 are written into a copy of a shipped scenario as ``[[faults]]`` entries, the documented
 way to give them (``docs/plant.md``). Stereo is off (no rocks on fig11); sim time moves
 only while the ground station waits.
@@ -19,258 +19,36 @@ answer (counted), never as a wrong value.
 from __future__ import annotations
 
 import functools
-import json
 import math
-import socket
-import threading
-import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Literal
 
-import can
 import pytest
-import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
-from drivers.codec import Codec, Frame, Rejection
+from drivers.codec import Frame, Rejection
 from drivers.protocol import NmtCommand, WheelMode
-from gateway.config import ZenohSection
-from gateway.cycle_clock import Tick
-from gateway.mavlink.mission_codec import WireItem
-from gateway.zenoh_link import rover_key, session_config
-from pilot.piloting import CycleOutput
-from tests.support.service_rig import service_rig
+from tests.support.fault_campaign import (
+    ARM,
+    SHORT_ANSWER_TIMEOUT_S,
+    WHEEL_CMDS,
+    FaultEntry,
+    campaign,
+    fly,
+    moved_m,
+    nmt_frames,
+    scenario_with_faults,
+    wheel_commands,
+)
+from tests.support.waiting import wait_until
 from vcan_sim.harness.ground_station import waypoints
-from vcan_sim.harness.in_process import InProcessRig
-from vcan_sim.scenarios.reader import SCENARIO_SUFFIX, scenario_dir
 
 pytestmark = pytest.mark.sim
-
-ROVER = "rocky7"
-SHORT_ANSWER_TIMEOUT_S = 0.15
-"""Lockstep wait for a SYNC's answers in the cases where some never come (wall s)."""
-ARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
-SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
-AUTO = 10
-WHEEL_CMDS = tuple(f"WHEEL_CMD_{w}" for w in ("LF", "LM", "LR", "RF", "RM", "RR"))
-
-FaultEntry = Mapping[str, str | float]
-
-
-# --- the rig around service_rig -----------------------------------------------------------
-
-
-def scenario_with_faults(base: str, faults: Sequence[FaultEntry], directory: Path) -> str:
-    """A copy of shipped scenario ``base`` with ``faults`` appended as ``[[faults]]``."""
-    lines = [(scenario_dir() / f"{base}{SCENARIO_SUFFIX}").read_text(encoding="utf-8")]
-    for fault in faults:
-        lines.append("\n[[faults]]")
-        lines += [f"{key} = {json.dumps(value)}" for key, value in fault.items()]
-    path = directory / f"{base}-faults{SCENARIO_SUFFIX}"
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    return str(path)
-
-
-@dataclass(frozen=True)
-class CycleRecord:
-    """What one service cycle did: its SYNC counter, sim time, FSM state and events."""
-
-    cycle: int
-    sim_time_s: float
-    fsm_state: ReactionState
-    events: tuple[tuple[str, str], ...]
-    """(kind, message) of every event of the cycle."""
-    mode: Mode
-    estimate_xy: tuple[float, float]
-    """The pilot's estimate of the body origin (world frame, m)."""
-    excluded_wheels: tuple[str, ...]
-    stuck_wheels: tuple[str, ...]
-    truth_roll_rad: float
-    truth_pitch_rad: float
-
-    @property
-    def kinds(self) -> set[str]:
-        return {kind for kind, _ in self.events}
-
-
-@dataclass
-class Sniffed:
-    """A frame seen on the wire, with the SYNC cycle it was sent in (-1: before any)."""
-
-    cycle: int
-    frame: Frame | Rejection
-
-
-@dataclass
-class Campaign:
-    rig: InProcessRig
-    sniffer: can.BusABC
-    codec: Codec
-    log: list[CycleRecord] = field(default_factory=list)
-    wire: list[Sniffed] = field(default_factory=list)
-    zenoh_events: list[dict[str, Any]] = field(default_factory=list)
-    zenoh_lock: threading.Lock = field(default_factory=threading.Lock)
-    _cycle: int = -1
-
-    def on_cycle(self, _tick: Tick, out: CycleOutput) -> None:
-        assert self.rig.plant is not None
-        truth = self.rig.plant.truth()
-        pose = truth.pose
-        tel, est = out.telemetry, out.telemetry.estimate
-        self.log.append(
-            CycleRecord(
-                cycle=tel.cycle,
-                sim_time_s=truth.sim_time_s,
-                fsm_state=tel.fsm_state,
-                events=tuple((e.kind, e.message) for e in out.events),
-                mode=tel.mode,
-                estimate_xy=(tel.pose.x_m, tel.pose.y_m),
-                excluded_wheels=est.excluded_wheels if est is not None else (),
-                stuck_wheels=est.stuck_wheels if est is not None else (),
-                truth_roll_rad=pose.roll_rad,
-                truth_pitch_rad=pose.pitch_rad,
-            )
-        )
-
-    def drain_wire(self) -> list[Sniffed]:
-        """Decode every frame the sniffer holds; each SYNC starts the next cycle."""
-        while (msg := self.sniffer.recv(timeout=0.0)) is not None:
-            decoded = self.codec.decode(msg)
-            if isinstance(decoded, Frame) and decoded.name == "SYNC":
-                self._cycle += 1
-            self.wire.append(Sniffed(self._cycle, decoded))
-        return self.wire
-
-    def frames(self, name: str) -> list[Sniffed]:
-        self.drain_wire()
-        return [s for s in self.wire if isinstance(s.frame, Frame) and s.frame.name == name]
-
-    def first(self, kind: str, *, after_cycle: int = -1) -> CycleRecord:
-        return next(r for r in self.log if r.cycle > after_cycle and kind in r.kinds)
-
-    def has(self, kind: str) -> bool:
-        return any(kind in r.kinds for r in self.log)
-
-    def zenoh_kinds(self) -> list[str]:
-        with self.zenoh_lock:
-            return [m["kind"] for m in self.zenoh_events]
-
-    def statustexts(self) -> list[str]:
-        self.rig.gcs.collect()
-        return [m.text for m in self.rig.gcs.inbox if m.get_type() == "STATUSTEXT"]
-
-    def wait_for_event(self, kind: str, *, timeout_s: float = 60.0) -> CycleRecord:
-        self.rig.gcs.wait_until(lambda: self.has(kind), timeout_s=timeout_s)
-        return self.first(kind)
-
-
-def _free_endpoint() -> str:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
-
-
-def wait_for(condition: Callable[[], bool], *, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, "condition not met in time"
-        threading.Event().wait(0.01)
-
-
-@contextmanager
-def campaign(
-    scenario: str,
-    *,
-    overrides: Sequence[str] = (),
-    with_zenoh: bool = False,
-    drives: Literal["rocky7", "cia402"] = "rocky7",
-) -> Iterator[Campaign]:
-    """``service_rig`` on ``scenario`` with a sniffer on its channel and a cycle log; with
-    ``with_zenoh``, real zenoh sessions on loopback and a ground session on ``events``."""
-    keys = list(overrides)
-    endpoint = _free_endpoint()
-    if with_zenoh:
-        keys += [f'zenoh.listen=["{endpoint}"]', "zenoh.connect=[]"]
-    with service_rig(scenario, overrides=keys, zenoh=with_zenoh, drives=drives) as rig:
-        sniffer = can.Bus(interface="virtual", channel=rig.channel)
-        c = Campaign(rig, sniffer, Codec.load())
-        recorder = rig.service.on_cycle
-        assert recorder is not None
-
-        def on_cycle(tick: Tick, out: CycleOutput) -> None:
-            recorder(tick, out)
-            c.on_cycle(tick, out)
-
-        rig.service.on_cycle = on_cycle
-        ground: zenoh.Session | None = None
-        subscriber: Any = None
-        try:
-            if with_zenoh:
-                ground = zenoh.open(session_config(ZenohSection(listen=(), connect=(endpoint,))))
-
-                def on_event(sample: zenoh.Sample) -> None:
-                    with c.zenoh_lock:
-                        c.zenoh_events.append(json.loads(sample.payload.to_bytes()))
-
-                subscriber = ground.declare_subscriber(rover_key(ROVER, "events"), on_event)
-                # Once the service answers ``status`` it knows the subscription too.
-                wait_for(lambda: _answers(ground), timeout_s=20.0)
-            yield c
-        finally:
-            if subscriber is not None:
-                subscriber.undeclare()
-            if ground is not None:
-                ground.close()
-            sniffer.shutdown()
-
-
-def _answers(session: zenoh.Session) -> bool:
-    replies = session.get(rover_key(ROVER, "status"), timeout=1.0)
-    return any(r.ok is not None for r in replies)
 
 
 def _handled(rejected: Mapping[str, int], on_wire: int) -> bool:
     """Whether a drive has rejected every corrupted command the wire carried."""
     return rejected["bad_crc"] >= on_wire
-
-
-def fly(c: Campaign, items: list[WireItem]) -> None:
-    """Upload ``items``, AUTO, arm: the rover starts the mission."""
-    gcs = c.rig.gcs
-    gcs.hello()
-    assert gcs.upload(items).type == mavlink.MAV_MISSION_ACCEPTED
-    assert gcs.command(SET_MODE, 1, AUTO).result == mavlink.MAV_RESULT_ACCEPTED
-    assert gcs.command(ARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
-
-
-def wheel_commands(c: Campaign, cycles: range) -> list[Frame]:
-    return [
-        s.frame
-        for name in WHEEL_CMDS
-        for s in c.frames(name)
-        if s.cycle in cycles and isinstance(s.frame, Frame)
-    ]
-
-
-def nmt_frames(c: Campaign, command: NmtCommand) -> list[Sniffed]:
-    return [
-        s
-        for s in c.frames("NMT")
-        if isinstance(s.frame, Frame) and s.frame.signals["command"] == command
-    ]
-
-
-def truth_at(c: Campaign, sim_time_s: float) -> tuple[float, float]:
-    point = next(p for p in c.rig.recording.truth if p.sim_time_s >= sim_time_s - 1e-9)
-    return point.x_m, point.y_m
-
-
-def moved_m(c: Campaign, start_s: float, end_s: float) -> float:
-    (x0, y0), (x1, y1) = truth_at(c, start_s), truth_at(c, end_s)
-    return math.hypot(x1 - x0, y1 - y0)
 
 
 # --- a wheel drive goes silent ------------------------------------------------------------
@@ -334,8 +112,8 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
         # Reported to the operators on both links.
         texts = c.statustexts()
         assert any("WD_LM silent" in t for t in texts), texts
-        assert any(t.startswith("recovery.safe_stop") for t in texts), texts
-        wait_for(lambda: {"node.silent", "recovery.safe_stop"} <= set(c.zenoh_kinds()))
+        assert any(t.startswith("safe_stop") for t in texts), texts
+        wait_until(lambda: {"node_silent", "safe_stop"} <= set(c.zenoh_kinds()))
 
         # Arming again in SAFE_STOP is refused; disarm + arm resumes the mission.
         assert gcs.command(ARM, 1).result != mavlink.MAV_RESULT_ACCEPTED
@@ -512,7 +290,7 @@ def test_corrupted_commands_are_rejected_by_the_drives_and_nothing_moves(
             assert on_wire > 0
             # The plant's thread may still hold the last cycle's commands (nothing cycles
             # now, so the count on the wire is final): wait until it has handled them.
-            wait_for(functools.partial(_handled, ecu.rejected, on_wire))
+            wait_until(functools.partial(_handled, ecu.rejected, on_wire))
             assert ecu.rejected["bad_crc"] == on_wire, node
             # Only NMT (ENABLE_DRIVES, then DISABLE_DRIVES) was acted on, no command.
             assert ecu.accepted - accepted_before[node] == len(c.frames("NMT")), node
@@ -587,18 +365,3 @@ def test_corrupted_status_frames_are_rejected_by_the_pilot(tmp_path: Path) -> No
         last = c.rig.recording.truth[-1]
         assert math.hypot(last.x_m - GOAL[0], last.y_m - GOAL[1]) < 0.15
         print(f"\ncorrupted status: {corrupted} corrupted, {stats.rejected_by_reason} rejected")
-
-
-__all__ = [
-    "Campaign",
-    "CycleRecord",
-    "Sniffed",
-    "campaign",
-    "fly",
-    "moved_m",
-    "nmt_frames",
-    "scenario_with_faults",
-    "truth_at",
-    "wait_for",
-    "wheel_commands",
-]

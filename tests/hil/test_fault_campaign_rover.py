@@ -17,7 +17,7 @@ from drivers.codec import Frame
 from drivers.protocol import EmcyCode, NmtCommand, WheelMode
 from gateway.mavlink.mission_codec import encode
 from pilot.commands import Climb, PlannerCommand
-from tests.hil.test_fault_campaign_bus import (
+from tests.support.fault_campaign import (
     Campaign,
     FaultEntry,
     campaign,

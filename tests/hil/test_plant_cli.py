@@ -9,7 +9,6 @@ import os
 import queue
 import select
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -24,17 +23,12 @@ from gateway.cli import main
 from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink
 from vcan_sim.harness.netns import PrivateNetns
+from vcan_sim.harness.rig import free_tcp_port
 
 pytestmark = pytest.mark.sim
 
 ROOT = Path(__file__).resolve().parents[2]
 MORCA = [sys.executable, "-m", "gateway.cli"]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def wait_ready(proc: subprocess.Popen[str], timeout_s: float = 30.0) -> str:
@@ -155,7 +149,7 @@ def test_lockstep_over_udp_multicast_in_a_private_namespace(netns: PrivateNetns)
 
 
 def test_wall_clock_process_publishes_truth_and_stereo_on_zenoh() -> None:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     argv = [
         *MORCA,
         "sim",

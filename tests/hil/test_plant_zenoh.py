@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import queue
-import socket
 import time
 from collections.abc import Iterator
 
@@ -17,6 +16,7 @@ from gateway import stereo_wire
 from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink
 from tests.support.mini_pilot import MiniPilot
+from vcan_sim.harness.rig import free_tcp_port
 from vcan_sim.plant.loop import Plant
 from vcan_sim.plant.outputs import ZenohOutput
 from vcan_sim.scenarios.reader import load_scenario
@@ -24,15 +24,9 @@ from vcan_sim.scenarios.reader import load_scenario
 pytestmark = pytest.mark.sim
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture
 def links() -> Iterator[tuple[ZenohLink, ZenohLink]]:
-    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
     plant_side = ZenohLink.open(ZenohSection(listen=(endpoint,)), "rocky7")
     ground = ZenohLink.open(ZenohSection(listen=(), connect=(endpoint,)), "rocky7")
     yield plant_side, ground

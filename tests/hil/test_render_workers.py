@@ -11,14 +11,13 @@ from __future__ import annotations
 import os
 import signal
 import sys
-import time
-from collections.abc import Callable
 
 import numpy as np
 import pytest
 
 from pilot.stereo_frame import StereoFrame
 from tests.support.mini_pilot import PlantBench, close_bench, open_bench
+from tests.support.waiting import wait_until
 from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = pytest.mark.sim
@@ -29,13 +28,6 @@ STEREO_PERIOD_S = 1.0
 def drive(rig: PlantBench, seconds: float) -> None:
     """A curve (the same commands every cycle, so the drive may be cut in two)."""
     rig.pilot.run(seconds, wheel_rad_s=[2.0, 3.0, 4.0, 2.0, 3.0, 4.0], steer_rad=0.3)
-
-
-def wait_until(condition: Callable[[], bool], what: str, timeout_s: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        time.sleep(0.01)
 
 
 def frames_of(
@@ -55,10 +47,10 @@ def frames_of(
             assert pool is not None
             # Between two frames: the ones taken so far are back (one in hand would be lost).
             taken = int(kill_after_s / STEREO_PERIOD_S) + 1
-            wait_until(lambda: len(rig.recorder.frames) == taken, "the frames taken so far")
+            wait_until(lambda: len(rig.recorder.frames) == taken, what="the frames taken so far")
             os.kill(pool.pids[1], signal.SIGKILL)
             killed = pool
-            wait_until(lambda: not killed.alive(), "the killed worker to exit")
+            wait_until(lambda: not killed.alive(), what="the killed worker to exit")
             drive(rig, 6.0 - kill_after_s)
         pool = rig.plant.render_workers
         failed = "no workers" if pool is None else pool.failed

@@ -31,19 +31,10 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from vcan_sim.harness.load import PROBE_COMMAND, LoadProcess, LoadRig, load, load_rig, unit_nice
-from vcan_sim.harness.netns import netns_unavailable
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 
 UNIT = Path(__file__).resolve().parents[2] / "scripts" / "morca-pilot.service"
-
-
-@pytest.fixture(scope="module", autouse=True)
-def needs_netns() -> None:
-    """The rig's plant runs in a private network namespace (root)."""
-    reason = netns_unavailable()
-    if reason is not None:
-        pytest.skip(reason)
 
 
 GOAL = (1.8, 0.0)

@@ -13,8 +13,7 @@ from __future__ import annotations
 import gc
 import math
 import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from contextlib import contextmanager
 
 import can
@@ -28,6 +27,7 @@ from drivers.protocol import NmtCommand, WheelMode
 from gateway.config import load_config
 from gateway.runtime import PilotService
 from tests.support.service_rig import moved_m, service_rig, speed_m_s
+from tests.support.waiting import wait_until
 from vcan_sim.harness.ground_station import waypoints
 from vcan_sim.harness.in_process import InProcessRig
 
@@ -72,14 +72,6 @@ def driving(rig: InProcessRig) -> None:
     assert speed_m_s(rig, 0.5) == pytest.approx(0.1, rel=0.15)
 
 
-def wait_for(condition: Callable[[], bool], *, timeout_s: float = 30.0) -> None:
-    """Wait for ``condition`` (checked every 10 ms) while nothing runs service cycles."""
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, "condition not met in time"
-        threading.Event().wait(0.01)
-
-
 def test_disarm_brakes_to_rest_before_the_drives_are_released() -> None:
     with service_rig("fig11") as rig:
         driving(rig)
@@ -117,7 +109,7 @@ def test_stopping_the_service_brakes_then_leaves_zero_commands_and_nmt_stop_last
                 gcs.collect()
                 return any(m.get_type() == "COMMAND_ACK" for m in gcs.inbox)
 
-            wait_for(acked)
+            wait_until(acked)
             ack = next(m for m in gcs.inbox if m.get_type() == "COMMAND_ACK")
             assert ack.result == mavlink.MAV_RESULT_TEMPORARILY_REJECTED  # no re-arming now
             assert speed_m_s(rig, 0.1) < 0.005
@@ -139,7 +131,7 @@ def test_stopping_the_service_brakes_then_leaves_zero_commands_and_nmt_stop_last
             start_s = rig.plant.sim_time_s
             for k in range(1, 51):
                 bus.send(codec.encode("SYNC", {}, sequence=last_sync + k))
-            wait_for(lambda: rig.plant.sim_time_s >= start_s + 0.99)
+            wait_until(lambda: rig.plant.sim_time_s >= start_s + 0.99)
             later = rig.plant.truth().pose
             assert math.hypot(later.x_m - at_stop.x_m, later.y_m - at_stop.y_m) < 0.002
 

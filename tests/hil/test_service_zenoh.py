@@ -27,8 +27,9 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.config import ZenohSection
 from gateway.zenoh_link import TELEMETRY_TOPICS, rover_key, session_config
-from tests.contract.test_telemetry_schemas import validate
 from tests.support.service_rig import service_rig
+from tests.support.telemetry_schemas import validate
+from tests.support.waiting import wait_until
 from vcan_sim.harness.ground_station import waypoints
 from vcan_sim.harness.in_process import InProcessRig
 from vcan_sim.harness.rig import free_zenoh_endpoint
@@ -76,13 +77,6 @@ def until_answered(session: zenoh.Session) -> dict[str, Any]:
         if answers:
             return answers[0]
     raise AssertionError("the status queryable never answered")
-
-
-def wait_for(condition: Callable[[], bool], *, timeout_s: float = 20.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not condition():
-        assert time.monotonic() < deadline, "condition not met in time"
-        threading.Event().wait(0.01)
 
 
 @dataclass
@@ -151,9 +145,9 @@ def test_every_topic_at_its_rate_valid_and_status_answers(topology: str) -> None
         rig.gcs.run_for(2.5)
         last_cycle = rig.service.last_output.telemetry.cycle if rig.service.last_output else 0
         last_due = last_cycle - last_cycle % TELEMETRY_EVERY
-        wait_for(lambda: any(m["cycle"] == last_due for m in inbox.of("telemetry/state")))
+        wait_until(lambda: any(m["cycle"] == last_due for m in inbox.of("telemetry/state")))
         frames = rig.plant.counters.stereo_frames
-        wait_for(lambda: len(inbox.of("telemetry/elevation")) == frames)
+        wait_until(lambda: len(inbox.of("telemetry/elevation")) == frames)
 
         for topic in TOPICS:
             for message in inbox.of(topic):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from drivers.codec import Codec, Frame, Rejection, RejectReason
-from tests.unit.test_ecu_models_nodes import Bench
+from tests.support.ecu_bench import Bench
 from vcan_sim.plant.faults import DelayLine, FaultPlan, FrameFaults, NodeFaults, Release
 from vcan_sim.scenarios.fault_entries import parse_fault_option
 from vcan_sim.scenarios.model import FaultKind, ScenarioError

@@ -33,8 +33,8 @@ from drivers.protocol import ALL_NODES, PILOT_NODE, SYNC_MODULUS
 from drivers.receive_path import ReceivePath
 from drivers.rover_bus import RoverBus
 from pilot.types import NodeHealth
+from tests.support.codec_values import message_values
 from tests.support.fuzz_profiles import fuzz
-from tests.unit.test_codec import message_values
 from vcan_sim.harness.responder import Responder, ResponderSpec
 
 CODEC = Codec.load()

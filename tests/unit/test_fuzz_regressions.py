@@ -12,7 +12,7 @@ from gateway.config import ConfigError, load_config
 from gateway.perception import Perception
 from pilot.elevation.mapper import ElevationMapper
 from pilot.types import Event
-from tests.unit.test_fuzz_stereo import _valid_for
+from tests.support.stereo_payloads import valid_payload
 from vcan_sim.scenarios.model import ScenarioError
 from vcan_sim.scenarios.reader import parse_scenario
 
@@ -198,8 +198,8 @@ def test_lockstep_perception_rejects_frames_from_a_sync_not_sent() -> None:
         ElevationMapper(), lockstep=True, latency_cycles=0, stereo_period_s=0.02, dt_s=0.02
     )
     for cycle in range(3):
-        perception.submit(_valid_for(10**9 + cycle, seed=cycle))
-        perception.submit(_valid_for(cycle, seed=cycle))
+        perception.submit(valid_payload(10**9 + cycle, seed=cycle))
+        perception.submit(valid_payload(cycle, seed=cycle))
         events: list[Event] = []
         result = perception.for_cycle(cycle, events, now_s=cycle * 0.02)
         assert result is not None

@@ -3,17 +3,9 @@
 from __future__ import annotations
 
 import threading
-import time
 
 from gateway.stereo_worker import StereoWorker
-
-
-def wait_until(predicate: object, timeout_s: float = 5.0) -> None:
-    assert callable(predicate)
-    deadline = time.monotonic() + timeout_s
-    while not predicate():
-        assert time.monotonic() < deadline, "condition not reached"
-        time.sleep(0.001)
+from tests.support.waiting import wait_until
 
 
 def test_results_come_back_and_bad_frames_are_counted() -> None:

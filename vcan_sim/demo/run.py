@@ -189,10 +189,10 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
     return ProcessRig(
         ProcessSettings(
             scenario=options.scenario,
-            scenario_file=options.scenario_file,
-            seed=options.seed,
             rate_hz=options.rate_hz,
             latency_cycles=options.latency_cycles,
+            scenario_file=options.scenario_file,
+            seed=options.seed,
             log_dir=options.out_dir,
             sim_args=("--drives", options.drives),
             pilot_overrides=(f"drives.profile={json.dumps(options.drives)}",),

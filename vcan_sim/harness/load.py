@@ -435,28 +435,30 @@ def load(
     rig: LoadRig, *, subscribers: int, flood_rate_per_s: float
 ) -> Iterator[tuple[LoadProcess, LoadProcess]]:
     """The subscribers (ready: the service knows every subscription), then the flood."""
-    helpers: list[LoadProcess] = []
+    started: list[LoadProcess] = []
+
+    def start(module: str, *args: str, ready_timeout_s: float) -> LoadProcess:
+        process = LoadProcess(module, *args, outside=True)
+        started.append(process)
+        if process.line(ready_timeout_s, pump=rig.gcs.step) != "ready":
+            raise RuntimeError(f"{module} did not get ready")
+        return process
+
     try:
-        subs = LoadProcess(
+        subs = start(
             "vcan_sim.harness.zenoh_subscribers",
             *("--connect", rig.zenoh_endpoint, "--sessions", str(subscribers)),
-            outside=True,
+            ready_timeout_s=60.0,
         )
-        helpers.append(subs)
-        if subs.line(60.0, pump=rig.gcs.step) != "ready":
-            raise RuntimeError("the subscribers did not get ready")
-        flood = LoadProcess(
+        flood = start(
             "vcan_sim.harness.mavlink_flood",
             *("--port", str(rig.port), "--rate", f"{flood_rate_per_s}"),
-            outside=True,
+            ready_timeout_s=30.0,
         )
-        helpers.append(flood)
-        if flood.line(30.0, pump=rig.gcs.step) != "ready":
-            raise RuntimeError("the flood did not get ready")
         yield subs, flood
     finally:
-        for helper in helpers:
-            helper.kill()
+        for process in started:
+            process.kill()
 
 
 __all__ = [

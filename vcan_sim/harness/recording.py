@@ -92,7 +92,6 @@ class PlantRecorder:
     def __init__(self, recording: Recording) -> None:
         self._recording = recording
         self._contacts: RockContacts | None = None
-        self._touching: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
 
     def attach(self, model: RoverModel) -> None:
         """Read contacts from ``model``."""
@@ -100,11 +99,8 @@ class PlantRecorder:
 
     def truth(self, sample: TruthSample) -> None:
         self._recording.truth.append(truth_row(sample.as_json()))
-        if self._contacts is None:
-            return
-        touching = self._contacts.read()
-        if touching != self._touching:
-            self._touching = touching
+        touching = self._contacts.changed() if self._contacts is not None else None
+        if touching is not None:
             self._recording.contacts.append(
                 ContactChange(sample.cycle, sample.sim_time_s, *touching)
             )

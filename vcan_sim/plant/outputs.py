@@ -22,6 +22,8 @@ from pilot.stereo_frame import StereoFrame
 from vcan_sim.plant.loop import TruthSample
 from vcan_sim.plant.rover_model import WHEEL_JOINTS, RoverModel
 
+Touching = tuple[tuple[int, ...], tuple[int, ...]]
+"""(rocks touching the rover, those touched by a part other than a wheel): indices."""
 CONTACTS_KEY = "sim/contacts"
 """Under ``rover/<id>/``: the rocks touching the rover, published by ``morca sim --contacts``."""
 
@@ -72,8 +74,17 @@ class RockContacts:
             links[info[1].decode()] = joint  # a joint's child link has the joint's index
         self._wheel_links = frozenset(links[name] for name in WHEEL_JOINTS)
         self._model = model
+        self._touching: Touching = ((), ())
 
-    def read(self) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    def changed(self) -> Touching | None:
+        """What ``read`` gives now, when it differs from the last time; else None."""
+        touching = self.read()
+        if touching == self._touching:
+            return None
+        self._touching = touching
+        return touching
+
+    def read(self) -> Touching:
         """(rocks touching, rocks touched by a part other than a wheel), sorted indices
         into ``scenario.rocks``."""
         model = self._model
@@ -102,17 +113,13 @@ class ContactsOutput:
     def __init__(self, link: ZenohLink) -> None:
         self._link = link
         self._contacts: RockContacts | None = None
-        self._touching: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
 
     def attach(self, model: RoverModel) -> None:
         self._contacts = RockContacts(model)
 
     def truth(self, sample: TruthSample) -> None:
-        if self._contacts is None:
-            return
-        touching = self._contacts.read()
-        if touching != self._touching:
-            self._touching = touching
+        touching = self._contacts.changed() if self._contacts is not None else None
+        if touching is not None:
             message = contacts_message(sample.cycle, sample.sim_time_s, *touching)
             self._link.publish_bytes(CONTACTS_KEY, json.dumps(message).encode())
 
