@@ -113,6 +113,42 @@ def test_nothing_in_the_product_imports_the_demo() -> None:
     assert not importers, f"the product imports vcan_sim.demo: {importers}"
 
 
+TEST_FOLDERS = ("unit", "contract", "hil", "e2e")
+
+
+def test_no_test_module_imports_another_and_no_script_imports_a_test() -> None:
+    """Shared test helpers live in ``tests/support``; the benches import no test."""
+    offenders = {
+        str(path.relative_to(ROOT)): sorted(
+            name
+            for name in imported_modules(path)
+            if (folder == "tests" and name.split(".")[:2] in [["tests", f] for f in TEST_FOLDERS])
+            or (folder == "scripts" and name.split(".")[0] == "tests")
+        )
+        for folder in ("tests", "scripts")
+        for path in sorted((ROOT / folder).rglob("*.py"))
+    }
+    offenders = {path: names for path, names in offenders.items() if names}
+    assert not offenders, f"imports of test modules: {offenders}"
+
+
+def test_nothing_changes_sys_path() -> None:
+    """Scripts run as modules from the project root (``python -m scripts.bench``)."""
+    offenders = [
+        str(path.relative_to(ROOT))
+        for folder in (*LAYERS, "scripts", "tests")
+        for path in sorted((ROOT / folder).rglob("*.py"))
+        if any(
+            isinstance(node, ast.Attribute)
+            and node.attr == "path"
+            and isinstance(node.value, ast.Name)
+            and node.value.id == "sys"
+            for node in ast.walk(ast.parse(path.read_text(), filename=str(path)))
+        )
+    ]
+    assert not offenders, f"sys.path used in {offenders}"
+
+
 def test_pilot_imports_no_io_library() -> None:
     offenders = {
         str(path.relative_to(ROOT)): sorted(imported_roots(path) & IO_LIBRARIES)

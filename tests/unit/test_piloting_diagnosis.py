@@ -22,7 +22,7 @@ from pilot.commands import Cardinal, Follow
 from pilot.outputs import CycleOutput, Mode
 from pilot.reaction_table import IDLE
 from pilot.types import Event, Samples, Severity
-from tests.unit.test_piloting import DT_S, KinematicRover, mission_complete, started
+from tests.support.pilot_loop import DT_S, KinematicRover, mission_complete, started
 
 BIAS_STEP_RAD_S = math.radians(6.0)
 STEP_AT_S = 4.0

@@ -41,10 +41,8 @@ from pilot.forward import (
     WaypointParams,
 )
 from pilot.geometry import ROCKY7
-from pilot.layer import PilotingLayer
-from pilot.outputs import Mode
-from pilot.params import PilotParams
-from tests.unit.test_piloting import Loop, make_pilot, reference_xy
+from pilot.piloting import Mode, Pilot, PilotParams
+from tests.support.pilot_loop import Loop, make_pilot, reference_xy
 
 
 def running(mission: list[Border | Follow | MoveTo | Reach], **params: object) -> Loop:

@@ -43,7 +43,7 @@ from pilot.stereo_frame import StereoFrame
 from pilot.tunables import PilotTunable, pilot_tunables
 from pilot.types import Pose2D
 from tests.support import synthetic_stereo
-from tests.unit.test_piloting import Loop, Rock, make_pilot, reference_xy
+from tests.support.pilot_loop import Loop, Rock, make_pilot, reference_xy
 
 Mission = Sequence[PlannerCommand]
 EXPECTED_NAMES = {
