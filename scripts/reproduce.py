@@ -1,31 +1,6 @@
 """Reproduce the paper's experiments with ``morca demo`` and tabulate them against the targets.
 
-    scripts/reproduce                       # fig11, fig13, marsyard seeds 1-10 at 0.1/0.2/0.3
-    scripts/reproduce --only fig11 fig13    # some of them
-    scripts/reproduce --seeds 1-3 --speeds 0.1
-    scripts/reproduce --write-docs          # also put the tables into docs/experiments.md
-    scripts/reproduce --jobs 2              # two runs side by side (same results; wall
-                                            # times then share the machine)
-
-Every run is one ``morca demo`` process (``--out OUT/<run>``) whose ``report.json`` is
-read back; nothing is estimated. The targets are the issue's ("End to end", item 2):
-
-- fig11: the goal within 10 cm (the pilot's reference point, true position); no collision;
-  no stop; the path turns hard toward the goal then runs straight (heading within 10 deg
-  of the goal bearing in the first third of the path, and within 10 deg from then on).
-- fig13 at 0.1 m/s: goal (100, 0) reached; at least two avoidance manoeuvres, one of them
-  a backup; no collision; no stop; estimator error at most 1 % of the distance after 20 m
-  and 2 % after 100 m.
-- marsyard, seeds 1-10 at 0.1 m/s: at least 9 of 10 reach the goal with no collision; the
-  same table at 0.2 and 0.3 m/s.
-
-``--reuse`` tabulates the reports a previous run left in ``OUT`` (after a change to the
-tables, not to what is measured) instead of running again.
-
-Writes ``OUT/results.md`` (the tables, with the command and the date) and
-``OUT/results.json``; ``--write-docs`` replaces the block between the ``reproduce``
-markers of ``docs/experiments.md`` with the same tables. Exit status 0 when every target
-checked was met, 1 otherwise.
+More: ``docs/benchmarks.md`` (scripts.reproduce).
 """
 
 from __future__ import annotations

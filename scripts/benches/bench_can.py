@@ -1,17 +1,6 @@
 """CAN side of one 50 Hz cycle on python-can's ``virtual`` bus.
 
-Measured: the pilot-side work of one cycle through ``drivers.rover_bus.RoverBus``:
-send SYNC, receive and assemble the answers to it, build and send the 8 commands (with
-the SYNC, the 9 command frames of the cycle). The worst cycle, one every 10th SYNC, has
-16 answers (6 WHEEL_STATUS, 2 STEER_STATUS, IMU_RATE, IMU_TILT, 6 WHEEL_DIAG); the other
-cycles have 10. The node side (the fake nodes of ``vcan_sim.harness.responder``) encodes and
-queues its answers before the timed part, so only pilot-side work is timed.
-
-Baseline, in the same run: raw cantools ``decode_message`` of the same answer frames and
-``encode_message`` of the same 9 command frames, without bus, E2E check or assembly.
-``codec_cycle_ms_median`` is the codec's share of the worst cycle: ``Codec.decode`` of the
-16 answers and ``Codec.encode`` of the 9 commands (E2E and range checks included), beside
-the same raw cantools baseline.
+More: ``docs/benchmarks.md`` (scripts.benches.bench_can).
 """
 
 from __future__ import annotations

@@ -1,17 +1,6 @@
 """The whole ``morca demo`` on fig13 with its default settings: the 100 m traverse.
 
-Plant (pybullet, nine ECUs, stereo rendered every 2 s of sim time), pilot service (CAN
-drivers, the pilot, SGBM elevation maps), zenoh stereo and a signed MAVLink ground
-station, in one process on a python-can ``virtual`` bus in lockstep at 50 Hz and 0.1 m/s
-(``vcan_sim.demo.run.run_demo``, exactly what ``morca demo --scenario fig13`` runs).
-
-- ``fig13_wall_s``: wall time from the first cycle to the goal (100, 0) m (about 1,000 s
-  of sim time). Target: ≤ 100 s on this machine.
-- ``fig13_rtf``: sim seconds per wall second over the same span.
-- ``fig13_rtf_cpu``: sim seconds per second of the process's CPU time (all threads): less
-  sensitive than the wall clock to the other work on a shared machine.
-
-One run (it takes minutes); the set-up before the first cycle (~1 s) is not counted.
+More: ``docs/benchmarks.md`` (scripts.benches.bench_demo).
 """
 
 from __future__ import annotations

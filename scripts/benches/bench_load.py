@@ -1,21 +1,7 @@
 """The service under load: ten telemetry subscribers and a MAVLink flood of 10,000
 garbage datagrams a second while the rover drives, ``wall`` clock at 50 Hz.
 
-The rig is ``vcan_sim.harness.load``'s (plant process, service thread, signed ground
-station, the unit's ``Nice=``); a MOVE_TO straight along +x at 0.1 m/s, AUTO, armed,
-before any load. Then, in one run and one mission:
-
-1. Quiet window (the baseline), ``MORCA_BENCH_LOAD_S`` seconds (60 by default).
-2. Load window: ``vcan_sim.harness.zenoh_subscribers`` (10 sessions) and
-   ``vcan_sim.harness.mavlink_flood`` (10,000 datagrams/s), each in a process of its own,
-   for ``MORCA_BENCH_LOAD_S`` seconds and on until the mission item is reached.
-
-Beside each window, ``load_ticker`` runs a bare 50 Hz loop at the same nice value: its
-late wake-ups are the machine's share of the overruns. ``docs/experiments.md`` lists the
-figures and what each one means.
-
-    MORCA_BENCH_LOAD_S=10 python -m scripts.benches.bench_load   # a quick run
-    scripts/bench --only load
+More: ``docs/benchmarks.md`` (scripts.benches.bench_load).
 """
 
 from __future__ import annotations

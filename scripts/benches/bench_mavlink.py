@@ -1,19 +1,6 @@
 """MAVLink command latency: COMMAND_LONG -> COMMAND_ACK on loopback.
 
-The vehicle runs in its own process, as in the service: a loop that waits on its socket
-(select) and calls ``MavlinkVehicle.poll`` when a datagram arrives, over
-``InMemoryVehicle``. The ground station sends COMPONENT_ARM_DISARM (alternately arm and
-disarm) and waits for the ACK. Baseline, measured in the same run with the same process
-layout: a bare pymavlink echo (parse the COMMAND_LONG, answer a COMMAND_ACK), the floor
-any MAVLink endpoint in Python pays. The three servers (echo, endpoint, endpoint with
-signing required) are measured interleaved, one round trip each in turn, so the load of
-the machine affects them alike.
-
-In the service the endpoint is polled once per control cycle (50 Hz), which adds up to
-one cycle (20 ms) to these figures; they measure the link, not the cycle.
-
-    .venv/bin/python scripts/benches/bench_mavlink.py          # print the figures
-    scripts/bench --only mavlink
+More: ``docs/benchmarks.md`` (scripts.benches.bench_mavlink).
 """
 
 from __future__ import annotations
@@ -169,7 +156,7 @@ def run() -> list[Figure]:
             "mavlink_cmd_ack_ms_median",
             plain,
             "ms",
-            target="issue 5: measured",
+            target="measured",
             baseline=raw,
             baseline_name="raw pymavlink UDP echo",
         ),

@@ -2,14 +2,7 @@
 feedback (monitors, diagnosis) and forward control (command, fuzzy controller, wheel
 coordination), on a rover driving a MOVE_TO mission.
 
-The samples come from the previous cycle's setpoints through an ideal kinematic model
-(wheel positions integrate the commanded wheel speeds, the gyro reads the commanded yaw
-rate), so every branch runs as in flight; building the samples is not timed.
-
-The figures are wall-clock times, as the cycle budget is. On a shared machine the p99 is
-set by preemption (other processes take the core for a scheduler tick, ~4 ms), so
-``pilot_cycle_cpu_ms_p99`` also reports the cycle's own CPU time (``time.thread_time``):
-when the two differ by far, the tail is the machine's, not the code's.
+More: ``docs/benchmarks.md`` (scripts.benches.bench_pilot).
 """
 
 from __future__ import annotations

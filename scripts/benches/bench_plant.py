@@ -1,16 +1,6 @@
 """The physical plant alone (vcan_sim/plant/rover_model.py): physics speed, render cost, climbing.
 
-- ``plant_physics_rtf``: sim seconds per wall second of ``RoverModel.step`` at the 50 Hz
-  cycle on ``marsyard`` (heightfield + 120 rocks), the rover driving a gentle arc at
-  0.1 m/s; median of three runs of 20 s sim after a 2 s warm-up. Baseline: the same on
-  flat ``fig11`` (a plane), so the ratio is what the rough ground and the rocks cost.
-- ``plant_physics_steps_per_s``: the same run counted in physics steps (100 Hz each).
-- ``plant_stereo_render_ms``: wall time of one stereo pair (two 320 × 240 TinyRenderer
-  images and the grey conversion) among the rocks of ``marsyard``, median of 15. Baseline:
-  the same view with the whole terrain and every rock drawn, what drawing the map without
-  the tile/rock culling would cost.
-- ``plant_max_step_m``: the highest box step the rover climbs at 0.05 m/s without tipping
-  (bisection to 5 mm); the behaviour test asserts half a wheel diameter (0.065 m).
+More: ``docs/benchmarks.md`` (scripts.benches.bench_plant).
 """
 
 from __future__ import annotations

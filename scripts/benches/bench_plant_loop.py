@@ -1,16 +1,7 @@
 """The plant loop's real-time factor: lockstep, the nine ECUs on a python-can ``virtual``
 bus, driven by a minimal SYNC/command loop, on ``marsyard``.
 
-- ``plant_rtf_no_camera``: no stereo. Its baseline is the physics alone in the same run
-  (``RoverModel.step`` at the same period with the same wheel commands), so the ratio is
-  what the electronics, the codec and the bus cost on top of pybullet.
-- ``plant_rtf_stereo``: the same with a stereo pair rendered every 2 s of sim time
-  (rendering only, no zenoh session). Baseline: ``plant_rtf_no_camera``.
-
-Each figure is simulated seconds per wall-clock second (× real time), the median of five
-runs of 20 s of sim time after a 2 s warm-up, measured with ``time.perf_counter``. The
-machine is shared, so each also comes as ``…_cpu``: simulated seconds per second of this
-process's CPU time (``time.process_time``), which other processes disturb far less.
+More: ``docs/benchmarks.md`` (scripts.benches.bench_plant_loop).
 """
 
 from __future__ import annotations

@@ -1,21 +1,7 @@
 """The service's own figures: telemetry throughput at 50 Hz in ``wall`` mode, and the
 cycle time of ``PilotService.run_cycle`` in lockstep with the plant's time taken out.
 
-- ``telemetry_msgs_per_s``: zenoh messages the service publishes per second of wall
-  time while it cycles at 50 Hz (``wall`` clock) against the plant (its own thread, wall
-  clock, fig11), armed in AUTO on a long MOVE_TO, with a zenoh subscriber in the same
-  process receiving them. Default telemetry rate (10 Hz: pose, wheels, imu, state) plus
-  events. ``…_at_cycle_rate``: the same with ``zenoh.telemetry_rate_hz = 50`` (every
-  cycle). Each comes with ``…_overruns``: cycles of the window that overran their 20 ms
-  (the target is none), and ``…_received_per_s`` at the subscriber.
-- ``service_cycle_ms_median`` / ``_p99``: one lockstep cycle of the service (SYNC,
-  collect, pilot step, commands, MAVLink poll, zenoh telemetry) with the plant in the
-  same thread, stepped by ``Plant.poll()`` right after the service sends SYNC and its
-  commands; the time inside those polls (physics, ECUs, their frames) is the plant's and
-  is subtracted. Baseline: the whole cycle with the plant's time included.
-
-    .venv/bin/python scripts/benches/bench_service.py     # print the figures
-    scripts/bench --only service
+More: ``docs/benchmarks.md`` (scripts.benches.bench_service).
 """
 
 from __future__ import annotations

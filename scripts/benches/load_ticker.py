@@ -1,26 +1,7 @@
 """The load benchmark's baseline for cycle timing: a bare 50 Hz loop in a process of its
 own, at a given nice value, that does nothing but wake up on its schedule.
 
-It wakes at ``start + k × period`` (a ``select`` on its standard input with the time left
-as timeout, so it also notices when the parent closes the pipe) and records how late
-each wake-up was. A wake-up later than ``period`` minus the service's cycle work is one
-the service would have overrun on, whatever its code: what the machine's scheduling (and,
-in a VM, the hypervisor's) costs a 50 Hz loop at that moment. The benchmark runs one beside
-the service's quiet window and one beside its load window.
-
-At each wake-up it also reads the vCPUs' steal time (``/proc/stat``, the time the
-hypervisor ran something else while this machine's vCPUs wanted to run; 0 on bare
-metal). A tick that woke more than ``STALL_LATE_MS`` late, or during which steal time
-advanced, is a *stall* of the machine: the benchmark blames a service overrun on the
-machine only when a stall falls within it.
-
-It runs until its standard input closes, then prints one JSON line: ``ticks``,
-``nice``, ``late_ms_max``, ``late_ms_p99``, ``late_over_ms`` (wake-ups later than 5, 10
-and 18 ms), ``steal_ms`` (all vCPUs over the run) and ``stalls`` (``[monotonic_s,
-late_ms, steal_ms]`` per stalled tick, ``monotonic_s`` its wake-up on the machine's
-``CLOCK_MONOTONIC``, which every process shares). It prints ``ready`` first.
-
-    load_ticker.py [--rate 50] [--nice -10]
+More: ``docs/benchmarks.md`` (scripts.benches.load_ticker).
 """
 
 from __future__ import annotations

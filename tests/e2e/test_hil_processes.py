@@ -1,4 +1,4 @@
-"""HIL with the plant and the pilot as separate processes (DESIGN §1, §9; issue #6 item 3).
+"""HIL with the plant and the pilot as separate processes (DESIGN §1, §9).
 
 ``morca sim`` and ``morca pilot`` (the real command lines) run in a private network
 namespace on python-can ``udp_multicast``, in lockstep (the pilot's SYNC drives the

@@ -1,4 +1,4 @@
-"""Process faults (issue #7): the plant killed, the pilot killed, the pilot restarted.
+"""Process faults: the plant killed, the pilot killed, the pilot restarted.
 
 ``morca sim`` and ``morca pilot`` run as separate processes on python-can
 ``udp_multicast`` in a private network namespace (``vcan_sim.harness.processes``), fig11

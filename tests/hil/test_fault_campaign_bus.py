@@ -1,4 +1,4 @@
-"""Fault campaign, bus faults (issue #7): the real ``PilotService`` against the real plant
+"""Fault campaign, bus faults: the real ``PilotService`` against the real plant
 with a fault plan injected at the plant's edge of the bus (``vcan_sim.plant.faults``), each case
 asserting the documented outcome (``docs/faults.md``) and printing what it measured.
 

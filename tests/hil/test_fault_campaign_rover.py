@@ -1,4 +1,4 @@
-"""Fault campaign, rover faults (issue #7): a stuck encoder, an overheating motor, a
+"""Fault campaign, rover faults: a stuck encoder, an overheating motor, a
 jammed steering and a large tilt, each on the real ``PilotService`` against the real
 plant, asserting the documented outcome (``docs/faults.md``) and printing what it
 measured. The rig, the sniffer on the bus and the scenario-with-faults files are those of

@@ -1,4 +1,4 @@
-"""A gyro bias step while driving (issue #7): ``morca pilot``'s runtime against the real
+"""A gyro bias step while driving: ``morca pilot``'s runtime against the real
 plant (lockstep, python-can ``virtual``), the plant's ``gyro_bias_step`` fault injected on
 the IMU's z axis during a mission of straight legs and two left turns.
 

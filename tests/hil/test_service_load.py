@@ -1,4 +1,4 @@
-"""``morca pilot`` under issue #7's load, on the wall clock at 50 Hz against the plant:
+"""``morca pilot`` under load, on the wall clock at 50 Hz against the plant:
 ten telemetry subscribers and a flood of 10,000 garbage MAVLink datagrams a second while
 a ground station's mission is driven.
 

@@ -86,7 +86,7 @@ class Scene:
 
 
 @dataclass(frozen=True, slots=True)
-class StereoRig:
+class RayCastRig:
     """Calibration of a rectified pair (left camera pose; right camera ``baseline_m`` to
     its right along the optical x axis)."""
 
@@ -279,7 +279,7 @@ def _render_view(
 def render_pair(
     scene: Scene,
     *,
-    rig: StereoRig | None = None,
+    rig: RayCastRig | None = None,
     seed: int = 0,
     noise_grey: float = 1.5,
     cycle: int = 0,
@@ -291,7 +291,7 @@ def render_pair(
     ``seed`` picks the surface texture and the sensor noise (independent per camera,
     standard deviation ``noise_grey`` grey levels).
     """
-    rig = rig or StereoRig()
+    rig = rig or RayCastRig()
     rot = body_from_optical(rig.pose)
     left_origin = np.array([rig.pose.x_m, rig.pose.y_m, rig.pose.z_m])
     right_origin = left_origin + rot @ np.array([rig.baseline_m, 0.0, 0.0])

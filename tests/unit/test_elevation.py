@@ -24,7 +24,7 @@ from pilot.elevation import (
 )
 from pilot.stereo_frame import StereoFrame
 from pilot.types import Pose2D
-from tests.support.synthetic_stereo import Box, Rock, Scene, StereoRig, render_pair, rig_intrinsics
+from tests.support.synthetic_stereo import Box, RayCastRig, Rock, Scene, render_pair, rig_intrinsics
 
 ROCK_RADIUS_M = 0.10
 ROCK_HEIGHT_M = 0.15
@@ -183,7 +183,7 @@ def test_a_rock_on_a_slope_is_still_found() -> None:
 
 
 def test_a_larger_frame_is_downsampled_to_the_processing_size() -> None:
-    rig = StereoRig(
+    rig = RayCastRig(
         intrinsics=rig_intrinsics(width_px=640, height_px=480, vertical_fov_rad=math.radians(64.0))
     )
     scene = Scene(rocks=(Rock(*CELL_CENTRES["MR"], ROCK_RADIUS_M, ROCK_HEIGHT_M),))

@@ -19,8 +19,7 @@ from vcan_sim.scenarios.reader import parse_scenario
 
 @pytest.mark.parametrize("text", ["nan", "+nan", "-nan", "inf", "-inf"])
 def test_config_refuses_non_finite_numbers(tmp_path: Path, text: str) -> None:
-    """Found by test_fuzz_config: ``rate_hz = nan`` loaded, since every comparison
-    with NaN is false, so the range check let it through."""
+    """A number key refuses NaN and infinities (a range check alone lets NaN through)."""
     path = tmp_path / "pilot.toml"
     path.write_text(f"[cycle]\nrate_hz = {text}\n[mavlink]\nsigning = 'off'\n")
     with pytest.raises(ConfigError) as info:
@@ -32,8 +31,7 @@ def test_config_refuses_non_finite_numbers(tmp_path: Path, text: str) -> None:
 
 @pytest.mark.parametrize("value", ["[" * 5000 + "]" * 5000, "{a = " * 2000 + "1" + "}" * 2000])
 def test_config_reports_values_nested_too_deeply(tmp_path: Path, value: str) -> None:
-    """Found by test_fuzz_config: legal TOML nested a few thousand levels deep made
-    tomllib raise RecursionError, which escaped ``load_config`` (file and ``--set``)."""
+    """TOML nested thousands of levels deep is one problem, in a file or a ``--set``."""
     path = tmp_path / "pilot.toml"
     path.write_text(f"[can]\noptions = {{deep = {value}}}\n")
     with pytest.raises(ConfigError) as info:
@@ -45,9 +43,7 @@ def test_config_reports_values_nested_too_deeply(tmp_path: Path, value: str) -> 
 
 
 def test_config_problems_stay_one_line_whatever_the_key(tmp_path: Path) -> None:
-    """Found by test_fuzz_config: a quoted TOML key holding a newline (``"a\\nb" = 1``,
-    or a stream name ``{ "\\n" = 1.0 }``) put the newline into the problem, so one
-    problem printed as two lines. Keys that are not bare TOML keys are now quoted."""
+    """A key that is not a bare TOML key is named quoted, so its problem stays one line."""
     path = tmp_path / "pilot.toml"
     path.write_text(
         '"a\\nb" = 1\n[can]\n"x y" = 2\n[mavlink]\nsigning = "off"\n'
@@ -75,10 +71,7 @@ def test_config_problems_stay_one_line_whatever_the_key(tmp_path: Path) -> None:
 
 
 def test_config_reads_integer_literals_of_any_length(tmp_path: Path) -> None:
-    """Found by test_fuzz_config: an integer of 400 digits for a number key raised
-    OverflowError in the finite check (added for NaN two commits before), and one of
-    more than 4,300 digits made tomllib raise a plain ValueError (Python's limit on
-    reading integers); both escaped ``load_config``."""
+    """An integer too large for a float, or longer than Python reads, is one problem."""
     path = tmp_path / "pilot.toml"
     path.write_text(f"[cycle]\nrate_hz = {'9' * 400}\n[mavlink]\nsigning = 'off'\n")
     with pytest.raises(ConfigError) as info:
@@ -98,8 +91,7 @@ def test_config_reads_integer_literals_of_any_length(tmp_path: Path) -> None:
 
 
 def test_scenario_refuses_integers_too_large_for_a_float() -> None:
-    """Found by test_fuzz_scenario: ``x_m = 1e400`` written as an integer raised
-    OverflowError from ``float()`` in the number check (a single number and a list)."""
+    """An integer too large for a float is refused, alone or in a list."""
     big = "9" * 400
     with pytest.raises(ScenarioError, match=r"^s\.toml: start\.x_m: expected a finite number"):
         parse_scenario(f"[start]\nx_m = {big}\n", source="s.toml")
@@ -115,15 +107,13 @@ def test_scenario_refuses_integers_too_large_for_a_float() -> None:
     ],
 )
 def test_scenario_toml_that_python_cannot_read_is_a_scenario_error(text: str, message: str) -> None:
-    """Found by test_fuzz_scenario: tomllib raises a plain ValueError for an integer of
-    more than 4,300 digits and RecursionError for deep nesting; both escaped."""
+    """TOML that tomllib cannot read (too long an integer, too deep) is a ScenarioError."""
     with pytest.raises(ScenarioError, match=message):
         parse_scenario(text, source="s.toml")
 
 
 def test_scenario_heightfield_file_names_and_empty_files(tmp_path: Path) -> None:
-    """Found by test_fuzz_scenario: a file name holding NUL made ``Path.resolve`` raise
-    ValueError, and an empty ``.npy`` made ``np.load`` raise EOFError; both escaped."""
+    """A heightfield file name holding NUL, and an empty ``.npy``, are problems of ``file``."""
     (tmp_path / "empty.npy").write_bytes(b"")
     for name, message in (("a\\u0000.npy", "NUL character"), ("empty.npy", "cannot read heights")):
         text = f'[terrain.heightfield]\nfile = "{name}"\ncell_m = 0.1\n'
@@ -132,17 +122,14 @@ def test_scenario_heightfield_file_names_and_empty_files(tmp_path: Path) -> None
 
 
 def test_scenario_unknown_keys_that_are_not_bare_are_quoted() -> None:
-    """Found by test_fuzz_scenario: an unknown key holding a newline put it into the
-    message, which then printed as two lines."""
+    """An unknown key that is not a bare TOML key is named quoted (one line)."""
     with pytest.raises(ScenarioError) as info:
         parse_scenario('[start]\n"a\\nb" = 1\n', source="s.toml")
     assert str(info.value).startswith("s.toml: start.'a\\nb': unknown key (known here: ")
 
 
 def test_scenario_rock_field_count_is_bounded() -> None:
-    """Found by test_fuzz_scenario: ``count`` had no maximum and placement is quadratic,
-    so a large count made the loader run for hours (2,000 rocks in marsyard's region:
-    30 s before it gave up); now a count above MAX_FIELD_ROCKS is refused at once."""
+    """A rock field asks for at most MAX_FIELD_ROCKS rocks (placement is quadratic)."""
     text = "[rock_field]\ncount = 1000000000\nregion_m = [0, 0, 10, 10]\ndiameter_m = [0.1, 0.2]\n"
     with pytest.raises(ScenarioError, match=r"s\.toml: rock_field\.count: must be <= 500, got"):
         parse_scenario(text, source="s.toml")
@@ -160,16 +147,13 @@ def test_scenario_rock_field_count_is_bounded() -> None:
     ],
 )
 def test_scenario_terrain_grid_is_bounded_and_never_empty(text: str, message: str) -> None:
-    """Found by test_fuzz_scenario: a start at x = 1e17 m gave a derived extent whose
-    ±4 m margin vanished in floating point (x_min == x_max); a waypoint 1,000 km out gave
-    a grid of 10^14 cells the plant would try to allocate. Both loaded."""
+    """The terrain grid is never empty and at most MAX_TERRAIN_CELLS cells."""
     with pytest.raises(ScenarioError, match=message):
         parse_scenario(text, source="s.toml")
 
 
 def test_scenario_rock_field_errors_name_the_file() -> None:
-    """Found by test_fuzz_scenario: a region of ±1e308 made numpy's uniform() raise
-    OverflowError, and a field that cannot fit was reported without the file name."""
+    """A rock field's region too large for numpy, or too crowded, is a problem naming the file."""
     base = "[rock_field]\ncount = 3\ndiameter_m = [0.1, 0.2]\nregion_m = "
     with pytest.raises(ScenarioError, match=r"s\.toml: rock_field\.region_m: too large"):
         parse_scenario(base + "[-1e308, -1, 1e308, 1]\n", source="s.toml")
@@ -178,9 +162,7 @@ def test_scenario_rock_field_errors_name_the_file() -> None:
 
 
 def test_scenario_roughness_octaves_are_bounded() -> None:
-    """Found by test_fuzz_scenario: ``octaves`` had no maximum and the plant samples
-    every octave onto the whole grid (2,000 octaves on marsyard: 6 s; 10^12 never
-    ended), so a mistyped count hung ``morca sim`` before the first step."""
+    """Roughness has at most MAX_OCTAVES octaves (each is sampled onto the whole grid)."""
     text = "[terrain.roughness]\namplitude_m = 0.1\nwavelength_m = 2.0\noctaves = 1000000000000\n"
     with pytest.raises(ScenarioError, match=r"terrain\.roughness\.octaves: must be <= 16"):
         parse_scenario(text, source="s.toml")
@@ -190,10 +172,7 @@ def test_scenario_roughness_octaves_are_bounded() -> None:
 
 
 def test_lockstep_perception_rejects_frames_from_a_sync_not_sent() -> None:
-    """Found by test_fuzz_stereo: in lockstep, a well-formed frame tagged with a cycle
-    beyond the one being run (a wrong or hostile publisher) was kept in memory until a
-    later frame was used, so cycles no SYNC ever reaches were held for good, uncounted
-    (50 such frames: 50 kept, each with its two images). Now each is rejected."""
+    """In lockstep, a frame tagged with a cycle not sent yet is rejected, not kept."""
     perception = Perception(
         ElevationMapper(), lockstep=True, latency_cycles=0, stereo_period_s=0.02, dt_s=0.02
     )

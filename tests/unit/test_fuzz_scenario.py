@@ -288,7 +288,7 @@ def test_a_loaded_scenario_builds_its_terrain_grid(data: dict[str, Any]) -> None
     """What the loader accepts, the plant can build: the height grid of every layer
     (roughness octaves, slopes) comes out finite within the deadline."""
     terrain = pytest.importorskip(
-        "vcan_sim.plant.terrain", reason="the terrain needs the sim extra"
+        "vcan_sim.plant.heights", reason="the terrain needs the sim extra"
     )
     result = parsed(toml_text(data))
     if not isinstance(result, Scenario):
@@ -321,7 +321,7 @@ def test_terrain_layers_of_any_value_build_or_are_refused(
     """Roughness and slope parameters of any value: refused by the loader, or a terrain
     the plant builds within the deadline (a 10 × 10 m yard)."""
     terrain = pytest.importorskip(
-        "vcan_sim.plant.terrain", reason="the terrain needs the sim extra"
+        "vcan_sim.plant.heights", reason="the terrain needs the sim extra"
     )
     data = {
         "terrain": {

@@ -1,4 +1,4 @@
-"""The MAVLink receive path under a flood (issue #7): ``gateway.mavlink.datagrams`` gives
+"""The MAVLink receive path under a flood: ``gateway.mavlink.datagrams`` gives
 the messages and the bad-packet count pymavlink's robust ``parse_buffer`` gives for the
 same bytes, without stepping over junk one byte at a time in Python; and a ``poll`` reads
 a bounded number of datagrams in a bounded time (real UDP sockets on loopback)."""

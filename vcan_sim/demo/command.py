@@ -1,21 +1,6 @@
 """``morca demo``: the paper's experiments end to end, on the embedded default.
 
-    morca demo --scenario fig13 --out out/fig13
-    morca demo --scenario marsyard --seed 3 --speed 0.3
-
-runs the plant (``vcan_sim.plant.loop``) and ``morca pilot``'s service in one process on a
-python-can ``virtual`` bus in lockstep (no root, no kernel module, no network set-up),
-stereo frames from the plant to the pilot over real zenoh sessions on loopback, and a
-signed pymavlink ground station that uploads the scenario's mission, sets the speed,
-AUTO, arms and waits for the mission to complete (``vcan_sim.demo.run``). It writes
-``DIR/report.json``, ``DIR/trajectory.png`` and ``DIR/trajectory.csv`` (``docs/demo.md``).
-
-Exit status: 0 when the goal was reached without collision, 1 otherwise, 2 for bad
-arguments (or a missing sim extra).
-
-Like ``morca sim``, this module imports nothing heavy: ``morca`` loads it to list its
-options, also on a rover without the sim extra; pybullet and matplotlib load when the
-command runs.
+More: ``docs/demo.md`` (vcan_sim.demo.command).
 """
 
 from __future__ import annotations

@@ -1,17 +1,6 @@
 """Footprints on the ground plane for the demo's report and plots: the rover and the rocks.
 
-Everything is 2-D, in the world frame (x, y horizontal, m; yaw counter-clockwise from x).
-
-- The rover's footprint is the rectangle its six wheels span (body frame, centred on the
-  body origin): front to rear axle ± a wheel radius, and the track ± half a wheel width
-  (0.63 m × 0.41 m for Rocky 7; the paper's envelope is 60 × 40 cm).
-- A rock's footprint is its outline at ground level: a box's rectangle, or the convex hull
-  of the above-ground vertices of the plant's own rock mesh (``vcan_sim.plant.terrain.rock_mesh``:
-  ellipsoids and boulders are half buried, widest at the ground), turned by its yaw.
-
-``clearances_m`` gives, for a whole trajectory at once, the distance from the rover's
-footprint to each rock's (0 when they overlap): exact for convex polygons, found with the
-separating-axis test for overlap and vertex-to-edge distances otherwise.
+More: ``docs/demo.md`` (vcan_sim.demo.footprints).
 """
 
 from __future__ import annotations
@@ -24,7 +13,7 @@ import numpy as np
 import numpy.typing as npt
 
 from vcan_sim.plant.params import DEFAULT_PARAMS, GeometryParams
-from vcan_sim.plant.terrain import rock_mesh
+from vcan_sim.plant.surfaces import rock_mesh
 from vcan_sim.scenarios.model import Rock, RockShape
 
 FloatArray = npt.NDArray[np.float64]

@@ -1,15 +1,6 @@
 """``trajectory.png``: the pictures of the paper's Figs. 11 and 13 from a demo run.
 
-True path (solid) and the pilot's estimate (dashed) in the world frame, both of the
-pilot's reference point (the point its fuzzy controllers steer to the goal); rocks as
-their ground footprints (obstacles dark, rocks low enough to climb light); the edge of the
-simulated ground; the start and final footprints of the rover; the goal with its
-tolerance circle; each avoidance decision (triangle: two-turn manoeuvre, square: back up)
-and each collision (red cross), numbered in order. When the traverse is much longer than
-the region of its first manoeuvres (Fig. 13: 100 m, with the rocks in the first 6 m) a
-second panel zooms on that region.
-
-Drawn with matplotlib's object API (``Figure`` + Agg canvas): no pyplot, no global state.
+More: ``docs/demo.md`` (vcan_sim.demo.plots).
 """
 
 from __future__ import annotations

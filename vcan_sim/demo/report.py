@@ -1,33 +1,6 @@
 """The demo's report: what a run did, measured on the plant's truth (``docs/demo.md``).
 
-``Track.of(recording, frame)`` lines the plant's truth and the pilot's estimate up by SYNC
-cycle (numpy arrays, world frame); ``build_report`` turns a track, the events and what the
-run loop knows (``RunFacts``) into the JSON object written to ``report.json``.
-
-Definitions (the thresholds are the module constants):
-
-- ``distance_m``: length of the true path of the body origin from arming to the end.
-- ``estimator_error_m``: distance between the estimated and the true body origin at the
-  end; ``estimator_error_pct`` is it over ``distance_m``, in percent. ``estimator_checkpoints``
-  give the same after the first 10, 20, 50, 100 m of true path.
-- ``stops``: the times the rover stood still — true speed below ``STILL_SPEED_M_S`` and
-  yaw rate below ``STILL_YAW_RATE_RAD_S`` (both smoothed over ``SMOOTH_S``) for at least
-  ``STOP_MIN_S`` — between the moment it first moved and the end of the mission, outside
-  a backup manoeuvre (the pilot driving a BACKUP or BACK_DOWN item). Standing still at
-  the goal, and before the first motion, are not stops; never moving at all is one.
-- ``collisions``: contacts (pybullet contact points between the rover and a rock), one
-  per rock per episode (an episode ends after ``CONTACT_MERGE_S`` without contact), with
-  rocks taller than the pilot's obstacle height (``ElevationParams.elevation_threshold_m``,
-  8 cm: lower rocks are meant to be climbed by the rocker-bogie, taller ones avoided);
-  contacts with lower rocks are ``pebble_contacts``. Each episode says whether only the
-  wheels touched the rock (``"wheels"``: the rover rolled onto or over it) or another part
-  did (``"body"``); ``body_collisions`` counts the latter, whatever the rock's height.
-- ``min_clearance_m``: the smallest distance between the rover's footprint and an obstacle
-  rock's footprint (``demo_geometry``) over the run; 0 means they overlapped.
-- ``avoidance_manoeuvres``: the avoidance expert system's decisions (``avoidance.planned``
-  events); ``backups``: those of rule 1 (back up a bit).
-- ``goal_error_m``: for a mission ending with MOVE_TO, the true distance from the pilot's
-  reference point (the point its fuzzy controller steers, ``pilot.forward``) to the goal.
+More: ``docs/demo.md`` (vcan_sim.demo.report).
 """
 
 from __future__ import annotations

@@ -1,24 +1,6 @@
 """One demo run: fly the scenario's mission from a ground station, then write the outputs.
 
-``run_demo(options)`` sets up the rig (``demo_rig``: plant + service, virtual CAN, zenoh,
-signed MAVLink), has the ground station (``demo_gcs``) upload the mission, set the speed,
-AUTO and arm, and then cycles until the first of:
-
-- ``mission.complete``: the ground station received MISSION_ITEM_REACHED for the last item;
-- ``time_limit``: the scenario's ``time_limit_s`` (or the option) of sim time has passed;
-- ``recovery.safe_stop`` / ``recovery.mission_held``: the pilot stopped safely or held the
-  mission (the event of that kind): it will not go on without an operator;
-- ``ground_station_error`` / ``rig_error``: a step was refused or the rig failed;
-- ``interrupted``: Ctrl-C.
-
-It then disarms, tears the rig down (drives off first) and writes ``report.json``
-(``vcan_sim.demo.report``), ``trajectory.png`` (``vcan_sim.demo.plots``) and ``trajectory.csv``
-(truth and estimate at 10 Hz) into the output directory, where ``demo.log`` holds the
-run's log records (the service's journal of events) and ``run.mcap`` the Foxglove view
-of the whole run on sim time (``vcan_sim.demo.view``; ``record_mcap``), which
-``foxglove_port`` also serves live. The wall time and the real-time
-factor count from the first cycle to the end condition (set-up is ``setup_wall_s``);
-``cpu_s`` is the process's CPU time (all threads) over the same span.
+More: ``docs/demo.md`` (vcan_sim.demo.run).
 """
 
 from __future__ import annotations

@@ -1,15 +1,6 @@
 """The ground station: pymavlink's ``mavutil`` on loopback UDP, as an operator's script.
 
-It speaks MAVLink 2 (common dialect), signs what it sends when given the vehicle's key
-(pymavlink then checks the vehicle's signatures too), and flies a mission the stock way
-(``docs/mavlink.md``): MISSION_COUNT / MISSION_REQUEST_INT / MISSION_ITEM_INT /
-MISSION_ACK, DO_CHANGE_SPEED, DO_SET_MODE AUTO, COMPONENT_ARM_DISARM.
-
-Waiting never sleeps: each round calls ``advance`` (a service cycle in lockstep, a poll of
-the vehicle; by default a wait of at most ``SELECT_S`` for data on its own socket, for a
-vehicle that runs by itself) and then collects what arrived; timeouts count on ``clock``
-(sim time in lockstep, else the monotonic clock). It sends its own HEARTBEAT once per
-``heartbeat_period_s`` of that clock.
+More: ``docs/harness.md`` (vcan_sim.harness.ground_station).
 """
 
 from __future__ import annotations

@@ -1,26 +1,6 @@
 """``InProcessRig``: ``morca pilot``'s service in this process against the plant.
 
-- CAN: by default two python-can ``virtual`` buses on one private channel (the embedded
-  default: no root, no kernel module, no network set-up); ``can`` may name another bus
-  (``socketcan:vcan0``), which the service then opens from its configuration.
-- The plant runs its loop on a thread of its own (``plant="thread"``), is polled by the
-  caller (``"caller"``), or is ``morca sim`` in a private network namespace
-  (``"process"``: ``PlantProcess`` on ``udp_multicast``; only the service's CAN socket is
-  made inside the namespace).
-- The service cycles on the caller's thread (``rig.cycle()``, what the ground station runs
-  while it waits: in lockstep sim time moves only then), or with ``service_thread`` on a
-  thread of its own, paced by its clock.
-- Zenoh (``zenoh``): real peer sessions on loopback, scouting off. When the plant renders
-  stereo (or ``plant_zenoh`` is given), the plant's session listens on a free endpoint
-  (or as ``plant_zenoh`` says) and publishes stereo frames and truth (10 Hz) there, the
-  service's connects to it, and the rig waits for the service's stereo subscriber before
-  the first cycle, so no frame is published into the void. Otherwise (and with a plant
-  process) only the service's session is opened.
-- MAVLink: the service's endpoint on ``udpin:127.0.0.1:0``, signing required with the
-  rig's key (``RigSettings.signing``).
-
-The recording holds the plant's truth and contacts of every physics cycle and the pilot's
-view of every cycle (``vcan_sim.harness.recording``).
+More: ``docs/harness.md`` (vcan_sim.harness.in_process).
 """
 
 from __future__ import annotations

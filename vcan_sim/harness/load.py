@@ -1,22 +1,7 @@
 """The load rig (``docs/experiments.md``, the service under load): the service in ``wall``
 mode against the plant, a signed ground station, and the load processes.
 
-- The rig is ``InProcessRig`` with the plant as ``morca sim`` (wall clock, no stereo) in
-  a private network namespace (root; ``RigError`` says why not elsewhere) and the service
-  on a thread of this process (50 Hz, zenoh listening on a free loopback endpoint,
-  signing required, as deployed).
-- The ground station is the rig's, on the wall clock. ``LoadRig.command`` resends a
-  COMMAND_LONG (confirmation + 1) every ``RESEND_S`` until its COMMAND_ACK arrives, as
-  ground stations do, since a flooded socket drops datagrams; ``window`` runs it for a
-  while and, like an operator, re-arms after a safe stop that does not end by itself.
-- The load: ``vcan_sim.harness.zenoh_subscribers`` and ``vcan_sim.harness.mavlink_flood``
-  in processes of their own (``LoadProcess``), outside the rig's priority (a session of
-  their own at nice 0): they stand for other machines.
-- Priority: the rig runs this process (and the plant it starts) at the unit's ``Nice=``
-  and its session's autogroup at the same value when it may (root); otherwise at the
-  priority it has, and says so.
-
-Every cycle is probed (``CycleProbe``): period, work, MAVLink poll time, thread CPU time.
+More: ``docs/harness.md`` (vcan_sim.harness.load).
 """
 
 from __future__ import annotations

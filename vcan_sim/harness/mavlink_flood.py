@@ -1,24 +1,7 @@
 """A MAVLink flood for the load rig (``vcan_sim.harness.load``): a process of its own
 sending UDP datagrams of garbage to a vehicle's port on loopback at a fixed rate.
 
-Two kinds of datagram, drawn from a pool built once from ``--seed`` (so the flood costs
-a ``sendto`` a packet, not its generation):
-
-- random bytes, 1 to 280 long (some hold a MAVLink magic byte, so the parser has to look
-  at them);
-- mutated valid MAVLink 2 messages of the kinds a ground station sends (COMMAND_LONG arm,
-  MISSION_COUNT, PARAM_SET, SET_POSITION_TARGET_LOCAL_NED, MISSION_ITEM_INT): a bit
-  flipped, the CRC changed, cut short, the length byte changed, two run together and cut,
-  or re-encoded for another system (7), which is a valid message the vehicle must ignore.
-  None of them is a valid unsigned message addressed to the vehicle, so the flood cannot
-  arm or command a rover whose signing is off.
-
-It runs until its standard input closes (the parent's end of the pipe), then prints one
-JSON line: ``sent``, ``send_errors``, ``elapsed_s``, ``rate_per_s`` (achieved) and
-``kinds`` (datagrams sent per kind). It prints ``ready`` when the pool is built.
-
-    python -m vcan_sim.harness.mavlink_flood --port PORT [--rate 10000] [--seed 7] \\
-        [--mutated-fraction 0.2]
+More: ``docs/harness.md`` (vcan_sim.harness.mavlink_flood).
 """
 
 from __future__ import annotations

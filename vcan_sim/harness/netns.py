@@ -1,21 +1,6 @@
 """A private network namespace for python-can ``udp_multicast`` (DESIGN §9).
 
-``udp_multicast`` sends real IP multicast: outside a namespace of its own it would leave
-the machine. ``PrivateNetns`` makes one with only ``lo`` (up, multicast on, 224.0.0.0/4
-routed to it), held by an ``unshare --net`` shell that waits on its standard input;
-closing that input ends the shell and, once no process or socket uses it, the namespace.
-
-Two ways in:
-
-- ``command(argv)``: ``argv`` run inside it (``nsenter --net=…``), e.g. ``morca sim``;
-- ``entered()``: the calling *thread* inside it for the duration of a block (``setns``):
-  sockets created there stay in the namespace, whichever thread uses them later. Only
-  sockets the thread creates itself: a library that opens its sockets on threads of its
-  own (zenoh's runtime) does not follow, which is why the demo's zenoh links use unix
-  sockets (``unixsock-stream/…``), which reach across network namespaces by path.
-
-Needs root (``unshare --net``), util-linux and iproute2; ``netns_unavailable()`` says
-why not where it cannot be made.
+More: ``docs/harness.md`` (vcan_sim.harness.netns).
 """
 
 from __future__ import annotations

@@ -1,24 +1,6 @@
 """The plant and the pilot as separate processes: ``morca sim`` and ``morca pilot``.
 
-``ProcessRig`` runs both in a private network namespace made for the run
-(``vcan_sim.harness.netns``: root only), for ``morca demo --processes`` and the
-multi-process HIL tests (DESIGN §1, §9):
-
-- CAN: python-can ``udp_multicast`` (group ``UDP_MULTICAST_GROUP``) in the namespace;
-  this process enters it only to create its own sockets (``sockets()``: a ground
-  station's, a test's bus tap).
-- Zenoh: unix sockets in the rig's temporary directory, which reach across the namespace
-  by path (zenoh's own threads would not follow a ``setns``). ``morca sim`` listens on
-  ``plant.sock`` and publishes truth (every cycle), stereo frames and the rocks touching
-  the rover; the rig's ``Observer`` listens on ``observer.sock`` and connects to the
-  plant; ``morca pilot`` connects to both and publishes its telemetry every cycle. The
-  observer turns what it hears into the run's ``Recording``.
-- Time: ``lockstep`` by default (the pilot's SYNC drives the plant, which holds the first
-  SYNC until the pilot subscribes to the stereo frames); ``wall`` runs both on the clock,
-  where time must pass without the pilot (a drive's command timeout after it died).
-- MAVLink: ``morca pilot`` listens on ``udpin:127.0.0.1:14550`` in the namespace.
-
-Each process's standard error goes to ``sim.log`` / ``pilot.log`` in ``log_dir``.
+More: ``docs/harness.md`` (vcan_sim.harness.processes).
 """
 
 from __future__ import annotations

@@ -1,17 +1,6 @@
 """What the demo records while it runs: the plant's truth and the pilot's view, per cycle.
 
-Two writers, one per side of the bus, each on its own thread:
-
-- the plant side is a ``vcan_sim.plant.loop.PlantOutput``: after every physics cycle (on the
-  plant's thread, inside its cycle, so pybullet is never called from two threads) it
-  records the true pose and which rocks touch the rover, and whether only its wheels
-  touch them (a rocker-bogie rolls over low rocks) or some other part does (the body,
-  a rocker, a bogie, a steering drive: a collision whatever the rock's height);
-- the pilot side is the service's ``on_cycle`` hook (the demo's main thread): the
-  estimated pose, the odometer, the commanded body motion, the FSM state and every event.
-
-Both are keyed by the extended SYNC counter (the plant's truth for SYNC k is the state the
-pilot's cycle k sees). Lists are only appended to, which is safe across the two threads.
+More: ``docs/harness.md`` (vcan_sim.harness.recording).
 """
 
 from __future__ import annotations

@@ -1,32 +1,6 @@
 """A small fake of the rover's nodes that honours the CAN contract (``docs/can-protocol.md``).
 
-Why a fake: the contract tests check the pilot-side drivers against the wire protocol on
-each bus backend; the real plant (``vcan_sim``) needs pybullet and is tested on its own.
-This responder speaks the same DBC through the same codec and behaves as the protocol
-says a node does:
-
-- boots PRE_OPERATIONAL (or OPERATIONAL with ``start_operational``) and sends a heartbeat
-  on every state change and on every ``heartbeat_every_syncs``-th SYNC;
-- NMT START / STOP / ENTER_PRE_OPERATIONAL / RESET_NODE change the NMT state,
-  ENABLE_DRIVES / DISABLE_DRIVES the power stage (only while OPERATIONAL);
-- answers each SYNC while PRE_OPERATIONAL or OPERATIONAL (as ``vcan_sim``'s nodes do;
-  STOPPED sends heartbeats only), every answer echoing the SYNC counter:
-  WHEEL_STATUS x6, STEER_STATUS x2, IMU_RATE, IMU_TILT, and WHEEL_DIAG x6 when the
-  counter is a multiple of 10;
-- a wheel integrates its last valid VELOCITY command over one cycle period per SYNC (its
-  encoder count wraps at 2^32); a steering drive goes to its POSITION target at once;
-  IDLE, a disabled power stage or a non-operational node means no motion.
-  The power stage is enabled only in OPERATIONAL; leaving OPERATIONAL disables it.
-
-Faults for tests: ``silent_nodes`` never answer SYNC; ``late_nodes`` answer SYNC k only
-after SYNC k+1 arrived; ``emcy`` nodes send an EMCY with that code on the first SYNC they
-answer. Heartbeats are SYNC-driven (lockstep time), which is what a plant in lockstep does.
-
-Run in a thread (``serve``) or as a process::
-
-    python -m vcan_sim.harness.responder --bus udp_multicast:239.74.163.2 --spec '{...}'
-
-which prints ``ready`` once its bus is open and exits when its standard input closes.
+More: ``docs/harness.md`` (vcan_sim.harness.responder).
 """
 
 from __future__ import annotations

@@ -2,20 +2,7 @@
 in a process of their own, each subscribed to a rover's ``telemetry/*`` and ``events`` keys
 (``gateway.zenoh_keys``), counting what arrives.
 
-Each session is a peer connecting to the pilot's zenoh endpoint (``--connect``), with
-multicast scouting off, as a ground segment's would be. ``ready`` is printed once every
-session's ``status`` query has been answered: declarations travel in order on a link, so
-the pilot then knows every subscription. After that, each line ``report`` on standard
-input prints the summary as one JSON line; end of input prints it a last time and exits.
-
-The summary, per session (a list in session order): per key suffix (``telemetry/pose``
-…), ``count``, ``first_cycle``, ``last_cycle`` and ``steps`` (how often each difference
-between consecutive ``cycle`` fields occurred, ``{"5": 99}`` at 10 Hz telemetry of a 50 Hz
-cycle; events carry no cycle) and ``last``, the last message; and ``bad_json``, messages
-that did not parse.
-
-    python -m vcan_sim.harness.zenoh_subscribers --connect tcp/127.0.0.1:PORT \\
-        [--rover rocky7] [--sessions 10]
+More: ``docs/harness.md`` (vcan_sim.harness.zenoh_subscribers).
 """
 
 from __future__ import annotations

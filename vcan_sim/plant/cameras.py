@@ -1,17 +1,6 @@
 """The hazard stereo pair under Rocky 7's solar panel, rendered by pybullet TinyRenderer.
 
-Both cameras are ideal pinholes with the same intrinsics and parallel optical axes, so
-the pair comes out rectified: the right camera is ``baseline_m`` to the right of the left
-one along the optical x axis, and a ground point at depth Z appears ``fx * b / Z`` pixels
-further left in the right image. Intrinsics follow OpenCV (pixel centres at integer
-coordinates, so the principal point of a 320 × 240 image is (159.5, 119.5)).
-
-The camera pose is that of ``pilot.stereo_frame.CameraPose``: the left camera in the body
-frame, with roll/pitch/yaw of a body-aligned camera frame (x along the optical axis,
-y left, z up; pitch positive nose down). Images are grey, row 0 at the top.
-
-For tests, :meth:`StereoRig.render` can also return the left camera's true depth along the
-optical axis (from the depth buffer) and which pixels see ground tiles or rocks.
+More: ``docs/plant.md`` (vcan_sim.plant.cameras).
 """
 
 from __future__ import annotations
@@ -37,7 +26,7 @@ _VIEW_CENTRE_AHEAD_M = 1.0
 @dataclass(frozen=True, slots=True)
 class EyeView:
     """Where one camera is and how it looks, in the world frame: what a render needs
-    besides the world itself (``StereoRig.render_eye``)."""
+    besides the world itself (``StereoCameras.render_eye``)."""
 
     eye: Vec3
     forward: Vec3
@@ -59,7 +48,7 @@ class StereoTruth:
     rock_mask: npt.NDArray[np.bool_]
 
 
-class StereoRig:
+class StereoCameras:
     """The two cameras of one rover in one pybullet client."""
 
     def __init__(self, client: int, params: CameraParams) -> None:

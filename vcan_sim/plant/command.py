@@ -1,16 +1,6 @@
 """``morca sim``: the simulated Rocky 7 as a process, on any CAN bus and zenoh configuration.
 
-    morca sim --scenario fig13 --can udp_multicast:239.74.163.2 \\
-              --zenoh-listen tcp/127.0.0.1:7447 --clock lockstep
-
-It answers the pilot's SYNCs with the nine emulated nodes of ``dbc/rocky7.dbc``, publishes
-stereo frames on ``rover/<id>/stereo`` and ground truth on ``rover/<id>/sim/truth``, and
-runs until SIGINT/SIGTERM (or ``--duration-s`` of sim time). One line on standard output
-says it is ready (``morca sim: ready …``), one on standard error what it did when it stops.
-
-This module imports nothing heavy: the ``morca`` command loads it to list its options,
-also on a rover installed without the sim extra. pybullet is imported only when the
-command runs, and its absence is a clear message and exit status 2.
+More: ``docs/plant.md`` (vcan_sim.plant.command).
 """
 
 from __future__ import annotations

@@ -1,26 +1,7 @@
 """Applying a fault plan: the scenario's ``[[faults]]`` entries (``FaultSpec``) plus any
 given on the command line, each active for ``start_s <= t < end_s`` of sim time.
 
-Frame faults act on the bus at the plant's edge, in both directions: on every frame the
-plant sends (its nodes' answers, EMCY, heartbeats) and every frame it receives (SYNC, NMT,
-commands) whose message is the target, or which concerns the target node (sent by it, or
-a command addressed to it). Per frame, with the entry's ``probability``:
-
-- ``drop_frames``: the frame is lost;
-- ``delay_frames``: the frame is held for ``delay_s`` of sim time (in lockstep, until a
-  later SYNC has advanced the time that far);
-- ``duplicate_frames``: the frame goes twice (the receiver's sequence check rejects the
-  copy as a repeated counter);
-- ``corrupt_frames``: one random payload bit is flipped (the receiver rejects the frame
-  for its CRC, or, on SYNC, sees a wrong counter).
-
-Node faults change the emulated electronics while active:
-``dead_node`` (the node hears and sends nothing; its drive then times out and stops),
-``stuck_encoder`` (the count freezes), ``gyro_bias_step`` (``step_rad_s`` added to the
-bias of ``axis``), ``overheat`` (``extra_heat_w`` into the winding, which then trips the
-over-temperature fault), ``jammed_steering`` (the steering stays at its angle).
-
-Every random choice comes from the generator passed in, so a lockstep run is repeatable.
+More: ``docs/plant.md`` (vcan_sim.plant.faults).
 """
 
 from __future__ import annotations

@@ -1,29 +1,6 @@
 """The plant loop: the pybullet rover and its emulated electronics on one CAN bus.
 
-Time (DESIGN §3), one code path, two clocks:
-
-- ``lockstep``: each SYNC the plant accepts advances physics by exactly one period
-  (``period_s``, default 20 ms) and then every node answers it. Sim time is
-  ``accepted SYNCs × period``; nothing reads a clock, so a run is repeatable for a
-  scenario and seed (every random draw comes from generators seeded by the scenario).
-- ``wall``: physics steps every ``period_s`` of the monotonic clock; a SYNC is answered
-  at once from the latest step. A step that overruns its period is counted in
-  ``overruns`` and the schedule moves on rather than bursting to catch up.
-
-One cycle of physics: node faults for the current time → every node ``actuate`` →
-``RoverModel.step`` → every node ``after_step`` → stereo (when the scenario's stereo
-period has elapsed, sim time; drawn here, or with ``render_workers`` handed to two
-render processes and delivered when back) → truth. Frames the nodes queue go out in CAN id order
-(what arbitration would do with frames queued together), through the fault plan.
-
-Outputs: every cycle a :class:`TruthSample`, and every stereo period a
-``pilot.stereo_frame.StereoFrame`` tagged with the extended SYNC counter and sim time,
-are handed to the plant's outputs (:class:`PlantOutput`); :class:`ZenohOutput` publishes
-them on ``rover/<id>/sim/truth`` (JSON) and ``rover/<id>/stereo`` (the stereo wire format).
-
-In-process use (tests, ``morca demo``): ``Plant.create(scenario, bus=...)`` then either
-``poll()`` after each batch of frames sent (single-threaded lockstep), or ``start()`` /
-``stop()`` to run the loop on a thread.
+More: ``docs/plant.md`` (vcan_sim.plant.loop).
 """
 
 from __future__ import annotations
@@ -251,7 +228,7 @@ class Plant:
                     plant._workers = RenderWorkers(
                         scenario,
                         params,
-                        make_frame=model.stereo_rig.frame,
+                        make_frame=model.stereo_cameras.frame,
                         deliver=plant._deliver_stereo,
                     )
                 except RenderWorkerError as exc:  # the same images, drawn here

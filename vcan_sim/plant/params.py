@@ -1,15 +1,6 @@
 """Every physical and electrical parameter of the simulated Rocky 7, with its source.
 
-This is the one parameter file of the plant (``docs/parameters.md`` mirrors it). A value
-is either from the paper (Martin-Alvarez et al., section 6: size 60 × 40 × 33 cm, mass
-15.7 kg, NiCad batteries, stereo pair under the solar panel ranging 0–1.5 m, 10 cm/s), from
-``pilot/geometry.py`` (``ROCKY7``: the kinematic geometry the pilot uses; a test checks the
-two agree), or "assumed, because …". Units are SI and in the names; frames are those of
-``pilot.geometry`` (body frame x forward, y left, z up, origin on the ground under the
-centre of the wheel footprint).
-
-Nothing here is read from a file or the environment: a scenario may override the
-ground contact (friction) and the stereo period, nothing else.
+More: ``docs/plant.md`` (vcan_sim.plant.params).
 """
 
 from __future__ import annotations

@@ -1,27 +1,6 @@
 """The stereo pair rendered in two processes beside the plant, one camera each.
 
-TinyRenderer holds the GIL while it draws (~20 ms a camera here), and the plant's
-thread and the pilot's share one interpreter, so rendering in the plant's process stops
-both. Each worker is a process of its own (``python -m vcan_sim.plant.render_workers``, on a
-socket pair: nothing of the parent's pybullet client, zenoh session or threads is
-inherited; the scenario and the parameters come pickled over the socket) with a pybullet client
-holding the scenario's world as the cameras see it: the same ``Terrain`` (ground tiles,
-rocks, seeded textures), without the rover, which the cameras never see. Per frame the
-plant sends each worker its camera's view and the point the cameras look at
-(``RoverModel.stereo_views``); the worker prepares the same drawable tiles and rocks as
-the plant's own world would (``Terrain.prepare_view``), renders and sends the grey image
-back. So the images are the ones the plant would have drawn itself, byte for byte
-(``tests/hil/test_render_workers.py``), while the plant goes on with the next cycles.
-
-A collector thread receives the two images, in the order the frames were taken, and
-hands each pair to ``deliver`` (the plant's outputs). In lockstep the pilot waits for the
-frame of SYNC k at its cycle k + latency (``perception.latency_cycles``), so the render
-overlaps the cycles in between; nothing else changes in the run.
-
-A worker that exits or fails is not used again: ``submit`` raises ``RenderWorkerError``
-from then on and the plant draws the frames itself. An exit is noticed before the next
-frame is sent, so no frame is lost to it; only a worker that dies while it draws loses
-the frame it had (logged).
+More: ``docs/plant.md`` (vcan_sim.plant.render_workers).
 """
 
 from __future__ import annotations
@@ -43,7 +22,7 @@ import numpy.typing as npt
 import pybullet as pb
 
 from pilot.stereo_frame import StereoFrame
-from vcan_sim.plant.cameras import StereoRig
+from vcan_sim.plant.cameras import StereoCameras
 from vcan_sim.plant.params import RoverParams
 from vcan_sim.plant.rover_model import StereoViews
 from vcan_sim.plant.terrain import Terrain
@@ -60,7 +39,8 @@ that stopping the plant, which waits for the frames in flight, is bounded)."""
 EYES = ("left", "right")
 
 MakeFrame = Callable[..., StereoFrame]
-"""``StereoRig.frame`` of the plant's rover: keyword ``cycle``, ``stamp_s``, ``left``, ``right``."""
+"""``StereoCameras.frame`` of the plant's rover: keywords ``cycle``, ``stamp_s``, ``left``,
+``right``."""
 
 
 class RenderWorkerError(RuntimeError):
@@ -75,7 +55,7 @@ def _serve(conn: Connection) -> None:
         terrain = Terrain.build(
             client, scenario, contact=params.contact, render=params.terrain_render
         )
-        rig = StereoRig(client, params.camera)
+        rig = StereoCameras(client, params.camera)
         conn.send("ready")
         while (request := conn.recv()) is not None:
             view_centre, view = request

@@ -1,49 +1,28 @@
 """The Rocky 7 rover in pybullet: a six-wheel rocker-bogie with two steered front wheels.
 
-``RoverModel`` is the physical half of the plant. It owns one pybullet DIRECT client
-(its own physics client id, so models never share a world) holding the scenario's
-terrain and rocks (``vcan_sim.plant.terrain``) and the rover, built from a URDF generated from
-``vcan_sim.plant.params``. The electronics (``vcan_sim.plant.ecus``) drive it through this API only:
-
-- actuators: ``set_wheel_velocity`` (a velocity loop with a torque limit: pybullet
-  VELOCITY_CONTROL whose force is the torque limit) and ``set_steer_position`` (a position
-  loop with torque and rate limits); commands hold until changed;
-- time: ``step(dt_s)`` advances physics by exactly ``dt_s`` in fixed substeps;
-- sensors (truth, the electronics add noise and quantisation): ``wheel_state``,
-  ``steer_state``, ``body_rates_rad_s``, ``gravity_in_body``, ``roll_pitch_rad``;
-- ground truth for tests and telemetry: ``truth_pose``, ``rocker_angles_rad``,
-  ``contact_with_rocks``, ``sim_time_s``; stereo: ``render_stereo``.
-
-Frames: body frame x forward, y left, z up, origin on the ground under the centre of the
-wheel footprint when at rest on flat ground (``pilot.geometry``); world frame z up.
-Wheel order LF LM LR RF RM RR; steering order LF RF. Signs: a positive wheel velocity
-rolls the rover forward; a positive steering angle turns the wheel to the left (CCW about
-z); a positive rocker angle turns the rocker's front end down (about +y). Pitch is
-positive nose down, roll positive right side down (``pilot.types.ImuSample``).
-
-The left and right rockers are coupled by a differential (a pybullet gear constraint:
-left angle = − right angle), so the body's pitch is the mean of the two rockers'. The
-rocker and bogie pivots are passive (their default velocity motors are switched off).
-Wheels collide as spheres of the wheel radius. At the start of every ``step`` call each
-wheel's friction follows the ground under it (patches) and its side (and, in loose soil,
-traction) friction is scaled by its slip, as ``docs/parameters.md`` explains.
+More: ``docs/plant.md`` (vcan_sim.plant.rover_model).
 """
 
 from __future__ import annotations
 
 import math
-import os
-import tempfile
-from collections.abc import Sequence
 from dataclasses import dataclass
 from types import TracebackType
 
 import pybullet as pb
 
 from pilot.stereo_frame import StereoFrame
-from vcan_sim.plant.cameras import EyeView, StereoRig, StereoTruth
+from vcan_sim.plant.cameras import EyeView, StereoCameras, StereoTruth
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
+from vcan_sim.plant.rotations import (
+    Quat,
+    Vec3,
+    mean_body_rates,
+    orientation_on_ground,
+    rotate_to_body,
+)
 from vcan_sim.plant.terrain import GroundContact, Terrain
+from vcan_sim.plant.urdf import load_urdf, rover_urdf
 from vcan_sim.scenarios.model import Scenario
 
 WHEEL_JOINTS: tuple[str, ...] = (
@@ -64,9 +43,6 @@ _GEAR_MAX_FORCE_N = 10_000.0  # the differential is rigid: far above any rocker 
 # without overshoot at 100 Hz (the drive's rate limit is pybullet's maxVelocity).
 _STEER_POSITION_GAIN = 0.3
 _STEER_VELOCITY_GAIN = 1.0
-
-Vec3 = tuple[float, float, float]
-Quat = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True, slots=True)
@@ -105,7 +81,7 @@ class RoverModel:
         params: RoverParams,
         terrain: Terrain,
         joints: dict[str, int],
-        rig: StereoRig,
+        rig: StereoCameras,
     ) -> None:
         self._client = client
         self._body = body
@@ -160,7 +136,7 @@ class RoverModel:
         terrain = Terrain.build(
             client, scenario, contact=params.contact, render=params.terrain_render
         )
-        body = _load_urdf(client, rover_urdf(params))
+        body = load_urdf(client, rover_urdf(params))
         joints = {
             pb.getJointInfo(body, j, physicsClientId=client)[1].decode(): j
             for j in range(pb.getNumJoints(body, physicsClientId=client))
@@ -172,7 +148,7 @@ class RoverModel:
             params=params,
             terrain=terrain,
             joints=joints,
-            rig=StereoRig(client, params.camera),
+            rig=StereoCameras(client, params.camera),
         )
         model._configure_joints()
         model._place_at_start()
@@ -283,7 +259,7 @@ class RoverModel:
                 pb.stepSimulation(physicsClientId=self._client)
         self._sim_time_s += dt_s
         _, after = self._base_link_pose()
-        self._mean_rates_rad_s = _mean_body_rates(before, after, dt_s)
+        self._mean_rates_rad_s = mean_body_rates(before, after, dt_s)
 
     # ------------------------------------------------------------------ sensors
 
@@ -311,7 +287,7 @@ class RoverModel:
             return self._mean_rates_rad_s
         _, orientation = self._base_link_pose()
         _, angular = pb.getBaseVelocity(self._body, physicsClientId=self._client)
-        return _rotate_to_body(orientation, angular)
+        return rotate_to_body(orientation, angular)
 
     def gravity_in_body(self) -> Vec3:
         """Gravity vector in the body frame (m/s²): (0, 0, −g) when level.
@@ -320,7 +296,7 @@ class RoverModel:
         """
         _, orientation = self._base_link_pose()
         g = self.params.physics.gravity_m_s2
-        return _rotate_to_body(orientation, (0.0, 0.0, -g))
+        return rotate_to_body(orientation, (0.0, 0.0, -g))
 
     def roll_pitch_rad(self) -> tuple[float, float]:
         """True (roll, pitch) of the body: roll positive right side down, pitch nose down."""
@@ -390,7 +366,7 @@ class RoverModel:
         return StereoViews(left, right, self._rig.view_centre(position, orientation))
 
     @property
-    def stereo_rig(self) -> StereoRig:
+    def stereo_cameras(self) -> StereoCameras:
         """The rover's stereo pair (its calibration makes the frames drawn elsewhere)."""
         return self._rig
 
@@ -477,7 +453,7 @@ class RoverModel:
         start = self.scenario.start
         z = self.terrain.height_at(start.x_m, start.y_m)
         normal = self.terrain.normal_at(start.x_m, start.y_m)
-        orientation = _orientation_on_ground(normal, start.heading_rad)
+        orientation = orientation_on_ground(normal, start.heading_rad)
         link_pos = (start.x_m, start.y_m, z + 0.01)
         com_pos, com_orn = pb.multiplyTransforms(
             link_pos, orientation, self._com_in_link[0], self._com_in_link[1]
@@ -557,241 +533,3 @@ class RoverModel:
 
 def _clip_fraction(value: float, minimum: float) -> float:
     return min(1.0, max(minimum, value))
-
-
-def _mean_body_rates(before: Quat, after: Quat, dt_s: float) -> Vec3:
-    """The constant body-frame angular velocity that turns ``before`` into ``after`` in
-    ``dt_s``: the rotation vector of ``conj(before) ⊗ after`` (pybullet's x, y, z, w)."""
-    _, relative = pb.multiplyTransforms(
-        (0.0, 0.0, 0.0), pb.invertTransform((0, 0, 0), before)[1], (0.0, 0.0, 0.0), after
-    )
-    x, y, z, w = relative
-    if w < 0.0:  # the same rotation, the short way round
-        x, y, z, w = -x, -y, -z, -w
-    sin_half = math.sqrt(x * x + y * y + z * z)
-    if sin_half < 1e-12:
-        return (2.0 * x / dt_s, 2.0 * y / dt_s, 2.0 * z / dt_s)
-    scale = 2.0 * math.atan2(sin_half, w) / sin_half / dt_s
-    return (x * scale, y * scale, z * scale)
-
-
-def _rotate_to_body(orientation: Quat, vector: Sequence[float]) -> Vec3:
-    """World vector expressed in the body frame whose world orientation is given."""
-    m = pb.getMatrixFromQuaternion(orientation)  # row-major R (body → world)
-    vx, vy, vz = vector
-    return (
-        m[0] * vx + m[3] * vy + m[6] * vz,
-        m[1] * vx + m[4] * vy + m[7] * vz,
-        m[2] * vx + m[5] * vy + m[8] * vz,
-    )
-
-
-def _orientation_on_ground(normal: Vec3, heading_rad: float) -> Quat:
-    """Quaternion whose z axis is ``normal`` and whose x axis points along ``heading``."""
-    nx, ny, nz = normal
-    hx, hy = math.cos(heading_rad), math.sin(heading_rad)
-    # x axis: heading projected onto the ground plane.
-    dot = hx * nx + hy * ny
-    xx, xy, xz = hx - dot * nx, hy - dot * ny, -dot * nz
-    norm = math.sqrt(xx * xx + xy * xy + xz * xz)
-    xx, xy, xz = xx / norm, xy / norm, xz / norm
-    # y = z × x
-    yx, yy, yz = ny * xz - nz * xy, nz * xx - nx * xz, nx * xy - ny * xx
-    return _quat_from_matrix(((xx, yx, nx), (xy, yy, ny), (xz, yz, nz)))
-
-
-def _quat_from_matrix(r: tuple[Vec3, Vec3, Vec3]) -> Quat:
-    """(x, y, z, w) quaternion of a rotation matrix given by rows."""
-    trace = r[0][0] + r[1][1] + r[2][2]
-    if trace > 0.0:
-        s = 0.5 / math.sqrt(trace + 1.0)
-        return (
-            (r[2][1] - r[1][2]) * s,
-            (r[0][2] - r[2][0]) * s,
-            (r[1][0] - r[0][1]) * s,
-            0.25 / s,
-        )
-    if r[0][0] > r[1][1] and r[0][0] > r[2][2]:
-        s = 2.0 * math.sqrt(1.0 + r[0][0] - r[1][1] - r[2][2])
-        return (0.25 * s, (r[0][1] + r[1][0]) / s, (r[0][2] + r[2][0]) / s, (r[2][1] - r[1][2]) / s)
-    if r[1][1] > r[2][2]:
-        s = 2.0 * math.sqrt(1.0 + r[1][1] - r[0][0] - r[2][2])
-        return ((r[0][1] + r[1][0]) / s, 0.25 * s, (r[1][2] + r[2][1]) / s, (r[0][2] - r[2][0]) / s)
-    s = 2.0 * math.sqrt(1.0 + r[2][2] - r[0][0] - r[1][1])
-    return ((r[0][2] + r[2][0]) / s, (r[1][2] + r[2][1]) / s, 0.25 * s, (r[1][0] - r[0][1]) / s)
-
-
-# ---------------------------------------------------------------------- the URDF
-
-
-def _load_urdf(client: int, urdf: str) -> int:
-    fd, path = tempfile.mkstemp(prefix="rocky7-", suffix=".urdf")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(urdf)
-        body = pb.loadURDF(
-            path,
-            basePosition=[0, 0, 1.0],
-            flags=pb.URDF_USE_INERTIA_FROM_FILE,
-            physicsClientId=client,
-        )
-    finally:
-        os.unlink(path)
-    if body < 0:
-        raise RuntimeError("pybullet could not load the generated Rocky 7 URDF")
-    return int(body)
-
-
-def _xyz(v: Sequence[float]) -> str:
-    return " ".join(f"{c:.6f}" for c in v)
-
-
-def _box_inertia(mass: float, size: Sequence[float]) -> str:
-    x, y, z = size
-    return (
-        f'<inertia ixx="{mass * (y * y + z * z) / 12:.6g}" ixy="0" ixz="0" '
-        f'iyy="{mass * (x * x + z * z) / 12:.6g}" iyz="0" izz="{mass * (x * x + y * y) / 12:.6g}"/>'
-    )
-
-
-def _inertial(mass: float, origin: Sequence[float], size: Sequence[float]) -> str:
-    return (
-        f'<inertial><origin xyz="{_xyz(origin)}"/><mass value="{mass:.6g}"/>'
-        f"{_box_inertia(mass, size)}</inertial>"
-    )
-
-
-def _box(
-    origin: Sequence[float],
-    size: Sequence[float],
-    rpy: Sequence[float] = (0, 0, 0),
-    *,
-    colour: str = "0.6 0.6 0.6 1",
-    collide: bool = True,
-) -> str:
-    geometry = f'<geometry><box size="{_xyz(size)}"/></geometry>'
-    placed = f'<origin xyz="{_xyz(origin)}" rpy="{_xyz(rpy)}"/>'
-    visual = (
-        f'<visual>{placed}{geometry}<material name="m"><color rgba="{colour}"/></material></visual>'
-    )
-    return visual + (f"<collision>{placed}{geometry}</collision>" if collide else "")
-
-
-def _arm(p0: Sequence[float], p1: Sequence[float], thickness: float) -> str:
-    """A box arm from p0 to p1 (link frame), both with the same y."""
-    dx, dz = p1[0] - p0[0], p1[2] - p0[2]
-    length = math.hypot(dx, dz)
-    mid = ((p0[0] + p1[0]) / 2, (p0[1] + p1[1]) / 2, (p0[2] + p1[2]) / 2)
-    pitch = math.atan2(-dz, dx)
-    return _box(mid, (length, thickness, thickness), (0.0, pitch, 0.0), colour="0.3 0.3 0.35 1")
-
-
-def rover_urdf(params: RoverParams) -> str:
-    """The URDF text of the rover for ``params`` (also handy to inspect the model)."""
-    g = params.geometry
-    ch = params.chassis
-    r = g.wheel_radius_m
-    xp, yp, zp = ch.rocker_pivot_x_m, ch.rocker_pivot_y_m, ch.rocker_pivot_z_m
-    xb, zb = g.bogie_pivot_x_m, ch.bogie_pivot_z_m
-    xf, xm, xr = g.wheel_x_m
-    wheel_y = g.track_m / 2.0
-    arm = 0.02
-    parts: list[str] = ['<?xml version="1.0"?>', '<robot name="rocky7">']
-    # Body: box, solar panel; inertial at the rocker pivot's x so each wheel carries 1/6.
-    body_inertial_size = ch.body_box_m
-    parts.append(
-        '<link name="body">'
-        + _inertial(ch.body_mass_kg, (xp, 0.0, ch.body_com_z_m), body_inertial_size)
-        + _box((0.0, 0.0, ch.body_center_z_m), ch.body_box_m, colour="0.75 0.7 0.6 1")
-        + _box((0.0, 0.0, ch.panel_center_z_m), ch.panel_box_m, colour="0.1 0.1 0.3 1")
-        + "</link>"
-    )
-    for side, sign in (("L", 1.0), ("R", -1.0)):
-        dy = sign * (wheel_y - yp)  # wheel centre relative to the rocker plane
-        # Rocker: pivot on the body side; front arm to above the front wheel, rear arm to
-        # the bogie pivot.
-        front_top = (xf - xp, 0.0, 2 * r + 0.01 - zp)
-        bogie_at = (xb - xp, 0.0, zb - zp)
-        parts.append(
-            f'<joint name="rocker_{side}" type="revolute"><parent link="body"/>'
-            f'<child link="rocker_{side}"/><origin xyz="{_xyz((xp, sign * yp, zp))}"/>'
-            f'<axis xyz="0 1 0"/><limit lower="{-ch.rocker_limit_rad}" '
-            f'upper="{ch.rocker_limit_rad}" effort="1000" velocity="100"/>'
-            f'<dynamics damping="{ch.passive_joint_damping_nm_s}" friction="0"/></joint>'
-        )
-        parts.append(
-            f'<link name="rocker_{side}">'
-            + _inertial(ch.rocker_mass_kg, (0.0, 0.0, 0.0), (0.4, arm, 0.1))
-            + _arm((0.0, 0.0, 0.0), front_top, arm)
-            + _arm((0.0, 0.0, 0.0), bogie_at, arm)
-            + _arm(front_top, (xf - xp, 0.0, r - zp + 0.03), arm)
-            + "</link>"
-        )
-        # Steering knuckle at the front wheel centre (vertical axis through it).
-        parts.append(
-            f'<joint name="steer_{side}F" type="revolute"><parent link="rocker_{side}"/>'
-            f'<child link="steer_{side}F"/><origin xyz="{_xyz((xf - xp, dy, r - zp))}"/>'
-            f'<axis xyz="0 0 1"/><limit lower="{-g.steer_limit_rad}" '
-            f'upper="{g.steer_limit_rad}" effort="1000" velocity="100"/>'
-            '<dynamics damping="0" friction="0"/></joint>'
-        )
-        parts.append(
-            f'<link name="steer_{side}F">'
-            + _inertial(ch.steer_mass_kg, (0.0, 0.0, 0.0), (0.05, 0.05, 0.05))
-            + "</link>"
-        )
-        parts.append(_wheel_joint(f"{side}F", f"steer_{side}F", (0.0, 0.0, 0.0)))
-        parts.append(_wheel_link(f"{side}F", params))
-        # Bogie: pivot at x = bogie_pivot_x; middle and rear wheels at its ends.
-        parts.append(
-            f'<joint name="bogie_{side}" type="revolute"><parent link="rocker_{side}"/>'
-            f'<child link="bogie_{side}"/><origin xyz="{_xyz(bogie_at)}"/>'
-            f'<axis xyz="0 1 0"/><limit lower="{-ch.bogie_limit_rad}" '
-            f'upper="{ch.bogie_limit_rad}" effort="1000" velocity="100"/>'
-            f'<dynamics damping="{ch.passive_joint_damping_nm_s}" friction="0"/></joint>'
-        )
-        middle = (xm - xb, 0.0, r - zb)
-        rear = (xr - xb, 0.0, r - zb)
-        parts.append(
-            f'<link name="bogie_{side}">'
-            + _inertial(ch.bogie_mass_kg, (0.0, 0.0, 0.0), (0.2, arm, 0.05))
-            + _arm((0.0, 0.0, 0.0), middle, arm)
-            + _arm((0.0, 0.0, 0.0), rear, arm)
-            + "</link>"
-        )
-        for name, at in ((f"{side}M", middle), (f"{side}R", rear)):
-            parts.append(_wheel_joint(name, f"bogie_{side}", (at[0], dy, at[2])))
-            parts.append(_wheel_link(name, params))
-    parts.append("</robot>")
-    return "\n".join(parts)
-
-
-def _wheel_joint(name: str, parent: str, origin: Sequence[float]) -> str:
-    return (
-        f'<joint name="wheel_{name}" type="continuous"><parent link="{parent}"/>'
-        f'<child link="wheel_{name}"/><origin xyz="{_xyz(origin)}"/><axis xyz="0 1 0"/>'
-        '<dynamics damping="0" friction="0"/></joint>'
-    )
-
-
-def _wheel_link(name: str, params: RoverParams) -> str:
-    r = params.geometry.wheel_radius_m
-    w = params.geometry.wheel_width_m
-    m = params.chassis.wheel_mass_kg
-    # The rotor and gearbox, seen through the gear ratio, dominate the spin inertia.
-    i_axle = m * r * r / 2.0 + params.wheel_drive.reflected_inertia_kg_m2
-    # pybullet wants a physical tensor (triangle inequality): spread the rest evenly.
-    i_other = max(m * (3 * r * r + w * w) / 12.0, i_axle / 2.0)
-    visual = f'<geometry><cylinder radius="{r:.6f}" length="{w:.6f}"/></geometry>'
-    placed = '<origin xyz="0 0 0" rpy="1.5707963 0 0"/>'
-    # Collision is a sphere of the wheel radius: pybullet's sphere contact is ~2.5× cheaper
-    # than a cylinder's on a heightfield (measured) and rolls at exactly r; it is wider
-    # than the tyre (see docs/parameters.md, "wheel collision shape").
-    collision = f'<geometry><sphere radius="{r:.6f}"/></geometry>'
-    return (
-        f'<link name="wheel_{name}"><inertial><origin xyz="0 0 0"/><mass value="{m:.6g}"/>'
-        f'<inertia ixx="{i_other:.6g}" ixy="0" ixz="0" iyy="{i_axle:.6g}" iyz="0" '
-        f'izz="{i_other:.6g}"/></inertial>'
-        f'<visual>{placed}{visual}<material name="tyre"><color rgba="0.15 0.15 0.15 1"/>'
-        f'</material></visual><collision><origin xyz="0 0 0"/>{collision}</collision></link>'
-    )

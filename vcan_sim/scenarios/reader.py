@@ -1,15 +1,6 @@
 """Reading scenario files into the model (``vcan_sim.scenarios.model``).
 
-A scenario is a TOML file a user can write by hand; ``docs/scenarios.md`` documents every
-key. ``load_scenario("fig13")`` finds a shipped scenario (the ``*.toml`` files of this
-package) by name, ``load_scenario(path)`` reads any file, ``parse_scenario(text)`` reads a
-string. The file is read through the shared schema layer (``gateway.toml_schema``): a
-file that cannot be used raises ``ScenarioError`` listing every problem, each one line
-naming the file and the key (``fig13.toml: rocks[1].size_m: expected 3 numbers, got
-2``); unknown keys are problems too, so a misspelt key never falls back to a default.
-
-The seed is a parameter of building the model: the rock field is drawn from it, so the
-same file and seed always give the same world, and ``seed=`` gives another one.
+More: ``docs/scenarios.md`` (vcan_sim.scenarios.reader).
 """
 
 from __future__ import annotations

@@ -1,14 +1,6 @@
 """Pure behaviour models of a wheel drive's electronics: no bus, no physics engine, no clock.
 
-Each class takes time as an argument (``dt_s`` or ``now_s``) so that the drive built on
-them is deterministic in lockstep and testable on its own. Units are SI (the winding
-temperature in °C, as the DBC reports it).
-
-The velocity loop itself is closed by the physics model's wheel motor (a velocity motor
-with a force limit, which is how a drive's inner current loop looks from outside); what
-the drive firmware decides, and what is modelled here, is the setpoint it feeds that loop
-(mode, acceleration ramp) and the torque it allows (current limit times torque constant
-and gearing).
+More: ``docs/plant.md`` (vcan_sim.plant.ecus.drive_models).
 """
 
 from __future__ import annotations

@@ -1,17 +1,6 @@
 """The network-management state machine every emulated node runs, as data.
 
-States and commands are the DBC value tables ``NmtState`` and ``NmtCommand``. The
-transition table is validated when this module is imported (every state reachable from
-BOOT, every target a state), and ``diagram()`` renders it.
-
-- BOOT: the node just powered up or was reset; at its first tick it sends a boot-up
-  heartbeat (state BOOT) and enters PRE_OPERATIONAL on its own.
-- PRE_OPERATIONAL: answers SYNC (status readable) and NMT, refuses motion commands.
-- OPERATIONAL: answers SYNC and acts on commands; ENABLE_DRIVES powers the drive here only.
-- STOPPED: sends nothing but heartbeats; listens to NMT only.
-Leaving OPERATIONAL disables the drive. RESET_NODE goes back to BOOT from anywhere.
-``NmtState.FAULT`` is not a state of this machine: a node reports it in its heartbeat
-while a drive fault is latched.
+More: ``docs/plant.md`` (vcan_sim.plant.ecus.nmt).
 """
 
 from __future__ import annotations

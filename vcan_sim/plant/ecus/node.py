@@ -1,17 +1,6 @@
 """What every emulated node does the same way: NMT, heartbeat, E2E checks, its outbox.
 
-A node never touches the bus. The plant decodes each received frame once with the drivers'
-codec (pure, so one decode serves every listener, exactly as if each node ran it) and hands
-the result to every node; the node keeps what concerns it, checks the sequence (its own
-``SequenceChecker``, like a real ECU), counts what it rejects, and acts. What it wants to
-send it encodes with the codec into its outbox, which the plant drains onto the bus.
-
-Call order for one cycle (the plant's): ``receive`` for each frame as it arrives, then at
-the cycle's physics step ``actuate(dt_s)`` → physics → ``after_step(now_s, dt_s)``, and
-``answer_sync(counter, now_s)`` for each accepted SYNC. ``power_on(now_s)`` once at start.
-
-Events a node emits on the bus: HEARTBEAT (boot-up, then 5 Hz), EMCY (a fault raised, and
-code 0 when it clears); counters in ``rejected`` (by reason) and ``accepted``.
+More: ``docs/plant.md`` (vcan_sim.plant.ecus.node).
 """
 
 from __future__ import annotations

@@ -1,14 +1,6 @@
 """An emulated front steering drive (SD_LF, SD_RF): a position loop with a rate limit.
 
-- STEER_CMD POSITION, in NMT OPERATIONAL with the power stage enabled: the setpoint slews
-  toward ``angle_target`` (clamped to the steering stops) at ``max_rate_rad_s``; the
-  actuator servoes to the setpoint with at most ``max_torque_nm``. IDLE: no torque.
-- No valid command for ``command_timeout_s`` while enabled: the setpoint stops where it
-  is (the wheel holds its angle), TIMEOUT, EMCY COMMAND_TIMEOUT; the next valid command
-  clears it.
-- A jammed drive (fault injection) is a mechanical jam: the wheel stays at the angle it
-  had when the jam began whatever the drive commands; the status shows the real angle.
-- STEER_STATUS answers every SYNC: angle, rate, drive state, ``at_limit`` at a stop.
+More: ``docs/plant.md`` (vcan_sim.plant.ecus.steering_drive).
 """
 
 from __future__ import annotations

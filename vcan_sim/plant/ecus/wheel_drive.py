@@ -1,18 +1,6 @@
 """An emulated wheel drive (WD_LF … WD_RR): velocity loop, encoder, current, heat, timeout.
 
-Behaviour (the pilot's view; ``docs/plant.md`` has the whole story):
-- WHEEL_CMD is acted on in NMT OPERATIONAL with the power stage enabled (ENABLE_DRIVES);
-  VELOCITY servoes the wheel to ``velocity_target`` (clamped to the motor's no-load
-  speed, ramped at ``ACCEL_LIMIT_RAD_S2``) with at most the current-limit torque; HOLD
-  brakes to a stop and holds; IDLE lets the wheel coast.
-- No valid command for ``command_timeout_s`` (200 ms) while enabled: the drive brakes the
-  wheel to a stop, reports TIMEOUT and sends EMCY COMMAND_TIMEOUT; the next valid command
-  clears it (EMCY code 0) and the wheel follows again.
-- The winding heats with I²R; past ``over_temperature_c`` the drive latches a FAULT,
-  switches the power stage off (the wheel coasts) and sends EMCY OVER_TEMPERATURE with
-  the temperature. ENABLE_DRIVES (or RESET_NODE) clears it once the winding has cooled
-  below ``over_temperature_warning_c``; until then ENABLE_DRIVES is refused.
-- WHEEL_STATUS answers every SYNC; WHEEL_DIAG the SYNCs whose counter % 10 == 0.
+More: ``docs/plant.md`` (vcan_sim.plant.ecus.wheel_drive).
 """
 
 from __future__ import annotations
