@@ -11,7 +11,6 @@ import os
 import shutil
 import subprocess
 from collections.abc import Iterator
-from types import TracebackType
 
 CLONE_NEWNET = 0x40000000
 SETUP_TIMEOUT_S = 30.0
@@ -69,12 +68,7 @@ class PrivateNetns:
     def __enter__(self) -> PrivateNetns:
         return self
 
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     @contextlib.contextmanager
