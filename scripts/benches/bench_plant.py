@@ -10,11 +10,10 @@ import math
 import statistics
 import time
 
-from vcan_sim.scenarios.model import Scenario
-
 from scripts.benches.figure import Figure
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams, TerrainRenderParams
 from vcan_sim.plant.rover_model import RoverModel
+from vcan_sim.scenarios.model import Scenario
 from vcan_sim.scenarios.reader import load_scenario, parse_scenario
 
 PERIOD_S = 0.02
