@@ -92,6 +92,7 @@ def test_short_fig11_drive_toward_the_goal_over_vcan0(capsys: pytest.CaptureFixt
         rx_frames = sum(stats.rx_by_id.values())
         syncs = stats.tx_by_id[sync_id]
         first, last = loop.recording.truth[start], loop.recording.truth[-1]
+        cycles = len(loop.recording.truth)  # the plant's physics cycles: one per SYNC
     kernel_frames = kernel_tx_packets() - kernel_before
     wall_s = time.monotonic() - wall_start_s
 
@@ -104,7 +105,6 @@ def test_short_fig11_drive_toward_the_goal_over_vcan0(capsys: pytest.CaptureFixt
     assert math.degrees(last.yaw_rad) > 20.0, f"heading {math.degrees(last.yaw_rad):.1f} deg"
     # The frames crossed the kernel's vcan0: the pilot sent a SYNC and six wheel commands
     # every cycle and heard the six drives answer, and the kernel counted them all.
-    cycles = len(loop.recording.truth)
     assert syncs >= cycles
     assert all(stats.tx_by_id[i] >= cycles - 1 for i in wheel_cmd_ids), dict(stats.tx_by_id)
     assert all(stats.rx_by_id[i] >= cycles - 1 for i in wheel_status_ids), dict(stats.rx_by_id)
