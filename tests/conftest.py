@@ -13,6 +13,8 @@ import pytest
 
 from vcan_sim.harness.netns import PrivateNetns, netns_unavailable
 
+pytest.register_assert_rewrite("tests.support")  # their asserts report as the tests' do
+
 # Threads owned by libraries for the life of the process, not by a test.
 _PROCESS_THREADS = ("pyo3", "zenoh", "tokio", "rx-", "tx-", "acc-", "net-", "app-")
 

@@ -1,26 +1,6 @@
-"""The CiA 402 drive profile (issue 20) beside rocky7's, measured in the same run.
+"""The CiA 402 drive profile beside rocky7's, measured in the same run.
 
-- ``cia402_cycle_ms_median``: the pilot-side CAN work of one 50 Hz cycle through
-  ``Cia402RoverBus``: pilot heartbeat + SYNC out, the 14 TPDOs and 2 IMU frames answering
-  it received, decoded and assembled, the 8 RPDOs built and sent (the worst cycle, every
-  10th, adds the 6 wheels' current/temperature TPDO). Baseline: the same through rocky7's
-  ``RoverBus``. The node side is the plant's electronics on a kinematic rover
-  (``vcan_sim.plant.kinematic_rover``); its answers are queued before the timed part.
-- ``cia402_load_50hz_pct``: the bus load computed from the PDO mapping and the DBC
-  (``drivers.cia402.bus_load``), beside rocky7's nominal load; ``..._measured``: every
-  frame a sniffer saw on the bus over 10 s of lockstep cycles (sim time), with worst-case
-  bit stuffing, beside rocky7's measured the same way.
-- ``cia402_stop_after_kill_ms``: the pilot "killed" (it stops sending anything) while the
-  wheels turn at 4.6 rad/s (0.3 m/s) on the wall clock, the real pybullet plant on a
-  thread: sim time from the pilot's last frame to every wheel at rest (< 0.05 rad/s, the
-  drives' own encoder velocity, every physics step); beside rocky7's drives, which stop on
-  their 200 ms command timeout. ``cia402_emcy_after_kill_ms``: to the last drive's EMCY
-  0x8130 on the bus (a sniffer's receive times).
-- ``cia402_startup_s``: start-up of the 8 drives, from ``configure`` (SDO set-up) through
-  NMT START to all 8 in OPERATION ENABLED, on the ``virtual`` bus with the plant's drives
-  answering on a thread. The same on the kernel's ``vcan0``:
-  ``scripts/vcan-vm .venv/bin/python scripts/benches/bench_cia402.py --startup-only
-  --socketcan`` (in the VM Python is 12-15x slower).
+More: ``docs/benchmarks.md`` (scripts.benches.bench_cia402).
 """
 
 from __future__ import annotations
@@ -32,31 +12,25 @@ import sys
 import threading
 import time
 import uuid
-from pathlib import Path
 from typing import Literal
 
 import can
 
-ROOT = Path(__file__).resolve().parents[2]
-for path in (ROOT, ROOT / "scripts"):  # also when run on its own (scripts/vcan-vm)
-    if str(path) not in sys.path:
-        sys.path.insert(0, str(path))
-
-from benches.figure import Figure  # noqa: E402
-from drivers.bus_stats import frame_bits_worst_case  # noqa: E402
-from drivers.bus_stats import nominal_load as rocky7_nominal_load  # noqa: E402
-from drivers.cia402.bus_load import nominal_load  # noqa: E402
-from drivers.cia402.config import DrivesConfig  # noqa: E402
-from drivers.cia402.rover_bus import Cia402RoverBus  # noqa: E402
-from drivers.cia402.state_machine import State  # noqa: E402
-from drivers.codec import Codec  # noqa: E402
-from drivers.rover_bus import RoverBus  # noqa: E402
-from drivers.rover_config import RoverBusConfig  # noqa: E402
-from pilot.stereo_frame import StereoFrame  # noqa: E402
-from pilot.types import Setpoints  # noqa: E402
-from vcan_sim.plant.kinematic_rover import PlantThread, build_plant  # noqa: E402
-from vcan_sim.plant.loop import Plant, TruthSample  # noqa: E402
-from vcan_sim.scenarios.reader import load_scenario  # noqa: E402
+from drivers.bus_stats import frame_bits_worst_case
+from drivers.bus_stats import nominal_load as rocky7_nominal_load
+from drivers.cia402.bus_load import nominal_load
+from drivers.cia402.config import DrivesConfig
+from drivers.cia402.rover_bus import Cia402RoverBus
+from drivers.cia402.state_machine import State
+from drivers.codec import Codec
+from drivers.rover_bus import RoverBus
+from drivers.rover_config import RoverBusConfig
+from pilot.stereo_frame import StereoFrame
+from pilot.types import Setpoints
+from scripts.benches.figure import Figure
+from vcan_sim.plant.kinematic_rover import PlantThread, build_plant
+from vcan_sim.plant.loop import Plant, TruthSample
+from vcan_sim.scenarios.reader import load_scenario
 
 CYCLES = 3000
 WARMUP = 200

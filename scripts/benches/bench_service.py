@@ -16,11 +16,10 @@ import zenoh
 
 from gateway.config import ZenohSection
 from gateway.cycle_clock import Tick
-from gateway.mavlink.model import Mode
 from gateway.runtime import PilotService
 from gateway.zenoh_link import rover_key, session_config
 from pilot.commands import MoveTo
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput, Mode
 from scripts.benches.figure import Figure
 from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.harness.rig import Clock, free_zenoh_endpoint

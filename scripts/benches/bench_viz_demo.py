@@ -1,39 +1,20 @@
 """What recording costs the demo: fig13 with ``run.mcap`` beside the same run without.
 
-``morca demo --scenario fig13`` (``vcan_sim.demo.run.run_demo``, its defaults: lockstep at
-50 Hz, 0.1 m/s, stereo every 2 s), once with ``record_mcap=False`` (the baseline) and
-once recording ``run.mcap`` (every channel of ``docs/visualization.md``: telemetry, truth,
-events, the left image at the stereo rate, every CAN frame decoded by the DBC), in the
-same bench run, alternating when ``MORCA_BENCH_VIZ_PAIRS`` asks for more than one pair
-(medians then). The runs are deterministic: both fly the same ~1,020 s of sim time.
-
-- ``fig13_wall_s_recording``: wall time from the first cycle to the goal (the report's
-  ``wall_s``), beside ``fig13_wall_s_no_recording``; ``fig13_recording_overhead_pct``
-  the difference in % of the baseline. Target: <= 5 %.
-- ``fig13_recording_cpu_overhead_pct``: the same on the process's CPU time (all
-  threads; less sensitive to the other work on a shared machine).
-- ``fig13_view_worker_cpu_s``: CPU time of the view's own thread (what recording costs
-  beyond the zenoh callbacks and the CAN tap, which only queue).
-- ``fig13_mcap_mb``: the file's size (zstd chunks). Target: <= 50 MB.
+More: ``docs/benchmarks.md`` (scripts.benches.bench_viz_demo).
 """
 
 from __future__ import annotations
 
 import os
 import statistics
-import sys
 import tempfile
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from benches.figure import Figure  # noqa: E402
-from vcan_sim.demo.run import DemoOptions, run_demo  # noqa: E402
-from vcan_sim.demo.view import MCAP_FILE  # noqa: E402
-from vcan_sim.scenarios.reader import load_scenario  # noqa: E402
+from scripts.benches.figure import Figure
+from vcan_sim.demo.run import DemoOptions, run_demo
+from vcan_sim.demo.view import MCAP_FILE
+from vcan_sim.scenarios.reader import load_scenario
 
 PAIRS = int(os.environ.get("MORCA_BENCH_VIZ_PAIRS", "1"))
 

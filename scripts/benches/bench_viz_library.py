@@ -1,18 +1,6 @@
 """The MCAP writer: the ``mcap`` library against ``foxglove-sdk``, on the same messages.
 
-The workload is one simulated minute of what ``morca demo`` records on fig13: per second
-50 cycles × 20 CAN frames as DBC JSON (~90 B), 10 Hz of the five telemetry JSON objects
-(~0.3-1.5 kB) and of the plant's truth, 10 Hz of a ``foxglove.PoseInFrame`` and a
-``FrameTransform`` (protobuf), and a 320 × 240 JPEG every 2 s (~20 kB); 64,230 messages,
-all encoded beforehand, so only the writers are timed. Both write zstd-compressed 1 MiB
-chunks with message and chunk indexes (their defaults), to a file.
-
-- ``viz_write_us_per_msg_<lib>``: CPU time of the process (all threads: foxglove-sdk
-  compresses on threads of its own) from the first message to the closed file, per
-  message; the median of 5 runs. The ``mcap`` library is the baseline.
-- ``viz_file_kb_<lib>``: the file's size.
-- ``viz_import_ms_<lib>``: ``import`` of the writer in a fresh interpreter (median of 5),
-  less the interpreter's own start.
+More: ``docs/benchmarks.md`` (scripts.benches.bench_viz_library).
 """
 
 from __future__ import annotations
@@ -29,11 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[2]
-if str(ROOT) not in sys.path:
-    sys.path.insert(0, str(ROOT))
-
-from benches.figure import Figure  # noqa: E402
+from scripts.benches.figure import Figure
 
 RUNS = 5
 SECONDS = 60

@@ -1,27 +1,6 @@
 """The live Foxglove view beside a pilot in ``wall`` mode at 50 Hz: three clients, 60 s.
 
-The rig is ``load_rig.py``'s (the plant as ``morca sim`` in a private network namespace,
-``PilotService`` in ``wall`` mode at 50 Hz on a thread of this process at the unit's
-priority, a signed ground station flying a MOVE_TO at 0.1 m/s; root). In one run:
-
-1. Quiet window (the baseline), ``MORCA_BENCH_VIZ_LIVE_S`` seconds (60 by default).
-2. Live window, as long: ``morca telemetry --foxglove 127.0.0.1:0`` in a process of its own
-   subscribed to the pilot over zenoh (a ground tool: its own session, nice 0), and
-   ``viz_clients.py`` (another process) with 3 Foxglove WebSocket clients subscribed to
-   every channel.
-
-Beside each window a bare 50 Hz loop (``load_ticker.py``) shows the machine's share.
-Figures: the cycle's overruns in the live window (baseline: the quiet one), and those
-that no stall of the machine explains (``bench_load.not_machine``); telemetry
-latency from the pilot's ``publish`` of ``telemetry/pose`` (probed on this process's
-``CLOCK_MONOTONIC``) to a client's receipt of it (the same clock, another process), median
-and p99 over the 3 clients; poses a client missed; messages per second per client.
-
-The plant renders no stereo in this rig and the CAN bus is in the namespace, so the live
-view carries telemetry, events and the plant's truth here, not images or CAN frames.
-
-    MORCA_BENCH_VIZ_LIVE_S=10 .venv/bin/python scripts/benches/bench_viz_live.py
-    scripts/bench --only viz_live
+More: ``docs/benchmarks.md`` (scripts.benches.bench_viz_live).
 """
 
 from __future__ import annotations
@@ -32,22 +11,16 @@ import select
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, NamedTuple
 
-HERE = Path(__file__).resolve().parent
-ROOT = HERE.parents[1]
-for entry in (str(HERE.parent), str(ROOT)):
-    if entry not in sys.path:
-        sys.path.insert(0, entry)
-
-from benches.bench_load import not_machine, p99, quiet_journal, ticker  # noqa: E402
-from benches.figure import Figure  # noqa: E402
-from benches.load_rig import Helper, Rig, RigUnavailableError, Window, load_rig  # noqa: E402
+from scripts.benches.bench_load import UNIT, not_machine, p99, quiet_journal, ticker
+from scripts.benches.figure import Figure
+from vcan_sim.harness.load import LoadProcess, LoadRig, Window, load_rig, unit_nice
+from vcan_sim.harness.rig import RigError
 
 DURATION_S = float(os.environ.get("MORCA_BENCH_VIZ_LIVE_S", "60"))
 CLIENTS = 3
@@ -68,7 +41,7 @@ class Run(NamedTuple):
     nice: int
 
 
-def probe_publications(rig: Rig) -> dict[int, float]:
+def probe_publications(rig: LoadRig) -> dict[int, float]:
     """``CLOCK_MONOTONIC`` of each ``telemetry/pose`` publication, by cycle."""
     link = rig.service.zenoh
     assert link is not None
@@ -85,7 +58,7 @@ def probe_publications(rig: Rig) -> dict[int, float]:
 
 
 @contextmanager
-def live_view(rig: Rig) -> Iterator[Helper]:
+def live_view(rig: LoadRig) -> Iterator[LoadProcess]:
     """``morca telemetry --foxglove`` and the clients (ready: each got a message)."""
     server = subprocess.Popen(
         [
@@ -103,7 +76,7 @@ def live_view(rig: Rig) -> Iterator[Helper]:
         start_new_session=True,
     )
     os.setpriority(os.PRIO_PROCESS, server.pid, 0)
-    clients: Helper | None = None
+    clients: LoadProcess | None = None
     try:
         assert server.stderr is not None
         url = None
@@ -116,7 +89,9 @@ def live_view(rig: Rig) -> Iterator[Helper]:
                 url = found.group(0) if found else None
             else:
                 rig.gcs.step()
-        clients = Helper("viz_clients.py", "--url", url, "--clients", str(CLIENTS), outside=True)
+        clients = LoadProcess(
+            "scripts.benches.viz_clients", "--url", url, "--clients", str(CLIENTS), outside=True
+        )
         if clients.line(60.0, pump=rig.gcs.step) != "ready":
             raise RuntimeError("the live clients did not get ready")
         yield clients
@@ -131,11 +106,7 @@ def live_view(rig: Rig) -> Iterator[Helper]:
 
 def drive(duration_s: float = DURATION_S) -> Run:
     goal_x_m = CRUISE_M_S * (WARMUP_S + 2 * duration_s + 30.0)
-    with (
-        quiet_journal(),
-        tempfile.TemporaryDirectory(prefix="morca-bench-viz-live-") as tmp,
-        load_rig(Path(tmp)) as rig,
-    ):
+    with quiet_journal(), load_rig(nice=unit_nice(UNIT)) as rig:
         published = probe_publications(rig)
         rig.fly((goal_x_m, 0.0), speed_m_s=CRUISE_M_S)
         rig.window(WARMUP_S)
@@ -249,7 +220,7 @@ def run() -> list[Figure]:
     """The figures, or none (saying why on stderr) where the rig cannot be built."""
     try:
         return figures(drive())
-    except RigUnavailableError as exc:
+    except RigError as exc:
         print(f"# bench_viz_live: skipped: {exc}", file=sys.stderr)
         return []
 

@@ -2,16 +2,7 @@
 of their own, each subscribed to every channel the server advertises, as the Foxglove app
 with the shipped layout open would be.
 
-Each speaks the Foxglove WebSocket protocol (subprotocol ``foxglove.sdk.v1``): reads
-``advertise``, sends one ``subscribe`` for every channel, then reads binary message
-frames (opcode 1, subscription id u32, log time u64, payload). For ``/telemetry/pose`` it
-notes ``CLOCK_MONOTONIC`` at receipt per ``cycle`` (parsed from the JSON payload), so the
-benchmark can subtract the pilot's publication time (the same clock: one machine).
-``ready`` is printed once every client got its first message; end of standard input
-prints the summary as one JSON line and exits: per client, messages and bytes received
-and ``{cycle: receipt_s}``.
-
-    viz_clients.py --url ws://127.0.0.1:PORT [--clients 3]
+More: ``docs/benchmarks.md`` (scripts.benches.viz_clients).
 """
 
 from __future__ import annotations

@@ -11,9 +11,13 @@ from collections.abc import Iterator
 
 import pytest
 
-from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair
-from tests.contract.socketcan_vcan0 import require, socketcan_bus, vcan0_problem
-from tests.contract.test_drive_profiles_virtual import ENCODER_NEAR_WRAP, fault_hooks
+from tests.support.drive_profile_contract import (
+    ENCODER_NEAR_WRAP,
+    DriveProfileContract,
+    ProfilePair,
+    fault_hooks,
+)
+from tests.support.socketcan_vcan0 import require, socketcan_bus, vcan0_problem
 from vcan_sim.plant.kinematic_rover import PROFILES, PlantThread, Profile
 
 ON_VCAN0 = (

@@ -1,8 +1,8 @@
 """The drive-profile contract on python-can's ``udp_multicast`` across two processes, both
 profiles: the pilot's bus in this process, the plant's electronics
-(``vcan_sim.plant.kinematic_rover``) in a child process, both in a private network namespace
-(no multicast leaves the machine). The cases that reach into the node side's fault hooks
-skip here (they run on the other buses)."""
+(``vcan_sim.plant.kinematic_rover``) in a child process, both in a private network
+namespace (no multicast leaves the machine). The cases that reach into the node side's
+fault hooks skip here (they run on the other buses)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
-from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair
+from tests.support.drive_profile_contract import DriveProfileContract, ProfilePair
 from vcan_sim.harness.netns import PrivateNetns
 from vcan_sim.plant.kinematic_rover import PROFILES, Profile
 
@@ -27,7 +27,15 @@ def profile_pair(request: pytest.FixtureRequest, netns: PrivateNetns) -> Iterato
     profile: Profile = request.param
     with netns.entered():
         pilot = open_bus(BusConfig.parse(BUS))
-    argv = [sys.executable, "-m", "vcan_sim.plant.kinematic_rover", "--bus", BUS, "--profile", profile]
+    argv = [
+        sys.executable,
+        "-m",
+        "vcan_sim.plant.kinematic_rover",
+        "--bus",
+        BUS,
+        "--profile",
+        profile,
+    ]
     nodes = subprocess.Popen(
         netns.command(argv),
         cwd=ROOT,

@@ -4,39 +4,20 @@
 from __future__ import annotations
 
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import can
 import pytest
 
 from drivers.cia402.rover_bus import Cia402RoverBus
-from tests.contract.drive_profile_contract import DriveProfileContract, ProfilePair, all_valid
-from vcan_sim.plant.faults import NodeFaults
+from tests.support.drive_profile_contract import (
+    ENCODER_NEAR_WRAP,
+    DriveProfileContract,
+    ProfilePair,
+    all_valid,
+    fault_hooks,
+)
 from vcan_sim.plant.kinematic_rover import PROFILES, PlantThread, Profile
-from vcan_sim.scenarios.reader import FaultKind, FaultSpec
-
-ENCODER_NEAR_WRAP = (2**31 - 600, 2**32 - 600, 0, 0, 0, 0)
-"""WD_LF crosses the signed 32-bit wrap (CiA 402 0x6064), WD_LM the unsigned one (rocky7)."""
-
-
-def fault_hooks(
-    nodes: PlantThread,
-) -> tuple[Callable[[str, bool], None], Callable[[int, float], None]]:
-    """The node side's fault hooks: a dead node (the plant's node-fault plan), a winding
-    temperature (set between the plant's cycles)."""
-    plant = nodes.plant
-
-    def kill(name: str, dead: bool) -> None:
-        specs = [FaultSpec(FaultKind.DEAD_NODE, name, 0.0, None)] if dead else []
-        with plant._lock:
-            plant.faults.nodes = NodeFaults(specs)
-            plant.faults.nodes.apply(plant.nodes, now_s=plant.sim_time_s)
-
-    def heat(index: int, temperature_c: float) -> None:
-        with plant._lock:
-            plant.nodes.wheels[index].thermal.temperature_c = temperature_c
-
-    return kill, heat
 
 
 @pytest.fixture(params=PROFILES)

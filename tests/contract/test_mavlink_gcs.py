@@ -11,7 +11,8 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from gateway.mavlink import AddressError, LinkSettings, MavlinkVehicle, Mode, SigningPolicy
+from gateway.mavlink import AddressError, LinkSettings, MavlinkVehicle, SigningPolicy
+from pilot.outputs import Mode
 from tests.support.mavlink_link import open_link
 from vcan_sim.harness.ground_station import GCS_SYSTEM
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle

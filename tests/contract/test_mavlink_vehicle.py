@@ -20,7 +20,8 @@ from gateway.mavlink.mission_codec import encode
 from pilot import events
 from pilot.commands import Border, Climb, Follow, Landmark, MoveTo, PlannerCommand, Reach
 from pilot.forward import Side
-from pilot.types import Event, Pose2D, Severity
+from pilot.outputs import Mode
+from pilot.types import EventSpec, Pose2D, Severity
 from tests.support.mavlink_link import SimClock, collect_all_sent, moves, open_link
 from vcan_sim.harness.ground_station import waypoints
 from vcan_sim.harness.memory_vehicle import InMemoryVehicle

@@ -19,9 +19,9 @@ import cv2
 import numpy as np
 
 from gateway.zenoh_link import ZenohLink
-from tests.contract import viz_samples as samples
-from tests.contract.foxglove_client import FoxgloveClient, Received
-from tests.contract.viz_samples import (
+from tests.support import viz_samples as samples
+from tests.support.foxglove_client import FoxgloveClient, Received
+from tests.support.viz_samples import (
     PERIOD_S,
     payload,
     publish,

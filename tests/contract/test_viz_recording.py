@@ -39,8 +39,8 @@ from gateway.viz.scene import SceneRock
 from gateway.viz.view import RoverView, TimeBase
 from gateway.viz.zenoh_source import subscribe
 from gateway.zenoh_link import session_config
-from tests.contract import viz_samples as samples
-from tests.contract.viz_samples import (
+from tests.support import viz_samples as samples
+from tests.support.viz_samples import (
     PERIOD_S,
     ROVER,
     payload,

@@ -20,8 +20,8 @@ from typing import Any
 
 import pytest
 
-from tests.contract import viz_samples as samples
-from tests.contract.foxglove_client import FoxgloveClient
+from tests.support import viz_samples as samples
+from tests.support.foxglove_client import FoxgloveClient
 
 pytestmark = pytest.mark.sim
 

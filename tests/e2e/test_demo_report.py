@@ -12,8 +12,8 @@ from typing import Any
 import numpy as np
 import pytest
 
+from pilot import events
 from pilot.commands import Follow, MoveTo
-from pilot.types import Event, Severity
 from vcan_sim.demo.footprints import RoverFootprint, clearances_m, rock_outline
 from vcan_sim.demo.mission import PilotFrame
 from vcan_sim.demo.progress import ProgressBar

@@ -22,15 +22,12 @@ cannot turn into a spurious silence.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -45,16 +42,21 @@ from gateway.mission_store import MISSION_STATE_FILE
 from gateway.runtime import PilotService
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7, WHEEL_NAMES
-from tests.support.bus_tap import BusTap, Heard
-from vcan_sim.harness.ground_station import AUTO_MODE, GroundStation
-from vcan_sim.harness.processes import ProcessRig, ProcessSettings
-from vcan_sim.harness.recording import Recording, TruthRow
-from vcan_sim.harness.rig import Clock
-from vcan_sim.scenarios.reader import load_scenario, scenario_dir
+from tests.support.bus_tap import Heard
+from tests.support.process_run import (
+    SPEED_M_S,
+    WALL_LIMIT_S,
+    WALL_SILENT_CYCLES,
+    Run,
+    fly_until_moving,
+    open_run,
+)
+from vcan_sim.harness.ground_station import AUTO_MODE
+from vcan_sim.harness.recording import TruthRow
+from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 
-SPEED_M_S = 0.3
 COMMAND_TIMEOUT_S = 0.2
 PERIOD_S = 0.02
 SILENT_CYCLES = 3
@@ -62,76 +64,6 @@ LOCKSTEP_ANSWER_TIMEOUT_S = 0.1
 """Lockstep without stereo: the plant answers in milliseconds; a dead one costs this a cycle."""
 WALL_ANSWER_TIMEOUT_S = 0.01
 """The most wall mode allows at 50 Hz (half the period)."""
-WALL_SILENT_CYCLES = 10
-"""On the wall clock a loaded machine delays answers now and then: 200 ms before silent."""
-WALL_LIMIT_S = 30.0
-
-
-@dataclass
-class Run:
-    rig: ProcessRig
-    gcs: GroundStation
-    recording: Recording
-    tap: BusTap
-
-    def step_until(self, condition: Callable[[], bool], *, what: str) -> None:
-        """Run the ground station until ``condition`` (a bound in wall time)."""
-        deadline = time.monotonic() + WALL_LIMIT_S
-        while not condition():
-            assert time.monotonic() < deadline, (
-                f"timed out waiting for {what}; last events "
-                f"{[(e.kind, e.message) for e in self.recording.events[-5:]]}, last pilot row "
-                f"{self.recording.pilot[-1] if self.recording.pilot else None}"
-            )
-            self.gcs.step()
-
-    def moved_m(self) -> float:
-        truth = self.recording.truth
-        return math.hypot(truth[-1].x_m - truth[0].x_m, truth[-1].y_m - truth[0].y_m)
-
-
-@contextlib.contextmanager
-def open_run(
-    *,
-    clock: Clock,
-    silent_cycles: int = 3,
-    answer_timeout_s: float | None = None,
-    drives: str = "rocky7",
-    rate_hz: float = 50.0,
-) -> Iterator[Run]:
-    """fig11 without stereo on ``clock``, the pilot counting a node silent after
-    ``silent_cycles`` SYNCs not answered within ``answer_timeout_s`` (None: the rig's)."""
-    settings = ProcessSettings(
-        scenario=load_scenario("fig11"),
-        scenario_file=scenario_dir() / "fig11.toml",
-        clock=clock,
-        rate_hz=rate_hz,
-        stereo=False,
-        answer_timeout_s=answer_timeout_s,
-        pilot_overrides=(f"cycle.silent_cycles={silent_cycles}", f'drives.profile="{drives}"'),
-        sim_args=("--drives", drives),
-    )
-    with ProcessRig(settings) as rig:
-        tap = BusTap(rig.open_bus())
-        try:
-            yield Run(rig, rig.gcs, rig.recording, tap)
-        finally:
-            tap.close()
-
-
-def fly_until_moving(run: Run, *, metres: float = 0.2) -> None:
-    scenario = load_scenario("fig11")
-    run.gcs.hello(timeout_s=WALL_LIMIT_S)
-    run.gcs.fly(tuple(scenario.mission), speed_m_s=SPEED_M_S)
-    try:
-        run.step_until(lambda: run.moved_m() > metres, what=f"the rover to move {metres} m")
-    except AssertionError:
-        print(
-            [(e.kind, e.message) for e in run.recording.events],
-            run.recording.truth[-1],
-            run.recording.pilot[-1] if run.recording.pilot else None,
-        )
-        raise
 
 
 def velocities(frame: Frame) -> float:

@@ -1,15 +1,15 @@
-"""The pilot killed on the CiA 402 profile (issue 20): ``morca sim --drives cia402`` and
-``morca pilot`` (``drives.profile = "cia402"``) as processes on ``udp_multicast`` in a
-private network namespace, on the **wall** clock, as ``tests/e2e/test_process_faults.py``
-does for rocky7 (its rig, ``open_run``, and its bus tap).
+"""The pilot killed on the CiA 402 profile: ``morca sim --drives cia402`` and ``morca
+pilot`` (``drives.profile = "cia402"``) as processes on ``udp_multicast`` in a private
+network namespace, on the **wall** clock, as ``tests/e2e/test_process_faults.py`` does for
+rocky7 (the same run and bus tap: ``tests.support.process_run``).
 
 After SIGKILL no frame of the pilot's comes any more: every drive's heartbeat consumer
 (0x1016, ``drives.heartbeat_consumer_ms`` = 100 ms) runs out, it sends EMCY 0x8130 and
 quick-stops (0x6007 = 3) on its quick stop ramp (0x6085). Measured on the bus: from the
 pilot's last heartbeat to each drive's EMCY, and to every wheel's velocity actual (TPDO2,
 decoded with ``canopen`` from the EDS; the tap produces SYNCs from then on, as any SYNC
-producer may) below 0.05 rad/s with the statusword showing QUICK STOP ACTIVE. The target
-of the issue: stopped within 250 ms.
+producer may) below 0.05 rad/s with the statusword showing QUICK STOP ACTIVE. The target:
+stopped within 250 ms.
 """
 
 from __future__ import annotations
@@ -27,12 +27,8 @@ from drivers.cia402.config import DEFAULT_NODE_IDS, DrivesConfig, packaged_eds
 from drivers.cia402.state_machine import State, decode_statusword
 from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.sync import CIA301_SYNC
-from tests.e2e.test_process_faults import (
-    WALL_SILENT_CYCLES,
-    BusTap,
-    fly_until_moving,
-    open_run,
-)
+from tests.support.bus_tap import BusTap
+from tests.support.process_run import WALL_SILENT_CYCLES, fly_until_moving, open_run
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 

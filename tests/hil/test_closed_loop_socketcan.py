@@ -19,46 +19,22 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
-from pathlib import Path
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.codec import Codec
-from tests.support.socketcan_vcan0 import CHANNEL, require, vcan0_problem
+from tests.support.socketcan_vcan0 import require, vcan0_problem
+from tests.support.vcan0_loop import (
+    DRIVE_S,
+    GOAL_XY_M,
+    GUEST_TIMEOUT_S,
+    closed_loop,
+    kernel_tx_packets,
+)
 from vcan_sim.harness.ground_station import waypoints
-from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
-from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = [pytest.mark.socketcan, pytest.mark.sim]
-
-GOAL_XY_M = (1.0, 1.0)
-DRIVE_S = 8.0
-"""Sim seconds of driving after arming: at the paper's 0.1 m/s, a good part of the 1.41 m."""
-GUEST_TIMEOUT_S = 600.0
-"""Wall-clock limit of the test: generous, for software emulation on a loaded machine."""
-KERNEL_COUNTER = Path(f"/sys/class/net/{CHANNEL}/statistics/tx_packets")
-
-
-def kernel_tx_packets() -> int:
-    """Frames the kernel's ``vcan0`` has carried (its own counter; every socket's sends)."""
-    return int(KERNEL_COUNTER.read_text())
-
-
-@contextmanager
-def closed_loop() -> Iterator[InProcessRig]:
-    """The fig11 plant on a thread and the service on vcan0, both socketcan, lockstep."""
-    settings = InProcessSettings(
-        scenario=load_scenario("fig11"),
-        can=f"socketcan:{CHANNEL}",
-        zenoh=False,
-        stereo=False,
-        signing=False,
-    )
-    with InProcessRig(settings) as rig:
-        yield rig
 
 
 @pytest.fixture(autouse=True)

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from pathlib import Path
 
 import pytest
@@ -28,12 +28,20 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.codec import Frame, Rejection
 from drivers.protocol import NmtCommand, WheelMode
+from pilot.reaction_table import ReactionState
 from tests.support.fault_campaign import (
     ARM,
+    DEAD_END_S,
+    DEAD_START_S,
+    FRAME_FAULT_END_S,
+    FRAME_FAULT_START_S,
+    LOSSY_ANSWER_TIMEOUT_S,
+    NODES,
     SHORT_ANSWER_TIMEOUT_S,
     WHEEL_CMDS,
     FaultEntry,
     campaign,
+    every_frame,
     fly,
     moved_m,
     nmt_frames,
@@ -53,9 +61,7 @@ def _handled(rejected: Mapping[str, int], on_wire: int) -> bool:
 
 # --- a wheel drive goes silent ------------------------------------------------------------
 
-DEAD_START_S = 3.0
 GOAL = (1.0, 0.0)
-DEAD_END_S = 3.4
 CREEP_LIMIT_M_S = 0.005
 """A stopped rover: under 5 % of cruise speed (drives off, wheels coasting)."""
 
@@ -78,11 +84,11 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
     with campaign(scenario, overrides=overrides, with_zenoh=True) as c:
         gcs, pilot = c.rig.gcs, c.rig.service.pilot
         fly(c, waypoints((1.2, 0.0)))
-        silent = c.wait_for_event("node_silent")
-        assert c.first("safe_stop").cycle == silent.cycle
-        recovered = c.wait_for_event("node_recovered")
+        silent = c.wait_for_event("node.silent")
+        assert c.first("recovery.safe_stop").cycle == silent.cycle
+        recovered = c.wait_for_event("node.recovered")
         c.rig.gcs.run_for(2.0)  # the node is back: the rover must stay stopped
-        assert pilot.state == "SAFE_STOP"
+        assert pilot.state is ReactionState.SAFE_STOP
         stopped_until_s = c.rig.plant.sim_time_s
 
         # Detection: cycles from the node's last answer to the event.
@@ -112,8 +118,8 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
         # Reported to the operators on both links.
         texts = c.statustexts()
         assert any("WD_LM silent" in t for t in texts), texts
-        assert any(t.startswith("safe_stop") for t in texts), texts
-        wait_until(lambda: {"node_silent", "safe_stop"} <= set(c.zenoh_kinds()))
+        assert any(t.startswith("recovery.safe_stop") for t in texts), texts
+        wait_until(lambda: {"node.silent", "recovery.safe_stop"} <= set(c.zenoh_kinds()))
 
         # Arming again in SAFE_STOP is refused; disarm + arm resumes the mission.
         assert gcs.command(ARM, 1).result != mavlink.MAV_RESULT_ACCEPTED
@@ -154,7 +160,7 @@ def test_a_node_silent_for_a_few_cycles_stops_the_rover_then_resumes(tmp_path: P
         assert stopped
         assert all(f.signals["velocity_target"] == 0.0 for f in stopped)
         assert not [s for s in nmt_frames(c, NmtCommand.DISABLE_DRIVES) if s.cycle > 0]
-        assert any(t.startswith("safe_stop_over") for t in c.statustexts())
+        assert any(t.startswith("recovery.safe_stop_over") for t in c.statustexts())
         last = c.rig.recording.truth[-1]
         assert math.hypot(last.x_m - GOAL[0], last.y_m - GOAL[1]) < 0.15
         print(
@@ -165,7 +171,6 @@ def test_a_node_silent_for_a_few_cycles_stops_the_rover_then_resumes(tmp_path: P
 
 # --- lost and late frames -----------------------------------------------------------------
 
-NODES = ("WD_LF", "WD_LM", "WD_LR", "WD_RF", "WD_RM", "WD_RR", "SD_LF", "SD_RF", "IMU")
 STATUS = {
     **{f"WD_{w}": (f"WHEEL_STATUS_{w}",) for w in ("LF", "LM", "LR", "RF", "RM", "RR")},
     "SD_LF": ("STEER_STATUS_LF",),
@@ -173,17 +178,6 @@ STATUS = {
     "IMU": ("IMU_RATE", "IMU_TILT"),
 }
 """The per-SYNC answers of each node (what ``drivers.cycle`` expects every cycle)."""
-FRAME_FAULT_START_S = 1.0
-FRAME_FAULT_END_S = 4.0
-LOSSY_ANSWER_TIMEOUT_S = 0.05
-"""Lockstep wait when ~40 % of the cycles lose an answer: well above the plant's ~2 ms."""
-
-
-def every_frame(kind: str, *, also: Sequence[str] = (), **options: float) -> list[FaultEntry]:
-    """``kind`` on every node's frames (its answers, heartbeats, EMCY and the commands
-    addressed to it) and on the messages ``also``, in the frame-fault window."""
-    window = {"start_s": FRAME_FAULT_START_S, "end_s": FRAME_FAULT_END_S}
-    return [{"kind": kind, "target": t, **window, **options} for t in (*NODES, *also)]
 
 
 @pytest.mark.parametrize(
@@ -277,10 +271,10 @@ def test_corrupted_commands_are_rejected_by_the_drives_and_nothing_moves(
         accepted_before = {n: nodes.by_name(n).accepted for n in NODES if n != "IMU"}
         fly(c, waypoints(GOAL))
         armed = c.log[-1]
-        stop = c.wait_for_event("safe_stop")
-        assert "node_fault" in stop.kinds
+        stop = c.wait_for_event("recovery.safe_stop")
+        assert "node.fault" in stop.kinds
         c.rig.gcs.run_for(0.5)
-        assert c.rig.service.pilot.state == "SAFE_STOP"
+        assert c.rig.service.pilot.state is ReactionState.SAFE_STOP
         path = c.rig.recording.truth
         start = path[0]
         assert all(math.hypot(p.x_m - start.x_m, p.y_m - start.y_m) < 0.001 for p in path)

@@ -1,7 +1,7 @@
-"""Fault campaign, drive cases on the CiA 402 profile (issue 20): the real ``PilotService``
-with ``drives.profile = "cia402"`` against the plant's emulated CiA 402 drives, each case
+"""Fault campaign, drive cases on the CiA 402 profile: the real ``PilotService`` with
+``drives.profile = "cia402"`` against the plant's emulated CiA 402 drives, each case
 asserting the documented outcome (``docs/drives.md``, ``docs/faults.md``) and printing what
-it measured. The rig and scenarios are those of ``tests/hil/test_fault_campaign_bus.py``.
+it measured. The rig and scenarios are the campaign's (``tests.support.fault_campaign``).
 
 The sniffer on the bus decodes the CANopen frames with the ``canopen`` library from the
 drives' EDS files (``CanopenWire``), independently of the pilot's drivers: the pilot's
@@ -25,8 +25,7 @@ from drivers.cia402.rover_bus import Cia402RoverBus
 from drivers.cia402.state_machine import State
 from pilot.reaction_table import ReactionState
 from pilot.types import Event
-from tests.contract.test_mavlink_gcs import waypoints
-from tests.hil.test_fault_campaign_bus import (
+from tests.support.fault_campaign import (
     ARM,
     DEAD_END_S,
     DEAD_START_S,
@@ -39,9 +38,10 @@ from tests.hil.test_fault_campaign_bus import (
     every_frame,
     fly,
     moved_m,
+    reached,
     scenario_with_faults,
 )
-from tests.hil.test_fault_campaign_rover import reached
+from vcan_sim.harness.ground_station import waypoints
 from vcan_sim.plant.ecus.cia402_drive import Cia402WheelDrive
 
 pytestmark = pytest.mark.sim
@@ -153,7 +153,7 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
         silent = c.wait_for_event("node.silent")
         assert c.first("recovery.safe_stop").cycle == silent.cycle
         recovered = c.wait_for_event("node.recovered")
-        c.rig.run_for(2.0)
+        c.rig.gcs.run_for(2.0)
         assert pilot.state is ReactionState.SAFE_STOP
         end = c.log[-1].cycle
         before = wire.wheel_commands(range(silent.cycle - 10, silent.cycle))
@@ -303,7 +303,7 @@ def test_corrupted_commands_are_taken_without_e2e_and_the_pilot_stops_safely(
     with campaign(scenario_with_faults("fig11", faults, tmp_path), drives="cia402") as c:
         fly(c, waypoints(GOAL))
         stop = c.wait_for_event("recovery.safe_stop")
-        c.rig.run_for(2.0)
+        c.rig.gcs.run_for(2.0)
         corrupted = c.rig.plant.counters.faults_applied.get("corrupt_frames", 0)
         assert corrupted > 0
         assert any(k in ("drives.fault", "node.fault") for r in c.log for k in r.kinds)

@@ -17,6 +17,8 @@ from drivers.codec import Frame
 from drivers.protocol import EmcyCode, NmtCommand, WheelMode
 from gateway.mavlink.mission_codec import encode
 from pilot.commands import Climb, PlannerCommand
+from pilot.outputs import Mode
+from pilot.reaction_table import ReactionState
 from tests.support.fault_campaign import (
     Campaign,
     FaultEntry,
@@ -24,6 +26,7 @@ from tests.support.fault_campaign import (
     fly,
     moved_m,
     nmt_frames,
+    reached,
     scenario_with_faults,
     truth_at,
     wheel_commands,
@@ -34,13 +37,6 @@ pytestmark = pytest.mark.sim
 
 FAST = "pilot.cruise_speed_m_s=0.2"
 """Twice the paper's speed: the same reactions in half the sim time (stereo is off)."""
-
-
-def reached(c: Campaign, goal: tuple[float, float], *, timeout_s: float = 60.0) -> float:
-    """Wait for MISSION_ITEM_REACHED; the truth's distance to ``goal`` (m)."""
-    assert c.rig.gcs.wait("MISSION_ITEM_REACHED", timeout_s=timeout_s).seq == 0
-    last = c.rig.recording.truth[-1]
-    return math.hypot(last.x_m - goal[0], last.y_m - goal[1])
 
 
 # --- stuck encoder ------------------------------------------------------------------------
@@ -181,10 +177,10 @@ def test_a_jammed_steering_is_detected_and_stops_the_rover_safely(tmp_path: Path
     faults: list[FaultEntry] = [{"kind": "jammed_steering", "target": "SD_LF", "start_s": 0.0}]
     with campaign(scenario_with_faults("fig11", faults, tmp_path), overrides=[FAST]) as c:
         fly(c, waypoints((1.0, 1.0)))
-        jam = c.wait_for_event("steering_jam")
-        assert "safe_stop" in jam.kinds
+        jam = c.wait_for_event("steering.jammed")
+        assert "recovery.safe_stop" in jam.kinds
         c.rig.gcs.run_for(3.0)
-        assert c.rig.service.pilot.state == "SAFE_STOP"
+        assert c.rig.service.pilot.state is ReactionState.SAFE_STOP
         # Detected from commanded vs measured: the first cycle they were 10° apart.
         commanded = {
             s.cycle: float(s.frame.signals["angle_target"])
@@ -242,12 +238,14 @@ def test_a_large_tilt_backs_down_then_holds_without_rolling_over() -> None:
     with campaign("slope_steep", overrides=[FAST]) as c:
         climb: PlannerCommand = Climb(0.0, 5.0)
         fly(c, [encode(climb)])
-        hold = c.wait_for_event("recovery_hold", timeout_s=90.0)
+        hold = c.wait_for_event("recovery.mission_held", timeout_s=90.0)
         c.rig.gcs.run_for(1.0)
-        first = c.first("large_tilt")
-        assert first.fsm_state == "RECOVERING"
-        cleared = c.first("tilt_cleared", after_cycle=first.cycle)
-        back_done = next(r for r in c.log if r.cycle > first.cycle and r.fsm_state == "DRIVING")
+        first = c.first("tilt.large")
+        assert first.fsm_state is ReactionState.RECOVERING
+        cleared = c.first("tilt.cleared", after_cycle=first.cycle)
+        back_done = next(
+            r for r in c.log if r.cycle > first.cycle and r.fsm_state is ReactionState.DRIVING
+        )
         assert back_done.cycle > cleared.cycle
         (x0, _), (x1, _) = truth_at(c, first.sim_time_s), truth_at(c, back_done.sim_time_s)
         backed_m = x0 - x1

@@ -24,7 +24,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.cycle_clock import Tick
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput
 from tests.support.service_rig import service_rig
 from vcan_sim.harness.ground_station import waypoints
 from vcan_sim.harness.in_process import InProcessRig

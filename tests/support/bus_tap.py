@@ -30,6 +30,8 @@ class BusTap:
         self.heard: list[Heard] = []
         self.rejected: list[Rejection] = []
         """Frames the codec refused (a bad CRC, an unknown id, a repeated counter)."""
+        self.raw: list[can.Message] = []
+        """Every frame, decoded or not (the CANopen frames of CiA 402 drives)."""
         self.changed = threading.Condition()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="bus-tap")
@@ -42,6 +44,7 @@ class BusTap:
                 continue
             result = self.codec.decode(msg)
             with self.changed:
+                self.raw.append(msg)
                 if isinstance(result, Frame):
                     self.heard.append(Heard(msg.timestamp, result))
                 else:

@@ -12,6 +12,8 @@ import numpy as np
 from drivers.codec import Codec, Frame, SignalValue
 from drivers.protocol import NmtCommand, WheelMode
 from vcan_sim.plant.ecus.rover_nodes import RoverNodes, build_nodes
+from vcan_sim.plant.ecus.steering_drive import SteeringDrive
+from vcan_sim.plant.ecus.wheel_drive import WheelDrive
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
 
 PERIOD_S = 0.02
@@ -78,7 +80,7 @@ class Bench:
     def __init__(self, params: RoverParams = DEFAULT_PARAMS, *, seed: int = 1) -> None:
         self.codec = Codec.load()
         self.hw = SimpleHardware()
-        self.nodes: RoverNodes = build_nodes(
+        self.nodes: RoverNodes[WheelDrive, SteeringDrive] = build_nodes(
             codec=self.codec, hardware=self.hw, params=params, imu_rng=np.random.default_rng(seed)
         )
         self.now_s = 0.0

@@ -12,7 +12,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import can
 import zenoh
@@ -24,7 +24,8 @@ from gateway.config import ZenohSection
 from gateway.cycle_clock import Tick
 from gateway.mavlink.mission_codec import WireItem
 from gateway.zenoh_link import rover_key, session_config
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput, Mode
+from pilot.reaction_table import ReactionState
 from tests.support.service_rig import service_rig
 from tests.support.waiting import wait_until
 from vcan_sim.harness.in_process import InProcessRig
@@ -39,7 +40,23 @@ SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
 AUTO = 10
 WHEEL_CMDS = tuple(f"WHEEL_CMD_{w}" for w in ("LF", "LM", "LR", "RF", "RM", "RR"))
 
+NODES = ("WD_LF", "WD_LM", "WD_LR", "WD_RF", "WD_RM", "WD_RR", "SD_LF", "SD_RF", "IMU")
+DEAD_START_S = 3.0
+DEAD_END_S = 3.4
+"""A wheel drive's silent window in the silent-node cases (sim s)."""
+FRAME_FAULT_START_S = 1.0
+FRAME_FAULT_END_S = 4.0
+LOSSY_ANSWER_TIMEOUT_S = 0.05
+"""Lockstep wait when ~40 % of the cycles lose an answer: well above the plant's ~2 ms."""
+
 FaultEntry = Mapping[str, str | float]
+
+
+def every_frame(kind: str, *, also: Sequence[str] = (), **options: float) -> list[FaultEntry]:
+    """``kind`` on every node's frames (its answers, heartbeats, EMCY and the commands
+    addressed to it) and on the messages ``also``, in the frame-fault window."""
+    window = {"start_s": FRAME_FAULT_START_S, "end_s": FRAME_FAULT_END_S}
+    return [{"kind": kind, "target": t, **window, **options} for t in (*NODES, *also)]
 
 
 # --- the rig around service_rig -----------------------------------------------------------
@@ -62,10 +79,10 @@ class CycleRecord:
 
     cycle: int
     sim_time_s: float
-    fsm_state: str
+    fsm_state: ReactionState
     events: tuple[tuple[str, str], ...]
     """(kind, message) of every event of the cycle."""
-    mode: str
+    mode: Mode
     estimate_xy: tuple[float, float]
     """The pilot's estimate of the body origin (world frame, m)."""
     excluded_wheels: tuple[str, ...]
@@ -155,14 +172,16 @@ def campaign(
     *,
     overrides: Sequence[str] = (),
     with_zenoh: bool = False,
+    drives: Literal["rocky7", "cia402"] = "rocky7",
 ) -> Iterator[Campaign]:
     """``service_rig`` on ``scenario`` with a sniffer on its channel and a cycle log; with
-    ``with_zenoh``, real zenoh sessions on loopback and a ground session on ``events``."""
+    ``with_zenoh``, real zenoh sessions on loopback and a ground session on ``events``;
+    plant and service on the drive protocol ``drives``."""
     keys = list(overrides)
     endpoint = free_zenoh_endpoint()
     if with_zenoh:
         keys += [f'zenoh.listen=["{endpoint}"]', "zenoh.connect=[]"]
-    with service_rig(scenario, overrides=keys, zenoh=with_zenoh) as rig:
+    with service_rig(scenario, overrides=keys, zenoh=with_zenoh, drives=drives) as rig:
         sniffer = can.Bus(interface="virtual", channel=rig.channel)
         c = Campaign(rig, sniffer, Codec.load())
         recorder = rig.service.on_cycle
@@ -234,3 +253,10 @@ def truth_at(c: Campaign, sim_time_s: float) -> tuple[float, float]:
 def moved_m(c: Campaign, start_s: float, end_s: float) -> float:
     (x0, y0), (x1, y1) = truth_at(c, start_s), truth_at(c, end_s)
     return math.hypot(x1 - x0, y1 - y0)
+
+
+def reached(c: Campaign, goal: tuple[float, float], *, timeout_s: float = 60.0) -> float:
+    """Wait for MISSION_ITEM_REACHED; the truth's distance to ``goal`` (m)."""
+    assert c.rig.gcs.wait("MISSION_ITEM_REACHED", timeout_s=timeout_s).seq == 0
+    last = c.rig.recording.truth[-1]
+    return math.hypot(last.x_m - goal[0], last.y_m - goal[1])

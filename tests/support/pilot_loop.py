@@ -24,8 +24,10 @@ from pilot.elevation import ElevationMap, ElevationMapper, ElevationParams
 from pilot.elevation.ground import SUPPORT_PLANE
 from pilot.estimation import PositionEstimator
 from pilot.geometry import ROCKY7, RoverGeometry
+from pilot.layer import PilotingLayer
 from pilot.motion import WheelCoordinator
-from pilot.piloting import CycleOutput, Mode, Pilot, PilotParams
+from pilot.outputs import CycleOutput, Mode
+from pilot.params import PilotParams
 from pilot.stereo_frame import StereoFrame
 from pilot.types import (
     Event,
@@ -39,11 +41,8 @@ from pilot.types import (
 )
 
 DT_S = 0.02
-
 GRID = ElevationParams()
-
 HALF_LENGTH_M = 0.30
-
 HALF_WIDTH_M = 0.20
 
 
@@ -200,7 +199,7 @@ class RockSensor:
 class Loop:
     """The pilot and the kinematic rover, stepping together at 50 Hz."""
 
-    pilot: Pilot
+    pilot: PilotingLayer
     rover: KinematicRover = field(default_factory=KinematicRover)
     rocks: list[Rock] = field(default_factory=list)
     frame_every: int = 10
@@ -262,8 +261,8 @@ class Loop:
         return [e for out in self.outputs for e in out.events if e.kind == kind]
 
 
-def make_pilot(mapper: ElevationMapper | None = None, **params: object) -> Pilot:
-    return Pilot(
+def make_pilot(mapper: ElevationMapper | None = None, **params: object) -> PilotingLayer:
+    return PilotingLayer(
         estimator=PositionEstimator(ROCKY7),
         coordinator=WheelCoordinator(ROCKY7),
         mapper=mapper,
@@ -287,4 +286,4 @@ def reference_xy(pose: Pose2D) -> tuple[float, float]:
 
 
 def mission_complete(out: CycleOutput) -> bool:
-    return any(e.kind == "mission_complete" for e in out.events)
+    return any(e.kind == "mission.complete" for e in out.events)

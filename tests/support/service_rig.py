@@ -11,6 +11,7 @@ import math
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Literal
 
 from gateway.config import ZenohSection
 from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
@@ -30,11 +31,13 @@ def service_rig(
     plant_zenoh: ZenohSection | None = None,
     key: bytes | None = None,
     state_dir: Path | None = None,
+    drives: Literal["rocky7", "cia402"] = "rocky7",
 ) -> Iterator[InProcessRig]:
     """``InProcessRig`` on ``scenario`` (a shipped name or a file): stereo every
     ``stereo_period_s`` (None: none), zenoh sessions with ``zenoh`` (the plant's as
-    ``plant_zenoh`` says), signing with ``key`` (None: off), ``overrides`` applied after
-    the rig's own ``--set`` lines."""
+    ``plant_zenoh`` says), signing with ``key`` (None: off), plant and service on the drive
+    protocol ``drives`` (``docs/drives.md``), ``overrides`` applied after the rig's own
+    ``--set`` lines."""
     settings = InProcessSettings(
         scenario=load_scenario(scenario),
         stereo=stereo_period_s is not None,
@@ -47,6 +50,7 @@ def service_rig(
         state_dir=state_dir,
         plant_outputs=tuple(plant_outputs),
         pilot_overrides=tuple(overrides),
+        drives=drives,
     )
     with InProcessRig(settings) as rig:
         yield rig

@@ -13,9 +13,14 @@ from gateway.zenoh_link import TELEMETRY_TOPICS
 
 ROOT = Path(__file__).resolve().parents[2]
 
-SCHEMAS = ROOT / "docs" / "schemas"
+SCHEMAS = ROOT / "gateway" / "schemas"
 
-TOPICS = {**{f"telemetry/{t}": t for t in TELEMETRY_TOPICS}, "events": "events", "status": "state"}
+TOPICS = {
+    **{f"telemetry/{t}": t for t in TELEMETRY_TOPICS},
+    "events": "events",
+    "status": "state",
+    "sim/truth": "truth",
+}
 """zenoh key suffix -> schema name (the ``status`` queryable answers a state message)."""
 
 

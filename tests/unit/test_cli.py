@@ -34,3 +34,17 @@ def test_check_config_of_a_broken_file_exits_2(
     assert main(["pilot", "--check-config", str(path)]) == 2
     err = capsys.readouterr().err
     assert "morca pilot: cycle.rate_hz: must be <= 100, got 500" in err
+
+
+def test_the_foxglove_view_without_foxglove_sdk_says_what_to_install(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    """A rover installed without the viz extra: ``--foxglove`` and ``--record x.mcap``
+    exit 2 with one line naming the extra, before opening anything."""
+    for module in ("foxglove", "gateway.viz.view", "gateway.viz.watch"):
+        monkeypatch.setitem(sys.modules, module, None)  # import fails as if not installed
+    assert main(["telemetry", "--foxglove", "0"]) == 2
+    assert "pip install 'morca[viz]'" in capsys.readouterr().err
+    assert main(["telemetry", "--record", str(tmp_path / "run.mcap")]) == 2
+    assert "pip install 'morca[viz]'" in capsys.readouterr().err
+    assert not (tmp_path / "run.mcap").exists()

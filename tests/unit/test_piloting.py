@@ -1,5 +1,5 @@
-"""``Pilot.step`` in a closed kinematic loop (``tests.support.pilot_loop``): missions,
-avoidance, monitors and recoveries."""
+"""``PilotingLayer.step`` in a closed kinematic loop (``tests.support.pilot_loop``):
+missions, avoidance, monitors and recoveries."""
 
 from __future__ import annotations
 
@@ -19,8 +19,8 @@ from pilot.commands import (
     WaitCool,
 )
 from pilot.elevation import ElevationMapper
-from pilot.fsm import AVOIDING, COOLING, DISARMED, DRIVING, IDLE, RECOVERING, SAFE_STOP
-from pilot.piloting import CycleOutput, Mode
+from pilot.outputs import CycleOutput, Mode
+from pilot.reaction_table import AVOIDING, COOLING, DISARMED, DRIVING, IDLE, RECOVERING, SAFE_STOP
 from pilot.types import (
     NodeHealth,
     Pose2D,

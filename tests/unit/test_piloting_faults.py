@@ -26,7 +26,7 @@ from pilot.outputs import Mode
 from pilot.params import PilotParams
 from pilot.reaction_table import DRIVING, IDLE, RECOVERING, SAFE_STOP
 from pilot.types import NodeHealth, Setpoints, Severity
-from tests.support.pilot_loop import DT_S, mission_complete, started
+from tests.support.pilot_loop import DT_S, Rock, mission_complete, started
 
 
 def test_a_brief_silence_stops_then_resumes_by_itself() -> None:

@@ -41,7 +41,9 @@ from pilot.forward import (
     WaypointParams,
 )
 from pilot.geometry import ROCKY7
-from pilot.piloting import Mode, Pilot, PilotParams
+from pilot.layer import PilotingLayer
+from pilot.outputs import Mode
+from pilot.params import PilotParams
 from tests.support.pilot_loop import Loop, make_pilot, reference_xy
 
 

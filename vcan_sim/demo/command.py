@@ -30,7 +30,11 @@ MISSING_SIM_EXTRA = (
     "morca demo needs {module} ({why}), which is not installed here.\n"
     "Install the sim extra:  pip install 'morca[sim]'"
 )
-_NEEDED = (("pybullet", "the plant's physics engine"), ("matplotlib", "the trajectory plot"))
+_NEEDED = (
+    ("pybullet", "the plant's physics engine"),
+    ("matplotlib", "the trajectory plot"),
+    ("foxglove", "run.mcap and the live view (foxglove-sdk)"),
+)
 
 
 def configure(parser: argparse.ArgumentParser) -> Run:

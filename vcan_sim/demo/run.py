@@ -17,10 +17,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, TextIO
 
+from pilot import events as pilot_events
 from vcan_sim.demo.mission import PilotFrame, final_goal_xy, goal_tolerance_m
 from vcan_sim.demo.plots import plot_trajectory
 from vcan_sim.demo.progress import ProgressBar
 from vcan_sim.demo.report import RunFacts, Track, build_report
+from vcan_sim.demo.view import finish_view, open_view
 from vcan_sim.harness.ground_station import GroundStation, GroundStationError
 from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
@@ -114,6 +116,15 @@ def run_demo(options: DemoOptions) -> DemoResult:
     view: ViewProcess | None = None
     try:
         with _log_to(options.out_dir / LOG_FILE), _rig(options, recording) as rig:
+            view = open_view(
+                scenario=scenario,
+                rig=rig,
+                out_dir=options.out_dir,
+                facts=_facts(options),
+                record_mcap=options.record_mcap,
+                foxglove_port=options.foxglove_port,
+                can_frames=options.drives == "rocky7",
+            )
             outcome.setup_wall_s = time.perf_counter() - started
             gcs = rig.gcs
             first_cycle, first_cpu = time.perf_counter(), rig.cpu_s()
@@ -165,6 +176,7 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
                 scenario=options.scenario,
                 rate_hz=options.rate_hz,
                 latency_cycles=options.latency_cycles,
+                drives=options.drives,
             ),
             recording,
         )
@@ -176,8 +188,7 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
             scenario_file=options.scenario_file,
             seed=options.seed,
             log_dir=options.out_dir,
-            sim_args=("--drives", options.drives),
-            pilot_overrides=(f"drives.profile={json.dumps(options.drives)}",),
+            drives=options.drives,
         ),
         recording,
     )

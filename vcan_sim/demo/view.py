@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Protocol
 import can
 
 from gateway.config import ZenohSection
-from vcan_sim.scenarios.reader import Rock, RockShape, Scenario
+from vcan_sim.scenarios.model import Rock, RockShape, Scenario
 
 if TYPE_CHECKING:
     from gateway.viz.offload import ViewProcess

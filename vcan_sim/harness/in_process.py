@@ -115,15 +115,17 @@ class InProcessRig(RigBase):
         config = load_config(None, overrides=[*overrides, *s.pilot_overrides])
         if plant_bus is not None:
             self._create_plant(plant_bus)
+        plant = self._plant
+        if plant is not None and s.plant == "thread":
+            # The plant answers from the start: a CiA 402 pilot configures its drives
+            # (SDO) in ``start``. In lockstep nothing moves before the first SYNC.
+            self._start_thread(plant.run, "plant")
         service = self._service = PilotService(config, bus=service_bus, zenoh=s.zenoh)
         self.stack.callback(self._stop_service)
         service.on_cycle = PilotRecorder(self.recording)
         service.start()
-        plant = self._plant
         if endpoint is not None and plant is not None and plant.stereo_period_s:
             self._wait_for_stereo_subscriber()
-        if plant is not None and s.plant == "thread":
-            self._start_thread(plant.run, "plant")
         if s.service_thread:
             self._start_thread(self._run_service, "pilot-service")
 
@@ -142,6 +144,7 @@ class InProcessRig(RigBase):
             raise RigError(f"cannot open the plant's zenoh session: {exc}") from exc
         self.plant_link = ZenohLink(self.plant_session, s.rover_id)
         self.stack.callback(self.plant_link.close)
+        self._plant_endpoint = endpoint
         return endpoint
 
     def _open_plant(self) -> tuple[can.BusABC | None, can.BusABC | None]:
@@ -196,6 +199,7 @@ class InProcessRig(RigBase):
                 outputs=outputs,
                 owns_bus=True,
                 render_workers=s.render_workers,
+                drives=s.drives,
             )
         except BaseException:
             bus.shutdown()
@@ -258,6 +262,28 @@ class InProcessRig(RigBase):
         else:
             defaults = {"advance": self.cycle, "clock": lambda: self.sim_time_s}
         return GroundStation(self.mavlink_port, **{"key": self.key or None, **defaults, **options})
+
+    def viz_zenoh(self) -> ZenohSection:
+        """A zenoh session for a view: connected to the plant's, listening on a free
+        loopback endpoint of its own, which the pilot's session then connects to."""
+        return ZenohSection(listen=(free_zenoh_endpoint(),), connect=(self._plant_endpoint,))
+
+    def wait_for_view(self, rover_id: str, *, timeout_s: float) -> bool:
+        """Whether the plant's and the pilot's sessions know a view's subscribers within
+        ``timeout_s`` (so it hears the run from the first cycle)."""
+        pilot = self.service.zenoh
+        if self.plant_session is None or pilot is None:
+            raise RigError("a view needs the plant's and the pilot's zenoh sessions")
+        keys = [(self.plant_session, "sim/truth"), (self.plant_session, "stereo")]
+        keys += [(pilot.session, "telemetry/pose"), (pilot.session, "events")]
+        return all(
+            wait_for_subscriber(session, rover_key(rover_id, suffix), timeout_s=timeout_s)
+            for session, suffix in keys
+        )
+
+    def tap_can(self, listener: can.Listener) -> None:
+        """``listener`` hears every frame the pilot sends and receives, on its thread."""
+        self.service.rover.add_listener(listener)
 
     def cycle(self) -> None:
         """One service cycle (or, with the service on its thread, a check that it runs)."""

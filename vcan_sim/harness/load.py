@@ -28,7 +28,7 @@ from gateway.cycle_clock import Tick
 from gateway.mavlink.mission_codec import encode
 from gateway.runtime import PilotService
 from pilot.commands import MoveTo
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput
 from vcan_sim.harness.ground_station import AUTO_MODE, GroundStationError
 from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.harness.rig import RigError, free_zenoh_endpoint

@@ -28,12 +28,12 @@ from drivers.bus_config import UDP_MULTICAST_GROUP, BusConfig, open_bus
 from gateway.config import ZenohSection
 from gateway.events import catalogue
 from gateway.zenoh_link import rover_key, session_config
-from pilot.types import Event, Severity
+from pilot.types import Event
 from vcan_sim.harness.ground_station import GroundStation
 from vcan_sim.harness.netns import NetnsError, PrivateNetns, netns_unavailable
 from vcan_sim.harness.recording import PilotRow, Recording, contact_change, truth_row
 from vcan_sim.harness.rig import RigBase, RigError, RigSettings
-from vcan_sim.plant.outputs import CONTACTS_KEY
+from vcan_sim.plant.outputs import CONTACTS_KEY, wait_for_subscriber
 
 PILOT_MAVLINK_PORT = 14550
 """The pilot's MAVLink port inside the private namespace (nothing else lives there)."""
@@ -46,6 +46,7 @@ TRUTH_TIMEOUT_S = 10.0
 STEREO_SUBSCRIBER_WAIT_S = 30.0
 CAN_BUS = f"udp_multicast:{UDP_MULTICAST_GROUP}"
 _CLOSING_FIGURES = re.compile(r"(\d+) stereo frames.*overruns (\d+)")
+_EVENTS = catalogue()
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -103,7 +104,7 @@ class PlantProcess:
         argv = [
             *(sys.executable, "-m", "gateway.cli", "sim", "--scenario", scenario),
             *("--can", CAN_BUS, "--clock", s.clock, "--rate-hz", repr(s.rate_hz)),
-            *("--rover-id", s.rover_id, "--zenoh-listen", endpoint),
+            *("--rover-id", s.rover_id, "--zenoh-listen", endpoint, "--drives", s.drives),
         ]
         if contacts:
             argv.append("--contacts")
@@ -270,6 +271,7 @@ class ProcessRig(RigBase):
         self.pilot_starts = 0
         self._expected_down: set[str] = set()
         self._last_truth_wall = time.monotonic()
+        self._taps: list[tuple[can.Notifier, can.BusABC]] = []
 
     # -- set-up --------------------------------------------------------------------
 
@@ -386,7 +388,15 @@ class ProcessRig(RigBase):
     def tap_can(self, listener: can.Listener) -> None:
         """``listener`` hears every frame of the run's CAN until the rig closes."""
         bus = self.open_bus()
+        if not self._taps:
+            self.stack.callback(self._close_taps)
         self._taps.append((can.Notifier(bus, [listener]), bus))
+
+    def _close_taps(self) -> None:
+        for notifier, bus in self._taps:
+            notifier.stop()
+            bus.shutdown()
+        self._taps.clear()
 
     @property
     def sim_time_s(self) -> float:

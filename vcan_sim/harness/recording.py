@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from gateway.cycle_clock import Tick
-from pilot.piloting import CycleOutput
+from pilot.outputs import CycleOutput
 from pilot.stereo_frame import StereoFrame
 from pilot.types import Event
 from vcan_sim.plant.loop import TruthSample

@@ -21,6 +21,9 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Literal, Protocol, Self
 
+import can
+
+from gateway.config import ZenohSection
 from vcan_sim.harness.ground_station import GroundStation, mavlink2_common
 from vcan_sim.harness.recording import Recording
 from vcan_sim.scenarios.model import Scenario
@@ -63,6 +66,8 @@ class RigSettings:
     key: bytes | None = None
     state_dir: Path | None = None
     pilot_overrides: tuple[str, ...] = ()
+    drives: Literal["rocky7", "cia402"] = "rocky7"
+    """The drive protocol of plant and pilot (``docs/drives.md``)."""
 
     @property
     def plant_stereo_period_s(self) -> float | None:
@@ -92,6 +97,15 @@ class Rig(Protocol):
 
     def cycle(self) -> None:
         """Let the run advance a little (one cycle, or until the next truth sample)."""
+
+    def viz_zenoh(self) -> ZenohSection:
+        """A zenoh session for a view of the run (it hears plant and pilot)."""
+
+    def wait_for_view(self, rover_id: str, *, timeout_s: float) -> bool:
+        """Whether the run's sessions know a view's subscribers within ``timeout_s``."""
+
+    def tap_can(self, listener: can.Listener) -> None:
+        """``listener`` hears every frame of the run's CAN until the rig closes."""
 
     def ground_station(self, **options: Any) -> GroundStation:
         """Another ground station on the rig's vehicle (the caller closes it)."""
@@ -183,6 +197,7 @@ class RigBase:
         else:
             overrides.append('mavlink.signing="off"')
         overrides.append(f"state.dir={json.dumps(str(self.state_dir))}")
+        overrides.append(f"drives.profile={json.dumps(s.drives)}")
         return overrides
 
 

@@ -260,6 +260,7 @@ def _build(
             outputs=outputs,
             owns_bus=True,
             render_workers=not args.stereo_in_process,
+            drives=args.drives,
         )
     except BaseException:
         bus.shutdown()

@@ -16,7 +16,7 @@ import can
 import numpy as np
 
 from drivers.codec import Codec
-from vcan_sim.plant.ecus.rover_nodes import RoverNodes
+from vcan_sim.plant.ecus.rover_nodes import AnyRoverNodes
 from vcan_sim.scenarios.model import FRAME_FAULTS, FaultKind, FaultSpec
 
 AXES = {"x": 0, "y": 1, "z": 2}

@@ -2,15 +2,7 @@
 DBC IMU) in the real ``vcan_sim.plant.loop.Plant`` loop on a kinematic rover instead of
 pybullet: the node side of the drive-profile contract tests and of the CAN benchmarks.
 
-``KinematicRover`` stands in for the physics only and honours the plant's hardware
-contract (``RoverHardware``): a wheel turns at the velocity its drive sets while it has
-torque and keeps turning when released; a steering joint moves to its setpoint; the body
-is level and still. Every frame the nodes send is produced by the code the plant runs.
-Lockstep: one period of motion per accepted SYNC.
-
-Run as ``python -m vcan_sim.plant.kinematic_rover --bus TEXT --profile P`` (the nodes in a child
-process, e.g. in a network namespace): prints ``ready``, serves until its standard input
-closes.
+More: ``docs/plant.md`` (vcan_sim.plant.kinematic_rover).
 """
 
 from __future__ import annotations
@@ -30,8 +22,8 @@ from drivers.codec import Codec
 from vcan_sim.plant.ecus.cia402_nodes import build_cia402_nodes
 from vcan_sim.plant.ecus.rover_nodes import AnyRoverNodes, build_nodes
 from vcan_sim.plant.faults import FaultPlan
-from vcan_sim.plant.params import DEFAULT_PARAMS
 from vcan_sim.plant.loop import Plant
+from vcan_sim.plant.params import DEFAULT_PARAMS
 from vcan_sim.plant.rover_model import RoverModel, TruthPose
 
 Profile = Literal["rocky7", "cia402"]

@@ -21,8 +21,8 @@ from drivers.protocol import PILOT_NODE
 from drivers.sequence import SequenceChecker
 from gateway.stereo_schedule import frame_taken
 from pilot.stereo_frame import StereoFrame
-from vcan_sim.plant.ecus.node import EcuNode
-from vcan_sim.plant.ecus.rover_nodes import RoverNodes, build_nodes
+from vcan_sim.plant.ecus.cia402_nodes import build_cia402_nodes
+from vcan_sim.plant.ecus.rover_nodes import AnyRoverNodes, BusNode, build_nodes
 from vcan_sim.plant.faults import DelayLine, FaultPlan
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
 from vcan_sim.plant.render_workers import RenderWorkerError, RenderWorkers
@@ -181,6 +181,7 @@ class Plant:
         encoder_offsets_ticks: Sequence[int] = (0, 0, 0, 0, 0, 0),
         owns_bus: bool = False,
         render_workers: bool = False,
+        drives: Literal["rocky7", "cia402"] = "rocky7",
     ) -> Plant:
         """Build the world of ``scenario``, its nine nodes and its fault plan on ``bus``.
 

@@ -7,6 +7,7 @@ import math
 from functools import cache
 from typing import Any
 
+from drivers.cia402.config import frame_names
 from drivers.codec import Codec
 from drivers.protocol import ALL_NODES, PILOT_NODE
 from gateway.toml_schema import REQUIRED, Problems, Table
@@ -88,8 +89,9 @@ def _opt_str(value: float | str | None) -> str | None:
 
 @cache
 def _dbc_names() -> tuple[frozenset[str], frozenset[str]]:
-    """Node names (``drivers.protocol``) and message names of ``dbc/rocky7.dbc``."""
-    messages = frozenset(m.name for m in Codec.load().messages)
+    """Node names (``drivers.protocol``) and message names: those of ``dbc/rocky7.dbc`` and
+    the CANopen frames of the CiA 402 drives (``RPDO1_WD_LF`` ...)."""
+    messages = frozenset(m.name for m in Codec.load().messages) | frozenset(frame_names())
     return frozenset((*ALL_NODES, PILOT_NODE)), messages
 
 

@@ -1,16 +1,7 @@
 """The emulated CiA 402 wheel and steering drives: ``Cia402Ecu`` (the CANopen node, the
 402 state machine, the heartbeat consumer) with the joint of the physics model it turns.
 
-- ``Cia402WheelDrive``: profile velocity (the target ramped at 0x6083 / 0x6084: rocky7's
-  velocity loop) or cyclic synchronous velocity (the target at once); position and
-  velocity actual from the encoder (increments, the EDS's factor group, which must agree
-  with the plant's wheel), current in ‰ of 0x6075, the winding temperature (0x2001, 0.1
-  °C), over-temperature: FAULT and EMCY 0x4310, EMCY 0x0000 once cooled below the warning
-  temperature, a fault reset accepted only then.
-- ``Cia402SteerDrive``: cyclic synchronous position (the setpoint slews to the target at
-  0x607F) or profile position (a new set-point on the controlword's bit 4 edge, bit 5 at
-  once, acknowledged in statusword bit 12, slewing at 0x6081), within 0x607D and the
-  steering stops; a jammed steering (fault injection) stays where it was.
+More: ``docs/plant.md`` (vcan_sim.plant.ecus.cia402_drive).
 """
 
 from __future__ import annotations

@@ -1,30 +1,7 @@
 """The base of the emulated CiA 402 drives: a ``canopen.LocalNode`` on the drive's EDS
 and what every CiA 402 drive does the same way, whatever joint it turns.
 
-What the library does: the SDO server (expedited and segmented transfers, the access
-rules of the EDS: a read-only object is refused with abort 0x06010002), the PDO maps
-(decoding an RPDO, the layout of a TPDO), the NMT slave state and its heartbeat producer
-(paced by sim time, ``vcan_sim.plant.ecus.cia402_network``), the EMCY producer. What is added
-here (``docs/drives.md`` says it as the pilot sees it):
-
-- SDO rules of CiA 301 the library leaves to the application: a PDO's mapping is changed
-  only while the PDO is invalid and its entry count 0 (else abort 0x06040043), a COB-ID
-  only with the PDO invalid, 0x1019 only while 0x1006 is 0 (0x08000022), 0x6060 only to a
-  supported mode (0x06090030); a map the pilot wrote is taken when NMT START comes, or
-  when a PDO is made valid again.
-- Synchronous TPDOs on SYNC in OPERATIONAL (type n: every n-th SYNC, from the SYNC whose
-  counter is the SYNC start value when 0x1019 is set); an RPDO's data is applied at the
-  drive's next control step (in lockstep: the physics step of the next SYNC).
-- The 402 state machine (``drivers.cia402.state_machine``) on the controlword; the power
-  stage drives the joint only in OPERATION ENABLED and QUICK STOP ACTIVE.
-- Heartbeat consumer (0x1016): once the producer's first heartbeat is heard, silence for
-  the consumer time sends EMCY 0x8130 and does what 0x6007 says (3: quick stop); the
-  producer's return clears it (EMCY 0x0000). Leaving NMT OPERATIONAL while powered counts
-  as a lost connection too.
-- Quick stop (0x605A): ramp to zero at 0x6085, then 1/2: SWITCH ON DISABLED, 5/6: hold.
-
-The joints are the subclasses' (``vcan_sim.plant.ecus.cia402_drive``): the hooks
-``_drive_joint``, ``_sample_joint``, ``_process_value``, ``_mode_status``.
+More: ``docs/plant.md`` (vcan_sim.plant.ecus.cia402_ecu).
 """
 
 from __future__ import annotations

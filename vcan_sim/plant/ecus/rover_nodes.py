@@ -10,6 +10,8 @@ import numpy as np
 
 from drivers.codec import Codec
 from drivers.protocol import IMU_NODE, STEER_NODES, WHEEL_NODES
+from drivers.sync import ROCKY7_SYNC, SyncCounter
+from vcan_sim.plant.ecus.cia402_drive import Cia402SteerDrive, Cia402WheelDrive
 from vcan_sim.plant.ecus.imu import Imu, InertialTruth
 from vcan_sim.plant.ecus.node import EcuNode
 from vcan_sim.plant.ecus.steering_drive import SteerActuator, SteeringDrive

@@ -27,7 +27,9 @@ from drivers.rover_config import RoverBusConfig
 from gateway.config import DrivesSection
 from gateway.drive_profile import AnyRoverBus, build_rover_bus
 from pilot.types import NodeHealth, Samples, Setpoints
-from vcan_sim.plant.kinematic_rover import Profile
+from vcan_sim.plant.faults import NodeFaults
+from vcan_sim.plant.kinematic_rover import PlantThread, Profile
+from vcan_sim.scenarios.model import FaultKind, FaultSpec
 
 
 @dataclass
@@ -40,6 +42,30 @@ class ProfilePair:
     """``kill_node(name, dead)``: the plant's dead-node fault hook for ``name``."""
     heat_wheel: Callable[[int, float], None] | None = None
     """``heat_wheel(index, temperature_c)``: set a wheel drive's winding temperature."""
+
+
+ENCODER_NEAR_WRAP = (2**31 - 600, 2**32 - 600, 0, 0, 0, 0)
+"""WD_LF crosses the signed 32-bit wrap (CiA 402 0x6064), WD_LM the unsigned one (rocky7)."""
+
+
+def fault_hooks(
+    nodes: PlantThread,
+) -> tuple[Callable[[str, bool], None], Callable[[int, float], None]]:
+    """The node side's fault hooks: a dead node (the plant's node-fault plan), a winding
+    temperature (set between the plant's cycles)."""
+    plant = nodes.plant
+
+    def kill(name: str, dead: bool) -> None:
+        specs = [FaultSpec(FaultKind.DEAD_NODE, name, 0.0, None)] if dead else []
+        with plant._lock:
+            plant.faults.nodes = NodeFaults(specs)
+            plant.faults.nodes.apply(plant.nodes, now_s=plant.sim_time_s)
+
+    def heat(index: int, temperature_c: float) -> None:
+        with plant._lock:
+            plant.nodes.wheels[index].thermal.temperature_c = temperature_c
+
+    return kill, heat
 
 
 ZERO = Setpoints((0.0,) * 6, (0.0,) * 2, drive_enabled=True)

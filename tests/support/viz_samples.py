@@ -26,7 +26,8 @@ from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink, rover_key
 from pilot.elevation import CELL_LABELS
 from pilot.stereo_frame import CameraIntrinsics, CameraPose, StereoFrame
-from vcan_sim.harness.in_process import free_tcp_port, wait_for_subscriber
+from vcan_sim.harness.rig import free_tcp_port
+from vcan_sim.plant.outputs import wait_for_subscriber
 
 LABELS = [label for row in CELL_LABELS for label in row]
 WHEELS = ("LF", "LM", "LR", "RF", "RM", "RR")
