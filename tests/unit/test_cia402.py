@@ -248,7 +248,11 @@ def test_the_drives_section_builds_the_profile(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     ("override", "problem"),
     [
-        ('drives.wheel_mode="profile_position"', "drives.wheel_mode: 'profile_position' is not"),
+        (
+            'drives.wheel_mode="profile_position"',
+            "drives.wheel_mode: must be one of profile_velocity, cyclic_synchronous_velocity;"
+            " got 'profile_position'",
+        ),
         ("drives.node_ids={ WD_XX = 3 }", "node_ids.WD_XX: not a drive"),
         ('drives.steer_eds="/nonexistent.eds"', "drives.steer_eds: cannot load EDS file"),
         ("drives.pilot_node_id=3", "pilot_node_id 3 is a drive's"),
