@@ -56,8 +56,59 @@ def _key(
 
 
 @dataclass(frozen=True)
+class GeometrySection:
+    """The rover's geometry (``pilot.geometry.RoverGeometry``); defaults: Rocky 7."""
+
+    wheel_radius_m: float = _key(0.065, "wheel radius", min_value=0.01, max_value=1.0)
+    track_m: float = _key(
+        0.36, "lateral distance between left and right wheel centres", min_value=0.05, max_value=5.0
+    )
+    wheel_x_m: tuple[float, ...] = _key(
+        (0.25, -0.05, -0.25),
+        "body-frame x of the front, middle and rear axles (front > middle > rear)",
+        min_value=-5.0,
+        max_value=5.0,
+    )
+    pivot_x_m: float = _key(
+        -0.15,
+        "body x of the line of centres of rotation (between the middle and rear axles)",
+        min_value=-5.0,
+        max_value=5.0,
+    )
+    steer_limit_rad: float = _key(
+        1.5, "front steering limit either side of straight", min_value=0.05, max_value=1.6
+    )
+    front_x_m: float = _key(
+        0.30,
+        "body x of the rover's front edge (stand-offs are measured from it)",
+        min_value=-5.0,
+        max_value=5.0,
+    )
+    half_length_m: float = _key(
+        0.32,
+        "avoidance footprint: half the body length around the body origin",
+        min_value=0.05,
+        max_value=5.0,
+    )
+    half_width_m: float = _key(
+        0.21, "avoidance footprint: half the rover's width", min_value=0.05, max_value=5.0
+    )
+    stereo_x_m: float = _key(0.25, "stereo head: left camera body x", min_value=-5.0, max_value=5.0)
+    stereo_y_m: float = _key(
+        0.035, "stereo head: left camera body y", min_value=-5.0, max_value=5.0
+    )
+    stereo_z_m: float = _key(0.29, "stereo head: left camera height", min_value=0.0, max_value=5.0)
+    stereo_roll_rad: float = _key(0.0, "stereo head: roll", min_value=-3.2, max_value=3.2)
+    stereo_pitch_rad: float = _key(
+        0.6283185307179586, "stereo head: pitch, positive nose down", min_value=-1.6, max_value=1.6
+    )
+    stereo_yaw_rad: float = _key(0.0, "stereo head: yaw", min_value=-3.2, max_value=3.2)
+
+
+@dataclass(frozen=True)
 class RoverSection:
     id: str = _key("rocky7", "rover id: Zenoh keys live under rover/<id>/")
+    geometry: GeometrySection = field(default_factory=GeometrySection)
 
 
 @dataclass(frozen=True)
@@ -263,6 +314,35 @@ class DrivesSection:
 
 
 @dataclass(frozen=True)
+class CameraSection:
+    """``morca camera``: the stereo source, its calibration and period (docs/camera.md)."""
+
+    source: str = _key(
+        "v4l2",
+        "v4l2 (two devices), side_by_side (one device), video (two files), folder (image pairs)",
+        choices=("v4l2", "side_by_side", "video", "folder"),
+    )
+    left: str = _key(
+        "/dev/video0", "left device or video file; the device (side_by_side) or folder (folder)"
+    )
+    right: str = _key("/dev/video2", "right device or video file (v4l2, video)")
+    width_px: int = _key(
+        640, "image width of one camera (devices are set to it)", min_value=16, max_value=4096
+    )
+    height_px: int = _key(480, "image height of one camera", min_value=16, max_value=4096)
+    period_s: float = _key(2.0, "publish one pair this often", min_value=0.01, max_value=600.0)
+    max_skew_s: float = _key(
+        0.01, "drop a pair whose two exposures are further apart", min_value=0.0, max_value=1.0
+    )
+    calibration: str = _key(
+        "/etc/morca/stereo.yaml", "the stereo calibration (morca camera calibrate)"
+    )
+    connect: tuple[str, ...] = _key(
+        ("tcp/127.0.0.1:7447",), "zenoh endpoints to connect to (the pilot listens there)"
+    )
+
+
+@dataclass(frozen=True)
 class StateSection:
     dir: str = _key("/var/lib/morca", "directory for persistent state (signing timestamp)")
 
@@ -280,12 +360,13 @@ class ServiceConfig:
     mavlink: MavlinkSection = field(default_factory=MavlinkSection)
     state: StateSection = field(default_factory=StateSection)
     drives: DrivesSection = field(default_factory=DrivesSection)
+    camera: CameraSection = field(default_factory=CameraSection)
 
 
 def _type_name(tp: Any) -> str:
     origin = typing.get_origin(tp)
     if origin is tuple:
-        return "array of strings"
+        return "array of numbers" if typing.get_args(tp)[0] is float else "array of strings"
     if origin in (dict, Mapping):
         return "table"
     return {str: "string", int: "integer", float: "number", bool: "boolean"}.get(tp, str(tp))
@@ -294,6 +375,12 @@ def _type_name(tp: Any) -> str:
 def _read_key(table: Table, name: str, tp: Any, meta: Mapping[str, Any], default: Any) -> Any:
     """The value of key ``name`` of declared type ``tp`` (its default when absent)."""
     origin = typing.get_origin(tp)
+    if origin is tuple and typing.get_args(tp)[0] is float:
+        values = table.numbers(name, len(default), default)
+        for i, value in enumerate(values):
+            if not meta["min"] <= value <= meta["max"]:
+                table.fail(f"{name}[{i}]", f"must be in {meta['min']}..{meta['max']}, got {value}")
+        return values
     if origin is tuple:
         return table.strings(name, default)
     if origin in (dict, Mapping):

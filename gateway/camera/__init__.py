@@ -1,0 +1,1 @@
+"""``morca camera``: real stereo cameras to the pilot's stereo stream (docs/camera.md)."""
