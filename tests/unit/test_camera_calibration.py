@@ -59,7 +59,8 @@ def test_rectified_pair_shares_one_pinhole_and_the_true_baseline(
     assert rectifier.baseline_m == pytest.approx(CAMERAS.baseline_m, rel=0.01)
     left, right = rectifier.rectify(*pairs[0])
     corners_l, corners_r = find_corners(left, BOARD), find_corners(right, BOARD)
-    assert corners_l is not None and corners_r is not None
+    assert corners_l is not None
+    assert corners_r is not None
     # rows are epipolar lines: a corner is on the same row in both images
     rows = corners_l.reshape(-1, 2)[:, 1] - corners_r.reshape(-1, 2)[:, 1]
     assert np.abs(rows).max() < 0.5
@@ -101,7 +102,7 @@ def test_a_board_of_other_dimensions_gives_an_implausible_baseline(
 
 def test_swapped_cameras_are_refused(pairs: list[tuple[np.ndarray, np.ndarray]]) -> None:
     with pytest.raises(CalibrationError, match="left and right are swapped"):
-        calibrate([(r, l) for l, r in pairs], BOARD)
+        calibrate([(right, left) for left, right in pairs], BOARD)
 
 
 def test_unequal_sizes_are_refused(pairs: list[tuple[np.ndarray, np.ndarray]]) -> None:
