@@ -340,6 +340,11 @@ class CameraSection:
     connect: tuple[str, ...] = _key(
         ("tcp/127.0.0.1:7447",), "zenoh endpoints to connect to (the pilot listens there)"
     )
+    zenoh_config_file: str = _key(
+        "",
+        "zenoh JSON5 file of the camera's session: its `camera` user (docs/security.md); "
+        "empty: none",
+    )
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,7 @@ from gateway.camera.sources import (
     folder_pairs,
 )
 from gateway.config import CameraSection, ConfigError, ServiceConfig, ZenohSection, load_config
+from gateway.sd_notify import Notifier
 from gateway.zenoh_link import session_config
 from pilot.elevation import ElevationMapper
 from pilot.stereo_frame import CameraPose
@@ -123,7 +124,10 @@ def _run_service(args: argparse.Namespace) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     zenoh_section = ZenohSection(
-        mode="peer", listen=(), connect=config.camera.connect, config_file=config.zenoh.config_file
+        mode="peer",
+        listen=(),
+        connect=config.camera.connect,
+        config_file=config.camera.zenoh_config_file,
     )
     try:
         session = zenoh.open(session_config(zenoh_section))
@@ -131,6 +135,7 @@ def _run_service(args: argparse.Namespace) -> int:
         source.close()
         print(f"{_NAME}: cannot start: zenoh: {exc}", file=sys.stderr)
         return 1
+    notifier = Notifier()
     try:
         publisher = session.declare_publisher(
             stereo_wire.stereo_key(config.rover.id),
@@ -143,12 +148,16 @@ def _run_service(args: argparse.Namespace) -> int:
             period_s=config.camera.period_s,
             max_skew_s=config.camera.max_skew_s,
         )
-        log.info("publishing %s on %s", source.description, stereo_wire.stereo_key(config.rover.id))
-        service.run(stop, max_pairs=args.max_pairs)
+        key = stereo_wire.stereo_key(config.rover.id)
+        log.info("publishing %s on %s", source.description, key)
+        notifier.ready(f"publishing {source.description}")
+        service.run(stop, max_pairs=args.max_pairs, on_step=notifier.watchdog)
+        notifier.stopping(service.stats.summary())
         print(f"{_NAME}: {service.stats.summary()}", file=sys.stderr)
     finally:
         source.close()
         session.close()
+        notifier.close()
     return 0
 
 

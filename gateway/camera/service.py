@@ -113,14 +113,22 @@ class CameraService:
             del times[: len(times) - self.stats.keep]
         return True
 
-    def run(self, stop: threading.Event, *, max_pairs: int | None = None) -> None:
-        """Step once a period until ``stop``, the source's end or ``max_pairs`` captures."""
+    def run(
+        self,
+        stop: threading.Event,
+        *,
+        max_pairs: int | None = None,
+        on_step: Callable[[], object] = lambda: None,
+    ) -> None:
+        """Step once a period until ``stop``, the source's end or ``max_pairs`` captures;
+        ``on_step`` after each step (the systemd watchdog)."""
         next_s = self._clock()
         while not stop.is_set():
             if max_pairs is not None and self.stats.captured >= max_pairs:
                 return
             if not self.step():
                 return
+            on_step()
             next_s += self.period_s
             delay_s = next_s - self._clock()
             if delay_s < 0:  # behind: start the next period now, no burst of catch-ups

@@ -15,6 +15,7 @@ from gateway.config import check_zenoh_file
 
 ROOT = Path(__file__).resolve().parents[2]
 UNIT = "morca-pilot.service"
+CAMERA_UNIT = "morca-camera.service"
 
 
 @pytest.fixture(scope="module")
@@ -108,7 +109,8 @@ def test_the_wheel_finds_its_dbc_outside_the_checkout(installed: Path, tmp_path:
 
 
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed")
-def test_unit_verifies_and_is_hardened(installed: Path) -> None:
+@pytest.mark.parametrize("unit_name", [UNIT, CAMERA_UNIT])
+def test_unit_verifies_and_is_hardened(installed: Path, unit_name: str) -> None:
     # verify --root resolves the targets the unit names inside the root: give it the host's.
     shutil.copytree(
         "/usr/lib/systemd/system",
@@ -117,7 +119,7 @@ def test_unit_verifies_and_is_hardened(installed: Path) -> None:
         symlinks=True,
     )
     verify = subprocess.run(
-        ["systemd-analyze", "verify", f"--root={installed}", UNIT],
+        ["systemd-analyze", "verify", f"--root={installed}", unit_name],
         check=False,
         capture_output=True,
         text=True,
@@ -125,7 +127,7 @@ def test_unit_verifies_and_is_hardened(installed: Path) -> None:
     )
     assert verify.returncode == 0, verify.stderr
     assert verify.stderr.strip() == "", verify.stderr
-    unit = (installed / f"etc/systemd/system/{UNIT}").read_text()
+    unit = (installed / f"etc/systemd/system/{unit_name}").read_text()
     for line in (
         "Type=notify",
         "WatchdogSec=",
@@ -136,7 +138,7 @@ def test_unit_verifies_and_is_hardened(installed: Path) -> None:
     ):
         assert line in unit
     security = subprocess.run(
-        ["systemd-analyze", "security", "--offline=true", f"--root={installed}", UNIT],
+        ["systemd-analyze", "security", "--offline=true", f"--root={installed}", unit_name],
         check=True,
         capture_output=True,
         text=True,

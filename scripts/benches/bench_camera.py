@@ -1,0 +1,118 @@
+"""``morca camera``: rectification, capture → publish and calibration, on this machine.
+
+- ``camera_rectify_640x480_ms_median``: ``Rectifier.rectify`` of a 640×480 pair (two
+  ``cv2.remap`` with tables made once from a calibration of synthetic chessboard pairs).
+  Baseline, interleaved: ``cv2.undistort`` of both images (tables recomputed per call).
+- ``camera_publish_ms_median``: a pair's time from capture to publication beyond the
+  capture itself (skew check, rectify, stereo wire encode, zenoh ``put`` on a real
+  session), the folder source of 640×480 PNGs. Baseline: the capture itself (two PNG
+  reads), the same pairs.
+- ``camera_calibrate_20_pairs_s``: ``calibrate`` from 20 synthetic pairs. Baseline: the
+  corner search alone on the same 40 images.
+"""
+
+from __future__ import annotations
+
+import statistics
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import cv2
+import zenoh
+
+from gateway.camera.calibration import Chessboard, calibrate, find_corners
+from gateway.camera.rectify import Rectifier
+from gateway.camera.service import CameraService
+from gateway.camera.sources import FolderPairs
+from pilot.stereo_frame import CameraPose
+from scripts.benches.figure import Figure
+from vcan_sim.plant.calibration_views import PinholePair, chessboard_pairs
+
+BOARD = Chessboard(9, 6, 0.03)
+HEAD = CameraPose(0.25, 0.035, 0.29, 0.0, 0.63, 0.0)
+RECTIFY_RUNS = 200
+PUBLISH_PAIRS = 60
+
+
+def run() -> list[Figure]:
+    pairs = chessboard_pairs(PinholePair(), count=20, seed=5)
+    t0 = time.perf_counter()
+    calibration = calibrate(pairs, BOARD)
+    calibrate_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for left, right in pairs:
+        find_corners(left, BOARD)
+        find_corners(right, BOARD)
+    corners_s = time.perf_counter() - t0
+
+    rectifier = Rectifier(calibration, HEAD)
+    c = calibration
+    rectify_ms, undistort_ms = [], []
+    for k in range(RECTIFY_RUNS):
+        left, right = pairs[k % len(pairs)]
+        t0 = time.perf_counter()
+        rectifier.rectify(left, right)
+        t1 = time.perf_counter()
+        cv2.undistort(left, c.k_left, c.d_left)
+        cv2.undistort(right, c.k_right, c.d_right)
+        t2 = time.perf_counter()
+        rectify_ms.append((t1 - t0) * 1e3)
+        undistort_ms.append((t2 - t1) * 1e3)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        for i in range(PUBLISH_PAIRS):
+            left, right = pairs[i % len(pairs)]
+            cv2.imwrite(str(folder / f"left_{i:04d}.png"), left)
+            cv2.imwrite(str(folder / f"right_{i:04d}.png"), right)
+        conf = zenoh.Config()
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        conf.insert_json5("listen/endpoints", "[]")
+        with zenoh.open(conf) as session:
+            publisher = session.declare_publisher(
+                "rover/bench/stereo", congestion_control=zenoh.CongestionControl.DROP
+            )
+            capture_ms: list[float] = []
+            source = FolderPairs(folder)
+            read = source.read
+
+            def timed_read():  # type: ignore[no-untyped-def]
+                t = time.perf_counter()
+                pair = read()
+                capture_ms.append((time.perf_counter() - t) * 1e3)
+                return pair
+
+            source.read = timed_read  # type: ignore[method-assign]
+            camera = CameraService(
+                source, rectifier, publisher.put, period_s=0.0, max_skew_s=0.01
+            )
+            camera.run(threading.Event())
+    publish_ms = [s * 1e3 for s in camera.stats.process_s]
+    return [
+        Figure(
+            name="camera_rectify_640x480_ms_median",
+            value=statistics.median(rectify_ms),
+            unit="ms",
+            target="<= 3 ms",
+            baseline=statistics.median(undistort_ms),
+            baseline_name="cv2.undistort of both images (tables per call)",
+        ),
+        Figure(
+            name="camera_publish_ms_median",
+            value=statistics.median(publish_ms),
+            unit="ms",
+            target="<= 10 ms beyond the capture",
+            baseline=statistics.median(capture_ms),
+            baseline_name="the capture itself: two 640x480 PNG reads",
+        ),
+        Figure(
+            name="camera_calibrate_20_pairs_s",
+            value=calibrate_s,
+            unit="s",
+            target="<= 10 s",
+            baseline=corners_s,
+            baseline_name="corner search alone on the 40 images",
+        ),
+    ]
