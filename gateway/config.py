@@ -381,7 +381,7 @@ def _read_key(table: Table, name: str, tp: Any, meta: Mapping[str, Any], default
     """The value of key ``name`` of declared type ``tp`` (its default when absent)."""
     origin = typing.get_origin(tp)
     if origin is tuple and typing.get_args(tp)[0] is float:
-        values = table.numbers(name, len(default), default)
+        values = table.numbers(name, len(default), list(default))
         for i, value in enumerate(values):
             if not meta["min"] <= value <= meta["max"]:
                 table.fail(f"{name}[{i}]", f"must be in {meta['min']}..{meta['max']}, got {value}")
@@ -568,6 +568,34 @@ def _check_consistency(config: ServiceConfig, problems: list[str]) -> None:
         )
 
 
+def _check_geometry(g: GeometrySection, problems: list[str]) -> None:
+    """Problems of ``[rover.geometry]`` across its keys, each naming the key."""
+    front, middle, rear = g.wheel_x_m
+    where = "rover.geometry"
+    if not front > middle > rear:
+        problems.append(
+            f"{where}.wheel_x_m: axles must be front > middle > rear, got {list(g.wheel_x_m)}"
+        )
+        return
+    if not rear <= g.pivot_x_m <= middle:
+        problems.append(
+            f"{where}.pivot_x_m: {g.pivot_x_m} m must lie between the middle and rear axles "
+            f"({middle} .. {rear} m)"
+        )
+    if g.front_x_m < front:
+        problems.append(f"{where}.front_x_m: {g.front_x_m} m is behind the front axle ({front} m)")
+    if g.half_width_m < g.track_m / 2:
+        problems.append(
+            f"{where}.half_width_m: {g.half_width_m} m does not cover the wheels "
+            f"(track_m / 2 = {g.track_m / 2} m)"
+        )
+    if g.half_length_m < max(front, -rear):
+        problems.append(
+            f"{where}.half_length_m: {g.half_length_m} m does not cover the axles "
+            f"({front} .. {rear} m)"
+        )
+
+
 def _check_files(config: ServiceConfig, problems: list[str]) -> None:
     problems.extend(drive_problems(config.drives))
     if config.can.dbc and (problem := _check_dbc(config.can.dbc)) is not None:
@@ -621,6 +649,8 @@ def load_config(
     for override in overrides:
         _apply_override(data, override, problems.lines)
     config = _read_section(ServiceConfig, Table(data, path="", problems=problems))
+    if not problems:
+        _check_geometry(config.rover.geometry, problems.lines)
     if not problems and check_files:
         _check_consistency(config, problems.lines)
         _check_files(config, problems.lines)

@@ -39,7 +39,7 @@ from drivers.codec import Codec
 from drivers.drive_power import DrivePower
 from drivers.lifecycle import LifecycleState
 from drivers.rover_config import RoverBusConfig
-from gateway.config import ServiceConfig
+from gateway.config import GeometrySection, ServiceConfig
 from gateway.cycle_clock import LockstepClock, Tick, WallClock
 from gateway.drive_profile import build_rover_bus
 from gateway.mavlink.settings import LinkSettings
@@ -52,9 +52,11 @@ from gateway.sd_notify import Notifier
 from gateway.telemetry import ServiceHealth, TelemetryBuilder, event_message
 from gateway.zenoh_link import ZenohLink
 from pilot import events as pilot_events
-from pilot.elevation import ElevationMap, ElevationMapper
+from pilot.avoidance import AvoidanceParams
+from pilot.commands import ForwardTuning
+from pilot.elevation import ElevationMap, ElevationMapper, ElevationParams
 from pilot.estimation import PositionEstimator
-from pilot.geometry import ROCKY7
+from pilot.geometry import RoverGeometry
 from pilot.layer import PilotingLayer
 from pilot.motion import WheelCoordinator
 from pilot.outputs import CycleOutput
@@ -80,16 +82,36 @@ STOP_TIMEOUT_S = 3.0
 """Longest wait (monotonic) for the brakes when the service is asked to stop."""
 
 
+def rover_geometry(section: GeometrySection) -> RoverGeometry:
+    """The wheel geometry of ``[rover.geometry]``."""
+    front, middle, rear = section.wheel_x_m
+    return RoverGeometry(
+        wheel_radius_m=section.wheel_radius_m,
+        track_m=section.track_m,
+        wheel_x_m=(front, middle, rear),
+        pivot_x_m=section.pivot_x_m,
+        steer_limit_rad=section.steer_limit_rad,
+    )
+
+
 def build_pilot(config: ServiceConfig) -> tuple[PilotingLayer, ElevationMapper]:
-    """The pilot with its components, from the configuration."""
-    mapper = ElevationMapper()
+    """The pilot with its components, from the configuration: the estimator, the wheel
+    coordinator and the controllers on the configured geometry, the avoidance footprint
+    and the elevation grid's near edge (the rover's front) from it too."""
+    g = config.rover.geometry
+    geometry = rover_geometry(g)
+    mapper = ElevationMapper(ElevationParams(grid_near_x_m=g.front_x_m))
     pilot = PilotingLayer(
-        estimator=PositionEstimator(ROCKY7),
-        coordinator=WheelCoordinator(ROCKY7),
+        estimator=PositionEstimator(geometry),
+        coordinator=WheelCoordinator(geometry),
+        tuning=ForwardTuning(geometry=geometry, front_x_m=g.front_x_m),
         mapper=mapper,
         params=PilotParams(
             cruise_speed_m_s=config.pilot.cruise_speed_m_s,
             max_map_age_s=config.perception.max_map_age_s,
+            avoidance=AvoidanceParams(
+                body_half_length_m=g.half_length_m, body_half_width_m=g.half_width_m
+            ),
         ),
     )
     return pilot, mapper
@@ -163,7 +185,9 @@ class PilotService:
             config.drives,
             codec=codec,
             config=RoverBusConfig(
-                cycle_rate_hz=cycle.rate_hz, silent_after_cycles=cycle.silent_cycles
+                max_steer_angle_rad=config.rover.geometry.steer_limit_rad,
+                cycle_rate_hz=cycle.rate_hz,
+                silent_after_cycles=cycle.silent_cycles,
             ),
             bitrate_bit_s=config.can.bitrate,
         )

@@ -112,12 +112,10 @@ def test_the_wheel_finds_its_dbc_outside_the_checkout(installed: Path, tmp_path:
 @pytest.mark.parametrize("unit_name", [UNIT, CAMERA_UNIT])
 def test_unit_verifies_and_is_hardened(installed: Path, unit_name: str) -> None:
     # verify --root resolves the targets the unit names inside the root: give it the host's.
-    shutil.copytree(
-        "/usr/lib/systemd/system",
-        installed / "usr/lib/systemd/system",
-        dirs_exist_ok=True,
-        symlinks=True,
-    )
+    if not (installed / "usr/lib/systemd/system").exists():  # once per installed root
+        shutil.copytree(
+            "/usr/lib/systemd/system", installed / "usr/lib/systemd/system", symlinks=True
+        )
     verify = subprocess.run(
         ["systemd-analyze", "verify", f"--root={installed}", unit_name],
         check=False,
