@@ -81,6 +81,13 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         "(CANopen CiA 402 drives, docs/drives.md); default rocky7",
     )
     parser.add_argument(
+        "--rover",
+        choices=("rocky7", "osr"),
+        default="rocky7",
+        help="the simulated rover: rocky7 (the paper's) or osr (a larger rocker-bogie with "
+        "the JPL Open Source Rover's wheel layout, docs/plant.md); default rocky7",
+    )
+    parser.add_argument(
         "--no-mcap",
         action="store_true",
         help="do not record DIR/run.mcap (the Foxglove view of the run)",
@@ -142,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
         scenario_file=scenario_file(args),
         seed=args.seed,
         drives=args.drives,
+        rover=args.rover,
         record_mcap=not args.no_mcap,
         foxglove_port=args.foxglove,
     )

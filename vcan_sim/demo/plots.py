@@ -14,9 +14,9 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
 
-from pilot.geometry import ROCKY7
 from vcan_sim.demo.footprints import RoverFootprint, rock_outline
 from vcan_sim.demo.report import OBSTACLE_HEIGHT_M, Track
+from vcan_sim.plant.params import DEFAULT_PARAMS, GeometryParams
 from vcan_sim.scenarios.model import Scenario
 
 FloatArray = npt.NDArray[np.float64]
@@ -35,14 +35,23 @@ def plot_trajectory(
     *,
     goal_xy: tuple[float, float] | None,
     goal_tolerance_m: float | None,
+    geometry: GeometryParams = DEFAULT_PARAMS.geometry,
 ) -> None:
-    """Write the PNG (see the module docstring) to ``path``."""
-    zoom = _zoom_box(track, report)
+    """Write the PNG (see the module docstring) to ``path`` (``geometry``: the rover's)."""
+    zoom = _zoom_box(track, report, geometry.bogie_pivot_x_m)
     panels = 2 if zoom is not None else 1
     fig = Figure(figsize=(7.0 * panels, 6.0), dpi=110, layout="constrained")
     axes = [fig.add_subplot(1, panels, i + 1) for i in range(panels)]
     for i, ax in enumerate(axes):
-        _draw(ax, track, scenario, report, goal_xy=goal_xy, goal_tolerance_m=goal_tolerance_m)
+        _draw(
+            ax,
+            track,
+            scenario,
+            report,
+            goal_xy=goal_xy,
+            goal_tolerance_m=goal_tolerance_m,
+            geometry=geometry,
+        )
         if i == 1 and zoom is not None:
             x0, y0, x1, y1 = zoom
             ax.set_xlim(x0, x1)
@@ -79,6 +88,7 @@ def _draw(
     *,
     goal_xy: tuple[float, float] | None,
     goal_tolerance_m: float | None,
+    geometry: GeometryParams,
 ) -> None:
     ax.set_aspect("equal", adjustable="box")
     ax.grid(True, linewidth=0.3)
@@ -107,14 +117,14 @@ def _draw(
                 linewidth=0.5,
             )
         )
-    footprint = RoverFootprint.of()
+    footprint = RoverFootprint.of(geometry)
     if len(track):
         for i, colour in ((0, "tab:green"), (len(track) - 1, "tab:purple")):
             x_m, y_m = (float(v) for v in track.true_xy[i])
             corners = footprint.corners(x_m, y_m, float(track.true_yaw[i]))
             ax.add_patch(Polygon(corners, closed=True, fill=False, edgecolor=colour, linewidth=1))
-        true_ref = _reference_points(track.true_xy, track.true_yaw)
-        est_ref = _reference_points(track.est_xy, track.est_heading)
+        true_ref = _reference_points(track.true_xy, track.true_yaw, geometry.bogie_pivot_x_m)
+        est_ref = _reference_points(track.est_xy, track.est_heading, geometry.bogie_pivot_x_m)
         ax.plot(*true_ref.T, color="black", linewidth=1.2, label="true path")
         ax.plot(*est_ref.T, color="tab:blue", linewidth=1.0, linestyle="--", label="estimated")
     if goal_xy is not None:
@@ -124,7 +134,7 @@ def _draw(
     for n, m in enumerate(report.get("manoeuvres", []), start=1):
         if not len(track):
             break
-        x_m, y_m = _reference_at(track, m["time_s"])
+        x_m, y_m = _reference_at(track, m["time_s"], geometry.bogie_pivot_x_m)
         backup = m.get("action") == "backup"
         ax.plot(
             x_m,
@@ -137,21 +147,21 @@ def _draw(
         )
         ax.annotate(str(n), (x_m, y_m), textcoords="offset points", xytext=(4, 4), fontsize=7)
     for c in report.get("collision_list", []) if len(track) else []:
-        x_m, y_m = _reference_at(track, c["start_s"])
+        x_m, y_m = _reference_at(track, c["start_s"], geometry.bogie_pivot_x_m)
         ax.plot(x_m, y_m, marker="X", color="red", markersize=10, linestyle="", label="collision")
 
 
-def _reference_points(xy: FloatArray, heading: FloatArray) -> FloatArray:
+def _reference_points(xy: FloatArray, heading: FloatArray, pivot_x_m: float) -> FloatArray:
     """The pilot's reference point (the point its controllers steer to the goal) for each
     body pose."""
-    offset = ROCKY7.pivot_x_m
+    offset = pivot_x_m
     points: FloatArray = xy + offset * np.column_stack([np.cos(heading), np.sin(heading)])
     return points
 
 
-def _reference_at(track: Track, time_s: float) -> tuple[float, float]:
+def _reference_at(track: Track, time_s: float, pivot_x_m: float) -> tuple[float, float]:
     i = track.index_at(time_s)
-    point = _reference_points(track.true_xy[i : i + 1], track.true_yaw[i : i + 1])[0]
+    point = _reference_points(track.true_xy[i : i + 1], track.true_yaw[i : i + 1], pivot_x_m)[0]
     return float(point[0]), float(point[1])
 
 
@@ -163,7 +173,9 @@ def _dedupe_legend(ax: Axes) -> None:
     ax.legend(list(seen.values()), list(seen.keys()), loc="best", fontsize="small")
 
 
-def _zoom_box(track: Track, report: dict[str, Any]) -> tuple[float, float, float, float] | None:
+def _zoom_box(
+    track: Track, report: dict[str, Any], pivot_x_m: float
+) -> tuple[float, float, float, float] | None:
     """The region of the first manoeuvres — those within ``ZOOM_CLUSTER_M`` of the first
     one — with the path from the start until ``ZOOM_AFTER_S`` after the last of them,
     when the whole traverse dwarfs it."""
@@ -175,7 +187,7 @@ def _zoom_box(track: Track, report: dict[str, Any]) -> tuple[float, float, float
         m for m in found if np.hypot(m["x_m"] - first[0], m["y_m"] - first[1]) <= ZOOM_CLUSTER_M
     ]
     until = track.index_at(near[-1]["time_s"] + ZOOM_AFTER_S)
-    path = _reference_points(track.true_xy[: until + 1], track.true_yaw[: until + 1])
+    path = _reference_points(track.true_xy[: until + 1], track.true_yaw[: until + 1], pivot_x_m)
     x0, y0 = path.min(axis=0) - ZOOM_PAD_M
     x1, y1 = path.max(axis=0) + ZOOM_PAD_M
     span = max(x1 - x0, y1 - y0)

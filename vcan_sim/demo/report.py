@@ -16,11 +16,11 @@ import numpy.typing as npt
 from pilot import events as pilot_events
 from pilot.commands import MoveTo
 from pilot.elevation.params import ElevationParams
-from pilot.geometry import ROCKY7
 from pilot.types import Event
 from vcan_sim.demo.footprints import RoverFootprint, clearances_m, rock_outline
 from vcan_sim.demo.mission import PilotFrame
 from vcan_sim.harness.recording import ContactChange, Recording
+from vcan_sim.plant.params import DEFAULT_PARAMS, GeometryParams
 from vcan_sim.scenarios.model import Scenario
 
 FloatArray = npt.NDArray[np.float64]
@@ -103,6 +103,8 @@ class RunFacts:
     wall_s: float
     cpu_s: float
     setup_wall_s: float
+    geometry: GeometryParams = DEFAULT_PARAMS.geometry
+    """The simulated rover's (its pivot line and footprint)."""
     command_line: Sequence[str] = ()
     link: dict[str, Any] = field(default_factory=dict)
 
@@ -119,7 +121,7 @@ def build_report(recording: Recording, facts: RunFacts, frame: PilotFrame) -> di
     events = recording.events
     manoeuvres = _manoeuvres(events, track)
     collisions, pebbles = _collisions(recording.contacts, scenario)
-    clearance, clearance_rock = _min_clearance(track, run, scenario)
+    clearance, clearance_rock = _min_clearance(track, run, scenario, facts.geometry)
     error = _estimator_error(track, last) if len(track) else None
     stops = _stops(track, run)
     sim_s = facts.end_at_s
@@ -151,7 +153,7 @@ def build_report(recording: Recording, facts: RunFacts, frame: PilotFrame) -> di
         ),
         "estimator_checkpoints": _checkpoints(track, first, path),
         "odometer_m": float(track.odometer_m[last]) if len(track) else 0.0,
-        "goal_error_m": _goal_error(track, last, scenario),
+        "goal_error_m": _goal_error(track, last, scenario, facts.geometry),
         "final_true_pose": _pose(track.true_xy, track.true_yaw, last),
         "final_estimated_pose": _pose(track.est_xy, track.est_heading, last),
         "collision_list": collisions,
@@ -248,12 +250,14 @@ def _collisions(
     return obstacles, pebbles
 
 
-def _min_clearance(track: Track, run: slice, scenario: Scenario) -> tuple[float | None, str | None]:
+def _min_clearance(
+    track: Track, run: slice, scenario: Scenario, geometry: GeometryParams
+) -> tuple[float | None, str | None]:
     rocks = [r for r in scenario.rocks if r.size_m[2] > OBSTACLE_HEIGHT_M]
     if not rocks or not len(track):
         return None, None
     poses = np.column_stack([track.true_xy[run], track.true_yaw[run]])
-    distances = clearances_m(poses, [rock_outline(r) for r in rocks], RoverFootprint.of())
+    distances = clearances_m(poses, [rock_outline(r) for r in rocks], RoverFootprint.of(geometry))
     per_rock = distances.min(axis=0)
     best = int(np.argmin(per_rock))
     return float(max(per_rock[best], 0.0)), rocks[best].name
@@ -282,13 +286,13 @@ def _checkpoints(track: Track, first: int, path: FloatArray) -> list[dict[str, f
     return out
 
 
-def _goal_error(track: Track, i: int, scenario: Scenario) -> float | None:
+def _goal_error(track: Track, i: int, scenario: Scenario, geometry: GeometryParams) -> float | None:
     last = scenario.mission[-1] if scenario.mission else None
     if not isinstance(last, MoveTo) or not len(track):
         return None
     yaw = track.true_yaw[i]
-    ref_x = track.true_xy[i, 0] + ROCKY7.pivot_x_m * math.cos(yaw)
-    ref_y = track.true_xy[i, 1] + ROCKY7.pivot_x_m * math.sin(yaw)
+    ref_x = track.true_xy[i, 0] + geometry.bogie_pivot_x_m * math.cos(yaw)
+    ref_y = track.true_xy[i, 1] + geometry.bogie_pivot_x_m * math.sin(yaw)
     return math.hypot(ref_x - last.x_m, ref_y - last.y_m)
 
 

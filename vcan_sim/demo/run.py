@@ -28,6 +28,7 @@ from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
 from vcan_sim.harness.recording import Recording
 from vcan_sim.harness.rig import Rig, RigError
+from vcan_sim.plant.rovers import ROVERS
 from vcan_sim.scenarios.model import Scenario
 
 if TYPE_CHECKING:
@@ -68,6 +69,8 @@ class DemoOptions:
     seed: int | None = None
     drives: Literal["rocky7", "cia402"] = "rocky7"
     """The drive protocol of plant and pilot (``docs/drives.md``)."""
+    rover: str = "rocky7"
+    """The simulated rover (``vcan_sim.plant.rovers``)."""
     record_mcap: bool = True
     foxglove_port: int | None = None
 
@@ -164,6 +167,7 @@ def _facts(options: DemoOptions) -> dict[str, str]:
         "rate_hz": f"{options.rate_hz:g}",
         "source": "morca demo" + (" --processes" if options.processes else ""),
         "drives": options.drives,
+        "rover": options.rover,
     }
 
 
@@ -177,6 +181,7 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
                 rate_hz=options.rate_hz,
                 latency_cycles=options.latency_cycles,
                 drives=options.drives,
+                rover=options.rover,
             ),
             recording,
         )
@@ -189,6 +194,7 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
             seed=options.seed,
             log_dir=options.out_dir,
             drives=options.drives,
+            rover=options.rover,
         ),
         recording,
     )
@@ -297,6 +303,7 @@ def _write_outputs(
         wall_s=outcome.wall_s,
         cpu_s=outcome.cpu_s,
         setup_wall_s=outcome.setup_wall_s,
+        geometry=ROVERS[options.rover].geometry,
         command_line=options.command_line,
         link=link,
     )
@@ -316,6 +323,7 @@ def _write_outputs(
         plot_path,
         goal_xy=final_goal_xy(scenario.mission),
         goal_tolerance_m=goal_tolerance_m(scenario.mission),
+        geometry=ROVERS[options.rover].geometry,
     )
     csv_path = out / CSV_FILE
     _write_csv(track, csv_path, rate_hz=options.rate_hz)

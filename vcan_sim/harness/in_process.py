@@ -30,6 +30,7 @@ from vcan_sim.harness.recording import PilotRecorder, PlantRecorder, Recording
 from vcan_sim.harness.rig import RigBase, RigError, RigSettings, free_zenoh_endpoint
 from vcan_sim.plant.loop import Plant, PlantOutput
 from vcan_sim.plant.outputs import ZenohOutput, wait_for_subscriber
+from vcan_sim.plant.rovers import ROVERS, pilot_config
 
 ZENOH_READY_TIMEOUT_S = 10.0
 TRUTH_RATE_HZ = 10.0
@@ -112,7 +113,7 @@ class InProcessRig(RigBase):
                 "zenoh.listen=[]",
                 f"zenoh.connect={json.dumps([endpoint])}",
             ]
-        config = load_config(None, overrides=[*overrides, *s.pilot_overrides])
+        config = load_config(pilot_config(s.rover), overrides=[*overrides, *s.pilot_overrides])
         if plant_bus is not None:
             self._create_plant(plant_bus)
         plant = self._plant
@@ -200,6 +201,7 @@ class InProcessRig(RigBase):
                 owns_bus=True,
                 render_workers=s.render_workers,
                 drives=s.drives,
+                params=ROVERS[s.rover],
             )
         except BaseException:
             bus.shutdown()

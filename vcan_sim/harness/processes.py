@@ -276,6 +276,11 @@ class ProcessRig(RigBase):
     # -- set-up --------------------------------------------------------------------
 
     def _open(self) -> None:
+        if self.settings.rover != "rocky7":
+            raise RigError(
+                f"rover {self.settings.rover!r}: plant and pilot as processes simulate Rocky 7 "
+                "only; run it in one process"
+            )
         reason = netns_unavailable()
         if reason is not None:
             raise RigError(f"plant and pilot as processes {reason}")

@@ -68,6 +68,9 @@ class RigSettings:
     pilot_overrides: tuple[str, ...] = ()
     drives: Literal["rocky7", "cia402"] = "rocky7"
     """The drive protocol of plant and pilot (``docs/drives.md``)."""
+    rover: str = "rocky7"
+    """The simulated rover (``vcan_sim.plant.rovers``): the plant's parameter set and the
+    pilot's configuration file of it."""
 
     @property
     def plant_stereo_period_s(self) -> float | None:

@@ -170,6 +170,8 @@ def _wheel_link(name: str, params: RoverParams) -> str:
     i_axle = m * r * r / 2.0 + params.wheel_drive.reflected_inertia_kg_m2
     # pybullet wants a physical tensor (triangle inequality): spread the rest evenly.
     i_other = max(m * (3 * r * r + w * w) / 12.0, i_axle / 2.0)
+    if 2 * float(f"{i_other:.6g}") < float(f"{i_axle:.6g}"):  # rounding broke the inequality
+        i_other = float(f"{i_axle / 2.0:.6g}") * (1 + 1e-5)
     visual = f'<geometry><cylinder radius="{r:.6f}" length="{w:.6f}"/></geometry>'
     placed = '<origin xyz="0 0 0" rpy="1.5707963 0 0"/>'
     # Collision is a sphere of the wheel radius: pybullet's sphere contact is ~2.5× cheaper
