@@ -55,6 +55,8 @@ class Key:
 
 
 def _schema() -> dict[str, dict[str, Key]]:
+    """The flat keys of each section; a table inside a section (``[rover.geometry]``,
+    checked across its keys: tests/unit/test_rover_geometry.py) is left out."""
     sections: dict[str, dict[str, Key]] = {}
     for section in dataclasses.fields(ServiceConfig):
         cls = typing.get_type_hints(ServiceConfig)[section.name]
@@ -69,11 +71,14 @@ def _schema() -> dict[str, dict[str, Key]]:
                 tuple(f.metadata["choices"]),
             )
             for f in dataclasses.fields(cls)
+            if not dataclasses.is_dataclass(hints[f.name])
         }
     return sections
 
 
 SCHEMA = _schema()
+TABLES_IN_SECTIONS = {"geometry"}
+"""Names of the tables inside sections: never drawn as unknown keys."""
 KEYS = [key for section in SCHEMA.values() for key in section.values()]
 
 # -- values ---------------------------------------------------------------------------------
@@ -204,7 +209,7 @@ def documents(draw: st.DrawFn, *, broken_percent: int = 20) -> Document:
                 doc.broken.add(key.dotted)
         if broken() and draw(st.booleans()):
             extra = draw(_unknown_names)
-            if extra in keys:
+            if extra in keys or extra in TABLES_IN_SECTIONS:
                 extra += "_unknown"
             table[extra] = draw(_nested)
             doc.broken.add(f"{section}.{shown(extra)}")
