@@ -102,6 +102,8 @@ class _Capture:
         if not self.capture.isOpened():
             raise CameraError(f"{name}: OpenCV cannot open {target!r}")
         self.is_device = api == cv2.CAP_V4L2
+        if self.is_device:  # newest first: a grab gets the latest exposure, not a queued one
+            self.capture.set(cv2.CAP_PROP_BUFFERSIZE, 1)
         if self.is_device and size != (0, 0):
             self.capture.set(cv2.CAP_PROP_FRAME_WIDTH, size[0])
             self.capture.set(cv2.CAP_PROP_FRAME_HEIGHT, size[1])
