@@ -53,8 +53,8 @@ def test_config_problems_stay_one_line_whatever_the_key(tmp_path: Path) -> None:
         load_config(path)
     assert info.value.problems == [
         "can.'x y': unknown key (known here: bitrate, channel, dbc, interface, options)",
-        "'a\\nb': unknown key (known here: can, cycle, mavlink, perception, pilot, rover, "
-        "state, zenoh)",
+        "'a\\nb': unknown key (known here: camera, can, cycle, drives, mavlink, perception, "
+        "pilot, rover, state, zenoh)",
     ]
     path.write_text(
         '[mavlink]\nsigning = "off"\nstream_rates_hz = { "\\n" = 1.0, "ATTITUD" = 1 }\n'
