@@ -145,11 +145,11 @@ class CycleSection:
 
 @dataclass(frozen=True)
 class PerceptionSection:
-    latency_cycles: int = _key(
-        2,
-        "lockstep: a stereo frame taken at SYNC k is applied at cycle k + this",
-        min_value=0,
-        max_value=500,
+    latency_s: float = _key(
+        0.3,
+        "lockstep: a stereo frame is applied this long after it was taken (whole cycles)",
+        min_value=0.0,
+        max_value=60.0,
     )
     stereo_period_s: float = _key(
         0.0,

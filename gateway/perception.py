@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import queue
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 
 from gateway import events as service_events
 from gateway import stereo_wire
 from gateway.stereo_schedule import frame_taken_at_sync
 from gateway.stereo_worker import StereoWorker
 from pilot.elevation import ElevationMap, ElevationMapper
-from pilot.stereo_frame import StereoFrame
 from pilot.types import Event
 
 
@@ -20,7 +20,10 @@ class Perception:
     wall: the worker processes the newest frame on its own thread; ``for_cycle`` hands
     over the newest finished map and never waits. lockstep: a frame taken at SYNC k is
     applied at cycle k + L; ``for_cycle`` waits (up to ``frame_timeout_s``) for the frame
-    the plant's schedule (``gateway.stereo_schedule``) says was taken, so a run is deterministic.
+    the plant's schedule (``gateway.stereo_schedule``) says was taken, so a run is
+    deterministic. Every frame is mapped on a thread of its own as soon as a cycle sees it
+    arrive, so the mapping overlaps the L cycles in between (the map is a function of the
+    frame alone: the same either way).
     """
 
     def __init__(
@@ -40,7 +43,8 @@ class Perception:
         self._dt_s = dt_s
         self._timeout_s = frame_timeout_s
         self._frames: queue.Queue[bytes] = queue.Queue()
-        self._pending: dict[int, StereoFrame] = {}
+        self._pending: dict[int, Future[ElevationMap]] = {}
+        self._mapping: ThreadPoolExecutor | None = None
         self.worker: StereoWorker[ElevationMap] = StereoWorker(self._process)
         self.rejected = 0
         self.missing = 0
@@ -55,6 +59,9 @@ class Perception:
 
     def stop(self) -> None:
         self.worker.stop()
+        if self._mapping is not None:
+            self._mapping.shutdown(wait=True, cancel_futures=True)
+            self._mapping = None
 
     def submit(self, payload: bytes) -> None:
         """A stereo payload from zenoh (zenoh's thread): hand it over, never block."""
@@ -70,6 +77,8 @@ class Perception:
         if self._period_s <= 0:  # no stereo expected: frames are not kept
             self._drain()
             return None
+        while self._receive(0.0, events, now_s, cycle=cycle):  # start mapping what arrived
+            pass
         taken = cycle - self._latency
         if taken < 0:  # a frame of SYNC 0 may already be queued: it is applied at cycle L
             return None
@@ -86,11 +95,11 @@ class Perception:
                     )
                 )
                 return None
-        frame = self._pending.pop(taken)
+        mapped = self._pending.pop(taken)
         for old in [c for c in self._pending if c < taken]:
-            del self._pending[old]
+            self._pending.pop(old).cancel()
         try:
-            return self._mapper.process(frame)
+            return mapped.result(timeout=self._timeout_s)
         except Exception as exc:  # a frame the mapper cannot take is skipped, never fatal
             self._reject(exc, events, now_s)
             return None
@@ -104,7 +113,9 @@ class Perception:
 
     def _receive(self, timeout_s: float, events: list[Event], now_s: float, *, cycle: int) -> bool:
         try:
-            payload = self._frames.get(timeout=timeout_s)
+            payload = (
+                self._frames.get(timeout=timeout_s) if timeout_s > 0 else self._frames.get_nowait()
+            )
         except queue.Empty:
             return False
         try:
@@ -119,7 +130,9 @@ class Perception:
                 now_s,
             )
             return True
-        self._pending[frame.cycle] = frame
+        if self._mapping is None:
+            self._mapping = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stereo-map")
+        self._pending[frame.cycle] = self._mapping.submit(self._mapper.process, frame)
         return True
 
     def _reject(self, exc: Exception, events: list[Event], now_s: float) -> None:

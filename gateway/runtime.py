@@ -201,7 +201,7 @@ class PilotService:
         self.perception = Perception(
             mapper,
             lockstep=self.lockstep,
-            latency_cycles=config.perception.latency_cycles,
+            latency_cycles=round(config.perception.latency_s * cycle.rate_hz),
             stereo_period_s=config.perception.stereo_period_s,
             dt_s=1.0 / cycle.rate_hz,
             frame_timeout_s=config.perception.frame_timeout_s,

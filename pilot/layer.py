@@ -426,10 +426,12 @@ class PilotingLayer:
         self, now_s: float, elevation_map: ElevationMap, ctx: CommandContext
     ) -> list[Event]:
         situation = self._situation
+        taken = self._nominal.pose_at(elevation_map.cycle)
+        pose, odometer_m = taken if taken is not None else (situation.pose, situation.odometer_m)
         self.avoidance.observe(
             elevation_map,
-            situation.pose,
-            odometer_m=situation.odometer_m,
+            pose,
+            odometer_m=odometer_m,
             map_params=self.mapper.params if self.mapper is not None else None,
         )
         planner = self._queues.current_planner()

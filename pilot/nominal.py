@@ -4,11 +4,14 @@ Each cycle the position estimator runs on the samples, and a stereo frame (or a 
 computed off the cycle) becomes an elevation map; both go into the nominal-feedback
 FIFO in order of occurrence (paper §2). Draining it updates the pilot's world model
 (``Situation``: pose, distance, tilt), moves the driven track along, and hands the new
-maps to obstacle detection in order.
+maps to obstacle detection in order. The poses of the last ``POSE_HISTORY_CYCLES``
+cycles are kept, so that a map is registered where its pair was taken (``pose_at``), not
+where it arrives.
 """
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -19,7 +22,7 @@ from pilot.estimation import EstimatorOutput, PositionEstimator
 from pilot.queues import BoundedFifo
 from pilot.situation import Situation
 from pilot.stereo_frame import StereoFrame
-from pilot.types import Samples
+from pilot.types import Pose2D, Samples
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,6 +41,9 @@ class PoseUpdate:
 
 
 NominalItem = MapUpdate | PoseUpdate
+
+POSE_HISTORY_CYCLES = 2048
+"""Poses kept for registering late maps: 41 s at 50 Hz, past the paper's 8 s latency."""
 
 
 class NominalFeedback:
@@ -62,6 +68,7 @@ class NominalFeedback:
         self.queue: BoundedFifo[NominalItem] = BoundedFifo("nominal", capacity=capacity)
         self.estimate: EstimatorOutput | None = None
         """The estimator's output of the last cycle (None before the first)."""
+        self._history: deque[tuple[int, Pose2D, float]] = deque(maxlen=POSE_HISTORY_CYCLES)
 
     def sense(
         self,
@@ -103,6 +110,7 @@ class NominalFeedback:
             if isinstance(item, PoseUpdate):
                 est = item.estimate
                 situation.pose, situation.odometer_m = est.pose, est.distance_m
+                self._history.append((item.cycle, est.pose, est.distance_m))
                 self._avoidance.follow(
                     situation.tuning.reference_xy(est.pose), est.pose.heading_rad, est.speed_m_s
                 )
@@ -110,3 +118,19 @@ class NominalFeedback:
             else:
                 maps.append(item.map)
         return maps
+
+    def pose_at(self, cycle: int) -> tuple[Pose2D, float] | None:
+        """The estimated pose and odometer at SYNC ``cycle`` (None: not kept)."""
+        history = self._history
+        if not history:
+            return None
+        back = history[-1][0] - cycle
+        if 0 <= back < len(history) and history[-1 - back][0] == cycle:
+            _, pose, odometer_m = history[-1 - back]
+            return pose, odometer_m
+        for kept, pose, odometer_m in reversed(history):  # cycles were skipped
+            if kept == cycle:
+                return pose, odometer_m
+            if kept < cycle:
+                return None
+        return None

@@ -73,9 +73,9 @@ class ObstacleAvoidance:
         odometer_m: float,
         map_params: ElevationParams | None,
     ) -> None:
-        """Remember ``elevation_map``'s obstacles, seen from ``pose`` (a frame is a few
-        cycles old: centimetres at the paper's speed); ``map_params`` the mapper's grid
-        now (None: the memory's)."""
+        """Remember ``elevation_map``'s obstacles, seen from ``pose``, the estimated pose
+        where its pair was taken; ``map_params`` the mapper's grid now (None: the
+        memory's)."""
         self.last_map = elevation_map
         if map_params is not None:
             self.memory.params = map_params

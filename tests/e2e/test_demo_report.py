@@ -18,6 +18,7 @@ from vcan_sim.demo.footprints import RoverFootprint, clearances_m, rock_outline
 from vcan_sim.demo.mission import PilotFrame
 from vcan_sim.demo.progress import ProgressBar
 from vcan_sim.demo.report import RunFacts, build_report
+from vcan_sim.demo.verdict import wilson_interval
 from vcan_sim.harness.recording import ContactChange, PilotRow, Recording, TruthRow
 from vcan_sim.scenarios.model import Rock, RockShape, Scenario, StartPose
 from vcan_sim.scenarios.reader import load_scenario, parse_scenario, scenario_dir
@@ -92,8 +93,8 @@ def facts(rec: Recording, *, goal_reached: bool = True, scenario: Scenario = SCE
         scenario=scenario,
         speed_m_s=0.1,
         rate_hz=50.0,
-        latency_cycles=2,
-        goal_reached=goal_reached,
+        latency_s=0.3,
+        estimate_arrived=goal_reached,
         end_reason="mission.complete" if goal_reached else "time_limit",
         armed_at_s=0.0,
         end_at_s=rec.truth[-1].sim_time_s,
@@ -333,3 +334,52 @@ def test_the_progress_bar_draws_on_a_terminal_only() -> None:
     assert "50.0 m to goal" in last
     assert "sim   500 s" in last
     assert "x real time" in last
+
+
+# --- judged by the truth ------------------------------------------------------------------------
+
+
+def test_goal_reached_is_judged_on_the_true_pose_not_on_the_estimate() -> None:
+    """The rover stops 9.2 m along the way to (10, 0): the pilot says it arrived, the truth
+    (reference point 0.15 m behind: 0.95 m short, radius 0.1 m + 2 % of 9.2 m) says not."""
+    report = report_of(recording_of([0.1] * 4600), goal_reached=True)
+    assert report["estimate_arrived"] is True
+    assert report["goal_error_m"] == pytest.approx(0.95, abs=0.01)
+    assert report["goal_acceptance_m"] == pytest.approx(0.1 + 0.02 * 9.2, abs=0.01)
+    assert report["goal_reached"] is False
+    assert report["clean"] is False
+    assert report["failure_cause"] == "estimator_drift"
+
+
+def test_a_true_arrival_within_the_slack_is_clean() -> None:
+    report = report_of(recording_of([0.1] * 5075), goal_reached=True)
+    assert report["goal_error_m"] < report["goal_acceptance_m"]
+    assert report["goal_reached"] is True
+    assert report["clean"] is True
+    assert report["failure_cause"] is None
+
+
+def test_a_time_limit_short_of_the_goal_is_its_cause() -> None:
+    report = report_of(recording_of([0.1] * seconds(20)), goal_reached=False)
+    assert report["goal_reached"] is False
+    assert report["failure_cause"] == "time_limit"
+
+
+def test_standing_inside_a_backup_is_counted_apart() -> None:
+    speeds = [0.1] * seconds(5) + [0.0] * seconds(1) + [-0.05] * seconds(4) + [0.1] * seconds(5)
+    activity: list[str | None] = ["MOVE_TO (10.00, 0.00) m"] * len(speeds)
+    for k in range(seconds(5), seconds(10)):
+        activity[k] = "BACKUP 0.40 m"
+    report = report_of(recording_of(speeds, activity=activity))
+    assert report["stops"] == 0
+    assert report["backup_stops"] == 1
+
+
+@pytest.mark.parametrize(
+    ("successes", "n", "low", "high"),
+    [(29, 40, 0.5717, 0.8389), (0, 10, 0.0, 0.2775), (10, 10, 0.7225, 1.0), (0, 0, 0.0, 1.0)],
+)
+def test_wilson_interval(successes: int, n: int, low: float, high: float) -> None:
+    lo, hi = wilson_interval(successes, n)
+    assert lo == pytest.approx(low, abs=1e-4)
+    assert hi == pytest.approx(high, abs=1e-4)

@@ -39,6 +39,7 @@ pytestmark = pytest.mark.sim
 ROVER = "rocky7"
 STEREO_PERIOD_S = 1.0
 LATENCY_CYCLES = 2
+"""Cycles between a frame and its map: 0.04 s at the rig's 50 Hz."""
 TELEMETRY_EVERY = 5  # 50 Hz cycle, 10 Hz telemetry
 TOPICS = [f"telemetry/{t}" for t in TELEMETRY_TOPICS] + ["events"]
 
@@ -108,7 +109,7 @@ def zenoh_rig(topology: str) -> Iterator[ZenohRig]:
     subscribers = [ground.declare_subscriber(rover_key(ROVER, t), inbox.handler(t)) for t in TOPICS]
     overrides = [
         *service_keys,
-        f"perception.latency_cycles={LATENCY_CYCLES}",
+        f"perception.latency_s={LATENCY_CYCLES / 50.0!r}",
         "zenoh.telemetry_rate_hz=10.0",
     ]
     try:

@@ -176,13 +176,16 @@ def test_lockstep_perception_rejects_frames_from_a_sync_not_sent() -> None:
     perception = Perception(
         ElevationMapper(), lockstep=True, latency_cycles=0, stereo_period_s=0.02, dt_s=0.02
     )
-    for cycle in range(3):
-        perception.submit(valid_payload(10**9 + cycle, seed=cycle))
-        perception.submit(valid_payload(cycle, seed=cycle))
-        events: list[Event] = []
-        result = perception.for_cycle(cycle, events, now_s=cycle * 0.02)
-        assert result is not None
-        assert result.cycle == cycle
-        assert [e.kind for e in events] == ["perception.frame_rejected"]
-        assert f"SYNC {10**9 + cycle}" in events[0].message
+    try:
+        for cycle in range(3):
+            perception.submit(valid_payload(10**9 + cycle, seed=cycle))
+            perception.submit(valid_payload(cycle, seed=cycle))
+            events: list[Event] = []
+            result = perception.for_cycle(cycle, events, now_s=cycle * 0.02)
+            assert result is not None
+            assert result.cycle == cycle
+            assert [e.kind for e in events] == ["perception.frame_rejected"]
+            assert f"SYNC {10**9 + cycle}" in events[0].message
+    finally:
+        perception.stop()  # its mapping thread
     assert perception.rejected == 3

@@ -189,15 +189,18 @@ def test_lockstep_perception_rejects_the_junk_and_uses_every_frame(
         dt_s=0.02,
         frame_timeout_s=2.0,
     )
-    for cycle, junk in enumerate(junk_per_cycle):
-        for payload in junk:
-            perception.submit(payload)
-        perception.submit(valid_payload(cycle, seed=cycle))
-        events: list[Event] = []
-        result = perception.for_cycle(cycle, events, now_s=cycle * 0.02)
-        assert result is not None, events
-        assert result.cycle == cycle
-        assert [e.kind for e in events] == ["perception.frame_rejected"] * len(junk)
-        assert all(e.message for e in events)
+    try:
+        for cycle, junk in enumerate(junk_per_cycle):
+            for payload in junk:
+                perception.submit(payload)
+            perception.submit(valid_payload(cycle, seed=cycle))
+            events: list[Event] = []
+            result = perception.for_cycle(cycle, events, now_s=cycle * 0.02)
+            assert result is not None, events
+            assert result.cycle == cycle
+            assert [e.kind for e in events] == ["perception.frame_rejected"] * len(junk)
+            assert all(e.message for e in events)
+    finally:
+        perception.stop()  # its mapping thread
     assert perception.rejected == sum(len(j) for j in junk_per_cycle)
     assert perception.missing == 0

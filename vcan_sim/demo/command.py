@@ -6,13 +6,14 @@ More: ``docs/demo.md`` (vcan_sim.demo.command).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from vcan_sim.scenarios.model import Scenario, ScenarioError
+from vcan_sim.scenarios.model import Scenario, ScenarioError, StereoSpec
 from vcan_sim.scenarios.reader import SCENARIO_SUFFIX, load_scenario, scenario_dir
 
 if TYPE_CHECKING:
@@ -25,6 +26,10 @@ DEFAULT_SPEED_M_S = 0.1
 MAX_SPEED_M_S = 0.5
 """The pilot's ``max_speed_m_s``: DO_CHANGE_SPEED above it is refused."""
 MIN_RATE_HZ, MAX_RATE_HZ = 10.0, 100.0
+DEFAULT_LATENCY_S = 0.3
+MAX_LATENCY_S = 60.0
+PAPER_TIMING_S = 8.0
+"""Rocky 7's stereo: a pair every 8 s, its map 8 s after it was taken (paper §5)."""
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 MISSING_SIM_EXTRA = (
     "morca demo needs {module} ({why}), which is not installed here.\n"
@@ -72,6 +77,19 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         type=float,
         metavar="S",
         help="stop after this much sim time (default: the scenario's time_limit_s)",
+    )
+    parser.add_argument(
+        "--latency-s",
+        type=float,
+        metavar="S",
+        help="perception latency: each stereo map reaches the pilot this long after its "
+        f"pair was taken (default {DEFAULT_LATENCY_S:g}, at most {MAX_LATENCY_S:g})",
+    )
+    parser.add_argument(
+        "--paper-timing",
+        action="store_true",
+        help=f"Rocky 7's timing: a stereo pair every {PAPER_TIMING_S:g} s and a latency of "
+        f"{PAPER_TIMING_S:g} s (sets the stereo period; --latency-s still overrides)",
     )
     parser.add_argument(
         "--drives",
@@ -140,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
 
     options = DemoOptions(
         scenario=scenario,
+        latency_s=latency_s(args),
         out_dir=args.out if args.out is not None else Path("out") / scenario.name,
         speed_m_s=args.speed,
         rate_hz=args.rate_hz,
@@ -165,6 +184,8 @@ def _check(args: argparse.Namespace) -> str | None:
         return f"--rate-hz {args.rate_hz:g} is outside {MIN_RATE_HZ:g}–{MAX_RATE_HZ:g} Hz"
     if args.time_limit_s is not None and not args.time_limit_s > 0:
         return f"--time-limit-s {args.time_limit_s:g} must be > 0"
+    if args.latency_s is not None and not 0.0 <= args.latency_s <= MAX_LATENCY_S:
+        return f"--latency-s {args.latency_s:g} is outside [0, {MAX_LATENCY_S:g}] s"
     if args.seed is not None and args.seed < 0:
         return f"--seed {args.seed} must be >= 0"
     if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
@@ -173,8 +194,19 @@ def _check(args: argparse.Namespace) -> str | None:
 
 
 def _scenario(args: argparse.Namespace) -> Scenario:
-    """The scenario the arguments name, with ``--seed`` applied (ScenarioError if not)."""
-    return load_scenario(scenario_file(args), seed=args.seed)
+    """The scenario the arguments name, with ``--seed`` and ``--paper-timing`` applied
+    (ScenarioError if not)."""
+    scenario = load_scenario(scenario_file(args), seed=args.seed)
+    if args.paper_timing and scenario.stereo.enabled:
+        scenario = dataclasses.replace(scenario, stereo=StereoSpec(PAPER_TIMING_S, enabled=True))
+    return scenario
+
+
+def latency_s(args: argparse.Namespace) -> float:
+    """The perception latency ``--latency-s`` / ``--paper-timing`` ask for."""
+    if args.latency_s is not None:
+        return float(args.latency_s)
+    return PAPER_TIMING_S if args.paper_timing else DEFAULT_LATENCY_S
 
 
 def scenario_file(args: argparse.Namespace) -> Path:
@@ -188,9 +220,13 @@ def summary(result: DemoResult) -> str:
     """The one-line outcome printed at the end."""
     r = result.report
     goal = "goal reached" if r["goal_reached"] else f"goal not reached ({r['end_reason']})"
+    if r["goal_error_m"] is not None:
+        goal += f" (truth: {r['goal_error_m']:.2f} m from it"
+        goal += ", the pilot arrived)" if r["estimate_arrived"] else ", the pilot did not arrive)"
+    cause = "" if r["clean"] else f" [{r['failure_cause']}]"
     error = r["estimator_error_pct"]
     return (
-        f"morca demo: {r['scenario']} seed {r['seed']} at {r['speed_m_s']:g} m/s: {goal}; "
+        f"morca demo: {r['scenario']} seed {r['seed']} at {r['speed_m_s']:g} m/s: {goal}{cause}; "
         f"{r['collisions']} collisions, {r['stops']} stops, {r['avoidance_manoeuvres']} "
         f"manoeuvres ({r['backups']} backups), {r['distance_m']:.1f} m in {r['sim_s']:.0f} s "
         f"sim / {r['wall_s']:.1f} s wall ({r['rtf'] or 0:.1f}x), estimator error "

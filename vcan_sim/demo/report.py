@@ -18,7 +18,8 @@ from pilot.commands import MoveTo
 from pilot.elevation.params import ElevationParams
 from pilot.types import Event
 from vcan_sim.demo.footprints import RoverFootprint, clearances_m, rock_outline
-from vcan_sim.demo.mission import PilotFrame
+from vcan_sim.demo.mission import PilotFrame, goal_tolerance_m
+from vcan_sim.demo.verdict import acceptance_m, failure_cause, max_tilt_deg
 from vcan_sim.harness.recording import ContactChange, Recording
 from vcan_sim.plant.params import DEFAULT_PARAMS, GeometryParams
 from vcan_sim.scenarios.model import Scenario
@@ -95,8 +96,9 @@ class RunFacts:
     scenario: Scenario
     speed_m_s: float
     rate_hz: float
-    latency_cycles: int
-    goal_reached: bool
+    latency_s: float
+    estimate_arrived: bool
+    """The pilot said it reached the last item (its estimate within the tolerance)."""
     end_reason: str
     armed_at_s: float
     end_at_s: float
@@ -124,13 +126,23 @@ def build_report(recording: Recording, facts: RunFacts, frame: PilotFrame) -> di
     clearance, clearance_rock = _min_clearance(track, run, scenario, facts.geometry)
     error = _estimator_error(track, last) if len(track) else None
     stops = _stops(track, run)
+    backup_stops = _stops(track, run, backing_only=True)
     sim_s = facts.end_at_s
+    goal_error = _goal_error(track, last, scenario, facts.geometry)
+    acceptance = acceptance_m(goal_tolerance_m(scenario.mission), distance_m)
+    goal_reached = goal_error is not None and acceptance is not None and goal_error <= acceptance
+    in_run = [t for t in recording.truth if facts.armed_at_s <= t.sim_time_s <= facts.end_at_s]
     report: dict[str, Any] = {
         "scenario": scenario.name,
         "seed": scenario.seed,
         "speed_m_s": facts.speed_m_s,
-        "goal_reached": facts.goal_reached,
+        "goal_reached": goal_reached,
+        "estimate_arrived": facts.estimate_arrived,
+        "clean": goal_reached and facts.estimate_arrived and not collisions,
+        "failure_cause": None,
         "end_reason": facts.end_reason,
+        "goal_error_m": goal_error,
+        "goal_acceptance_m": acceptance,
         "collisions": len(collisions),
         "body_collisions": sum(e["parts"] == "body" for e in [*collisions, *pebbles]),
         "pebble_contacts": len(pebbles),
@@ -144,6 +156,9 @@ def build_report(recording: Recording, facts: RunFacts, frame: PilotFrame) -> di
         "setup_wall_s": facts.setup_wall_s,
         "stops": len(stops),
         "stop_list": stops,
+        "backup_stops": len(backup_stops),
+        "backup_stop_list": backup_stops,
+        "max_tilt_deg": max_tilt_deg([t.roll_rad for t in in_run], [t.pitch_rad for t in in_run]),
         "avoidance_manoeuvres": len(manoeuvres),
         "backups": sum(1 for m in manoeuvres if m["action"] == "backup"),
         "manoeuvres": manoeuvres,
@@ -153,20 +168,21 @@ def build_report(recording: Recording, facts: RunFacts, frame: PilotFrame) -> di
         ),
         "estimator_checkpoints": _checkpoints(track, first, path),
         "odometer_m": float(track.odometer_m[last]) if len(track) else 0.0,
-        "goal_error_m": _goal_error(track, last, scenario, facts.geometry),
         "final_true_pose": _pose(track.true_xy, track.true_yaw, last),
         "final_estimated_pose": _pose(track.est_xy, track.est_heading, last),
+        "contact_threshold_m": OBSTACLE_HEIGHT_M,
         "collision_list": collisions,
         "pebble_contact_list": pebbles,
         "rate_hz": facts.rate_hz,
         "stereo_period_s": scenario.stereo.period_s if scenario.stereo.enabled else None,
-        "latency_cycles": facts.latency_cycles,
+        "latency_s": facts.latency_s,
         "stereo_frames": recording.stereo_frames,
         "mission": [type(c).__name__ for c in scenario.mission],
         "link": facts.link,
         "command": list(facts.command_line),
         "events": [_event_json(e) for e in events],
     }
+    report["failure_cause"] = failure_cause(report, straight_m=_straight_m(scenario))
     return report
 
 
@@ -286,6 +302,14 @@ def _checkpoints(track: Track, first: int, path: FloatArray) -> list[dict[str, f
     return out
 
 
+def _straight_m(scenario: Scenario) -> float | None:
+    """The straight distance from the start to the last goal (None without one)."""
+    last = scenario.mission[-1] if scenario.mission else None
+    if not isinstance(last, MoveTo):
+        return None
+    return math.hypot(last.x_m - scenario.start.x_m, last.y_m - scenario.start.y_m)
+
+
 def _goal_error(track: Track, i: int, scenario: Scenario, geometry: GeometryParams) -> float | None:
     last = scenario.mission[-1] if scenario.mission else None
     if not isinstance(last, MoveTo) or not len(track):
@@ -313,8 +337,9 @@ def smoothed_rates(track: Track) -> tuple[FloatArray, FloatArray]:
     return speed, yaw_rate
 
 
-def _stops(track: Track, run: slice) -> list[dict[str, float]]:
-    """Intervals the rover stood still (see the module docstring)."""
+def _stops(track: Track, run: slice, *, backing_only: bool = False) -> list[dict[str, float]]:
+    """Intervals the rover stood still outside a backup (see the module docstring), or
+    with ``backing_only`` inside one."""
     if not len(track):
         return []
     speed, yaw_rate = smoothed_rates(track)
@@ -325,6 +350,8 @@ def _stops(track: Track, run: slice) -> list[dict[str, float]]:
         (speed[indices] > 2 * STILL_SPEED_M_S) | (yaw_rate[indices] > 2 * STILL_YAW_RATE_RAD_S)
     ]
     if not moving.size:
+        if backing_only:
+            return []
         span_s = float(track.time_s[indices[-1]] - track.time_s[indices[0]])
         return (
             [{"start_s": float(track.time_s[indices[0]]), "duration_s": span_s}]
@@ -337,7 +364,7 @@ def _stops(track: Track, run: slice) -> list[dict[str, float]]:
         [(track.activity[i] or "").startswith(BACKUP_ACTIVITIES) for i in window],
         dtype=bool,
     )
-    standing = still & ~backing
+    standing = still & (backing if backing_only else ~backing)
     stops: list[dict[str, float]] = []
     start: int | None = None
     for k, flag in enumerate([*standing.tolist(), False]):

@@ -60,7 +60,8 @@ class DemoOptions:
     out_dir: Path
     speed_m_s: float = 0.1
     rate_hz: float = 50.0
-    latency_cycles: int = 2
+    latency_s: float = 0.3
+    """Perception latency: a stereo pair reaches the pilot this long after it was taken."""
     time_limit_s: float | None = None
     command_line: tuple[str, ...] = ()
     progress: TextIO | None = None
@@ -88,14 +89,15 @@ class DemoResult:
 
     @property
     def success(self) -> bool:
-        """The goal reached without collision (the command's exit status 0)."""
-        return bool(self.report["goal_reached"]) and self.report["collisions"] == 0
+        """Clean: the goal reached by the truth, the pilot arrived, no collision (the
+        command's exit status 0)."""
+        return bool(self.report["clean"])
 
 
 @dataclass
 class _Outcome:
     end_reason: str = "not_started"
-    goal_reached: bool = False
+    estimate_arrived: bool = False
     armed_at_s: float = 0.0
     end_at_s: float = 0.0
     wall_s: float = 0.0
@@ -179,7 +181,7 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
             InProcessSettings(
                 scenario=options.scenario,
                 rate_hz=options.rate_hz,
-                latency_cycles=options.latency_cycles,
+                latency_s=options.latency_s,
                 drives=options.drives,
                 rover=options.rover,
             ),
@@ -189,7 +191,7 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
         ProcessSettings(
             scenario=options.scenario,
             rate_hz=options.rate_hz,
-            latency_cycles=options.latency_cycles,
+            latency_s=options.latency_s,
             scenario_file=options.scenario_file,
             seed=options.seed,
             log_dir=options.out_dir,
@@ -235,7 +237,7 @@ def _fly(
         outcome.end_reason = _drive(
             rig=rig, gcs=gcs, items=len(mission), limit_s=limit_s, recording=recording, bar=bar
         )
-        outcome.goal_reached = outcome.end_reason == MISSION_COMPLETE
+        outcome.estimate_arrived = outcome.end_reason == MISSION_COMPLETE
         gcs.disarm()
     except GroundStationError as exc:
         if outcome.end_reason == "not_started":
@@ -295,8 +297,8 @@ def _write_outputs(
         scenario=scenario,
         speed_m_s=options.speed_m_s,
         rate_hz=options.rate_hz,
-        latency_cycles=options.latency_cycles,
-        goal_reached=outcome.goal_reached,
+        latency_s=options.latency_s,
+        estimate_arrived=outcome.estimate_arrived,
         end_reason=outcome.end_reason,
         armed_at_s=outcome.armed_at_s,
         end_at_s=outcome.end_at_s,

@@ -42,7 +42,7 @@ class RigError(RuntimeError):
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RigSettings:
     """What every rig needs: the scenario, the cycle (rate in Hz, clock), the perception
-    latency (cycles), signing and the pilot's extra ``--set`` overrides.
+    latency (s), signing and the pilot's extra ``--set`` overrides.
 
     ``scenario_file`` and ``seed`` are what ``scenario`` was loaded from (what a plant
     process is given). ``stereo`` False runs the plant without cameras (the pilot then
@@ -56,7 +56,7 @@ class RigSettings:
     scenario_file: Path | None = None
     seed: int | None = None
     rate_hz: float = 50.0
-    latency_cycles: int = 2
+    latency_s: float = 0.3
     rover_id: str = "rocky7"
     clock: Clock = "lockstep"
     stereo: bool = True
@@ -190,7 +190,7 @@ class RigBase:
             f"cycle.rate_hz={s.rate_hz!r}",
             f"cycle.answer_timeout_s={answer_s!r}",
             f"perception.stereo_period_s={period_s!r}",
-            f"perception.latency_cycles={s.latency_cycles}",
+            f"perception.latency_s={s.latency_s!r}",
         ]
         if self.key_file is not None:
             overrides += [
