@@ -3,6 +3,7 @@ and is what its name promises; broken files fail with an error naming the file a
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -14,7 +15,18 @@ from pilot.forward import Side
 from vcan_sim.scenarios.model import FaultKind, RockShape, ScenarioError
 from vcan_sim.scenarios.reader import available_scenarios, load_scenario, parse_scenario
 
-SHIPPED = ("fig11", "fig13", "marsyard", "sand", "slope")
+SHIPPED = (
+    "fig11",
+    "fig13",
+    "marsyard",
+    "sand",
+    "slope",
+    "hillside",
+    "traps",
+    "trap_u",
+    "trap_wall",
+    "trap_corridor",
+)
 
 
 def test_every_shipped_scenario_loads() -> None:
@@ -318,3 +330,45 @@ def test_the_documented_example_loads() -> None:
     assert s.patches[0].slip_saturation == 0.3
     assert s.faults[0].kind is FaultKind.GYRO_BIAS_STEP
     assert s.terrain.slopes[0].uphill_heading_rad == Cardinal.N.value
+
+
+# --- the trap family and the second terrain ---------------------------------------------------
+
+
+def test_the_trap_family_draws_every_kind_and_keeps_the_goal_behind_the_walls() -> None:
+    kinds = set()
+    for seed in range(1, 13):
+        scenario = load_scenario("traps", seed=seed)
+        kind = scenario.rocks[0].name.split("-")[1]
+        kinds.add(kind)
+        goal_x = scenario.mission[-1].x_m  # type: ignore[union-attr]
+        assert all(r.x_m < goal_x - 1.5 for r in scenario.rocks)
+        assert all(r.name.startswith(f"trap-{kind}-") for r in scenario.rocks)
+        assert load_scenario("traps", seed=seed).rocks == scenario.rocks  # deterministic
+    assert kinds == {"u", "wall_gap", "corridor"}
+
+
+def test_a_wall_with_a_gap_leaves_one_opening_off_the_line() -> None:
+    rocks = load_scenario("trap_wall").rocks
+    ys = sorted(r.y_m for r in rocks)
+    gaps = [(b - a, (a + b) / 2) for a, b in itertools.pairwise(ys) if b - a > 0.5]
+    [(width, centre)] = gaps
+    assert width == pytest.approx(1.5, abs=0.35)
+    assert centre == pytest.approx(2.5, abs=0.2)
+    assert all(abs(r.x_m - 4.0) < 1e-9 for r in rocks)
+
+
+def test_a_power_law_field_has_many_pebbles_and_few_boulders() -> None:
+    rocks = [r for r in load_scenario("hillside", seed=3).rocks if r.name.startswith("field-")]
+    diameters = sorted(r.size_m[0] for r in rocks)
+    assert diameters[0] >= 0.08
+    assert diameters[-1] <= 0.55
+    median = diameters[len(diameters) // 2]
+    assert median < 0.15  # uniform on 8-55 cm would give ~31 cm
+    assert sum(d > 0.4 for d in diameters) >= 1
+
+
+def test_a_trap_dimension_out_of_the_kinds_is_named() -> None:
+    text = '[trap]\nkind = "spiral"\n[[mission]]\ncommand = "MOVE_TO"\nx_m = 5.0\ny_m = 0.0\n'
+    with pytest.raises(ScenarioError, match=r"trap\.kind"):
+        parse_scenario(text, source="t.toml")

@@ -151,6 +151,10 @@ class RockField:
     shapes: tuple[RockShape, ...]
     min_gap_m: float
     clear_zones: tuple[tuple[float, float, float], ...]
+    power_exponent: float | None = None
+    """None: diameters uniform in [min, max]; k: a size-frequency power law, the number
+    of rocks wider than D falling as D^-k (Golombek & Rapp's Mars counts), truncated to
+    [min, max]."""
 
 
 @dataclass(frozen=True, slots=True)

@@ -28,6 +28,7 @@ from vcan_sim.scenarios.model import (
 )
 from vcan_sim.scenarios.rock_field import expand_rock_field, read_rock_field
 from vcan_sim.scenarios.terrain_reader import read_heading, read_terrain
+from vcan_sim.scenarios.trap import read_trap, trap_rocks
 
 SCENARIO_SUFFIX = ".toml"
 COMMANDS = ("MOVE_TO", "FOLLOW", "BORDER", "REACH", "CLIMB")
@@ -131,6 +132,10 @@ def _build(
     patches, _ = _entries(root, "patches", lambda t, i: _read_patch(t, index=i))
     with problems.guard():
         _check_unique_names(root, "patches", [p.name for p in patches])
+    with problems.guard():
+        trap_table = root.table("trap")
+        if trap_table is not None:
+            rocks += trap_rocks(read_trap(trap_table, seed=seed), seed=seed)
     rock_field = None
     with problems.guard():
         field_table = root.table("rock_field")

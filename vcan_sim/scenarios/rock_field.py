@@ -54,6 +54,7 @@ def read_rock_field(table: Table) -> RockField:
         shapes=tuple(shapes),
         min_gap_m=table.number("min_gap_m", 0.3, minimum=0.0),
         clear_zones=tuple(zones),
+        power_exponent=table.optional_number("power_exponent", positive=True),
     )
     table.finish()
     return rock_field
@@ -82,7 +83,10 @@ def expand_rock_field(
                 f"could place only {len(out)} of {spec.count} rocks in {spec.region_m} with "
                 f"min_gap_m {spec.min_gap_m:g}; lower count or gap",
             )
-        diameter = float(rng.uniform(spec.diameter_min_m, spec.diameter_max_m))
+        if spec.power_exponent is None:
+            diameter = float(rng.uniform(spec.diameter_min_m, spec.diameter_max_m))
+        else:
+            diameter = _power_law(float(rng.uniform()), spec)
         aspect = float(rng.uniform(0.7, 1.0))
         height = diameter * float(rng.uniform(spec.height_ratio_min, spec.height_ratio_max))
         x = float(rng.uniform(x0, x1))
@@ -108,6 +112,14 @@ def expand_rock_field(
         placed.append(rock)
         out.append(rock)
     return out
+
+
+def _power_law(u: float, spec: RockField) -> float:
+    """The diameter at quantile ``u`` of the truncated power law (inverse CDF)."""
+    k = spec.power_exponent
+    assert k is not None
+    low, high = spec.diameter_min_m**-k, spec.diameter_max_m**-k
+    return float((low - u * (low - high)) ** (-1.0 / k))
 
 
 __all__ = ["MAX_FIELD_ROCKS", "expand_rock_field", "read_rock_field"]
