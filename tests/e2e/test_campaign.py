@@ -20,7 +20,7 @@ import pytest
 
 from tests.support.waiting import wait_until
 from vcan_sim.demo.campaign import CampaignOptions, Cell, summarise
-from vcan_sim.demo.campaign_command import parse_seeds, parse_speeds
+from vcan_sim.demo.campaign_command import parse_draw, parse_seeds, parse_speeds
 from vcan_sim.harness.netns import PrivateNetns, netns_unavailable
 
 pytestmark = pytest.mark.sim
@@ -200,3 +200,13 @@ def test_the_summary_counts_causes_and_gives_wilson_intervals() -> None:
     assert group["estimator_within_2pct"] == 1
     assert 0.2 < group["wilson_low"] < group["clean_rate"] < group["wilson_high"] <= 1.0
     assert Cell("marsyard", 1001, 0.2).cell_id == "marsyard-seed1001-0.2"
+
+
+def test_the_evaluation_draw_is_fixed_by_its_seed_and_above_the_tuning_seeds() -> None:
+    seeds = parse_draw("7:100")
+    assert seeds == parse_draw("7:100")
+    assert len(set(seeds)) == 100
+    assert min(seeds) > 1000
+    assert seeds != parse_draw("8:100")
+    with pytest.raises(ValueError, match="--draw"):
+        parse_draw("7")

@@ -27,6 +27,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from vcan_sim.demo.verdict import CAUSES, wilson_interval
 
 CELL_FILE = "cell.json"
@@ -62,6 +64,9 @@ TIMING_COLUMNS = ("scenario", "seed", "speed_m_s", "wall_s", "cpu_s", "setup_wal
 DRIFT_PCT = 2.0
 """The estimator's error at the end, in % of the distance driven, counted in the summary."""
 RUN_TIMEOUT_S = 4 * 3600.0
+EVALUATION_SEED_MIN = 1001
+"""Tuning uses seeds 1-20; the evaluation set is drawn above 1,000."""
+EVALUATION_SEED_SPAN = 1_000_000
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,11 +115,12 @@ class CampaignOptions:
     """Added to each run's niceness (a long campaign on a shared machine)."""
 
     def cells(self) -> list[Cell]:
+        """Seed by seed, so that a campaign cut short has run every scenario and speed."""
         return [
             Cell(scenario, seed, speed)
+            for seed in self.seeds
             for scenario in self.scenarios
             for speed in self.speeds_m_s
-            for seed in self.seeds
         ]
 
 
@@ -127,6 +133,15 @@ class CampaignResult:
     errors: dict[str, str] = field(default_factory=dict)
     interrupted: bool = False
     rows: list[dict[str, Any]] = field(default_factory=list)
+
+
+def evaluation_seeds(draw_seed: int, count: int) -> tuple[int, ...]:
+    """The evaluation set of one round: ``count`` seeds above ``EVALUATION_SEED_MIN``,
+    drawn without replacement from ``draw_seed`` (recorded in ``docs/experiments.md``
+    before the draw is run), in increasing order."""
+    rng = np.random.default_rng(draw_seed)
+    drawn = rng.choice(EVALUATION_SEED_SPAN, size=count, replace=False)
+    return tuple(sorted(int(EVALUATION_SEED_MIN + s) for s in drawn))
 
 
 # --- one cell ---------------------------------------------------------------------------------
@@ -455,6 +470,7 @@ __all__ = [
     "CampaignOptions",
     "CampaignResult",
     "Cell",
+    "evaluation_seeds",
     "read_cells",
     "row_of",
     "run_campaign",

@@ -28,8 +28,12 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         metavar="NAME",
         help="shipped scenario names or scenario files (*.toml)",
     )
-    parser.add_argument(
-        "--seeds", required=True, metavar="LIST", help="seeds: 1-20, 1001,1004 or 1-5,9"
+    seeds = parser.add_mutually_exclusive_group(required=True)
+    seeds.add_argument("--seeds", metavar="LIST", help="seeds: 1-20, 1001,1004 or 1-5,9")
+    seeds.add_argument(
+        "--draw",
+        metavar="SEED:COUNT",
+        help="the evaluation set: COUNT seeds above 1000 drawn from SEED (docs/experiments.md)",
     )
     parser.add_argument(
         "--speeds", default="0.1", metavar="LIST", help="cruise speeds in m/s (default 0.1)"
@@ -75,6 +79,16 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     return tuple(seeds)
 
 
+def parse_draw(text: str) -> tuple[int, ...]:
+    """``SEED:COUNT`` → the evaluation seeds drawn from SEED."""
+    from vcan_sim.demo.campaign import evaluation_seeds  # noqa: PLC0415 (numpy)
+
+    seed, sep, count = text.partition(":")
+    if not (sep and seed.isdigit() and count.isdigit() and 0 < int(count) <= MAX_CELLS):
+        raise ValueError(f"--draw: expected SEED:COUNT (two whole numbers), got {text!r}")
+    return evaluation_seeds(int(seed), int(count))
+
+
 def parse_speeds(text: str) -> tuple[float, ...]:
     try:
         speeds = tuple(float(s) for s in text.split(","))
@@ -101,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     try:
-        seeds = parse_seeds(args.seeds)
+        seeds = parse_seeds(args.seeds) if args.seeds is not None else parse_draw(args.draw)
         speeds = parse_speeds(args.speeds)
         if args.jobs < 1:
             raise ValueError(f"--jobs {args.jobs} must be >= 1")
@@ -147,4 +161,4 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_FAILED if result.errors else EXIT_OK
 
 
-__all__ = ["configure", "parse_seeds", "parse_speeds", "run"]
+__all__ = ["configure", "parse_draw", "parse_seeds", "parse_speeds", "run"]
