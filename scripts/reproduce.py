@@ -8,19 +8,21 @@ from __future__ import annotations
 import argparse
 import csv
 import datetime
+import functools
 import json
 import math
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from vcan_sim.demo.campaign import CELL_FILE, CampaignOptions, run_campaign
+from vcan_sim.scenarios.reader import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs" / "experiments.md"
@@ -59,36 +61,41 @@ class Run:
         return shlex.join(["morca", "demo", *self.args])
 
 
-def demo(name: str, args: Sequence[str], out_root: Path, *, reuse: bool = False) -> Run:
-    """Run ``morca demo ARGS --out OUT/name`` and read its report; with ``reuse``, read
-    the report a previous run left there instead (its exit status follows from it)."""
-    out = out_root / name
-    run = Run(
-        name, [*args, "--out", str(out.relative_to(ROOT) if out.is_relative_to(ROOT) else out)], out
+def campaign(
+    group: str,
+    scenario: str,
+    seeds: Sequence[int],
+    speeds: Sequence[float],
+    out_root: Path,
+    *,
+    jobs: int,
+    reuse: bool,
+    paper_timing: bool = False,
+) -> list[Run]:
+    """The runs of one group as a ``morca campaign`` in ``OUT/group`` (finished cells are
+    not run again); with ``reuse``, only the cells a previous run left there."""
+    options = CampaignOptions(
+        scenarios=(scenario,),
+        seeds=tuple(seeds),
+        speeds_m_s=tuple(speeds),
+        out_dir=out_root / group,
+        jobs=jobs,
+        paper_timing=paper_timing,
     )
-    report_path = out / "report.json"
-    if reuse:
-        if not report_path.is_file():
+    if not reuse:
+        run_campaign(options, log=lambda line: print(line, file=sys.stderr, flush=True))
+    runs = []
+    for cell in options.cells():
+        out = options.out_dir / "cells" / cell.cell_id
+        run = Run(cell.cell_id, cell.demo_args(options), out)
+        report_path = out / "report.json"
+        if (out / CELL_FILE).is_file() and report_path.is_file():
+            run.report = json.loads(report_path.read_text())
+            run.exit_status = 0 if run.report.get("clean") else 1
+        elif reuse:
             raise SystemExit(f"--reuse: {report_path} does not exist (run without --reuse)")
-        run.report = json.loads(report_path.read_text())
-        run.exit_status = 0 if succeeded(run) else 1
-        return run
-    print(f"# started: {run.command}", file=sys.stderr, flush=True)
-    t0 = time.perf_counter()
-    done = subprocess.run(
-        [sys.executable, "-m", "gateway.cli", "demo", *run.args],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=RUN_TIMEOUT_S,
-        check=False,
-    )
-    run.wall_total_s = time.perf_counter() - t0
-    run.exit_status = done.returncode
-    print(done.stdout.strip() or done.stderr.strip()[-500:], file=sys.stderr, flush=True)
-    if report_path.is_file():
-        run.report = json.loads(report_path.read_text())
-    return run
+        runs.append(run)
+    return runs
 
 
 # --- checks ---------------------------------------------------------------------------------
@@ -174,6 +181,74 @@ def fig13_checks(run: Run) -> list[Check]:
             "n/a" if at100 is None else f"{at100['error_pct']:.2f} % ({at100['error_m']:.2f} m)",
         ),
     ]
+
+
+PAPER_FIG13 = (
+    ("first obstacle found after", "1.5 m"),
+    ("passed on the", "right"),
+    ("near-parallel leg at y", "-0.75 m"),
+    ("second obstacle found at x", "4.2 m (very close)"),
+    ("first reaction to it", "backup"),
+    ("backup from x to x", "4.2 to 3.8 m"),
+    ("then passed on the", "left"),
+    ("avoidance manoeuvres", "3"),
+)
+"""Fig. 13 as the paper describes it (§6)."""
+
+
+def fig13_measured(run: Run) -> list[str]:
+    """The numbers of ``PAPER_FIG13`` measured on one run's report and trajectory."""
+    r = run.report
+    moves = r.get("manoeuvres") or []
+    path = run.out / "trajectory.csv"
+    rows = list(csv.DictReader(path.open())) if path.is_file() else []
+    t = [float(row["sim_time_s"]) for row in rows]
+    x = [float(row["true_x_m"]) for row in rows]
+    y = [float(row["true_y_m"]) for row in rows]
+    backing = [row["activity"].startswith("BACKUP") for row in rows]
+
+    def at(time_s: float) -> int:
+        return max(0, min(range(len(t)), key=lambda i: abs(t[i] - time_s))) if t else 0
+
+    if len(moves) < 2 or not rows:
+        return ["n/a"] * len(PAPER_FIG13)
+    first, second = moves[0], moves[1]
+    i1, i2 = at(first["time_s"]), at(second["time_s"])
+    right = min(y[i1:i2] or [0.0]) < 0
+    leg_y = y[i2]
+    back = [i for i in range(i2, len(rows)) if backing[i]]
+    backup = (
+        f"{x[back[0]]:.2f} to {min(x[i] for i in back):.2f} m"
+        if second["action"] == "backup" and back
+        else "none"
+    )
+    rock = load_scenario("fig13").rock("rock-2")
+    past = next((i for i in range(i2, len(rows)) if x[i] >= rock.x_m), None)
+    left = "left" if past is not None and y[past] > rock.y_m else "right"
+    return [
+        f"{first['x_m']:.2f} m",
+        "right" if right else "left",
+        f"{leg_y:.2f} m",
+        f"{second['x_m']:.2f} m",
+        str(second["action"]),
+        backup,
+        left,
+        str(r.get("avoidance_manoeuvres")),
+    ]
+
+
+def paper_table(run: Run, paper: Run) -> list[str]:
+    """Fig. 13's numbers: the paper's, this run's, and the run in the paper's timing."""
+    lines = [
+        "### fig13: the paper's numbers beside the measured ones",
+        "",
+        "| | paper (Fig. 13, §6) | measured, 0.3 s latency, a pair every 2 s | measured, "
+        "paper timing (8 s, 8 s) |",
+        "|---|---|---|---|",
+    ]
+    rows = zip(PAPER_FIG13, fig13_measured(run), fig13_measured(paper), strict=True)
+    lines += [f"| {what} | {said} | {ours} | {theirs} |" for (what, said), ours, theirs in rows]
+    return [*lines, ""]
 
 
 def _collisions_text(report: Report) -> str:
@@ -310,32 +385,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     lines: list[str] = []
     results: dict[str, Any] = {}
     all_met = True
-    planned: dict[str, list[str]] = {}
-    if "fig11" in args.only:
-        planned["fig11"] = ["--scenario", "fig11"]
-    if "fig13" in args.only:
-        planned["fig13"] = ["--scenario", "fig13", "--speed", "0.1"]
     seeds = parse_seeds(args.seeds)
     speeds = [float(s) for s in args.speeds.split(",")]
-    if "marsyard" in args.only:
-        for speed in speeds:
-            for seed in seeds:
-                planned[f"marsyard-{speed:g}-seed{seed}"] = [
-                    *("--scenario", "marsyard", "--seed", str(seed), "--speed", f"{speed:g}")
-                ]
     # Lockstep runs are deterministic, so running them side by side changes only their
     # wall times (each then shares the machine): --jobs 1 for wall-time figures.
-    with ThreadPoolExecutor(max_workers=args.jobs) as pool:
-        done = dict(
-            zip(
-                planned,
-                pool.map(
-                    lambda item: demo(item[0], item[1], out_root, reuse=args.reuse),
-                    planned.items(),
-                ),
-                strict=True,
-            )
-        )
+    group = functools.partial(campaign, out_root=out_root, jobs=args.jobs, reuse=args.reuse)
+    done: dict[str, Run] = {}
+    if "fig11" in args.only:
+        [done["fig11"]] = group("fig11", "fig11", [11], [0.1])
+    if "fig13" in args.only:
+        [done["fig13"]] = group("fig13", "fig13", [13], [0.1])
+        [done["fig13-paper"]] = group("fig13-paper", "fig13", [13], [0.1], paper_timing=True)
+    if "marsyard" in args.only:
+        done.update((run.name, run) for run in group("marsyard", "marsyard", seeds, speeds))
     if "fig11" in args.only:
         run = done["fig11"]
         checks = fig11_checks(run)
@@ -350,9 +412,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         all_met &= all(c.met for c in checks)
         lines += checks_table("fig13 at 0.1 m/s (Fig. 13: 100 m past two rocks)", run, checks)
         results["fig13"] = {"command": run.command, "checks": [c.__dict__ for c in checks]}
+        paper = done["fig13-paper"]
+        lines += checks_table(
+            "fig13 at 0.1 m/s in the paper's timing (a pair every 8 s, 8 s latency)",
+            paper,
+            fig13_checks(paper),
+        )
+        lines += paper_table(run, paper)
+        results["fig13-paper"] = {
+            "command": paper.command,
+            "checks": [c.__dict__ for c in fig13_checks(paper)],
+        }
     if "marsyard" in args.only:
         for speed in speeds:
-            runs = [done[f"marsyard-{speed:g}-seed{seed}"] for seed in seeds]
+            runs = [done[f"marsyard-seed{seed}-{speed:g}"] for seed in seeds]
             ok = sum(succeeded(r) for r in runs)
             if speed == 0.1 and len(runs) == 10:
                 all_met &= ok >= MARSYARD_REQUIRED
@@ -367,7 +440,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     command = f"`scripts/reproduce {shlex.join(argv or sys.argv[1:])}`"
     machine = f"a {os.cpu_count()}-core {platform.machine()} machine"
     if args.reuse:
-        stamps = sorted(p.stat().st_mtime for p in out_root.glob("*/report.json"))
+        stamps = sorted(p.stat().st_mtime for p in out_root.glob("*/cells/*/report.json"))
         span = " to ".join(_utc(t) for t in (stamps[0], stamps[-1])) if stamps else "?"
         head = f"Measured {span} on {machine}; tabulated from those reports by {command}.\n"
     else:
