@@ -173,6 +173,9 @@ class PilotSection:
     cruise_speed_m_s: float = _key(
         0.1, "cruise speed at start (the paper: 0.1 m/s)", min_value=0.01, max_value=0.5
     )
+    final_condition: bool = _key(
+        True, "the paper's final condition: a goal is done when reached or passed (false: never)"
+    )
 
 
 @dataclass(frozen=True)

@@ -108,6 +108,7 @@ def build_pilot(config: ServiceConfig) -> tuple[PilotingLayer, ElevationMapper]:
         mapper=mapper,
         params=PilotParams(
             cruise_speed_m_s=config.pilot.cruise_speed_m_s,
+            final_condition_enabled=config.pilot.final_condition,
             max_map_age_s=config.perception.max_map_age_s,
             avoidance=AvoidanceParams(
                 body_half_length_m=g.half_length_m, body_half_width_m=g.half_width_m

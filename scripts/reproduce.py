@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pilot.geometry import ROCKY7
 from vcan_sim.demo.campaign import CELL_FILE, CampaignOptions, run_campaign
 from vcan_sim.scenarios.reader import load_scenario
 
@@ -71,6 +72,8 @@ def campaign(
     jobs: int,
     reuse: bool,
     paper_timing: bool = False,
+    time_limit_s: float | None = None,
+    demo_args: tuple[str, ...] = (),
 ) -> list[Run]:
     """The runs of one group as a ``morca campaign`` in ``OUT/group`` (finished cells are
     not run again); with ``reuse``, only the cells a previous run left there."""
@@ -81,6 +84,8 @@ def campaign(
         out_dir=out_root / group,
         jobs=jobs,
         paper_timing=paper_timing,
+        time_limit_s=time_limit_s,
+        demo_args=demo_args,
     )
     if not reuse:
         run_campaign(options, log=lambda line: print(line, file=sys.stderr, flush=True))
@@ -139,6 +144,36 @@ def turn_then_straight(out: Path, goal_xy: tuple[float, float]) -> tuple[bool, s
     return share < 1 / 3 and worst <= ALIGNED_DEG, (
         f"aligned after {100 * share:.0f} % of the path, then within {worst:.1f} deg"
     )
+
+
+FIG11_OPEN_S = 90.0
+"""Sim time of fig11 without the final condition: a few returns to the goal."""
+PASS_RADIUS_M = 0.3
+
+
+def returns_to_goal(run: Run, goal_xy: tuple[float, float]) -> list[str]:
+    """Each closest approach of the reference point to the goal (a local minimum of the
+    distance within ``PASS_RADIUS_M``), from ``trajectory.csv``: the rover steering back
+    to a goal it has passed."""
+    path = run.out / "trajectory.csv"
+    if not path.is_file():
+        return ["no trajectory"]
+    rows = list(csv.DictReader(path.open()))
+    distance = []
+    for row in rows:
+        yaw = float(row["true_yaw_rad"])
+        ref_x = float(row["true_x_m"]) + ROCKY7.pivot_x_m * math.cos(yaw)
+        ref_y = float(row["true_y_m"]) + ROCKY7.pivot_x_m * math.sin(yaw)
+        distance.append(math.hypot(ref_x - goal_xy[0], ref_y - goal_xy[1]))
+    passes = [
+        (float(rows[i]["sim_time_s"]), distance[i])
+        for i in range(1, len(rows) - 1)
+        if distance[i] <= PASS_RADIUS_M and distance[i - 1] > distance[i] <= distance[i + 1]
+    ]
+    lines = ["| pass | sim s | closest to (1, 1) m |", "|---|---|---|"]
+    lines += [f"| {k} | {t:.1f} | {d:.3f} |" for k, (t, d) in enumerate(passes, start=1)]
+    head = f"The reference point passes the goal {len(passes)} times in {FIG11_OPEN_S:g} s:"
+    return [head, "", *lines]
 
 
 def fig11_checks(run: Run) -> list[Check]:
@@ -393,6 +428,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     done: dict[str, Run] = {}
     if "fig11" in args.only:
         [done["fig11"]] = group("fig11", "fig11", [11], [0.1])
+        [done["fig11-open"]] = group(
+            "fig11-open",
+            "fig11",
+            [11],
+            [0.1],
+            time_limit_s=FIG11_OPEN_S,
+            demo_args=("--no-final-condition",),
+        )
     if "fig13" in args.only:
         [done["fig13"]] = group("fig13", "fig13", [13], [0.1])
         [done["fig13-paper"]] = group("fig13-paper", "fig13", [13], [0.1], paper_timing=True)
@@ -406,6 +449,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             "fig11 (Fig. 11: the fuzzy controller alone, to (1, 1) m)", run, checks
         )
         results["fig11"] = {"command": run.command, "checks": [c.__dict__ for c in checks]}
+        open_run = done["fig11-open"]
+        lines += [
+            "### fig11 with the final condition off (as the paper's Fig. 11 also ran)",
+            "",
+            run_line(open_run),
+            "",
+            *returns_to_goal(open_run, (1.0, 1.0)),
+            "",
+        ]
     if "fig13" in args.only:
         run = done["fig13"]
         checks = fig13_checks(run)

@@ -95,7 +95,7 @@ class Cell:
             args.append("--paper-timing")
         if options.time_limit_s is not None:
             args += ["--time-limit-s", f"{options.time_limit_s:g}"]
-        return args
+        return [*args, *options.demo_args]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -113,6 +113,8 @@ class CampaignOptions:
     time_limit_s: float | None = None
     nice: int = 0
     """Added to each run's niceness (a long campaign on a shared machine)."""
+    demo_args: tuple[str, ...] = ()
+    """More ``morca demo`` arguments for every cell (``--no-final-condition``)."""
 
     def cells(self) -> list[Cell]:
         """Seed by seed, so that a campaign cut short has run every scenario and speed."""
@@ -346,6 +348,7 @@ def _describe(options: CampaignOptions) -> dict[str, Any]:
         "latency_s": options.latency_s,
         "paper_timing": options.paper_timing,
         "time_limit_s": options.time_limit_s,
+        "demo_args": list(options.demo_args),
     }
 
 

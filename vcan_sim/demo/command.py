@@ -92,6 +92,12 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         f"{PAPER_TIMING_S:g} s (sets the stereo period; --latency-s still overrides)",
     )
     parser.add_argument(
+        "--no-final-condition",
+        action="store_true",
+        help="deactivate the pilot's final condition, as the paper's Fig. 11 did: a goal is "
+        "never done, the rover keeps steering to it until the time limit",
+    )
+    parser.add_argument(
         "--drives",
         choices=("rocky7", "cia402"),
         default="rocky7",
@@ -159,6 +165,7 @@ def run(args: argparse.Namespace) -> int:
     options = DemoOptions(
         scenario=scenario,
         latency_s=latency_s(args),
+        pilot_overrides=("pilot.final_condition=false",) if args.no_final_condition else (),
         out_dir=args.out if args.out is not None else Path("out") / scenario.name,
         speed_m_s=args.speed,
         rate_hz=args.rate_hz,

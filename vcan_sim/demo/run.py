@@ -60,6 +60,8 @@ class DemoOptions:
     out_dir: Path
     speed_m_s: float = 0.1
     rate_hz: float = 50.0
+    pilot_overrides: tuple[str, ...] = ()
+    """``--set`` overrides of the pilot's configuration (``docs/configuration.md``)."""
     latency_s: float = 0.3
     """Perception latency: a stereo pair reaches the pilot this long after it was taken."""
     time_limit_s: float | None = None
@@ -184,6 +186,7 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
                 latency_s=options.latency_s,
                 drives=options.drives,
                 rover=options.rover,
+                pilot_overrides=options.pilot_overrides,
             ),
             recording,
         )
@@ -192,6 +195,7 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
             scenario=options.scenario,
             rate_hz=options.rate_hz,
             latency_s=options.latency_s,
+            pilot_overrides=options.pilot_overrides,
             scenario_file=options.scenario_file,
             seed=options.seed,
             log_dir=options.out_dir,
