@@ -72,11 +72,11 @@ def test_fig13_has_two_rocks_met_as_the_paper_says() -> None:
     face_beyond_edge_m = first.x_m - first.radius_m - (1.5 + front_edge_m)
     assert 1.0 <= face_beyond_edge_m <= 1.5
     assert abs(first.y_m) < first.radius_m
-    # Rock 2 just past the end of the return turn after rock 1 (near (2.7, -0.9)), right
-    # of the rover's line (in its CR cell), less than the close row (0.5 m) beyond the
-    # front edge there.
-    assert 0.0 < second.x_m - second.radius_m - (2.7 + front_edge_m) < 0.5
-    assert -1.3 < second.y_m < -1.1
+    # Rock 2 as the paper describes it: very close (its near face within the close row,
+    # 0.5 m, beyond the front edge) when the rover is at (4.2, -0.75) on its near-parallel
+    # leg, and on its right (the rover backs up, then passes it on the left).
+    assert 0.0 < second.x_m - second.radius_m - (4.2 + front_edge_m) < 0.5
+    assert -1.0 < second.y_m < -0.75
     assert all(r.size_m[2] > 0.2 for r in (first, second))  # too tall to drive over
 
 
