@@ -33,7 +33,7 @@ def plot_clean_rate(groups: Sequence[dict[str, Any]], path: Path) -> None:
     axes.set_ylim(-2, 102)
     axes.set_xticks(sorted({g["speed_m_s"] for g in groups}))
     axes.grid(alpha=0.3)
-    axes.legend(loc="lower left", fontsize="small")
+    axes.legend(loc="best", fontsize="small")
     axes.set_title("clean: goal reached by the truth, the pilot arrived, no collision")
     figure.tight_layout()
     figure.savefig(path)
