@@ -111,6 +111,8 @@ def valid_value(key: Key) -> st.SearchStrategy[Any]:
         return st.sampled_from(key.choices)
     if key.tp is str:
         return _text
+    if key.tp is bool:
+        return st.booleans()
     low = -(2**63) if key.minimum is None else key.minimum
     high = 2**63 - 1 if key.maximum is None else key.maximum
     if key.tp is int:
@@ -132,6 +134,8 @@ def broken_value(key: Key) -> st.SearchStrategy[Any]:
     if origin in (dict, Mapping):
         return st.one_of(_scalars, st.lists(_scalars, max_size=3))
     wrong_type: st.SearchStrategy[Any]
+    if key.tp is bool:
+        return st.one_of(_text, st.integers(), st.floats(), st.lists(st.booleans(), max_size=2))
     if key.tp is str:
         wrong_type = st.one_of(
             st.booleans(), st.integers(), st.floats(), st.lists(_text, max_size=2)
