@@ -21,7 +21,7 @@ class Perception:
     over the newest finished map and never waits. lockstep: a frame taken at SYNC k is
     applied at cycle k + L; ``for_cycle`` waits (up to ``frame_timeout_s``) for the frame
     the plant's schedule (``gateway.stereo_schedule``) says was taken, so a run is
-    deterministic. Every frame is mapped on a thread of its own as soon as a cycle sees it
+    deterministic. Every frame is mapped on one mapping thread as soon as a cycle sees it
     arrive, so the mapping overlaps the L cycles in between (the map is a function of the
     frame alone: the same either way).
     """
