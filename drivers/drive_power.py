@@ -3,7 +3,8 @@
 An idle (de-energised) drive lets its wheel coast, so when the setpoints stop asking for
 power (disarm, SAFE_STOP) the drives first get zero velocity with power on, until every
 wheel that answers has rested for ``BRAKE_HOLD_S`` (or ``BRAKE_TIMEOUT_S`` has passed), and
-only then are they released (``RoverBus.deactivate``).
+only then are they released (``RoverBus.deactivate``). Setpoints with ``release_now``
+(the drives do not obey) release them at once.
 """
 
 from __future__ import annotations
@@ -50,6 +51,10 @@ class DrivePower:
             return wanted
         if not active:
             return wanted
+        if wanted.release_now:  # commands are not obeyed: braking by command cannot work
+            self._braking_since_s = self._at_rest_since_s = None
+            rover.deactivate()
+            return None
         if self._braking_since_s is None:
             self._braking_since_s = now_s
         answered = any(w.valid for w in samples.wheels)

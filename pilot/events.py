@@ -118,6 +118,12 @@ STEERING_JAM = EventSpec(
     "a steering drive stayed away from its commanded angle",
     trigger="node_lost",
 )
+DRIVES_DISOBEY = EventSpec(
+    "drive.disobeyed",
+    Severity.CRITICAL,
+    "a drive moved against its command (sign or size beyond the drive model's lag)",
+    trigger="node_lost",
+)
 
 # --- the position estimator (docs/estimator.md §9) ---------------------------------------
 ENCODER_STUCK = EventSpec(
@@ -214,6 +220,7 @@ ALL: tuple[EventSpec, ...] = (
     NODE_FAULT,
     NODE_RECOVERED,
     STEERING_JAM,
+    DRIVES_DISOBEY,
     *ESTIMATOR_EVENTS,
     COMMAND_STARTED,
     COMMAND_DONE,

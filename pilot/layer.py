@@ -118,6 +118,7 @@ class PilotingLayer:
         self.nominal_queue = self._nominal.queue
 
         self._mission: tuple[PlannerCommand, ...] = ()
+        self._last_wheel_cmd: tuple[float, ...] = (0.0,) * self._n_wheels
         self._last_steer_cmd: tuple[float, ...] = (0.0,) * self._n_steers
         self._last_drive_enabled = False
         self._motion = BodyMotion.stop()
@@ -409,6 +410,16 @@ class PilotingLayer:
             drive_enabled=self._last_drive_enabled,
             names=STEER_NAMES,
         )
+        raised += monitors.obedience.update(
+            now_s,
+            wheel_cmd_rad_s=self._last_wheel_cmd,
+            wheels=samples.wheels,
+            steer_cmd_rad=self._last_steer_cmd,
+            steers=samples.steers,
+            drive_enabled=self._last_drive_enabled,
+            wheel_names=WHEEL_NAMES,
+            steer_names=STEER_NAMES,
+        )
         raised += monitors.nodes.update(now_s, samples)
         estimate = self._nominal.estimate
         if estimate is not None:
@@ -460,6 +471,9 @@ class PilotingLayer:
             running = front is not None and self.state is not IDLE
             self._motion = dispatcher.motion(front, ctx) if running and front else BodyMotion.stop()
             setpoints = self._coordinator.setpoints(self._motion, dt_s=dt_s, drive_enabled=True)
+        if self.monitors.obedience.disobeyed and not setpoints.drive_enabled:
+            setpoints = dataclasses.replace(setpoints, release_now=True)
+        self._last_wheel_cmd = setpoints.wheel_velocity_rad_s
         self._last_steer_cmd = setpoints.steer_angle_rad
         self._last_drive_enabled = setpoints.drive_enabled
         return setpoints

@@ -305,6 +305,148 @@ class SteeringJamMonitor:
         return {"jammed": len(self._jammed)}
 
 
+class ObedienceMonitor:
+    """Drives that do not obey: a wheel or steering drive moving against its command.
+
+    Wheels: a model of the drive's velocity ramp follows the commands (the setpoint moves
+    towards the last command at ``accel_rad_s2``, the drive model's ramp); a measured
+    velocity is obeying while it lies between zero and the model's setpoint, widened by
+    ``tolerance_rad_s`` plus a quarter of the setpoint (a wheel held back by a rock or
+    slipping is slower, never faster or reversed). Outside that band — the wrong sign or
+    too fast — for longer than ``timeout_s`` raises ``drive.disobeyed``. Steering: the
+    measured angle moving away from its command by more than ``tolerance_rad`` in all
+    (any motion towards it starts the sum again; a jammed drive that does not move is
+    the steering-jam monitor's). Drives disabled,
+    or a missing or invalid sample, reset the wheel's or steer's state.
+
+    Detection bound, a wheel reversed from ``w`` rad/s: the time its ramp needs to cross
+    ``tolerance_rad_s`` on the other side, ``(w + tolerance_rad_s) / accel_rad_s2``,
+    plus ``timeout_s`` and one cycle of measurement lag (``docs/faults.md``).
+
+    Recovery: safe stop with the drives released at once (``Setpoints.release_now``):
+    commands the drives do not obey cannot brake them.
+    """
+
+    EMITS: ClassVar[tuple[EventSpec, ...]] = (events.DRIVES_DISOBEY,)
+
+    def __init__(
+        self,
+        *,
+        accel_rad_s2: float = 15.0,
+        tolerance_rad_s: float = 1.0,
+        tolerance_rad: float = math.radians(10.0),
+        timeout_s: float = 0.1,
+    ) -> None:
+        if min(accel_rad_s2, tolerance_rad_s, tolerance_rad) <= 0 or timeout_s < 0:
+            raise ValueError(
+                "obedience monitor: need accel_rad_s2, tolerance_rad_s, tolerance_rad > 0 "
+                "and timeout_s >= 0"
+            )
+        self.accel_rad_s2 = accel_rad_s2
+        self.tolerance_rad_s = tolerance_rad_s
+        self.tolerance_rad = tolerance_rad
+        self.timeout_s = timeout_s
+        self.disobeyed = False
+        self._last_s: float | None = None
+        self._setpoint_rad_s: dict[int, float] = {}
+        self._since_s: dict[int, float] = {}
+        self._steer_last_rad: dict[int, float] = {}
+        self._steer_away_rad: dict[int, float] = {}
+
+    def update(
+        self,
+        now_s: float,
+        *,
+        wheel_cmd_rad_s: Sequence[float],
+        wheels: Sequence[WheelSample],
+        steer_cmd_rad: Sequence[float],
+        steers: Sequence[SteerSample],
+        drive_enabled: bool,
+        wheel_names: Sequence[str],
+        steer_names: Sequence[str],
+    ) -> list[Event]:
+        dt_s = 0.0 if self._last_s is None else max(0.0, now_s - self._last_s)
+        self._last_s = now_s
+        if not drive_enabled:
+            self._setpoint_rad_s.clear()
+            self._since_s.clear()
+            self._steer_last_rad.clear()
+            self._steer_away_rad.clear()
+            self.disobeyed = False
+            return []
+        out: list[Event] = []
+        for i, (cmd, wheel) in enumerate(zip(wheel_cmd_rad_s, wheels, strict=False)):
+            text = self._wheel(now_s, i, cmd, wheel, dt_s, wheel_names)
+            if text:
+                out.append(self._event(now_s, text, wheel_names[i]))
+        for i, (cmd, steer) in enumerate(zip(steer_cmd_rad, steers, strict=False)):
+            text = self._steer(i, cmd, steer, steer_names)
+            if text:
+                out.append(self._event(now_s, text, steer_names[i]))
+        if out and self.disobeyed:
+            return []  # one event per episode of the rover
+        self.disobeyed = self.disobeyed or bool(out)
+        return out[:1]
+
+    def _wheel(
+        self,
+        now_s: float,
+        i: int,
+        cmd_rad_s: float,
+        wheel: WheelSample,
+        dt_s: float,
+        names: Sequence[str],
+    ) -> str:
+        setpoint = self._setpoint_rad_s.get(i, 0.0)
+        step = self.accel_rad_s2 * dt_s
+        setpoint += min(max(cmd_rad_s - setpoint, -step), step)
+        self._setpoint_rad_s[i] = setpoint
+        if not wheel.valid:
+            self._since_s.pop(i, None)
+            return ""
+        margin = self.tolerance_rad_s + 0.25 * abs(setpoint)
+        low, high = min(0.0, setpoint) - margin, max(0.0, setpoint) + margin
+        measured = wheel.velocity_rad_s
+        if low <= measured <= high:
+            self._since_s.pop(i, None)
+            return ""
+        since = self._since_s.setdefault(i, now_s)
+        if now_s - since < self.timeout_s:
+            return ""
+        return (
+            f"wheel {names[i]} at {measured:.2f} rad/s, commanded {cmd_rad_s:.2f} "
+            f"(model {setpoint:.2f}): the drive does not obey"
+        )
+
+    def _steer(self, i: int, cmd_rad: float, steer: SteerSample, names: Sequence[str]) -> str:
+        last = self._steer_last_rad.get(i)
+        if not steer.valid:
+            self._steer_last_rad.pop(i, None)
+            self._steer_away_rad.pop(i, None)
+            return ""
+        self._steer_last_rad[i] = steer.angle_rad
+        if last is None:
+            return ""
+        # Motion away from the command adds up; any motion towards it starts again.
+        moved_away = abs(steer.angle_rad - cmd_rad) - abs(last - cmd_rad)
+        away = max(0.0, self._steer_away_rad.get(i, 0.0) + moved_away)
+        self._steer_away_rad[i] = away
+        if away <= self.tolerance_rad:
+            return ""
+        return (
+            f"steering {names[i]} at {math.degrees(steer.angle_rad):.1f} deg, moved "
+            f"{math.degrees(away):.1f} deg away from its command {math.degrees(cmd_rad):.1f} "
+            "deg: the drive does not obey"
+        )
+
+    @staticmethod
+    def _event(now_s: float, text: str, drive: str) -> Event:
+        return events.DRIVES_DISOBEY.make(now_s, text, drive=drive)
+
+    def telemetry(self) -> dict[str, EventValue]:
+        return {"disobeyed": self.disobeyed}
+
+
 class PerceptionMonitor:
     """Driving blind: no new elevation map for longer than ``max_map_age_s`` while driving.
 
@@ -372,6 +514,7 @@ class Monitors:
         *PassedGoalMonitor.EMITS,
         *NodeMonitor.EMITS,
         *SteeringJamMonitor.EMITS,
+        *ObedienceMonitor.EMITS,
         *PerceptionMonitor.EMITS,
     )
 
@@ -385,6 +528,12 @@ class Monitors:
         self.steering = SteeringJamMonitor(
             tolerance_rad=p.steer_jam_tolerance_rad, timeout_s=p.steer_jam_timeout_s
         )
+        self.obedience = ObedienceMonitor(
+            accel_rad_s2=p.obey_accel_rad_s2,
+            tolerance_rad_s=p.obey_tolerance_rad_s,
+            tolerance_rad=p.steer_jam_tolerance_rad,
+            timeout_s=p.obey_timeout_s,
+        )
         self.perception = PerceptionMonitor(max_map_age_s=p.max_map_age_s)
 
     def configure(self, p: PilotParams) -> None:
@@ -395,6 +544,10 @@ class Monitors:
         self.passed_goal.enabled = p.final_condition_enabled
         self.steering.tolerance_rad = p.steer_jam_tolerance_rad
         self.steering.timeout_s = p.steer_jam_timeout_s
+        self.obedience.accel_rad_s2 = p.obey_accel_rad_s2
+        self.obedience.tolerance_rad_s = p.obey_tolerance_rad_s
+        self.obedience.tolerance_rad = p.steer_jam_tolerance_rad
+        self.obedience.timeout_s = p.obey_timeout_s
         self.perception.max_map_age_s = p.max_map_age_s
 
     def telemetry(self) -> dict[str, dict[str, EventValue]]:
@@ -404,5 +557,6 @@ class Monitors:
             "passed_goal": self.passed_goal.telemetry(),
             "nodes": self.nodes.telemetry(),
             "steering": self.steering.telemetry(),
+            "obedience": self.obedience.telemetry(),
             "perception": self.perception.telemetry(),
         }

@@ -27,6 +27,9 @@ class PilotParams:
     ``final_condition_enabled`` False deactivates the whole detector — arrival within a
     goal's tolerance and passing it — as in the paper's Fig. 11 experiment.
     Steering jam: ``steer_jam_tolerance_rad`` for longer than ``steer_jam_timeout_s``.
+    Obedience: a wheel outside its drive model's band (ramp ``obey_accel_rad_s2``, margin
+    ``obey_tolerance_rad_s``) for ``obey_timeout_s``, or a steering drive moving more than
+    ``steer_jam_tolerance_rad`` away from its command (``pilot.monitors.ObedienceMonitor``).
     Silent nodes: a safe stop caused only by silent nodes ends by itself when every node
     answers again within ``silent_resume_s`` of the stop (0: never; ``docs/faults.md``
     says why 0.1 s is safe).
@@ -64,6 +67,9 @@ class PilotParams:
     final_condition_enabled: bool = True
     steer_jam_tolerance_rad: float = math.radians(10.0)
     steer_jam_timeout_s: float = 1.0
+    obey_accel_rad_s2: float = 15.0
+    obey_tolerance_rad_s: float = 1.0
+    obey_timeout_s: float = 0.1
     silent_resume_s: float = 0.1
     max_map_age_s: float = 0.0
     max_dispatch_per_cycle: int = 4
@@ -96,7 +102,7 @@ class PilotParams:
                 "need 0 < tilt_clear_rad <= tilt_limit_rad < pi/2, got "
                 f"{self.tilt_clear_rad:.4f}, {self.tilt_limit_rad:.4f} rad"
             )
-        for name in ("silent_resume_s", "max_map_age_s"):
+        for name in ("silent_resume_s", "max_map_age_s", "obey_timeout_s"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not self.resume_c < self.hot_c:
@@ -106,6 +112,8 @@ class PilotParams:
             "passed_goal_radius_m",
             "steer_jam_tolerance_rad",
             "steer_jam_timeout_s",
+            "obey_accel_rad_s2",
+            "obey_tolerance_rad_s",
         ):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")

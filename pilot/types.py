@@ -95,12 +95,15 @@ class Setpoints:
     """What the pilot commands for one cycle.
 
     ``wheel_velocity_rad_s`` in wheel order, ``steer_angle_rad`` in steering order.
-    ``drive_enabled`` False means: command zero and de-energise the drives.
+    ``drive_enabled`` False means: command zero and de-energise the drives (braked to
+    rest first); ``release_now`` with it: de-energise at once, without braking by
+    command (the drives do not obey their commands).
     """
 
     wheel_velocity_rad_s: tuple[float, ...]
     steer_angle_rad: tuple[float, ...]
     drive_enabled: bool
+    release_now: bool = False
 
     @staticmethod
     def stop(n_wheels: int = 6, n_steers: int = 2) -> Setpoints:

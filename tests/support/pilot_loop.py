@@ -66,6 +66,8 @@ class KinematicRover:
         self.steer_rad = (0.0, 0.0)
         self.yaw_rate = 0.0
         self.jammed_steer: int | None = None
+        self.spoofed_rad_s: float | None = None
+        """Every wheel driven at this rate while the drives are on (a spoofed command)."""
 
     @property
     def pose(self) -> Pose2D:
@@ -91,6 +93,8 @@ class KinematicRover:
         a = self._rolling_matrix()
         if setpoints.drive_enabled:
             wanted = np.array(setpoints.wheel_velocity_rad_s)
+            if self.spoofed_rad_s is not None:
+                wanted = np.full(6, self.spoofed_rad_s)
             speed, yaw_rate = np.linalg.lstsq(a, wanted, rcond=None)[0]
         else:
             speed, yaw_rate = 0.0, 0.0

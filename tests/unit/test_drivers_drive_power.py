@@ -124,3 +124,21 @@ def test_asking_for_power_again_while_braking_starts_the_braking_afresh(
     assert power.setpoints(DRIVE, samples(1.0), 1.0) == DRIVE
     braked_s = brake_until_released(power, samples(1.0), start_s=1.0)
     assert BRAKE_TIMEOUT_S - 1e-9 <= braked_s - DT_S <= BRAKE_TIMEOUT_S + DT_S
+
+
+def test_setpoints_that_release_now_release_turning_drives_without_braking(
+    rig: tuple[RoverBus, can.BusABC],
+) -> None:
+    """Drives that do not obey (``drive.disobeyed``) cannot be braked by command."""
+    rover, listener = rig
+    power = DrivePower(rover)
+    assert power.setpoints(DRIVE, samples(2.0), 0.0) == DRIVE
+    nmt_sent(listener)
+    sent = power.setpoints(
+        Setpoints((0.0,) * 6, (0.0, 0.0), drive_enabled=False, release_now=True),
+        samples(-8.0),
+        DT_S,
+    )
+    assert sent is None
+    assert state(rover) is LifecycleState.INACTIVE
+    assert NmtCommand.DISABLE_DRIVES in nmt_sent(listener)

@@ -53,6 +53,7 @@ def test_diagnosed_events_name_triggers_of_the_reaction_fsm() -> None:
         "node.silent",
         "node.fault",
         "steering.jammed",
+        "drive.disobeyed",
         "estimator.odometry_degraded",
     }
 

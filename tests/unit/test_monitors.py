@@ -9,6 +9,7 @@ import pytest
 from pilot import events
 from pilot.monitors import (
     NodeMonitor,
+    ObedienceMonitor,
     OverTemperatureMonitor,
     PassedGoalMonitor,
     PerceptionMonitor,
@@ -44,6 +45,7 @@ def test_every_monitor_declares_what_it_emits() -> None:
         (PassedGoalMonitor.EMITS, {"goal.passed"}),
         (NodeMonitor.EMITS, {"node.silent", "node.fault", "node.recovered"}),
         (SteeringJamMonitor.EMITS, {"steering.jammed"}),
+        (ObedienceMonitor.EMITS, {"drive.disobeyed"}),
         (PerceptionMonitor.EMITS, {"perception.stale", "perception.restored"}),
     ]
     for emits, expected in declared:
@@ -174,6 +176,67 @@ def test_steering_jam_after_the_timeout_once() -> None:
     assert upd(2.1, jammed, enabled=False) == []  # disabled drives reset the timer
     assert upd(2.2, jammed) == []
     assert kinds(upd(3.3, jammed)) == ["steering.jammed"]
+
+
+def obey(
+    m: ObedienceMonitor,
+    t: float,
+    wheel_cmd: float,
+    wheel_rad_s: float,
+    *,
+    steer_cmd: float = 0.0,
+    steer_rad: float = 0.0,
+    enabled: bool = True,
+) -> list[Event]:
+    return m.update(
+        t,
+        wheel_cmd_rad_s=(wheel_cmd,) * 6,
+        wheels=tuple(WheelSample(0.0, wheel_rad_s) for _ in range(6)),
+        steer_cmd_rad=(steer_cmd, steer_cmd),
+        steers=(SteerSample(steer_rad), SteerSample(0.0)),
+        drive_enabled=enabled,
+        wheel_names=NAMES,
+        steer_names=("LF", "RF"),
+    )
+
+
+def test_a_wheel_that_follows_its_ramp_or_lags_behind_obeys() -> None:
+    m = ObedienceMonitor(accel_rad_s2=15.0, tolerance_rad_s=1.0, timeout_s=0.1)
+    t = 0.0
+    for k in range(200):  # commanded 3 rad/s; a wheel at the ramp, then a stalled one
+        t = k * 0.02
+        measured = min(3.0, 15.0 * t) if k < 100 else 0.0
+        assert obey(m, t, 3.0, measured) == []
+    assert obey(m, t + 0.02, -3.0, 3.0) == []  # a reversal: the ramp takes its time
+    assert not m.disobeyed
+
+
+def test_a_wheel_reversed_or_too_fast_disobeys_after_the_timeout() -> None:
+    for measured in (-2.5, 5.0):
+        m = ObedienceMonitor(accel_rad_s2=15.0, tolerance_rad_s=1.0, timeout_s=0.1)
+        for k in range(50):
+            assert obey(m, k * 0.02, 2.0, 2.0) == []
+        assert obey(m, 1.00, 2.0, measured) == []
+        assert obey(m, 1.08, 2.0, measured) == []  # within the timeout
+        (e,) = obey(m, 1.10, 2.0, measured)
+        assert e.kind == "drive.disobeyed" and e.data["drive"] == "LF"
+        assert e.spec.trigger == "node_lost"
+        assert obey(m, 1.12, 2.0, measured) == []  # once per episode
+        assert m.disobeyed
+        assert obey(m, 1.14, 0.0, 0.0, enabled=False) == []  # released: reset
+        assert not m.disobeyed
+
+
+def test_steering_moving_away_from_its_command_disobeys_a_jammed_one_does_not() -> None:
+    m = ObedienceMonitor(tolerance_rad=math.radians(10))
+    for k in range(100):  # jammed at 0 while the command sweeps away: not moving
+        cmd = math.radians(0.5 * k)
+        assert obey(m, k * 0.02, 0.0, 0.0, steer_cmd=cmd, steer_rad=0.0) == []
+    cmd = math.radians(30)
+    for k, deg in enumerate((-3, 2, -4, -7)):  # away 3, towards, away 6 then 9: not over
+        assert obey(m, 2 + k * 0.02, 0.0, 0.0, steer_cmd=cmd, steer_rad=math.radians(deg)) == []
+    (e,) = obey(m, 2.1, 0.0, 0.0, steer_cmd=cmd, steer_rad=math.radians(-11))
+    assert e.data["drive"] == "LF" and "away from its command" in e.message
 
 
 def test_perception_is_stale_after_the_limit_while_driving_and_restored_by_a_map() -> None:

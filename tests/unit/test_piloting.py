@@ -344,6 +344,28 @@ def test_a_jammed_steering_stops_safely() -> None:
     assert out.setpoints == Setpoints.stop()
 
 
+def test_drives_that_do_not_obey_stop_the_rover_and_are_released_at_once() -> None:
+    """Another node drives the wheels backwards while the pilot commands forward."""
+    loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2)
+    loop.run_until(lambda o: loop.rover.pose.x_m > 0.5, max_s=10)
+    spoofed_at_s = loop.now_s
+    loop.rover.spoofed_rad_s = -8.0
+    out = loop.run_until(lambda o: not o.setpoints.drive_enabled, max_s=2)
+    assert loop.pilot.state == SAFE_STOP
+    (bad,) = loop.events("drive.disobeyed")
+    assert bad.data["drive"] == "LF"
+    assert bad.time_s - spoofed_at_s <= 0.5
+    assert out.setpoints.release_now  # the drives are released at once, not braked
+    loop.step()
+    assert loop.outputs[-1].setpoints == Setpoints.stop()
+
+
+def test_obeying_drives_raise_nothing_over_a_whole_mission() -> None:
+    loop = started([MoveTo(2.0, 1.0), MoveTo(0.0, 2.0)], cruise_speed_m_s=0.3)
+    loop.run_until(mission_complete, max_s=120)
+    assert not [e for o in loop.outputs for e in o.events if e.kind == "drive.disobeyed"]
+
+
 def test_diagnosis_takes_the_most_urgent_event_of_a_cycle_first() -> None:
     """Tilt (CRITICAL) and over-temperature (WARNING) in the same cycle: the back-down is
     planned first, then the pause goes in front of it. The other order would have ignored
