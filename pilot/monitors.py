@@ -310,9 +310,10 @@ class ObedienceMonitor:
 
     Wheels: a model of the drive's velocity ramp follows the commands (the setpoint moves
     towards the last command at ``accel_rad_s2``, the drive model's ramp); a measured
-    velocity is obeying while it lies between zero and the model's setpoint, widened by
-    ``tolerance_rad_s`` plus a quarter of the setpoint (a wheel held back by a rock or
-    slipping is slower, never faster or reversed). Outside that band — the wrong sign or
+    velocity is obeying while it lies between zero, the model's setpoint and the command
+    (a drive may ramp faster than the model), widened by ``tolerance_rad_s`` plus a
+    quarter of the setpoint (a wheel held back by a rock or slipping is slower, never
+    faster or reversed). Outside that band — the wrong sign or
     too fast — for longer than ``timeout_s`` raises ``drive.disobeyed``. Steering: the
     measured angle moving away from its command by more than ``tolerance_rad`` in all
     (any motion towards it starts the sum again; a jammed drive that does not move is
@@ -333,9 +334,9 @@ class ObedienceMonitor:
         self,
         *,
         accel_rad_s2: float = 15.0,
-        tolerance_rad_s: float = 1.0,
+        tolerance_rad_s: float = 0.5,
         tolerance_rad: float = math.radians(10.0),
-        timeout_s: float = 0.1,
+        timeout_s: float = 0.06,
     ) -> None:
         if min(accel_rad_s2, tolerance_rad_s, tolerance_rad) <= 0 or timeout_s < 0:
             raise ValueError(
@@ -405,7 +406,8 @@ class ObedienceMonitor:
             self._since_s.pop(i, None)
             return ""
         margin = self.tolerance_rad_s + 0.25 * abs(setpoint)
-        low, high = min(0.0, setpoint) - margin, max(0.0, setpoint) + margin
+        low = min(0.0, setpoint, cmd_rad_s) - margin
+        high = max(0.0, setpoint, cmd_rad_s) + margin
         measured = wheel.velocity_rad_s
         if low <= measured <= high:
             self._since_s.pop(i, None)

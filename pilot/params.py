@@ -68,8 +68,8 @@ class PilotParams:
     steer_jam_tolerance_rad: float = math.radians(10.0)
     steer_jam_timeout_s: float = 1.0
     obey_accel_rad_s2: float = 15.0
-    obey_tolerance_rad_s: float = 1.0
-    obey_timeout_s: float = 0.1
+    obey_tolerance_rad_s: float = 0.5
+    obey_timeout_s: float = 0.06
     silent_resume_s: float = 0.1
     max_map_age_s: float = 0.0
     max_dispatch_per_cycle: int = 4

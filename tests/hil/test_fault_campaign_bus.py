@@ -107,9 +107,8 @@ def test_a_silent_wheel_drive_stops_the_rover_until_an_operator_re_arms(tmp_path
         assert after_off
         assert all(f.signals["mode"] == WheelMode.IDLE for f in after_off)
         assert not [s for s in nmt_frames(c, NmtCommand.ENABLE_DRIVES) if s.cycle > silent.cycle]
-        # The rover stopped and stayed stopped after the node came back. With the drives
-        # off the plant's wheels coast without gearbox drag (docs/plant.md: IDLE lets the
-        # wheel coast), so a creep of ~1.5 mm/s remains: bounded here, reported below.
+        # The rover stopped and stayed stopped after the node came back (with the drives
+        # off only the gearbox's drag holds the wheels): a creep bounded here, reported.
         stop_distance_m = moved_m(c, silent.sim_time_s, recovered.sim_time_s)
         creep_m_s = moved_m(c, recovered.sim_time_s, stopped_until_s) / (
             stopped_until_s - recovered.sim_time_s

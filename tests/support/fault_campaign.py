@@ -89,6 +89,8 @@ class CycleRecord:
     stuck_wheels: tuple[str, ...]
     truth_roll_rad: float
     truth_pitch_rad: float
+    truth_xy: tuple[float, float] = (0.0, 0.0)
+    """The plant's body origin (world frame, m)."""
 
     @property
     def kinds(self) -> set[str]:
@@ -131,6 +133,7 @@ class Campaign:
                 stuck_wheels=est.stuck_wheels if est is not None else (),
                 truth_roll_rad=pose.roll_rad,
                 truth_pitch_rad=pose.pitch_rad,
+                truth_xy=(pose.x_m, pose.y_m),
             )
         )
 

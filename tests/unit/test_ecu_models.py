@@ -41,16 +41,16 @@ def test_velocity_loop_ramps_at_the_acceleration_limit_and_allows_full_torque() 
     assert out.target_rad_s == pytest.approx(1.0)
 
 
-def test_velocity_loop_hold_brakes_to_zero_and_idle_coasts() -> None:
-    loop = VelocityLoop(max_torque_nm=2.0, accel_limit_rad_s2=100.0)
+def test_velocity_loop_hold_brakes_to_zero_and_idle_drags() -> None:
+    loop = VelocityLoop(max_torque_nm=2.0, accel_limit_rad_s2=100.0, idle_drag_nm=0.1)
     loop.update(mode=WheelMode.VELOCITY, target_rad_s=1.0, powered=True, dt_s=0.02)
     hold = loop.update(mode=WheelMode.HOLD, target_rad_s=1.0, powered=True, dt_s=0.02)
     assert hold.target_rad_s == pytest.approx(0.0)
     assert hold.max_torque_nm == 2.0
     idle = loop.update(mode=WheelMode.IDLE, target_rad_s=1.0, powered=True, dt_s=0.02)
-    assert idle.max_torque_nm == 0.0
+    assert (idle.target_rad_s, idle.max_torque_nm) == (0.0, 0.1)  # the gearbox's drag only
     unpowered = loop.update(mode=WheelMode.VELOCITY, target_rad_s=1.0, powered=False, dt_s=0.02)
-    assert unpowered.max_torque_nm == 0.0
+    assert (unpowered.target_rad_s, unpowered.max_torque_nm) == (0.0, 0.1)
 
 
 def test_velocity_loop_reports_current_limit_only_near_the_limit() -> None:

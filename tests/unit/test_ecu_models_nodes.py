@@ -21,6 +21,8 @@ from tests.support.ecu_bench import PERIOD_S, Bench, named
 from vcan_sim.plant.ecus.node import EcuNode
 from vcan_sim.plant.params import DEFAULT_PARAMS
 
+DRAG_NM = DEFAULT_PARAMS.wheel_drive.idle_drag_torque_nm
+
 
 def test_every_node_sends_a_boot_up_heartbeat_then_beats_at_5_hz_in_pre_operational() -> None:
     bench = Bench()
@@ -50,12 +52,12 @@ def test_commands_are_refused_before_start_and_acted_on_when_enabled() -> None:
     bench.cycle()
     wheel = bench.nodes.wheels[0]
     assert wheel.rejected["refused_in_state"] == 1
-    assert bench.hw.max_torques[0] == 0.0
+    assert bench.hw.max_torques[0] == DRAG_NM  # no motor torque: the gearbox's drag
     bench.nmt(NmtCommand.START)
     bench.drive_all(2.0)
     bench.cycle()
     assert wheel.drive_state is DriveState.DISABLED
-    assert bench.hw.max_torques[0] == 0.0  # operational but the power stage is off
+    assert bench.hw.max_torques[0] == DRAG_NM  # operational but the power stage is off
     bench.nmt(NmtCommand.ENABLE_DRIVES)
     for _ in range(30):
         bench.drive_all(2.0)
@@ -127,7 +129,7 @@ def test_a_stalled_wheel_overheats_faults_and_refuses_enable_until_cool() -> Non
     states = [wheel.drive_state]
     assert not named(bench.sent, "EMCY_WD_LM")  # the free wheels stay cool
     beats = named([f for _ in range(10) for f in bench.cycle()], "HEARTBEAT_WD_LR")
-    assert bench.hw.max_torques[2] == 0.0  # power stage off
+    assert bench.hw.max_torques[2] == DRAG_NM  # power stage off
     assert beats[-1].signals["nmt_state"] == NmtState.FAULT
     bench.nmt(NmtCommand.ENABLE_DRIVES, node_id=3)
     assert bench.nodes.wheels[2].rejected["refused_nmt"] == 1

@@ -185,6 +185,10 @@ class WheelDriveParams:
     """assumed: the status frame's over-temperature warning flag."""
     command_timeout_s: float = 0.2
     """DESIGN §4: no valid command for 200 ms stops the wheel, EMCY command-timeout."""
+    idle_drag_torque_nm: float = 0.5
+    """assumed: what back-driving the de-energised 150:1 gearhead and motor takes at the
+    wheel (bearing and gear friction, ~8 % of the torque limit): a released rover rolls
+    to rest on flat ground within ~0.1 s from 0.2 m/s and holds on slopes up to ~17°."""
 
     @property
     def reflected_inertia_kg_m2(self) -> float:

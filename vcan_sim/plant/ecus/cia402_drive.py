@@ -139,7 +139,7 @@ class Cia402WheelDrive(Cia402Ecu):
                 self._quick_stop_done()
         else:
             self._setpoint_rad_s = 0.0
-            max_torque = 0.0
+            max_torque = self.params.idle_drag_torque_nm  # the gearbox's drag
         self._actuator.set_wheel_velocity(
             self.index, target_rad_s=self._setpoint_rad_s, max_torque_nm=max_torque
         )

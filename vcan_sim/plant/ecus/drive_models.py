@@ -34,13 +34,19 @@ class VelocityLoop:
       and the motor may use up to ``max_torque_nm``.
     - ``HOLD`` (and a stop): the setpoint ramps to zero with full torque, so the wheel
       brakes and then holds (a velocity loop at zero resists motion).
-    - ``IDLE`` (or the power stage disabled): no torque, the wheel coasts.
+    - ``IDLE`` (or the power stage disabled): no motor torque; the gearbox's drag
+      (``idle_drag_nm``) resists the wheel turning, as back-driving a gearhead does.
     """
 
-    def __init__(self, *, max_torque_nm: float, accel_limit_rad_s2: float) -> None:
-        if max_torque_nm <= 0 or accel_limit_rad_s2 <= 0:
-            raise ValueError("max_torque_nm and accel_limit_rad_s2 must be positive")
+    def __init__(
+        self, *, max_torque_nm: float, accel_limit_rad_s2: float, idle_drag_nm: float = 0.0
+    ) -> None:
+        if max_torque_nm <= 0 or accel_limit_rad_s2 <= 0 or idle_drag_nm < 0:
+            raise ValueError(
+                "max_torque_nm and accel_limit_rad_s2 must be positive, idle_drag_nm >= 0"
+            )
         self._max_torque_nm = max_torque_nm
+        self._idle_drag_nm = idle_drag_nm
         self._accel_limit_rad_s2 = accel_limit_rad_s2
         self._setpoint_rad_s = 0.0
 
@@ -55,7 +61,7 @@ class VelocityLoop:
         """Advance the ramp by ``dt_s`` and return the actuation for the next period."""
         if not powered or mode is WheelMode.IDLE:
             self._setpoint_rad_s = 0.0
-            return WheelActuation(target_rad_s=0.0, max_torque_nm=0.0)
+            return WheelActuation(target_rad_s=0.0, max_torque_nm=self._idle_drag_nm)
         goal_rad_s = target_rad_s if mode is WheelMode.VELOCITY else 0.0
         step_rad_s = self._accel_limit_rad_s2 * dt_s
         delta_rad_s = min(max(goal_rad_s - self._setpoint_rad_s, -step_rad_s), step_rad_s)

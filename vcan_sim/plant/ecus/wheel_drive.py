@@ -71,7 +71,9 @@ class WheelDrive(EcuNode):
         self._status_name = wheel_status_name(name)
         self._diag_name = wheel_diag_name(name)
         self._loop = VelocityLoop(
-            max_torque_nm=params.max_wheel_torque_nm, accel_limit_rad_s2=ACCEL_LIMIT_RAD_S2
+            max_torque_nm=params.max_wheel_torque_nm,
+            accel_limit_rad_s2=ACCEL_LIMIT_RAD_S2,
+            idle_drag_nm=params.idle_drag_torque_nm,
         )
         self.encoder = Encoder(
             ticks_per_rev=params.ticks_per_wheel_rev, offset_ticks=encoder_offset_ticks
