@@ -1,10 +1,11 @@
 """Drive power: the drives are energised while the setpoints ask for it, braked before release.
 
 An idle (de-energised) drive holds its wheel only by the gearbox's drag, so when the
-setpoints stop asking for power (disarm, SAFE_STOP) the drives first get zero velocity with power on, until every
-wheel that answers has rested for ``BRAKE_HOLD_S`` (or ``BRAKE_TIMEOUT_S`` has passed), and
-only then are they released (``RoverBus.deactivate``). Setpoints with ``release_now``
-(the drives do not obey) release them at once.
+setpoints stop asking for power (disarm, SAFE_STOP) the drives first get zero velocity
+with power on, until every wheel that answers has rested for ``BRAKE_HOLD_S`` (or
+``BRAKE_TIMEOUT_S`` has passed), and only then are they released
+(``RoverBus.deactivate``). Setpoints with ``release_now`` (the drives do not obey)
+release them at once.
 """
 
 from __future__ import annotations

@@ -377,9 +377,9 @@ class ObedienceMonitor:
             return []
         out: list[Event] = []
         for i, (cmd, wheel) in enumerate(zip(wheel_cmd_rad_s, wheels, strict=False)):
-            text = self._wheel(now_s, i, cmd, wheel, dt_s, wheel_names)
+            text = self._wheel(now_s, i, cmd, wheel, dt_s=dt_s)
             if text:
-                out.append(self._event(now_s, text, wheel_names[i]))
+                out.append(self._event(now_s, f"wheel {wheel_names[i]} {text}", wheel_names[i]))
         for i, (cmd, steer) in enumerate(zip(steer_cmd_rad, steers, strict=False)):
             text = self._steer(i, cmd, steer, steer_names)
             if text:
@@ -390,13 +390,7 @@ class ObedienceMonitor:
         return out[:1]
 
     def _wheel(
-        self,
-        now_s: float,
-        i: int,
-        cmd_rad_s: float,
-        wheel: WheelSample,
-        dt_s: float,
-        names: Sequence[str],
+        self, now_s: float, i: int, cmd_rad_s: float, wheel: WheelSample, *, dt_s: float
     ) -> str:
         setpoint = self._setpoint_rad_s.get(i, 0.0)
         step = self.accel_rad_s2 * dt_s
@@ -416,7 +410,7 @@ class ObedienceMonitor:
         if now_s - since < self.timeout_s:
             return ""
         return (
-            f"wheel {names[i]} at {measured:.2f} rad/s, commanded {cmd_rad_s:.2f} "
+            f"at {measured:.2f} rad/s, commanded {cmd_rad_s:.2f} "
             f"(model {setpoint:.2f}): the drive does not obey"
         )
 

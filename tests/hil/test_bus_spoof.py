@@ -69,8 +69,10 @@ def test_a_valid_crc_spoof_is_detected_and_the_rover_stopped_within_half_a_secon
             for s in c.frames(name)
             if isinstance(s.frame, Frame) and float(s.frame.signals["velocity_target"]) < -7.9
         ]
-        assert forged and spoofer.sent > 0
-        disable = [s for s in nmt_frames(c, NmtCommand.DISABLE_DRIVES) if s.cycle >= forged[0].cycle]
+        assert forged
+        assert spoofer.sent > 0
+        disabled = nmt_frames(c, NmtCommand.DISABLE_DRIVES)
+        disable = [s for s in disabled if s.cycle >= forged[0].cycle]
         assert disable
         bus_s = (disable[0].cycle - forged[0].cycle) * PERIOD_S
         stop_s = stopped_at_s(c, start_s) - start_s

@@ -219,7 +219,8 @@ def test_a_wheel_reversed_or_too_fast_disobeys_after_the_timeout() -> None:
         assert obey(m, 1.00, 2.0, measured) == []
         assert obey(m, 1.08, 2.0, measured) == []  # within the timeout
         (e,) = obey(m, 1.10, 2.0, measured)
-        assert e.kind == "drive.disobeyed" and e.data["drive"] == "LF"
+        assert e.kind == "drive.disobeyed"
+        assert e.data["drive"] == "LF"
         assert e.spec.trigger == "node_lost"
         assert obey(m, 1.12, 2.0, measured) == []  # once per episode
         assert m.disobeyed
@@ -236,7 +237,8 @@ def test_steering_moving_away_from_its_command_disobeys_a_jammed_one_does_not() 
     for k, deg in enumerate((-3, 2, -4, -7)):  # away 3, towards, away 6 then 9: not over
         assert obey(m, 2 + k * 0.02, 0.0, 0.0, steer_cmd=cmd, steer_rad=math.radians(deg)) == []
     (e,) = obey(m, 2.1, 0.0, 0.0, steer_cmd=cmd, steer_rad=math.radians(-11))
-    assert e.data["drive"] == "LF" and "away from its command" in e.message
+    assert e.data["drive"] == "LF"
+    assert "away from its command" in e.message
 
 
 def test_perception_is_stale_after_the_limit_while_driving_and_restored_by_a_map() -> None:
