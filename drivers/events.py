@@ -1,8 +1,9 @@
 """The events the drivers emit, declared once (``pilot.types.EventSpec``).
 
 The NMT master (``drivers.nmt_master``) raises them from heartbeats, emergencies and
-NMT states; ``RoverBus.drain_events`` hands them to the runtime. They are reports: what
-the pilot reacts to is its own conclusion from ``Samples.node_health`` (``node.*``).
+NMT states; ``RoverBus.drain_events`` hands them to the runtime; the rejection watch
+(``drivers.rejection_watch``) raises ``can.junk``. They are reports: what the pilot
+reacts to is its own conclusion from ``Samples.node_health`` (``node.*``).
 """
 
 from __future__ import annotations
@@ -26,6 +27,14 @@ NODE_LEFT_STATE = EventSpec(
     Severity.ERROR,
     "a node left its commanded NMT state unbidden (rebooted?): faulty until it is back",
 )
+JUNK = EventSpec(
+    "can.junk",
+    Severity.WARNING,
+    "more frames than the threshold rate were rejected (the reasons are in the message)",
+)
+JUNK_CLEARED = EventSpec(
+    "can.junk_cleared", Severity.NOTICE, "the rejection rate is back under half the threshold"
+)
 
 ALL: tuple[EventSpec, ...] = (
     EMCY,
@@ -35,5 +44,7 @@ ALL: tuple[EventSpec, ...] = (
     NODE_SILENT,
     NODE_ANSWERING,
     NODE_LEFT_STATE,
+    JUNK,
+    JUNK_CLEARED,
 )
 """Every event the drivers emit."""

@@ -38,6 +38,7 @@ from drivers.bus_config import BusConfig, open_bus
 from drivers.codec import Codec
 from drivers.drive_power import DrivePower
 from drivers.lifecycle import LifecycleState
+from drivers.rejection_watch import RejectionWatch
 from drivers.rover_config import RoverBusConfig
 from gateway.config import GeometrySection, ServiceConfig
 from gateway.cycle_clock import LockstepClock, Tick, WallClock
@@ -193,6 +194,7 @@ class PilotService:
             bitrate_bit_s=config.can.bitrate,
         )
         self.drive_power = DrivePower(self.rover)
+        self.rejections = RejectionWatch()
         self.lockstep = cycle.clock == "lockstep"
         self.clock: WallClock | LockstepClock = (
             LockstepClock(cycle.rate_hz) if self.lockstep else WallClock(cycle.rate_hz)
@@ -269,6 +271,11 @@ class PilotService:
         finally:
             self.stop()
 
+    @property
+    def status(self) -> dict[str, Any]:
+        """The last ``telemetry/state`` (what the ``status`` queryable answers)."""
+        return dict(self._status)
+
     def begin_stop(self) -> None:
         """Disarm and refuse arming from now on; the cycle then brakes the wheels."""
         self._stopping = True
@@ -294,7 +301,11 @@ class PilotService:
         self.vehicle.update(out.telemetry, samples.imu)
         # One time base for every event of the cycle: the drivers and the endpoint stamp
         # theirs on clocks of their own.
-        links = [*rover.drain_events(), *self.mavlink.drain_events()]
+        links = [
+            *rover.drain_events(),
+            *self.rejections.update(rover.stats, now_s=tick.now_s),
+            *self.mavlink.drain_events(),
+        ]
         events = [*out.events, *extra, *(dataclasses.replace(e, time_s=tick.now_s) for e in links)]
         self._report(events)
         if k % self._telemetry_every == 0:

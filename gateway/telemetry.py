@@ -152,6 +152,7 @@ class TelemetryBuilder:
                 "rx_frames": stats.rx_frames,
                 "tx_frames": stats.tx_frames,
                 "rejected": stats.rejected,
+                "rejected_by_reason": dict(sorted(stats.rejected_by_reason.items())),
                 "load_pct": _number(stats.load * 100.0),
             },
         }

@@ -18,6 +18,7 @@ import pytest
 from drivers.codec import Frame
 from drivers.protocol import DriveState, EmcyCode, NmtCommand, NmtState
 from tests.support.ecu_bench import PERIOD_S, Bench, named
+from tests.support.junk import junk_frames
 from vcan_sim.plant.ecus.node import EcuNode
 from vcan_sim.plant.params import DEFAULT_PARAMS
 
@@ -204,3 +205,25 @@ def test_steering_follows_at_its_rate_limit() -> None:
     steps = np.diff(angles)
     assert max(steps) == pytest.approx(rate * PERIOD_S, abs=1e-3)
     assert angles[-1] == pytest.approx(0.5, abs=1e-3)
+
+
+def test_every_frame_a_node_receives_has_exactly_one_outcome() -> None:
+    """Issue 18: junk, replays and good frames; each is accepted, not for the node, or
+    rejected for one named reason, and the outcomes add up to what the node received."""
+    bench = Bench()
+    bench.start_and_enable()
+    sent = []
+    for _ in range(20):
+        bench.drive_all(1.0)
+        sent += [
+            bench.codec.encode("WHEEL_CMD_LF", {"mode": 1, "velocity_target": 1.0}, sequence=3)
+        ]
+        bench.cycle()
+    for msg in junk_frames(bench.codec, 500, seed=7, replay_from=sent):
+        bench.deliver(msg)
+    for node in bench.nodes:
+        outcomes = node.outcomes()
+        assert sum(outcomes.values()) == node.received, (node.name, outcomes)
+        assert node.received == 2 + 20 * 6 + 500, node.name  # NMT x2, commands, junk
+    wheel = bench.nodes.wheels[0]
+    assert {"accepted", "not_for_node", "bad_crc", "wrong_length"} <= set(wheel.outcomes())

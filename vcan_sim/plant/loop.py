@@ -22,6 +22,7 @@ from drivers.sequence import SequenceChecker
 from gateway.stereo_schedule import frame_taken
 from pilot.stereo_frame import StereoFrame
 from vcan_sim.plant.ecus.cia402_nodes import build_cia402_nodes
+from vcan_sim.plant.ecus.node import EcuNode
 from vcan_sim.plant.ecus.rover_nodes import AnyRoverNodes, BusNode, build_nodes
 from vcan_sim.plant.faults import DelayLine, FaultPlan
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
@@ -263,6 +264,15 @@ class Plant:
             return TruthSample(
                 cycle=self._cycle, sim_time_s=self.sim_time_s, pose=self.model.truth_pose()
             )
+
+    def node_outcomes(self) -> dict[str, tuple[int, dict[str, int]]]:
+        """Per rocky7 node: frames received and their outcomes (``EcuNode.outcomes``)."""
+        with self._lock:
+            return {
+                node.name: (node.received, node.outcomes())
+                for node in self.nodes
+                if isinstance(node, EcuNode)
+            }
 
     def rejected_by_nodes(self) -> dict[str, dict[str, int]]:
         """Per node, the frames it rejected by reason (``{"WD_LF": {"bad_crc": 2}}``)."""

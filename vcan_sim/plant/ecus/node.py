@@ -65,6 +65,10 @@ class EcuNode:
         """Frames for this node that it did not act on, by reason (codec reasons too)."""
         self.accepted = 0
         """Good frames for this node that it acted on (NMT and commands)."""
+        self.received = 0
+        """Frames handed to this node; each is accepted, rejected (one reason) or ignored."""
+        self.ignored = 0
+        """Good frames not for this node: another node's, or NMT addressed elsewhere."""
         self.dead = False
         """Fault injection: the node's transceiver is dead (hears and sends nothing)."""
         self.active_emcy = EmcyCode.NO_ERROR
@@ -79,12 +83,16 @@ class EcuNode:
     def receive(self, result: Frame | Rejection, *, now_s: float) -> None:
         """A frame the plant received (already decoded), at sim time ``now_s``."""
         if self.dead:
-            return
+            return  # its transceiver hears nothing
+        self.received += 1
         if isinstance(result, Rejection):
             if self._concerns_id(result.frame_id):
                 self.rejected[result.reason.value] += 1
+            else:
+                self.ignored += 1
             return
         if result.name != NMT_MESSAGE and result.name not in self._command_names:
+            self.ignored += 1
             return
         if not self._sequences.check(result.frame_id, result.sequence):
             self.rejected["repeated_counter"] += 1
@@ -118,6 +126,11 @@ class EcuNode:
         """
         out, self._outbox = self._outbox, []
         return [] if self.dead else out
+
+    def outcomes(self) -> dict[str, int]:
+        """Every frame received, by outcome: ``accepted``, ``not_for_node`` or the reason
+        it was rejected (they add up to ``received``)."""
+        return {"accepted": self.accepted, "not_for_node": self.ignored, **self.rejected}
 
     @property
     def reported_state(self) -> NmtState:
@@ -180,6 +193,7 @@ class EcuNode:
     def _on_nmt(self, frame: Frame, now_s: float) -> None:
         addressed = int(frame.signals["node_id"])
         if addressed not in (ALL_NODES_ID, self.node_id):
+            self.ignored += 1
             return
         try:
             command = NmtCommand(int(frame.signals["command"]))
@@ -194,7 +208,8 @@ class EcuNode:
         was_enabled = self.nmt.drive_enabled
         if command in (NmtCommand.ENABLE_DRIVES, NmtCommand.DISABLE_DRIVES):
             if not self.has_drive and addressed == ALL_NODES_ID:
-                return  # a broadcast to the drives; this node has none
+                self.ignored += 1  # a broadcast to the drives; this node has none
+                return
             if not (self.has_drive and self._drive_command_allowed(command)):
                 self.rejected[REFUSED_NMT] += 1
                 return
