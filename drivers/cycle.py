@@ -38,6 +38,9 @@ class NodeCycleCounters:
     """Frames that arrived answering an older SYNC."""
     stale_cycles: int = 0
     """Cycles since the node last answered completely (0 = answered this cycle)."""
+    late_while_stale: int = 0
+    """Late frames since the node last answered completely: a stale node with some is
+    *late* (answering after the deadline), one without is *silent*."""
 
 
 class CycleAssembler:
@@ -70,6 +73,7 @@ class CycleAssembler:
         """An accepted answer frame arrived: True if it answers this cycle's SYNC."""
         if echo != self._echo:
             self.counters[node].late_answers += 1
+            self.counters[node].late_while_stale += 1
             return False
         self._remaining.discard(frame_id)
         return True
@@ -91,6 +95,7 @@ class CycleAssembler:
             if primary.isdisjoint(remaining):
                 node_counters.answered_cycles += 1
                 node_counters.stale_cycles = 0
+                node_counters.late_while_stale = 0
                 answered.append(node)
             else:
                 node_counters.stale_cycles += 1

@@ -175,13 +175,16 @@ class NmtMaster(Lifecycle):
                 info=float(frame.signals["info"]),
             )
 
-    def note_health(self, node: str, health: NodeHealth, *, cycle: int) -> None:
-        """Emit ``can.node_silent`` / ``can.node_answering`` when a node's silence changes."""
+    def note_health(self, node: str, health: NodeHealth, *, cycle: int, late: bool = False) -> None:
+        """Emit ``can.node_silent`` / ``can.node_answering`` when a node's silence changes;
+        ``late``: its answers arrive, after the deadline (said so in the message)."""
         silent = health is NodeHealth.SILENT
         if silent != self._silent.get(node, False):
             spec = driver_events.NODE_SILENT if silent else driver_events.NODE_ANSWERING
-            text = "silent" if silent else "answering again"
-            self._emit(spec, cycle, f"{node} is {text}", node=node)
+            text = "answering again"
+            if silent:
+                text = "late (its answers arrive after the deadline)" if late else "silent"
+            self._emit(spec, cycle, f"{node} is {text}", node=node, late=late and silent)
         self._silent[node] = silent
 
     def heartbeat_silent(self, node: str, *, cycle: int) -> bool:

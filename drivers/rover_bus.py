@@ -295,6 +295,7 @@ class RoverBus:
         drive_faults.update({s.node: s.fault for s in self.steers})
         silent_after = self.config.silent_after_cycles
         counters = self.cycle.counters
+        late: set[str] = set()
         for node in ALL_NODES:
             fault = self.nmt_master.nodes[node].fault
             if fault is None and drive_faults.get(node, False):
@@ -305,11 +306,13 @@ class RoverBus:
                 node, cycle=k
             ):
                 health[node] = NodeHealth.SILENT
+                if counters[node].late_while_stale:
+                    late.add(node)
             elif fault is not None:
                 health[node] = NodeHealth.FAULT
             else:
                 health[node] = NodeHealth.OK
-            self.nmt_master.note_health(node, health[node], cycle=k)
+            self.nmt_master.note_health(node, health[node], cycle=k, late=node in late)
         return Samples(
             cycle=k,
             wheels=tuple(w.sample(valid=w.node in answered) for w in self.wheels),
@@ -317,6 +320,7 @@ class RoverBus:
             imu=self.imu.sample(valid=IMU_NODE in answered),
             node_health=health,
             node_faults=faults,
+            node_late=frozenset(late),
         )
 
     # -- statistics and events ------------------------------------------------------

@@ -200,8 +200,9 @@ class NodeMonitor:
     """Silent or faulty CAN nodes, as concluded by the drivers (``Samples.node_health``).
 
     Raises ``node.silent`` or ``node.fault`` when a node enters that condition (the fault
-    text from ``Samples.node_faults`` in the message) and ``node.recovered`` when it is OK
-    again.
+    text from ``Samples.node_faults`` in the message; a silent node whose answers arrive
+    after the deadline, ``Samples.node_late``, is said to be *late*) and
+    ``node.recovered`` when it is OK again.
 
     Recovery: safe stop — drives disabled, ``Setpoints.stop()`` every cycle, mission kept;
     nothing resumes until an operator disarms and re-arms, and arming is refused while a
@@ -232,7 +233,14 @@ class NodeMonitor:
                 continue
             fault = samples.node_faults.get(name, "")
             if health is NodeHealth.SILENT:
-                out.append(events.NODE_SILENT.make(now_s, f"node {name} silent", node=name))
+                late = name in samples.node_late
+                text = (
+                    f"node {name} late: its answers arrive after the deadline (a busy node "
+                    "or a starved simulator, not a dead one)"
+                    if late
+                    else f"node {name} silent"
+                )
+                out.append(events.NODE_SILENT.make(now_s, text, node=name, late=late))
             elif health is NodeHealth.FAULT:
                 text = f"node {name} fault" + (f": {fault}" if fault else "")
                 out.append(events.NODE_FAULT.make(now_s, text, node=name, fault=fault))

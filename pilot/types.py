@@ -88,6 +88,8 @@ class Samples:
     imu: ImuSample | None
     node_health: dict[str, NodeHealth] = field(default_factory=dict)
     node_faults: dict[str, str] = field(default_factory=dict)
+    node_late: frozenset[str] = frozenset()
+    """Of the SILENT nodes, those whose answers do arrive, after the deadline (*late*)."""
 
 
 @dataclass(frozen=True, slots=True)

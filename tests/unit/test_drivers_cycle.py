@@ -115,6 +115,35 @@ def test_missing_and_late_answers_through_the_rover_bus(
     assert history[-1].node_health["SD_LF"] is NodeHealth.OK  # late but never 3 in a row
     # The held values are the last good ones, marked not valid.
     assert history[1].steers[0].angle_rad == history[0].steers[0].angle_rad
+    assert "WD_RR" not in history[-1].node_late  # nothing heard: silent, not late
+
+
+def test_a_node_whose_answers_all_come_after_the_deadline_is_late_not_silent(
+    buses: tuple[can.BusABC, can.BusABC],
+) -> None:
+    """A starved simulator answers every SYNC, one cycle too late (issue 18)."""
+    pilot, node_bus = buses
+    rover = RoverBus(pilot, codec=CODEC)
+    rover.configure()
+    nodes = Responder(ResponderSpec(start_operational=True), CODEC)
+    held_back: list[can.Message] = []
+    history = []
+    for _ in range(6):
+        k = rover.send_sync()
+        for msg in held_back:
+            node_bus.send(msg)
+        held_back = []
+        for msg in nodes.handle(CODEC.encode("SYNC", {}, sequence=k)):
+            name = CODEC.info_by_id(msg.arbitration_id).name  # type: ignore[union-attr]
+            (held_back if name == "STEER_STATUS_RF" else []).append(msg)
+            if name != "STEER_STATUS_RF":
+                node_bus.send(msg)
+        history.append(rover.collect(k, timeout_s=0.05))
+    assert history[-1].node_health["SD_RF"] is NodeHealth.SILENT
+    assert history[-1].node_late == frozenset({"SD_RF"})
+    (said,) = [e for e in rover.drain_events() if e.kind == "can.node_silent"]
+    assert said.message == "SD_RF is late (its answers arrive after the deadline)"
+    assert said.data["late"] is True
 
 
 def test_collect_refuses_a_cycle_that_was_not_just_sent(

@@ -136,6 +136,23 @@ def samples(health: dict[str, NodeHealth], faults: dict[str, str] | None = None)
     )
 
 
+def test_a_late_node_is_said_to_be_late_not_silent() -> None:
+    m = NodeMonitor()
+    late = Samples(
+        cycle=0,
+        wheels=wheels([None] * 6),
+        steers=(SteerSample(0.0), SteerSample(0.0)),
+        imu=None,
+        node_health={"WD_LF": NodeHealth.SILENT, "WD_RR": NodeHealth.SILENT},
+        node_late=frozenset({"WD_LF"}),
+    )
+    first, second = m.update(0.0, late)
+    assert first.kind == second.kind == "node.silent"
+    assert first.message.startswith("node WD_LF late: its answers arrive after the deadline")
+    assert first.data["late"] is True
+    assert second.message == "node WD_RR silent"
+
+
 def test_node_monitor_reports_transitions() -> None:
     m = NodeMonitor()
     assert m.update(0.0, samples({"wheel_LF": NodeHealth.OK, "imu": NodeHealth.OK})) == []

@@ -168,7 +168,8 @@ def run(args: argparse.Namespace) -> int:
         f"morca sim: stopped at {plant.sim_time_s:.2f} s sim time after {c.cycles} cycles; "
         f"{c.stereo_frames} stereo frames, {c.syncs_rejected} SYNCs rejected, "
         f"frames rejected by nodes {plant.rejected_by_nodes() or 'none'}, "
-        f"faults applied {c.faults_applied or 'none'}, overruns {c.overruns}",
+        f"faults applied {c.faults_applied or 'none'}, overruns {c.overruns}, "
+        f"late SYNCs {c.late_syncs}",
         file=sys.stderr,
     )
     return 0

@@ -25,6 +25,7 @@ from vcan_sim.plant.ecus.cia402_nodes import build_cia402_nodes
 from vcan_sim.plant.ecus.node import EcuNode
 from vcan_sim.plant.ecus.rover_nodes import AnyRoverNodes, BusNode, build_nodes
 from vcan_sim.plant.faults import DelayLine, FaultPlan
+from vcan_sim.plant.lateness import Lateness
 from vcan_sim.plant.params import DEFAULT_PARAMS, RoverParams
 from vcan_sim.plant.render_workers import RenderWorkerError, RenderWorkers
 from vcan_sim.plant.rover_model import RoverModel, TruthPose
@@ -91,6 +92,8 @@ class PlantCounters:
     stereo_frames: int = 0
     overruns: int = 0
     """Wall clock: physics steps that started more than a period late."""
+    late_syncs: int = 0
+    """SYNCs answered more than half a period after they were sent (a starved plant)."""
     tx_errors: int = 0
     """Frames python-can refused to send (counted, the plant carries on)."""
     handler_errors: int = 0
@@ -134,6 +137,7 @@ class Plant:
         self.outputs = list(outputs)
         self.stats = BusStats(bitrate_bit_s=1_000_000)
         self.counters = PlantCounters()
+        self.lateness = Lateness(deadline_s=period_s / 2)
         self._owns_bus = owns_bus
         self._sync_sequence = SequenceChecker()
         self._sync_id = codec.info(SYNC_MESSAGE).frame_id
@@ -372,6 +376,8 @@ class Plant:
                 self._release_due_rx()
                 if not self.faults.frames:
                     self._dispatch(msg)
+                    if msg.arbitration_id == self._sync_id and msg.timestamp > 0:
+                        self._note_sync_lag(msg.timestamp)
                     return
                 for release in self.faults.frames.apply(msg, now_s=now_s):
                     if release.at_s > now_s + 1e-9:
@@ -404,6 +410,13 @@ class Plant:
         for node in listeners:
             node.receive(result, now_s=now_s)
         self._flush(listeners)
+
+    def _note_sync_lag(self, sent_s: float) -> None:
+        now_s = time.time()
+        report = self.lateness.note_sync(lag_s=now_s - sent_s, now_s=now_s)
+        self.counters.late_syncs = self.lateness.missed_syncs
+        if report is not None:
+            LOG.warning("%s", report)
 
     def _on_sync(self, result: Frame | Rejection) -> None:
         if isinstance(result, Rejection) or not self._sync_sequence.check(
@@ -539,4 +552,7 @@ class Plant:
             next_step += self.period_s
             if time.monotonic() > next_step:
                 self.counters.overruns += 1
+                report = self.lateness.note_overrun(now_s=time.time())
+                if report is not None:
+                    LOG.warning("%s", report)
                 next_step = time.monotonic() + self.period_s
