@@ -35,6 +35,32 @@ def frame_bits_worst_case(data_bytes: int, *, extended_id: bool = False) -> int:
     return stuffable + 13 + (stuffable - 1) // 4
 
 
+def fd_frame_bits_worst_case(data_bytes: int, *, data_rate_ratio: float = 1.0) -> float:
+    """Wire bits of a CAN FD data frame (11-bit id) with worst-case dynamic stuffing, in
+    nominal bit times: the data phase (ESI to CRC) counts ``1 / data_rate_ratio`` each
+    (1: no bit-rate switch). The dynamic stuff bits (one in four) are shared between the
+    phases in proportion; the fixed stuff bits of the stuff count and CRC are one in four;
+    the CRC is 17 bits up to 16 bytes, 21 above (ISO 11898-1:2015).
+
+    >>> fd_frame_bits_worst_case(20), fd_frame_bits_worst_case(20, data_rate_ratio=2.0)
+    (272.0, 153.1)
+    """
+    stuffable_arbitration = 1 + 11 + 1 + 1 + 1 + 1 + 1  # SOF, id, RRS, IDE, FDF, res, BRS
+    stuffable_data = 1 + 4 + 8 * data_bytes  # ESI, DLC, data
+    stuff = (stuffable_arbitration + stuffable_data - 1) // 4
+    crc_bits = 17 if data_bytes <= 16 else 21
+    fixed_stuff = (4 + crc_bits + 3) // 4
+    data_phase = stuffable_data + stuff * stuffable_data / (stuffable_arbitration + stuffable_data)
+    data_phase += 4 + crc_bits + fixed_stuff
+    arbitration = (
+        stuffable_arbitration
+        + stuff
+        - stuff * stuffable_data / (stuffable_arbitration + stuffable_data)
+    )
+    tail = 1 + 1 + 1 + 7 + 3  # CRC delimiter, ACK, ACK delimiter, EOF, IFS
+    return round(arbitration + data_phase / data_rate_ratio + tail, 1)
+
+
 def nominal_frame_rates(
     messages: Iterable[MessageInfo], *, cycle_rate_hz: float
 ) -> dict[str, float]:
@@ -108,7 +134,11 @@ class BusStats:
         self._window_bits = 0
 
     def _observe(self, msg: can.Message, now_s: float) -> None:
-        bits = frame_bits_worst_case(len(msg.data), extended_id=msg.is_extended_id)
+        bits = (
+            round(fd_frame_bits_worst_case(len(msg.data)))
+            if msg.is_fd
+            else frame_bits_worst_case(len(msg.data), extended_id=msg.is_extended_id)
+        )
         self._window_bits += bits
         window = self._window
         if window and window[-1][0] == now_s:

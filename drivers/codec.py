@@ -99,6 +99,13 @@ class RejectReason(enum.Enum):
     """Same sequence as the last accepted frame of that id (``drivers.sequence``)."""
     UNDECODABLE = "undecodable"
     """A frame of the right length whose payload could not be read (should never happen)."""
+    UNAUTHENTICATED = "unauthenticated"
+    """Authenticated mode: a frame on a secured id that is not a secured frame."""
+    BAD_MAC = "bad_mac"
+    """Authenticated mode: the MAC does not match (forged or corrupted)."""
+    STALE_FRESHNESS = "stale_freshness"
+    """Authenticated mode: a good MAC, a freshness value not above the last: replayed or
+    reordered (``drivers.secoc``)."""
 
 
 @dataclass(frozen=True, slots=True)

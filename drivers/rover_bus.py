@@ -47,6 +47,7 @@ from drivers.protocol import (
 )
 from drivers.receive_path import ReceivePath
 from drivers.rover_config import RoverBusConfig
+from drivers.secoc import SECURED, SecOcSender
 from drivers.steering_drive import SteeringDrive
 from drivers.sync import SyncProducer
 from drivers.wheel_drive import WheelDrive
@@ -67,8 +68,11 @@ class RoverBus:
         config: RoverBusConfig | None = None,
         bitrate_bit_s: int = 1_000_000,
         clock: Callable[[], float] = time.monotonic,
+        secoc: SecOcSender | None = None,
     ) -> None:
         self.bus = bus
+        self.secoc = secoc
+        """With it, the command frames go out secured on CAN FD (``drivers.secoc``)."""
         self.codec = codec if codec is not None else Codec.load()
         self.config = config if config is not None else RoverBusConfig()
         self._clock = clock
@@ -86,6 +90,7 @@ class RoverBus:
             cycle_period_s=1.0 / config.cycle_rate_hz,
         )
         self.sync = SyncProducer(codec)
+        self._secured_ids = frozenset(codec.info(name).frame_id for name in SECURED)
         self.tx_errors = 0
         self.rx_errors = 0
         self.last_rx_error = ""
@@ -159,6 +164,8 @@ class RoverBus:
 
     def _send(self, msg: can.Message) -> bool:
         msg.timestamp = time.time()
+        if self.secoc is not None and msg.arbitration_id in self._secured_ids:
+            msg = self.secoc.protect(msg)
         try:
             self.bus.send(msg)
         except can.CanError:

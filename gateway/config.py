@@ -27,6 +27,7 @@ from typing import Any
 
 import zenoh
 
+from drivers import secoc
 from drivers.codec import Codec
 from gateway.drive_profile import drive_problems
 from gateway.mavlink.signing import SigningError, load_key
@@ -123,6 +124,15 @@ class CanSection:
     dbc: str = _key("", "path of the DBC file; empty means the packaged dbc/rocky7.dbc")
     options: Mapping[str, Any] = _key(
         types.MappingProxyType({}), "extra keyword options passed to python-can's Bus"
+    )
+    authentication: str = _key(
+        "off",
+        "command frames: off (E2E CRC + counter) or secoc (CAN FD, MAC + freshness; "
+        "docs/security.md)",
+        choices=("off", "secoc"),
+    )
+    key_file: str = _key(
+        "/etc/morca/can.key", "secoc: the command key file (mode 0600 or stricter)"
     )
 
 
@@ -615,6 +625,16 @@ def _check_files(config: ServiceConfig, problems: list[str]) -> None:
             problems.append(
                 f"mavlink.stream_rates_hz.{key_text(name)}: expected a rate 0..50 Hz, got {rate!r}"
             )
+    if config.can.authentication == "secoc":
+        if config.drives.profile != "rocky7":
+            problems.append(
+                "can.authentication: secoc secures the rocky7 profile's command frames; "
+                f"drives.profile is {config.drives.profile!r}"
+            )
+        try:
+            secoc.load_key(Path(config.can.key_file))
+        except secoc.SecOcError as exc:
+            problems.append(f"can.key_file: {exc}")
     if config.mavlink.signing != "off":
         key = Path(config.mavlink.key_file)
         if not key.exists():

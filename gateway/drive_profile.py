@@ -27,6 +27,7 @@ from drivers.codec import Codec
 from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
 from drivers.rover_interface import RoverBusInterface
+from drivers.secoc import SecOcSender
 
 if TYPE_CHECKING:  # gateway.config imports this module for its checks
     from gateway.config import DrivesSection
@@ -106,8 +107,9 @@ def build_rover_bus(
     config: RoverBusConfig,
     bitrate_bit_s: int,
     clock: Callable[[], float] | None = None,
+    secoc: SecOcSender | None = None,
 ) -> AnyRoverBus:
-    """The rover bus of the configured profile on ``bus``."""
+    """The rover bus of the configured profile on ``bus`` (``secoc``: rocky7 only)."""
     extra = {} if clock is None else {"clock": clock}
     if section.profile == "cia402":
         return Cia402RoverBus(
@@ -118,4 +120,6 @@ def build_rover_bus(
             bitrate_bit_s=bitrate_bit_s,
             **extra,
         )
-    return RoverBus(bus, codec=codec, config=config, bitrate_bit_s=bitrate_bit_s, **extra)
+    return RoverBus(
+        bus, codec=codec, config=config, bitrate_bit_s=bitrate_bit_s, secoc=secoc, **extra
+    )

@@ -34,6 +34,7 @@ from typing import Any
 
 import can
 
+from drivers import secoc
 from drivers.bus_config import BusConfig, open_bus
 from drivers.codec import Codec
 from drivers.drive_power import DrivePower
@@ -192,6 +193,11 @@ class PilotService:
                 silent_after_cycles=cycle.silent_cycles,
             ),
             bitrate_bit_s=config.can.bitrate,
+            secoc=(
+                secoc.SecOcSender(secoc.load_key(Path(config.can.key_file)))
+                if config.can.authentication == "secoc"
+                else None
+            ),
         )
         self.drive_power = DrivePower(self.rover)
         self.rejections = RejectionWatch()

@@ -176,6 +176,7 @@ def campaign(
     overrides: Sequence[str] = (),
     with_zenoh: bool = False,
     drives: Literal["rocky7", "cia402"] = "rocky7",
+    can_key: bytes | None = None,
 ) -> Iterator[Campaign]:
     """``service_rig`` on ``scenario`` with a sniffer on its channel and a cycle log; with
     ``with_zenoh``, real zenoh sessions on loopback and a ground session on ``events``;
@@ -184,7 +185,9 @@ def campaign(
     endpoint = free_zenoh_endpoint()
     if with_zenoh:
         keys += [f'zenoh.listen=["{endpoint}"]', "zenoh.connect=[]"]
-    with service_rig(scenario, overrides=keys, zenoh=with_zenoh, drives=drives) as rig:
+    with service_rig(
+        scenario, overrides=keys, zenoh=with_zenoh, drives=drives, can_key=can_key
+    ) as rig:
         sniffer = can.Bus(interface="virtual", channel=rig.channel)
         c = Campaign(rig, sniffer, Codec.load())
         recorder = rig.service.on_cycle

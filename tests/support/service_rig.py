@@ -32,6 +32,7 @@ def service_rig(
     key: bytes | None = None,
     state_dir: Path | None = None,
     drives: Literal["rocky7", "cia402"] = "rocky7",
+    can_key: bytes | None = None,
 ) -> Iterator[InProcessRig]:
     """``InProcessRig`` on ``scenario`` (a shipped name or a file): stereo every
     ``stereo_period_s`` (None: none), zenoh sessions with ``zenoh`` (the plant's as
@@ -51,6 +52,7 @@ def service_rig(
         plant_outputs=tuple(plant_outputs),
         pilot_overrides=tuple(overrides),
         drives=drives,
+        can_key=can_key,
     )
     with InProcessRig(settings) as rig:
         yield rig

@@ -157,3 +157,16 @@ def test_lockstep_may_wait_long_for_the_plant() -> None:
         overrides=['mavlink.signing="off"', 'cycle.clock="lockstep"', "cycle.answer_timeout_s=5.0"],
     )
     assert config.cycle.answer_timeout_s == 5.0
+
+
+def test_authenticated_can_needs_a_private_key_and_the_rocky7_profile(tmp_path: Path) -> None:
+    key = tmp_path / "can.key"
+    key.write_text("ab" * 32 + "\n")
+    key.chmod(0o644)
+    base = ['mavlink.signing="off"', 'can.authentication="secoc"', f'can.key_file="{key}"']
+    with pytest.raises(ConfigError, match="chmod 600"):
+        load_config(None, overrides=base)
+    key.chmod(0o600)
+    assert load_config(None, overrides=base).can.authentication == "secoc"
+    with pytest.raises(ConfigError, match="secures the rocky7 profile"):
+        load_config(None, overrides=[*base, 'drives.profile="cia402"'])

@@ -202,6 +202,7 @@ class InProcessRig(RigBase):
                 render_workers=s.render_workers,
                 drives=s.drives,
                 params=ROVERS[s.rover],
+                secoc_key=s.can_key,
             )
         except BaseException:
             bus.shutdown()

@@ -71,6 +71,8 @@ class RigSettings:
     rover: str = "rocky7"
     """The simulated rover (``vcan_sim.plant.rovers``): the plant's parameter set and the
     pilot's configuration file of it."""
+    can_key: bytes | None = None
+    """Authenticated CAN commands (``drivers.secoc``) with this key; None: off."""
 
     @property
     def plant_stereo_period_s(self) -> float | None:
@@ -146,6 +148,9 @@ class RigBase:
         self.key_file: Path | None = None
         if settings.signing:
             self.key, self.key_file = write_key(self.tmp, settings.key)
+        self.can_key_file: Path | None = None
+        if settings.can_key is not None:
+            _, self.can_key_file = write_key(self.tmp, settings.can_key, name="can.key")
 
     def __enter__(self) -> Self:
         try:
@@ -192,6 +197,11 @@ class RigBase:
             f"perception.stereo_period_s={period_s!r}",
             f"perception.latency_s={s.latency_s!r}",
         ]
+        if self.can_key_file is not None:
+            overrides += [
+                'can.authentication="secoc"',
+                f"can.key_file={json.dumps(str(self.can_key_file))}",
+            ]
         if self.key_file is not None:
             overrides += [
                 'mavlink.signing="required"',
@@ -204,10 +214,12 @@ class RigBase:
         return overrides
 
 
-def write_key(directory: Path, key: bytes | None = None) -> tuple[bytes, Path]:
+def write_key(
+    directory: Path, key: bytes | None = None, *, name: str = "mavlink.key"
+) -> tuple[bytes, Path]:
     """``key`` (default: 32 fresh random bytes) as 64 hex characters in a 0600 key file."""
     key = key if key is not None else secrets.token_bytes(32)
-    path = directory / "mavlink.key"
+    path = directory / name
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w") as out:
         out.write(key.hex() + "\n")

@@ -18,6 +18,7 @@ import numpy as np
 from drivers.bus_stats import BusStats
 from drivers.codec import Codec, Frame, Rejection, RejectReason
 from drivers.protocol import PILOT_NODE
+from drivers.secoc import SECURED, SecOcReceiver, Verdict
 from drivers.sequence import SequenceChecker
 from gateway.stereo_schedule import frame_taken
 from pilot.stereo_frame import StereoFrame
@@ -117,6 +118,7 @@ class Plant:
         stereo_period_s: float | None = None,
         outputs: Sequence[PlantOutput] = (),
         owns_bus: bool = False,
+        secoc_key: bytes | None = None,
     ) -> None:
         if clock not in CLOCKS:
             raise ValueError(f"clock must be one of {', '.join(CLOCKS)}, got {clock!r}")
@@ -138,6 +140,12 @@ class Plant:
         self.stats = BusStats(bitrate_bit_s=1_000_000)
         self.counters = PlantCounters()
         self.lateness = Lateness(deadline_s=period_s / 2)
+        self.secoc = (
+            SecOcReceiver(secoc_key, secured_ids=(codec.info(n).frame_id for n in SECURED))
+            if secoc_key is not None
+            else None
+        )
+        """Authenticated mode: the drives verify every command frame (``drivers.secoc``)."""
         self._owns_bus = owns_bus
         self._sync_sequence = SequenceChecker()
         self._sync_id = codec.info(SYNC_MESSAGE).frame_id
@@ -187,6 +195,7 @@ class Plant:
         owns_bus: bool = False,
         render_workers: bool = False,
         drives: Literal["rocky7", "cia402"] = "rocky7",
+        secoc_key: bytes | None = None,
     ) -> Plant:
         """Build the world of ``scenario``, its nine nodes and its fault plan on ``bus``.
 
@@ -228,6 +237,7 @@ class Plant:
                 stereo_period_s=stereo_period_s,
                 outputs=outputs,
                 owns_bus=owns_bus,
+                secoc_key=secoc_key,
             )
             if render_workers and stereo_period_s is not None:
                 try:
@@ -396,7 +406,8 @@ class Plant:
                 drive.receive_frame(msg, now_s=now_s)  # type: ignore[union-attr]
             self._flush(self._canopen_nodes)
             return
-        result = self.codec.decode(msg)
+        secured = self.secoc is not None and msg.arbitration_id in self.secoc.secured_ids
+        result = self._verify(msg) if secured else self.codec.decode(msg)
         if isinstance(result, Frame):
             self.stats.record_accepted()
         else:
@@ -417,6 +428,21 @@ class Plant:
         self.counters.late_syncs = self.lateness.missed_syncs
         if report is not None:
             LOG.warning("%s", report)
+
+    def _verify(self, msg: can.Message) -> Frame | Rejection:
+        """A secured command: its authentic PDU decoded, or why it was refused."""
+        assert self.secoc is not None
+        verified = self.secoc.verify(msg)
+        if isinstance(verified, Verdict):
+            info = self.codec.info_by_id(msg.arbitration_id)
+            return Rejection(
+                RejectReason(verified.value),
+                msg.arbitration_id,
+                info.name if info is not None else None,
+                verified.value,
+                msg.timestamp,
+            )
+        return self.codec.decode(verified)
 
     def _on_sync(self, result: Frame | Rejection) -> None:
         if isinstance(result, Rejection) or not self._sync_sequence.check(
