@@ -319,9 +319,9 @@ class ObedienceMonitor:
     Wheels: a model of the drive's velocity ramp follows the commands (the setpoint moves
     towards the last command at ``accel_rad_s2``, the drive model's ramp); a measured
     velocity is obeying while it lies between zero, the model's setpoint and the command
-    (a drive may ramp faster than the model), widened by ``tolerance_rad_s`` plus a
-    quarter of the setpoint (a wheel held back by a rock or slipping is slower, never
-    faster or reversed). Outside that band — the wrong sign or
+    (a drive may ramp faster than the model), widened by ``tolerance_rad_s`` (and on the
+    fast side by a quarter of the setpoint too): a wheel held back by a rock or slipping
+    is slower, never reversed or much faster. Outside that band — the wrong sign or
     too fast — for longer than ``timeout_s`` raises ``drive.disobeyed``. Steering: the
     measured angle moving away from its command by more than ``tolerance_rad`` in all
     (any motion towards it starts the sum again; a jammed drive that does not move is
@@ -330,7 +330,8 @@ class ObedienceMonitor:
 
     Detection bound, a wheel reversed from ``w`` rad/s: the time its ramp needs to cross
     ``tolerance_rad_s`` on the other side, ``(w + tolerance_rad_s) / accel_rad_s2``,
-    plus ``timeout_s`` and one cycle of measurement lag (``docs/faults.md``).
+    plus ``timeout_s`` and a cycle or two of measurement lag: 0.25 s at the paper's
+    0.1 m/s (1.54 rad/s), 0.43 s at 0.3 m/s (``docs/faults.md``).
 
     Recovery: safe stop with the drives released at once (``Setpoints.release_now``):
     commands the drives do not obey cannot brake them.
@@ -407,9 +408,8 @@ class ObedienceMonitor:
         if not wheel.valid:
             self._since_s.pop(i, None)
             return ""
-        margin = self.tolerance_rad_s + 0.25 * abs(setpoint)
-        low = min(0.0, setpoint, cmd_rad_s) - margin
-        high = max(0.0, setpoint, cmd_rad_s) + margin
+        low = min(0.0, setpoint, cmd_rad_s) - self.tolerance_rad_s
+        high = max(0.0, setpoint, cmd_rad_s) + self.tolerance_rad_s + 0.25 * abs(setpoint)
         measured = wheel.velocity_rad_s
         if low <= measured <= high:
             self._since_s.pop(i, None)
