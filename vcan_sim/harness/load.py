@@ -267,14 +267,14 @@ class LoadRig:
         """An operator's answer to a safe stop that does not end by itself: re-arm."""
         texts = self.gcs.texts
         new = [t.text for t in texts[self._texts_seen :]]
-        if not any(t.startswith("safe_stop:") for t in new):
+        if not any(t.startswith("recovery.safe_stop:") for t in new):
             self._texts_seen = len(texts)
             return
         stopped_at = time.monotonic()
         while time.monotonic() - stopped_at < SAFE_STOP_WAIT_S:
             self.gcs.step()
         self._texts_seen = len(texts)
-        if any(t.text.startswith("safe_stop_over:") for t in texts[-8:]):
+        if any(t.text.startswith("recovery.safe_stop_over:") for t in texts[-8:]):
             return
         self.command(ARM, 0)
         for _ in range(10):

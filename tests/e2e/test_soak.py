@@ -1,0 +1,40 @@
+"""The soak's short form (``scripts/soak``, issue 18): missions in a loop in wall mode for
+2 minutes, run as an operator runs it. Checked here what does not depend on the
+machine's speed: every mission completed at its true goal, file descriptors and threads
+flat. RSS growth, overruns and telemetry lost are measured and printed (the long figures:
+``docs/faults.md``)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = [pytest.mark.sim, pytest.mark.netns]
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.timeout(900)
+def test_two_minutes_of_missions_leave_nothing_behind(tmp_path: Path) -> None:
+    out = tmp_path / "soak.json"
+    done = subprocess.run(
+        [sys.executable, "-m", "scripts.soak", "--minutes", "2", "--out", str(out)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=850,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    figures = json.loads(out.read_text())
+    print(figures)
+    assert figures["missions"] >= 2
+    assert figures["missions_at_goal"] == figures["missions"], figures
+    fds_first, fds_last, _ = figures["fds_first_last_max"]
+    threads_first, threads_last, _ = figures["threads_first_last_max"]
+    assert fds_last <= fds_first + 2, figures
+    assert threads_last <= threads_first + 2, figures
