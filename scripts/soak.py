@@ -8,7 +8,9 @@ this process in wall mode, a signed ground station, and beside them a bare 50 Hz
 MOVE_TO the corners of a 1.5 m square in turn, at 0.3 m/s; each counts as completed when
 MISSION_ITEM_REACHED arrives and the plant's truth is within 0.15 m of its goal.
 
-Recorded: this process's RSS, open file descriptors and threads every 10 s (the first
+A mission not done within 60 s of its window is counted and left (on a starved machine
+wall mode cannot keep its 20 ms: the pilot stops safely, and the soak's operator
+re-arms). Recorded: this process's RSS, open file descriptors and threads every 10 s (the first
 sample after the first mission, once imports and caches are warm), cycle overruns and
 those no stall of the bare loop explains (``scripts.benches.bench_load.not_machine``),
 telemetry cycles the subscriber missed, missions completed and where they ended.
@@ -73,7 +75,10 @@ class Soak:
 
     seconds: float = 0.0
     missions: int = 0
+    reached: int = 0
+    """Missions the pilot reported done (MISSION_ITEM_REACHED) in their window."""
     at_goal: int = 0
+    """Of those, the ones whose truth was within ``GOAL_TOLERANCE_M`` of the goal."""
     worst_goal_error_m: float = 0.0
     cycles: int = 0
     overruns: int = 0
@@ -94,6 +99,7 @@ class Soak:
         return {
             "seconds": round(self.seconds, 1),
             "missions": self.missions,
+            "missions_reached": self.reached,
             "missions_at_goal": self.at_goal,
             "worst_goal_error_m": round(self.worst_goal_error_m, 3),
             "cycles": self.cycles,
@@ -143,8 +149,9 @@ def _mission(rig: LoadRig, goal: tuple[float, float], soak: Soak) -> Window:
     x_m, y_m = rig.position()
     error_m = math.hypot(x_m - goal[0], y_m - goal[1])
     soak.worst_goal_error_m = max(soak.worst_goal_error_m, error_m)
-    if len(rig.gcs.reached) > reached and error_m <= GOAL_TOLERANCE_M:
-        soak.at_goal += 1
+    if len(rig.gcs.reached) > reached:
+        soak.reached += 1
+        soak.at_goal += error_m <= GOAL_TOLERANCE_M
     rig.command(ARM, 0)  # as an operator would before the next mission
     return window
 
