@@ -52,8 +52,9 @@ def test_config_problems_stay_one_line_whatever_the_key(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as info:
         load_config(path)
     assert info.value.problems == [
-        "can.'x y': unknown key (known here: bitrate, channel, dbc, interface, options)",
-        "'a\\nb': unknown key (known here: camera, can, cycle, drives, mavlink, perception, "
+        "can.'x y': unknown key (known here: authentication, bitrate, channel, dbc, interface, "
+        "key_file, options)",
+        "'a\nb': unknown key (known here: camera, can, cycle, drives, mavlink, perception, "
         "pilot, rover, state, zenoh)",
     ]
     path.write_text(
