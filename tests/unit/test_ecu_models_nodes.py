@@ -222,6 +222,7 @@ def test_every_frame_a_node_receives_has_exactly_one_outcome() -> None:
     for msg in junk_frames(bench.codec, 500, seed=7, replay_from=sent):
         bench.deliver(msg)
     for node in bench.nodes:
+        assert isinstance(node, EcuNode)  # the rocky7 nodes
         outcomes = node.outcomes()
         assert sum(outcomes.values()) == node.received, (node.name, outcomes)
         assert node.received == 2 + 20 * 6 + 500, node.name  # NMT x2, commands, junk
