@@ -80,6 +80,8 @@ class Soak:
     at_goal: int = 0
     """Of those, the ones whose truth was within ``GOAL_TOLERANCE_M`` of the goal."""
     worst_goal_error_m: float = 0.0
+    reached_errors_m: list[float] = field(default_factory=list)
+    """Truth to goal of each mission reported done."""
     cycles: int = 0
     overruns: int = 0
     overruns_not_machine: int = 0
@@ -102,6 +104,7 @@ class Soak:
             "missions_reached": self.reached,
             "missions_at_goal": self.at_goal,
             "worst_goal_error_m": round(self.worst_goal_error_m, 3),
+            "reached_errors_m": [round(e, 3) for e in self.reached_errors_m],
             "cycles": self.cycles,
             "overruns": self.overruns,
             "overruns_not_machine": self.overruns_not_machine,
@@ -151,6 +154,7 @@ def _mission(rig: LoadRig, goal: tuple[float, float], soak: Soak) -> Window:
     soak.worst_goal_error_m = max(soak.worst_goal_error_m, error_m)
     if len(rig.gcs.reached) > reached:
         soak.reached += 1
+        soak.reached_errors_m.append(error_m)
         soak.at_goal += error_m <= GOAL_TOLERANCE_M
     rig.command(ARM, 0)  # as an operator would before the next mission
     return window
