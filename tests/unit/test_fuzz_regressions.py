@@ -54,7 +54,7 @@ def test_config_problems_stay_one_line_whatever_the_key(tmp_path: Path) -> None:
     assert info.value.problems == [
         "can.'x y': unknown key (known here: authentication, bitrate, channel, dbc, interface, "
         "key_file, options)",
-        "'a\nb': unknown key (known here: camera, can, cycle, drives, mavlink, perception, "
+        "'a\\nb': unknown key (known here: camera, can, cycle, drives, mavlink, perception, "
         "pilot, rover, state, zenoh)",
     ]
     path.write_text(
