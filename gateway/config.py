@@ -30,6 +30,7 @@ import zenoh
 from drivers import secoc
 from drivers.codec import Codec
 from gateway.drive_profile import drive_problems
+from gateway.geodesy import GeoOrigin
 from gateway.mavlink.signing import SigningError, load_key
 from gateway.mavlink.streams import STREAM_IDS
 from gateway.mavlink.transport import AddressError, UdpAddress
@@ -362,7 +363,44 @@ class CameraSection:
 
 @dataclass(frozen=True)
 class StateSection:
-    dir: str = _key("/var/lib/morca", "directory for persistent state (signing timestamp)")
+    dir: str = _key(
+        "/var/lib/morca",
+        "directory for persistent state (signing timestamp, pose checkpoint, parameters, "
+        "origin and home, mission)",
+    )
+    checkpoint_rate_hz: float = _key(
+        10.0, "rate of the pose checkpoint in state.dir", min_value=0.1, max_value=100.0
+    )
+
+
+@dataclass(frozen=True)
+class GeoSection:
+    enabled: bool = _key(
+        False,
+        "place the world frame on the Earth at the origin below (false: no origin until a "
+        "ground station sends SET_GPS_GLOBAL_ORIGIN)",
+    )
+    origin_lat_deg: float = _key(
+        0.0,
+        "latitude of the world frame's origin, WGS-84 degrees",
+        min_value=-89.9999,
+        max_value=89.9999,
+    )
+    origin_lon_deg: float = _key(
+        0.0, "longitude of the world frame's origin, degrees", min_value=-180.0, max_value=180.0
+    )
+    origin_alt_m: float = _key(
+        0.0,
+        "height of the origin above the WGS-84 ellipsoid, m",
+        min_value=-10_000.0,
+        max_value=100_000.0,
+    )
+    heading_deg: float = _key(
+        0.0,
+        "compass bearing of world +x (the rover's heading at start), degrees from true north",
+        min_value=-360.0,
+        max_value=360.0,
+    )
 
 
 @dataclass(frozen=True)
@@ -379,6 +417,7 @@ class ServiceConfig:
     state: StateSection = field(default_factory=StateSection)
     drives: DrivesSection = field(default_factory=DrivesSection)
     camera: CameraSection = field(default_factory=CameraSection)
+    geo: GeoSection = field(default_factory=GeoSection)
 
 
 def _type_name(tp: Any) -> str:
@@ -702,4 +741,12 @@ def describe() -> list[tuple[str, str, str, str]]:
     return rows
 
 
-__all__ = ["ConfigError", "ServiceConfig", "describe", "load_config"]
+def configured_origin(config: ServiceConfig) -> GeoOrigin | None:
+    """The ``[geo]`` origin, None when none is configured (``geo.enabled`` false)."""
+    geo = config.geo
+    if not geo.enabled:
+        return None
+    return GeoOrigin(geo.origin_lat_deg, geo.origin_lon_deg, geo.origin_alt_m, geo.heading_deg)
+
+
+__all__ = ["ConfigError", "ServiceConfig", "configured_origin", "describe", "load_config"]

@@ -43,14 +43,63 @@ MISSION_SAVE_FAILED = EventSpec(
     "the accepted mission could not be kept for a restart (it is still loaded)",
 )
 
+POSE_RESTORED = EventSpec(
+    "restart.pose_restored",
+    Severity.WARNING,
+    "the pose was restored from the checkpoint in state.dir (its age and the wheels' motion "
+    "since are in the message); arming is refused until the operator confirms or re-localizes",
+)
+POSE_UNKNOWN = EventSpec(
+    "restart.pose_unknown",
+    Severity.WARNING,
+    "a mission was kept but no usable pose checkpoint: the pose starts at the world origin; "
+    "arming is refused until the operator confirms or re-localizes",
+)
+POSE_CONFIRMED = EventSpec(
+    "restart.pose_confirmed", Severity.NOTICE, "the operator accepted the restored pose"
+)
+RELOCALIZED = EventSpec("restart.relocalized", Severity.NOTICE, "the operator set the rover's pose")
+PARAMS_RESTORED = EventSpec(
+    "params.restored", Severity.NOTICE, "parameters set before the restart were applied"
+)
+PARAMS_RESTORE_FAILED = EventSpec(
+    "params.restore_failed",
+    Severity.WARNING,
+    "a kept parameter could not be applied (named in the message): its default is in force",
+)
+ORIGIN_SET = EventSpec(
+    "geo.origin_set", Severity.NOTICE, "the world frame's geodetic origin was moved"
+)
+HOME_SET = EventSpec("geo.home_set", Severity.NOTICE, "home was moved")
+STATE_WRITE_FAILED = EventSpec(
+    "state.write_failed",
+    Severity.WARNING,
+    "a file in state.dir could not be written (named in the message); the old one is kept",
+)
+
 ALL: tuple[EventSpec, ...] = (
     FRAME_MISSING,
     FRAME_REJECTED,
     MISSION_RESTORED,
     MISSION_RESTORE_FAILED,
     MISSION_SAVE_FAILED,
+    POSE_RESTORED,
+    POSE_UNKNOWN,
+    POSE_CONFIRMED,
+    RELOCALIZED,
+    PARAMS_RESTORED,
+    PARAMS_RESTORE_FAILED,
+    ORIGIN_SET,
+    HOME_SET,
+    STATE_WRITE_FAILED,
 )
 """The runtime's own events."""
+
+RESTATED: frozenset[EventSpec] = frozenset(
+    {driver_events.NODE_SILENT, driver_events.NODE_ANSWERING}
+)
+"""Driver reports the pilot restates as its own event (``node.silent``, ``node.recovered``):
+journal and zenoh carry both, the operators get one STATUSTEXT per dropout, the pilot's."""
 
 SERVICE_EVENTS: tuple[EventSpec, ...] = (
     *pilot_events.ALL,

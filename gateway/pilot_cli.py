@@ -1,6 +1,7 @@
 """``morca pilot``: the rover service (run under systemd as ``morca-pilot.service``).
 
-``--check-config FILE`` validates and exits (0 valid, 2 invalid: one line per problem,
+``--param-metadata`` prints the tunables' metadata file (``gateway.param_store``) and
+exits. ``--check-config FILE`` validates and exits (0 valid, 2 invalid: one line per problem,
 naming the key). A valid configuration the service still cannot start with (a port or
 endpoint in use, a CAN interface that is not there, an unreadable signing state file) is
 one line too, and exit status 1. SIGTERM and SIGINT stop the cycle: the service disarms,
@@ -23,7 +24,9 @@ import zenoh
 
 from gateway.config import ConfigError, ServiceConfig, load_config
 from gateway.mavlink.signing import SigningError
-from gateway.runtime import PilotService
+from gateway.param_store import metadata_xml
+from gateway.pilot_vehicle import PilotVehicle
+from gateway.runtime import PilotService, build_pilot
 
 CANNOT_START = (OSError, ValueError, SigningError, zenoh.ZError)
 """What opening the bus and the links raises for a cause outside the program (a port or
@@ -54,6 +57,11 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
         help="override a configuration key, e.g. --set can.channel=vcan0",
     )
     parser.add_argument("--max-cycles", type=int, help="stop after this many cycles (tests)")
+    parser.add_argument(
+        "--param-metadata",
+        action="store_true",
+        help="print the parameters' metadata (ArduPilot's pdef XML, for MAVProxy) and exit",
+    )
 
     def run(args: argparse.Namespace) -> int:
         config = _load(args)
@@ -61,6 +69,10 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
             return 2
         if args.check_config is not None:
             print(f"morca pilot: {args.check_config}: configuration is valid")
+            return 0
+        if args.param_metadata:
+            pilot, _mapper = build_pilot(config)
+            sys.stdout.write(metadata_xml(PilotVehicle(pilot).parameters()).decode())
             return 0
         logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
         stop = threading.Event()

@@ -12,7 +12,11 @@ runs the cycle of DESIGN §3 on one thread::
     sent      = drive_power.setpoints(out.setpoints)  # energise, or brake then release
     rover.send_setpoints(sent)                        # 6 WHEEL_CMD + 2 STEER_CMD
     events → zenoh ``events`` + MAVLink STATUSTEXT; telemetry at its rate; MAVLink poll;
-    systemd watchdog
+    state.dir (pose checkpoint, origin and home, parameters, mission); systemd watchdog
+
+At start the state kept in ``state.dir`` is restored (``gateway.restart``): after a
+restart the pilot resumes from its pose checkpoint and refuses to arm until the operator
+confirms the pose or re-localizes.
 
 Stopping (SIGTERM, ``run``'s ``stop`` event) goes through the same cycle: the pilot is
 disarmed, arming is refused, the cycle runs on until the drives are braked and off (at
@@ -26,6 +30,7 @@ import dataclasses
 import gc
 import logging
 import math
+import queue
 import threading
 import time
 from collections.abc import Callable
@@ -41,16 +46,19 @@ from drivers.drive_power import DrivePower
 from drivers.lifecycle import LifecycleState
 from drivers.rejection_watch import RejectionWatch
 from drivers.rover_config import RoverBusConfig
-from gateway.config import GeometrySection, ServiceConfig
+from gateway import events as service_events
+from gateway.config import GeometrySection, ServiceConfig, configured_origin
 from gateway.cycle_clock import LockstepClock, Tick, WallClock
 from gateway.drive_profile import build_rover_bus
+from gateway.mavlink import events as mavlink_events
 from gateway.mavlink.settings import LinkSettings
 from gateway.mavlink.signing import SigningPolicy
 from gateway.mavlink.vehicle import MavlinkVehicle
-from gateway.mission_store import MissionStore, restore_mission
 from gateway.perception import Perception
-from gateway.pilot_vehicle import PilotVehicle
+from gateway.pilot_vehicle import Health, PilotVehicle
+from gateway.restart import Keeper, localize_request
 from gateway.sd_notify import Notifier
+from gateway.state_dir import StateDir
 from gateway.telemetry import ServiceHealth, TelemetryBuilder, event_message
 from gateway.zenoh_link import ZenohLink
 from pilot import events as pilot_events
@@ -82,6 +90,13 @@ _LOG_LEVELS = {
 
 STOP_TIMEOUT_S = 3.0
 """Longest wait (monotonic) for the brakes when the service is asked to stop."""
+LOCALIZE_TIMEOUT_S = 5.0
+"""Longest a zenoh ``localize`` query waits for the cycle to apply it."""
+LOAD_SMOOTHING_S = 1.0
+"""Time constant of the cycle load reported in SYS_STATUS."""
+STEREO_RECENT_S = 2.0
+"""An elevation map this recent makes the stereo healthy in SYS_STATUS (or
+``perception.max_map_age_s`` when set)."""
 
 
 def rover_geometry(section: GeometrySection) -> RoverGeometry:
@@ -206,7 +221,14 @@ class PilotService:
             LockstepClock(cycle.rate_hz) if self.lockstep else WallClock(cycle.rate_hz)
         )
         self.pilot, mapper = build_pilot(config)
-        self.vehicle = PilotVehicle(self.pilot)
+        geometry = ROCKY7
+        self.keeper = Keeper(
+            StateDir(Path(config.state.dir)),
+            checkpoint_rate_hz=config.state.checkpoint_rate_hz,
+            wheel_radius_m=geometry.wheel_radius_m,
+        )
+        geo, geo_events = self.keeper.load_geo(configured_origin(config))
+        self.vehicle = PilotVehicle(self.pilot, origin=geo.origin, home=geo.home)
         self.perception = Perception(
             mapper,
             lockstep=self.lockstep,
@@ -217,13 +239,14 @@ class PilotService:
         )
         settings = link_settings(config)
         self.mavlink = MavlinkVehicle(self.vehicle, settings)
-        self.mission_store = MissionStore(Path(config.state.dir))
-        self._pending_events = restore_mission(
-            self.mission_store,
-            self.vehicle,
-            self.mavlink.missions,
-            max_distance_m=settings.max_distance_m,
+        self._pending_events = geo_events + self.keeper.restore(
+            self.pilot, self.vehicle, self.mavlink.missions
         )
+        self._requests: queue.Queue[tuple[bytes | None, queue.Queue[dict[str, object]]]] = (
+            queue.Queue()
+        )
+        self._load = 0.0
+        self._last_map_s = -math.inf
         try:
             self.zenoh: ZenohLink | None = (
                 ZenohLink.open(config.zenoh, config.rover.id) if zenoh else None
@@ -242,6 +265,7 @@ class PilotService:
         if self.zenoh is not None:
             self.zenoh.subscribe("stereo", self.perception.submit)
             self.zenoh.declare_status(lambda: dict(self._status))
+            self.zenoh.declare_request("localize", self._localize)
         self._started = True
         if self.config.cycle.clock == "wall":
             self._freeze_heap()
@@ -290,9 +314,19 @@ class PilotService:
         if self.pilot.armed:
             self.pilot.disarm()
 
+    def _localize(self, payload: bytes | None) -> dict[str, object]:
+        """A zenoh ``localize`` query (zenoh's thread): applied by the next cycle."""
+        answer: queue.Queue[dict[str, object]] = queue.Queue(maxsize=1)
+        self._requests.put((payload, answer))
+        try:
+            return answer.get(timeout=LOCALIZE_TIMEOUT_S)
+        except queue.Empty:
+            return {"accepted": False, "reason": "the pilot did not answer in time"}
+
     def run_cycle(self) -> CycleOutput:
         """One cycle of DESIGN §3 (see the module docstring)."""
         tick = self.clock.next_tick()
+        started_s = time.perf_counter()
         rover = self.rover
         k = rover.send_sync()
         samples = rover.collect(k, timeout_s=self._answer_timeout_s)
@@ -300,17 +334,25 @@ class PilotService:
         extra = [dataclasses.replace(e, time_s=tick.now_s) for e in self._pending_events]
         self._pending_events = []
         elevation = self.perception.for_cycle(k, extra, tick.now_s)
+        while not self._requests.empty():  # zenoh localize queries: before the step
+            payload, answer = self._requests.get_nowait()
+            answer.put(localize_request(self.vehicle, payload))
         out = self.pilot.step(tick.now_s, tick.dt_s, samples, elevation=elevation)
         setpoints = self.drive_power.setpoints(out.setpoints, samples, tick.now_s)
         if setpoints is not None:
             rover.send_setpoints(setpoints)
-        self.vehicle.update(out.telemetry, samples.imu)
+        self.vehicle.update(out.telemetry, samples.imu, samples)
+        if elevation is not None:
+            self._last_map_s = tick.now_s
+        self.vehicle.update_health(self._health(tick.now_s))
         # One time base for every event of the cycle: the drivers and the endpoint stamp
         # theirs on clocks of their own.
+        link_events = self.mavlink.drain_events()
         links = [
             *rover.drain_events(),
             *self.rejections.update(rover.stats, now_s=tick.now_s),
-            *self.mavlink.drain_events(),
+            *link_events,
+            *self.vehicle.drain_events(),
         ]
         events = [*out.events, *extra, *(dataclasses.replace(e, time_s=tick.now_s) for e in links)]
         self._report(events)
@@ -325,10 +367,19 @@ class PilotService:
         if self.zenoh is not None:
             self._publish(out, samples, setpoints or out.setpoints, elevation, k)
         self.mavlink.poll(tick.now_s)
-        failed = self.mission_store.save_if_changed(self.mavlink.missions.items)
+        failed = self.keeper.missions.save_if_changed(self.mavlink.missions.items)
         if failed is not None:
             self._pending_events.append(failed)
+        self._pending_events += self.keeper.after_cycle(
+            tick.now_s,
+            out.telemetry,
+            self.vehicle,
+            [w.position_rad if w.valid else None for w in samples.wheels],
+            params_changed=any(e.spec is mavlink_events.PARAM_SET for e in link_events),
+        )
         self._watchdog()
+        busy = (time.perf_counter() - started_s) / self.clock.period_s
+        self._load += (busy - self._load) * min(1.0, self.clock.period_s / LOAD_SMOOTHING_S)
         self.cycles += 1
         self.last_output = out
         if self.on_cycle is not None:
@@ -371,6 +422,18 @@ class PilotService:
 
     # -- parts of the cycle --------------------------------------------------------
 
+    def _health(self, now_s: float) -> Health:
+        # Both drive profiles' wheel drivers report the drives' bus voltage.
+        readings = (getattr(w, "bus_voltage_v", None) for w in self.rover.wheels)
+        volts = [v for v in readings if isinstance(v, float)]
+        recent_s = self.config.perception.max_map_age_s or STEREO_RECENT_S
+        return Health(
+            bus_voltage_v=sum(volts) / len(volts) if volts else None,
+            load=self._load,
+            stereo_expected=self.zenoh is not None and self._last_map_s > -math.inf,
+            stereo_recent=now_s - self._last_map_s <= recent_s,
+        )
+
     def _report(self, events: list[Event]) -> None:
         for event in events:
             log.log(
@@ -381,7 +444,7 @@ class PilotService:
                 self.mavlink.report_item_reached(seq)
             elif event.spec is pilot_events.MISSION_COMPLETE:
                 self.vehicle.mission_complete()
-            if not event.spec.texted_by_endpoint and event.severity <= Severity.NOTICE:
+            if not event.spec.texted_by_endpoint and event.spec not in service_events.RESTATED:
                 self.mavlink.report_event(event)
             if self.zenoh is not None:
                 self.zenoh.publish_json("events", event_message(event))

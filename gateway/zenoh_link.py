@@ -168,6 +168,17 @@ class ZenohLink:
 
         self._queryables.append(self._session.declare_queryable(key, handler))
 
+    def declare_request(self, suffix: str, answer: Callable[[bytes | None], JsonObject]) -> None:
+        """Answer queries on ``rover/<id>/<suffix>`` with ``answer(payload)`` as JSON
+        (called on zenoh's thread; ``payload`` is the query's, None without one)."""
+        key = self.key(suffix)
+
+        def handler(query: zenoh.Query) -> None:
+            payload = query.payload.to_bytes() if query.payload is not None else None
+            query.reply(key, json.dumps(answer(payload)), encoding=zenoh.Encoding.APPLICATION_JSON)
+
+        self._queryables.append(self._session.declare_queryable(key, handler))
+
     def close(self) -> None:
         """Send queued events, undeclare everything and close the session (idempotent)."""
         self._events.close()

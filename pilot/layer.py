@@ -319,6 +319,24 @@ class PilotingLayer:
         self._note(f"guided target ({x_m:.2f}, {y_m:.2f}) m", x_m=x_m, y_m=y_m)
         return Reply(True)
 
+    def relocalize(self, pose: Pose2D) -> Reply:
+        """The rover is at ``pose`` (body origin, world frame; an operator's fix, or the
+        pose kept across a restart): the estimate starts again from it. Refused while
+        armed; remembered obstacles are forgotten (they were seen from the old pose)."""
+        if self.armed:
+            return Reply(False, "disarm before re-localizing")
+        if not all(math.isfinite(v) for v in (pose.x_m, pose.y_m, pose.heading_rad)):
+            return Reply(False, "the pose must be finite")
+        self._nominal.relocalize(pose)
+        self.avoidance.reset()
+        self._note(
+            f"pose set to ({pose.x_m:.3f}, {pose.y_m:.3f}) m, {pose.heading_rad:.4f} rad",
+            x_m=pose.x_m,
+            y_m=pose.y_m,
+            heading_rad=pose.heading_rad,
+        )
+        return Reply(True)
+
     def _refuse_arm(self, reason: str) -> Reply:
         self._pending.append(
             events.ARM_REFUSED.make(self._situation.now_s, f"arm refused: {reason}")

@@ -101,6 +101,12 @@ class NominalFeedback:
         if elevation is not None:
             self.queue.add(MapUpdate(elevation))
 
+    def relocalize(self, pose: Pose2D) -> None:
+        """The estimate starts again from ``pose`` (body origin, world frame)."""
+        self._estimator.reset(pose)
+        self._situation.pose = pose
+        self._situation.odometer_m = 0.0
+
     def consume(self) -> list[ElevationMap]:
         """Drain the FIFO in order: poses update the world model, maps are returned in
         order for obstacle detection."""

@@ -24,11 +24,11 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from gateway.mavlink import events as mavlink_events
-from gateway.mavlink.mission_codec import MissionItemError, WireItem, decode
+from gateway.mavlink.frames import Frames
+from gateway.mavlink.mission_codec import MissionCommand, MissionItemError, WireItem, decode
 from gateway.mavlink.model import VehicleModel
 from gateway.mavlink.outbox import Outbox
 from gateway.mavlink.transport import Peer
-from pilot.commands import PlannerCommand
 
 _MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 
@@ -39,7 +39,7 @@ class _Upload:
     count: int
     use_int: bool = True
     items: list[WireItem] = field(default_factory=list)
-    commands: list[PlannerCommand] = field(default_factory=list)
+    commands: list[MissionCommand] = field(default_factory=list)
     requested_s: float = 0.0
     retries: int = 0
 
@@ -183,7 +183,7 @@ class MissionService:
         upload.use_int = msg.get_type() == "MISSION_ITEM_INT"
         try:
             item = WireItem.from_message(msg)
-            command = decode(item, seq=msg.seq, max_distance_m=self._max_distance_m)
+            command = self.decode(item, msg.seq)
         except MissionItemError as exc:
             self._fail(upload, exc.code, f"item {msg.seq}: {exc}")
             return
@@ -195,6 +195,37 @@ class MissionService:
             self._commit(upload)
         else:
             self._request(upload, now_s)
+
+    def decode(self, item: WireItem, seq: int) -> MissionCommand:
+        """Item ``seq`` in the rover's frames now (``MissionItemError`` if it cannot be)."""
+        snap = self._model.snapshot()
+        return decode(
+            item,
+            seq=seq,
+            max_distance_m=self._max_distance_m,
+            frames=Frames(snap.origin),
+            home_xy=(snap.home.x_m, snap.home.y_m),
+        )
+
+    def reload(self) -> None:
+        """Decode the stored items again (the origin or home moved) and load them, the
+        current item kept; a mission that no longer decodes is cleared, with a
+        STATUSTEXT saying why."""
+        if not self.items:
+            return
+        current = self._model.snapshot().status.mission_index
+        try:
+            commands = [self.decode(item, seq) for seq, item in enumerate(self.items)]
+        except MissionItemError as exc:
+            self.items = ()
+            self._model.load_mission(())
+            self._out.note(mavlink_events.MISSION_REJECTED, f"mission cleared: {exc}")
+            return
+        outcome = self._model.load_mission(commands)
+        if not outcome.accepted:
+            self._out.note(mavlink_events.MISSION_REJECTED, f"mission kept: {outcome.reason}")
+        elif current is not None and 0 <= current < len(self.items):
+            self._model.set_current_index(current)
 
     def _fail(self, upload: _Upload, code: int, reason: str) -> None:
         self._upload = None

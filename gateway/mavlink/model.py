@@ -16,12 +16,13 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
-from pilot.commands import PlannerCommand
+from gateway.geodesy import GeoOrigin
+from gateway.mavlink.mission_codec import MissionCommand
 from pilot.outputs import Mode, RoverStatus
-from pilot.types import ImuSample
+from pilot.types import ImuSample, Pose2D
 
 
 class Result(enum.IntEnum):
@@ -89,12 +90,36 @@ class ParamSpec:
             )
 
 
+@dataclass(frozen=True, slots=True)
+class SensorState:
+    """One of the rover's subsystems as SYS_STATUS reports it."""
+
+    present: bool = False
+    enabled: bool = False
+    healthy: bool = False
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Sensors:
+    """The subsystems SYS_STATUS has bits for: the gyro (IMU), the wheel and steering
+    drives, the stereo perception (obstacle avoidance), the battery (bus voltage) and the
+    pre-arm check (whether arming would be accepted now)."""
+
+    gyro: SensorState = SensorState()
+    drives: SensorState = SensorState()
+    stereo: SensorState = SensorState()
+    battery: SensorState = SensorState()
+    prearm: SensorState = SensorState(True, True, True)
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Snapshot:
     """One snapshot of the rover for the MAVLink streams: the pilot's ``RoverStatus``,
     the last IMU sample (attitude and body rates, ``pilot.types.ImuSample``; None: zeros)
-    and what only the model knows: the mission's progress, the bus voltage and the
-    fraction of the control cycle in use (``load``, 0..1), None when unknown.
+    and what only the model knows: the mission's progress, the bus voltage, the fraction
+    of the control cycle in use (``load``, 0..1; None when unknown), the subsystems'
+    health, the geodetic ``origin`` of the world frame (None: none known) and ``home``
+    (world frame: where NAV_RETURN_TO_LAUNCH drives).
     """
 
     status: RoverStatus
@@ -102,6 +127,9 @@ class Snapshot:
     mission_state: MissionState = MissionState.NO_MISSION
     battery_voltage_v: float | None = None
     load: float | None = None
+    sensors: Sensors = Sensors()
+    origin: GeoOrigin | None = None
+    home: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
 
 
 class VehicleModel(Protocol):
@@ -125,8 +153,9 @@ class VehicleModel(Protocol):
         MAVProxy's ``mode AUTO`` + ``arm throttle`` drives it, as with ArduPilot)."""
         ...
 
-    def load_mission(self, commands: Sequence[PlannerCommand]) -> Outcome:
-        """Replace the whole mission (an empty sequence clears it)."""
+    def load_mission(self, commands: Sequence[MissionCommand]) -> Outcome:
+        """Replace the whole mission (an empty sequence clears it); each command has the
+        ``seq`` of its item."""
         ...
 
     def start_mission(self, first_index: int) -> Outcome:
@@ -143,6 +172,22 @@ class VehicleModel(Protocol):
 
     def set_guided_target(self, x_m: float, y_m: float) -> Outcome:
         """Drive to (x_m, y_m), world frame, in GUIDED."""
+        ...
+
+    def set_origin(self, origin: GeoOrigin) -> Outcome:
+        """Place the world frame on the Earth at ``origin`` (SET_GPS_GLOBAL_ORIGIN)."""
+        ...
+
+    def set_home(self, x_m: float, y_m: float) -> Outcome:
+        """Make (x_m, y_m), world frame, home (MAV_CMD_DO_SET_HOME)."""
+        ...
+
+    def confirm_pose(self) -> Outcome:
+        """The operator accepts the pose restored after a restart as it is."""
+        ...
+
+    def relocalize(self, pose: Pose2D) -> Outcome:
+        """The operator tells where the rover is (world frame); ends a restart's hold."""
         ...
 
     def parameters(self) -> Sequence[ParamSpec]:

@@ -55,6 +55,8 @@ _GUARDED_TYPES = frozenset(
         "MISSION_SET_CURRENT",
         "SET_MODE",
         "SET_POSITION_TARGET_LOCAL_NED",
+        "SET_POSITION_TARGET_GLOBAL_INT",
+        "SET_GPS_GLOBAL_ORIGIN",
         "PARAM_SET",
     }
 )
@@ -77,6 +79,8 @@ _COMMAND_TYPES = frozenset(
         "COMMAND_INT",
         "SET_MODE",
         "SET_POSITION_TARGET_LOCAL_NED",
+        "SET_POSITION_TARGET_GLOBAL_INT",
+        "SET_GPS_GLOBAL_ORIGIN",
         "MISSION_SET_CURRENT",
     }
 )
@@ -156,6 +160,7 @@ class MavlinkVehicle:
         self._now_s: float | None = None
         self._boot_s: float | None = None
         self._save_due_s: float | None = None
+        self._geo_sent: tuple[object, object] | None = None
         self._last_save_s = float("-inf")
         self._closed = False
         self.missions = MissionService(
@@ -215,6 +220,7 @@ class MavlinkVehicle:
                 break
         self.missions.tick(now_s)
         self._link.expire(now_s)
+        self._geo_changes()
         self._send_streams(now_s)
         self._flush_texts()
         self._save_if_due(now_s)
@@ -405,13 +411,31 @@ class MavlinkVehicle:
                 self._send(msg, destinations)
 
     def _send_stream_now(self, msg_id: int, peer: Peer | None) -> bool:
+        """Send streamed message ``msg_id`` now; False when it is not one, or the
+        snapshot cannot give it."""
         if not self._schedule.is_stream(msg_id):
             return False
         now_s = self._now_s or 0.0
         msg = self._build(msg_id, self._model.snapshot(), now_s)
-        if msg is not None:
-            self._send(msg, [peer.address] if peer else self._link.destinations())
+        if msg is None:
+            return False
+        self._send(msg, [peer.address] if peer else self._link.destinations())
         return True
+
+    def _geo_changes(self) -> None:
+        """HOME_POSITION and GPS_GLOBAL_ORIGIN to every ground station when either
+        changed (the first poll included), and the mission decoded again in the new
+        frame (its global and RTL items move with them)."""
+        snap = self._model.snapshot()
+        geo = (snap.origin, snap.home)
+        if geo == self._geo_sent:
+            return
+        first = self._geo_sent is None
+        self._geo_sent = geo
+        if not first:
+            self.missions.reload()
+        self._send_stream_now(mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, None)
+        self._send_stream_now(mavlink.MAVLINK_MSG_ID_HOME_POSITION, None)
 
     def _queue_text(self, text: Text) -> None:
         if not self._texts.push(text):

@@ -75,7 +75,7 @@ def test_messages_for_another_system_or_component_are_ignored() -> None:
         assert broadcast.result == mavlink.MAV_RESULT_ACCEPTED  # 0 is everyone
 
 
-def test_an_unsupported_frame_is_refused_and_the_mission_kept() -> None:
+def test_a_global_frame_without_an_origin_is_refused_and_the_mission_kept() -> None:
     global_wp = WireItem(
         mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 16, 0, 0, 0, 0, 473_977_418, 85_455_939, 10
     )
@@ -86,7 +86,7 @@ def test_an_unsupported_frame_is_refused_and_the_mission_kept() -> None:
         assert ack.type == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
         assert model.mission == moves((1.0, 2.0))
         assert [m.x for m in gcs.download()] == [10_000]
-        assert "frame" in gcs.wait("STATUSTEXT", lambda m: "rejected" in m.text).text
+        assert "geodeti" in gcs.wait("STATUSTEXT", lambda m: "rejected" in m.text).text
         assert vehicle.stats.handler_errors == 0
 
 

@@ -214,10 +214,25 @@ def test_a_guided_target_reaches_the_model_in_the_world_frame() -> None:
         gcs.wait_until(lambda: model.guided_target is not None)
         assert model.guided_target == pytest.approx((4.0, -1.5))  # 1.5 m east = world y -1.5
         gcs.mav.set_position_target_local_ned_send(
-            0, 1, 1, mavlink.MAV_FRAME_BODY_NED, mask, 1.0, 1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+            0, 1, 1, mavlink.MAV_FRAME_LOCAL_FRD, mask, 1.0, 1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0
         )
-        assert "frame" in gcs.wait("STATUSTEXT").text
+        assert "frame 20" in gcs.wait("STATUSTEXT").text
         assert model.guided_target == pytest.approx((4.0, -1.5))
+        # BODY_NED and BODY_OFFSET_NED as MAVProxy's `guided forward` / `position` mean
+        # them: forward and right of the rover (at the origin, facing world +x).
+        for frame in (mavlink.MAV_FRAME_BODY_NED, mavlink.MAV_FRAME_BODY_OFFSET_NED):
+            model.guided_target = None
+            gcs.mav.set_position_target_local_ned_send(
+                0, 1, 1, frame, mask, 1.0, 0.5, 0, 0, 0, 0, 0, 0, 0, 0, 0
+            )
+            gcs.wait_until(lambda: model.guided_target is not None)
+            assert model.guided_target == pytest.approx((1.0, -0.5))
+        model.guided_target = None
+        gcs.mav.set_position_target_local_ned_send(
+            0, 1, 1, mavlink.MAV_FRAME_LOCAL_OFFSET_NED, mask, 2.0, 1.0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+        )
+        gcs.wait_until(lambda: model.guided_target is not None)
+        assert model.guided_target == pytest.approx((2.0, -1.0))
 
 
 def test_streams_carry_the_pose_in_ned() -> None:

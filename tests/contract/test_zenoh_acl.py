@@ -251,6 +251,28 @@ def test_hub_pilot_answers_status_queries_of_the_ground(
     assert [json.loads(a) for a in answers] == [{"mode": "HOLD"}]
 
 
+def test_hub_pilot_takes_localize_queries_from_the_ground(
+    hub: tuple[str, ZenohLink], secrets: Secrets, links: Links
+) -> None:
+    """The restart hold's zenoh query (``docs/deployment.md``): allowed for ``ground``."""
+    endpoint, pilot = hub
+    pilot.declare_request("localize", lambda payload: {"accepted": payload == b'{"confirm": true}'})
+    section = ZenohSection(listen=(), connect=(endpoint,), config_file=secrets.peer("ground"))
+    answers: list[bytes] = []
+    deadline = time.monotonic() + 10.0
+    with ZenohLink.open(section, ROVER) as ground:
+        session = ground._session  # the link has no query API; the session is the real one
+        while not answers and time.monotonic() < deadline:
+            answers = [
+                r.ok.payload.to_bytes()
+                for r in session.get(
+                    rover_key(ROVER, "localize"), payload='{"confirm": true}', timeout=0.5
+                )
+                if r.ok is not None
+            ]
+    assert [json.loads(a) for a in answers] == [{"accepted": True}]
+
+
 def test_the_telemetry_tool_reads_the_hub_with_ground_credentials(
     hub: tuple[str, ZenohLink], secrets: Secrets, tmp_path: Path
 ) -> None:

@@ -16,8 +16,9 @@ cannot turn into a spurious silence.
 - pilot killed (SIGKILL): every wheel drive sends EMCY COMMAND_TIMEOUT 200 ms after the
   last WHEEL_CMD, and its wheel is at rest (the tap then polls with SYNCs, as any SYNC
   producer may);
-- pilot restarted: it comes up disarmed with the mission it had (``state.dir``), and a
-  ground station re-arms it and completes the mission.
+- pilot restarted: it comes up disarmed with the mission it had and the pose it had
+  checkpointed (``state.dir``), refuses to arm until the operator confirms the pose, and
+  then completes the mission at its true goal (issue #18: no silent re-basing).
 """
 
 from __future__ import annotations
@@ -37,9 +38,10 @@ from drivers.codec import Frame
 from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.protocol import EmcyCode, NmtCommand
 from gateway.config import load_config
+from gateway.mavlink.commands import CMD_RESTART_HOLD
 from gateway.mavlink.mission_codec import WireItem, encode
-from gateway.mission_store import MISSION_STATE_FILE
 from gateway.runtime import PilotService
+from gateway.state_dir import MISSION_FILE
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7, WHEEL_NAMES
 from tests.support.bus_tap import Heard
@@ -197,7 +199,7 @@ def _speed_m_s(a: TruthRow, b: TruthRow) -> float:
     return math.hypot(b.x_m - a.x_m, b.y_m - a.y_m) / max(b.sim_time_s - a.sim_time_s, 1e-9)
 
 
-def test_pilot_restarted_comes_up_disarmed_with_the_mission_and_completes_it() -> None:
+def test_pilot_restarted_holds_until_confirmed_then_completes_at_the_true_goal() -> None:
     with open_run(clock="lockstep") as run:
         check_pilot_restarted(run)
 
@@ -229,23 +231,23 @@ def check_pilot_restarted(run: Run) -> None:
     # Its journal says so (its first cycle ran before this ground station was known to it).
     journal = (rig.log_dir / "pilot.log").read_text(encoding="utf-8")
     assert "mission.restored: mission of 1 items kept from before the restart" in journal
+    assert "restart.pose_restored: pose (" in journal
     gcs.command(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, AUTO_MODE)
     gcs.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, SPEED_M_S, -1)
-    gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    held = gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # the pose is not confirmed
+    assert held.result == mavlink.MAV_RESULT_DENIED
+    gcs.command_accepted(CMD_RESTART_HOLD, 1)  # the operator accepts the restored pose
+    gcs.command_accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     run.step_until(lambda: 0 in gcs.reached, what="the mission to complete after the restart")
     final = truth[-1]
     rest = truth[before]
-    # The restarted pilot drives the mission's waypoint from its own origin
-    # (docs/deployment.md, restart).
-    c, s = math.cos(rest.yaw_rad), math.sin(rest.yaw_rad)
-    want_x = rest.x_m + c * goal.x_m - s * goal.y_m
-    want_y = rest.y_m + s * goal.x_m + c * goal.y_m
+    # The goal is where it was before the restart: fig11 starts at the world origin.
     ref_x = final.x_m + ROCKY7.pivot_x_m * math.cos(final.yaw_rad)
     ref_y = final.y_m + ROCKY7.pivot_x_m * math.sin(final.yaw_rad)
-    error_m = math.hypot(ref_x - want_x, ref_y - want_y)
+    error_m = math.hypot(ref_x - goal.x_m, ref_y - goal.y_m)
     print(f"\npilot restarted at ({rest.x_m:.2f}, {rest.y_m:.2f}) m: goal error {error_m:.3f} m")
-    # Within the waypoint's tolerance (0.10 m) plus what the new estimate misses of the
-    # rover still rolling on at its first cycle (lockstep froze it mid-drive).
+    # Within the waypoint's tolerance (0.10 m) plus what the checkpoint misses: at most one
+    # checkpoint period (0.1 s) of driving before the kill.
     assert error_m < 0.15
     assert rig.pilot_starts == 2
 
@@ -253,11 +255,11 @@ def check_pilot_restarted(run: Run) -> None:
 def test_a_kept_mission_that_cannot_be_read_is_reported_and_left_as_it_is(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
-    """The restart path with a damaged ``state.dir/mission.json``: the service starts with
+    """The restart path with a damaged ``state.dir/mission.waypoints``: the service starts with
     no mission, says why on its first cycle, and leaves the file for an operator. (In
     process, on a python-can ``virtual`` bus with no nodes: only the start matters.)"""
-    damaged = tmp_path / MISSION_STATE_FILE
-    damaged.write_text('{"items": [{"frame": 1}]}')
+    damaged = tmp_path / MISSION_FILE
+    damaged.write_text("QGC WPL 110\n0\t1\t1\t16\n")
     config = load_config(
         None,
         overrides=[
@@ -281,4 +283,4 @@ def test_a_kept_mission_that_cannot_be_read_is_reported_and_left_as_it_is(
         assert service.mavlink.missions.items == ()
     finally:
         service.stop()
-    assert damaged.read_text() == '{"items": [{"frame": 1}]}'
+    assert damaged.read_text() == "QGC WPL 110\n0\t1\t1\t16\n"

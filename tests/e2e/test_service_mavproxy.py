@@ -1,7 +1,8 @@
 """Stock MAVProxy flies a mission against the running service and the plant (DESIGN §6).
 
-MAVProxy is not a project dependency: the test runs the ``mavproxy.py`` named by
-``MORCA_MAVPROXY`` or found on ``PATH`` and skips, saying so, when there is none. It is
+MAVProxy (PyPI ``MAVProxy``, pinned) is in the test extra: the test runs the
+``mavproxy.py`` named by ``MORCA_MAVPROXY``, else the one installed beside this Python,
+else one on ``PATH``, and fails when there is none. It is
 driven through its standard input with its stock commands, each sent once MAVProxy has
 printed the answer to the previous one: ``signing key`` (when the service requires
 signing), ``set wp_use_mission_int 0`` (local-frame waypoints in metres, see
@@ -16,9 +17,6 @@ from __future__ import annotations
 
 import hashlib
 import math
-import os
-import shutil
-import subprocess
 import threading
 import time
 from collections.abc import Iterator
@@ -29,6 +27,7 @@ import pytest
 
 from gateway.mavlink.model import MissionState
 from pilot.commands import MoveTo
+from tests.support.mavproxy import MavProxy, mavproxy
 from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.scenarios.reader import load_scenario
 
@@ -36,76 +35,6 @@ pytestmark = pytest.mark.sim
 
 PASSPHRASE = "morca-test-passphrase"
 MISSION = "QGC WPL 110\n0\t1\t1\t16\t0\t0\t0\t0\t0.6\t0.0\t0\t1\n"  # LOCAL_NED, 0.6 m north
-
-
-def mavproxy() -> str | None:
-    return os.environ.get("MORCA_MAVPROXY") or shutil.which("mavproxy.py")
-
-
-class MavProxy:
-    """A MAVProxy process whose printed lines are collected by a reader thread."""
-
-    def __init__(self, executable: str, port: int, cwd: Path) -> None:
-        self.process = subprocess.Popen(
-            [
-                executable,
-                f"--master=udpout:127.0.0.1:{port}",
-                "--nowait",
-                "--no-state",
-                "--default-modules=wp,mode,arm,signing",
-            ],
-            cwd=cwd,
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-        )
-        self.lines: list[str] = []
-        self._lock = threading.Lock()
-        self._reader = threading.Thread(target=self._read, name="mavproxy-reader")
-        self._reader.start()
-
-    def _read(self) -> None:
-        assert self.process.stdout is not None
-        for line in self.process.stdout:
-            with self._lock:
-                self.lines.append(line.rstrip())
-
-    def send(self, command: str) -> None:
-        assert self.process.stdin is not None
-        self.process.stdin.write(command + "\n")
-        self.process.stdin.flush()
-
-    def wait_for(self, text: str, *, after: int = 0, timeout_s: float = 60.0) -> int:
-        """Index of the first printed line from ``after`` on containing ``text``."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            with self._lock:
-                for i in range(after, len(self.lines)):
-                    if text in self.lines[i]:
-                        return i
-            assert self.process.poll() is None, "MAVProxy exited:\n" + "\n".join(self.lines)
-            assert time.monotonic() < deadline, f"MAVProxy never printed {text!r}:\n" + "\n".join(
-                self.lines[-40:]
-            )
-            threading.Event().wait(0.02)
-
-    def command(self, command: str, answer: str) -> int:
-        mark = len(self.lines)
-        self.send(command)
-        return self.wait_for(answer, after=mark)
-
-    def close(self) -> None:
-        if self.process.poll() is None:
-            self.process.terminate()
-            try:
-                self.process.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                self.process.kill()
-                self.process.wait()
-        self._reader.join(timeout=10)
-        if self.process.stdin is not None:
-            self.process.stdin.close()
 
 
 @contextmanager
@@ -127,8 +56,6 @@ def running_service(key: bytes | None) -> Iterator[InProcessRig]:
 @pytest.mark.parametrize("signing", ["off", "required"])
 def test_mavproxy_flies_a_mission_with_its_stock_commands(tmp_path: Path, signing: str) -> None:
     executable = mavproxy()
-    if executable is None:
-        pytest.skip("MAVProxy is not installed (set MORCA_MAVPROXY to a mavproxy.py to run)")
     # MAVProxy's `signing key` hashes the passphrase into the key.
     key = hashlib.sha256(PASSPHRASE.encode()).digest() if signing != "off" else None
     mission = tmp_path / "mission.txt"

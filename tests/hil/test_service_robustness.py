@@ -118,7 +118,7 @@ def test_messages_for_other_ids_are_ignored(rig: InProcessRig) -> None:
 @pytest.mark.parametrize(
     ("item", "expected"),
     [
-        (  # a global frame: the rover has no geodetic position
+        (  # a global frame, and no geodetic origin is configured
             WireItem(mavlink.MAV_FRAME_GLOBAL_INT, 16, 0, 0, 0, 0, 473_977_420, 85_455_940, 10),
             mavlink.MAV_MISSION_UNSUPPORTED_FRAME,
         ),

@@ -16,6 +16,7 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from gateway.mavlink.commands import CMD_RESTART_HOLD
 from gateway.runtime import SIGNING_STATE_FILE
 from tests.support.service_rig import moved_m, service_rig
 from vcan_sim.harness.ground_station import waypoints
@@ -104,8 +105,11 @@ def test_the_signing_state_in_state_dir_survives_a_service_restart(tmp_path: Pat
         rig.gcs.run_for(1.0)
         assert not rig.service.pilot.armed
         assert moved_m(rig, start) < 0.002
-        # The operator's ground station, with fresh timestamps, is obeyed.
+        # The operator's ground station, with fresh timestamps, is obeyed (it confirms the
+        # pose the restarted pilot restored first: docs/deployment.md, restart).
         ready_to_drive(rig)
+        assert rig.gcs.command(ARM, 1).result == mavlink.MAV_RESULT_DENIED  # the hold
+        assert rig.gcs.command(CMD_RESTART_HOLD, 1).result == mavlink.MAV_RESULT_ACCEPTED
         assert rig.gcs.command(ARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
         rig.gcs.run_for(2.0)
         assert moved_m(rig, start) > 0.1

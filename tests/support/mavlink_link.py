@@ -57,9 +57,9 @@ def collect_all_sent(
 ) -> None:
     """Collect until everything ``vehicle`` has sent so far has arrived."""
     deadline = time.monotonic() + timeout_s
-    while gcs.received < vehicle.stats.sent:
+    while gcs.received + gcs.unknown < vehicle.stats.sent:
         if time.monotonic() > deadline:
-            raise AssertionError(f"{vehicle.stats.sent - gcs.received} messages lost")
+            raise AssertionError(f"{vehicle.stats.sent - gcs.received - gcs.unknown} messages lost")
         select.select([gcs.conn.port.fileno()], [], [], 0.01)
         gcs.collect()
 

@@ -48,3 +48,11 @@ def test_the_foxglove_view_without_foxglove_sdk_says_what_to_install(
     assert main(["telemetry", "--record", str(tmp_path / "run.mcap")]) == 2
     assert "pip install 'morca[viz]'" in capsys.readouterr().err
     assert not (tmp_path / "run.mcap").exists()
+
+
+def test_param_metadata_prints_every_tunable(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["pilot", "--param-metadata", "--set", 'mavlink.signing="off"']) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("<?xml")
+    assert 'name="Rover:CRUISE_SPEED"' in text
+    assert '<field name="Units">m/s</field>' in text

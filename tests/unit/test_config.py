@@ -6,7 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from gateway.config import ConfigError, describe, load_config
+from gateway.config import ConfigError, configured_origin, describe, load_config
+from gateway.geodesy import GeoOrigin
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "scripts" / "morca.example.toml"
 
@@ -101,8 +102,10 @@ def test_unknown_streams_and_missing_state_dir(tmp_path: Path) -> None:
         "[mavlink]\nsigning = 'off'\nstream_rates_hz = { ATTITUDE = 5.0, ATTITUD = 1.0 }\n",
     )
     assert found == [
-        "mavlink.stream_rates_hz.ATTITUD: unknown stream; streams are ATTITUDE, HEARTBEAT, "
-        "LOCAL_POSITION_NED, MISSION_CURRENT, NAV_CONTROLLER_OUTPUT, SYS_STATUS"
+        "mavlink.stream_rates_hz.ATTITUD: unknown stream; streams are ATTITUDE, "
+        "AVAILABLE_MODES_MONITOR, BATTERY_STATUS, CURRENT_MODE, EXTENDED_SYS_STATE, "
+        "GLOBAL_POSITION_INT, GPS_GLOBAL_ORIGIN, HEARTBEAT, HOME_POSITION, "
+        "LOCAL_POSITION_NED, MISSION_CURRENT, NAV_CONTROLLER_OUTPUT, SYS_STATUS, VFR_HUD"
     ]
     key = tmp_path / "key"
     key.write_text("ab" * 32)
@@ -170,3 +173,14 @@ def test_authenticated_can_needs_a_private_key_and_the_rocky7_profile(tmp_path: 
     assert load_config(None, overrides=base).can.authentication == "secoc"
     with pytest.raises(ConfigError, match="secures the rocky7 profile"):
         load_config(None, overrides=[*base, 'drives.profile="cia402"'])
+
+
+def test_a_geodetic_origin_is_configured_when_enabled(tmp_path: Path) -> None:
+    base = "[mavlink]\nsigning = 'off'\n[geo]\n"
+    found = problems_of(tmp_path, base + "enabled = true\norigin_lat_deg = 95.0\n")
+    assert found == ["geo.origin_lat_deg: must be <= 89.9999, got 95"]
+    path = tmp_path / "ok.toml"
+    path.write_text(base + "enabled = true\norigin_lat_deg = 47.4\norigin_lon_deg = 8.5\n")
+    assert configured_origin(load_config(path)) == GeoOrigin(47.4, 8.5)
+    path.write_text(base + "origin_lat_deg = 47.4\norigin_lon_deg = 8.5\n")
+    assert configured_origin(load_config(path)) is None

@@ -143,6 +143,8 @@ def broken_value(key: Key) -> st.SearchStrategy[Any]:
         if key.choices:
             return st.one_of(wrong_type, _text.filter(lambda t: t not in key.choices))
         return wrong_type
+    if key.tp is bool:
+        return st.one_of(_text, st.integers(), st.floats(), st.lists(st.integers(), max_size=2))
     wrong_type = st.one_of(_text, st.booleans(), st.lists(st.integers(), max_size=2), st.just({}))
     outside: list[st.SearchStrategy[Any]] = []
     low, high = key.minimum, key.maximum

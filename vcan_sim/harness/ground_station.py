@@ -96,7 +96,10 @@ class GroundStation:
         self.texts: list[StatusText] = []
         self.reached: list[int] = []
         self.received = 0
+        """Messages of the common dialect received (each must be signed)."""
         self.signed = 0
+        self.unknown = 0
+        """Messages this common-dialect station cannot decode (their signature unchecked)."""
         self._last_heartbeat_s = float("-inf")
 
     def close(self) -> None:
@@ -128,6 +131,10 @@ class GroundStation:
         while (msg := self.conn.recv_msg()) is not None:
             kind = msg.get_type()
             if kind == "BAD_DATA":
+                continue
+            if kind.startswith("UNKNOWN_"):  # not in common (the standard modes' messages)
+                self.unknown += 1
+                self.inbox.append(msg)
                 continue
             self.received += 1
             self.signed += bool(getattr(msg, "_signed", False))

@@ -8,7 +8,8 @@ also follows, so the endpoint runs end to end over real sockets without a pilot 
 Rules: a mission cannot be replaced while armed in AUTO (TEMPORARILY_REJECTED); AUTO
 makes a loaded mission ACTIVE, leaving AUTO pauses it; MISSION_START needs a mission and
 switches to AUTO; a guided target needs GUIDED
-(DENIED otherwise); ``set_speed(None)`` restores the CRUISE_SPEED default.
+(DENIED otherwise); ``set_speed(None)`` restores the CRUISE_SPEED default; origin and
+home are taken as given; re-localizing is refused while armed.
 """
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
+from gateway.geodesy import GeoOrigin
+from gateway.mavlink.mission_codec import MissionCommand
 from gateway.mavlink.model import ACCEPTED, MissionState, Outcome, ParamSpec, Result, Snapshot
-from pilot.commands import PlannerCommand
 from pilot.outputs import Mode, RoverStatus
 from pilot.types import Pose2D
 
@@ -39,12 +41,15 @@ class InMemoryVehicle:
     pose: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
     mode: Mode = Mode.HOLD
     armed: bool = False
-    mission: tuple[PlannerCommand, ...] = ()
+    mission: tuple[MissionCommand, ...] = ()
     mission_index: int = 0
     mission_state: MissionState = MissionState.NO_MISSION
     speed_m_s: float | None = None
     guided_target: tuple[float, float] | None = None
     values: dict[str, float] = field(default_factory=dict)
+    origin: GeoOrigin | None = None
+    home: Pose2D = field(default_factory=lambda: Pose2D(0.0, 0.0, 0.0))
+    held: bool = False
     calls: list[tuple[str, object]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -63,7 +68,9 @@ class InMemoryVehicle:
             mission_index=self.mission_index if self.mission else None,
             distance_to_goal_m=distance,
         )
-        return Snapshot(status=status, mission_state=self.mission_state)
+        return Snapshot(
+            status=status, mission_state=self.mission_state, origin=self.origin, home=self.home
+        )
 
     def arm(self, armed: bool) -> Outcome:
         self.calls.append(("arm", armed))
@@ -79,7 +86,7 @@ class InMemoryVehicle:
             self.mission_state = MissionState.PAUSED
         return ACCEPTED
 
-    def load_mission(self, commands: Sequence[PlannerCommand]) -> Outcome:
+    def load_mission(self, commands: Sequence[MissionCommand]) -> Outcome:
         self.calls.append(("load_mission", tuple(commands)))
         if self.armed and self.mode is Mode.AUTO:
             return Outcome(Result.TEMPORARILY_REJECTED, "disarm or leave AUTO first")
@@ -114,6 +121,29 @@ class InMemoryVehicle:
         if self.mode is not Mode.GUIDED:
             return Outcome(Result.DENIED, "not in GUIDED")
         self.guided_target = (x_m, y_m)
+        return ACCEPTED
+
+    def set_origin(self, origin: GeoOrigin) -> Outcome:
+        self.calls.append(("set_origin", origin))
+        self.origin = origin
+        return ACCEPTED
+
+    def set_home(self, x_m: float, y_m: float) -> Outcome:
+        self.calls.append(("set_home", (x_m, y_m)))
+        self.home = Pose2D(x_m, y_m, 0.0)
+        return ACCEPTED
+
+    def confirm_pose(self) -> Outcome:
+        self.calls.append(("confirm_pose", None))
+        self.held = False
+        return ACCEPTED
+
+    def relocalize(self, pose: Pose2D) -> Outcome:
+        self.calls.append(("relocalize", pose))
+        if self.armed:
+            return Outcome(Result.TEMPORARILY_REJECTED, "disarm before re-localizing")
+        self.pose = pose
+        self.held = False
         return ACCEPTED
 
     def parameters(self) -> Sequence[ParamSpec]:
