@@ -21,6 +21,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from gateway.cycle_clock import Tick
 from gateway.geodesy import GeoOrigin
 from gateway.mavlink.mission_codec import WireItem
+from pilot.geometry import ROCKY7
 from pilot.outputs import CycleOutput
 from pilot.types import Pose2D
 from tests.support.service_rig import service_rig
@@ -146,3 +147,49 @@ def test_a_mission_speed_change_applies_from_the_next_waypoint() -> None:
         rig.gcs.run_for(1.0)
         assert rig.service.pilot.cruise_speed_m_s == pytest.approx(0.05)
         assert gcs.wait("MISSION_ITEM_REACHED", timeout_s=60.0).seq == 2
+
+
+def test_return_to_launch_drives_back_to_the_home_a_ground_station_set() -> None:
+    """DO_SET_HOME at a latitude and longitude, then a global waypoint and
+    NAV_RETURN_TO_LAUNCH: by the plant's truth the rover ends at that home (the pilot's
+    0.10 m MOVE_TO radius plus its estimate's own error then)."""
+    home_xy, out_xy = (0.3, -0.4), (1.2, 0.4)
+    with service_rig("fig11", overrides=OVERRIDES) as rig:
+        gcs = rig.gcs
+        gcs.hello()
+        home_lat, home_lon, _ = ORIGIN.world_to_geodetic(*home_xy)
+        gcs.inbox.clear()  # the HOME_POSITION of the origin's first appearance
+        gcs.mav.command_int_send(  # degrees * 1e7: COMMAND_LONG's float32 is metres off
+            1, 1, mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0, 0, 0,
+            round(home_lat * 1e7), round(home_lon * 1e7), 0,
+        )  # fmt: skip
+        ack = gcs.wait("COMMAND_ACK", lambda m: m.command == mavlink.MAV_CMD_DO_SET_HOME)
+        assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+        home = gcs.wait("HOME_POSITION")
+        assert ORIGIN.geodetic_to_world(home.latitude / 1e7, home.longitude / 1e7) == (
+            pytest.approx(home_xy, abs=0.01)  # the wire's 1e-7 degree steps
+        )
+        set_xy = ORIGIN.geodetic_to_world(home.latitude / 1e7, home.longitude / 1e7)
+        lat, lon, _ = ORIGIN.world_to_geodetic(*out_xy)
+        items = [
+            WireItem(6, 16, 0, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), 0),
+            WireItem(2, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0),
+        ]
+        assert gcs.upload(items).type == mavlink.MAV_MISSION_ACCEPTED
+        gcs.command_accepted(mavlink.MAV_CMD_DO_CHANGE_SPEED, 1, 0.2, -1)
+        gcs.command_accepted(mavlink.MAV_CMD_DO_SET_MODE, 1, 10)
+        gcs.command_accepted(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        gcs.wait("MISSION_ITEM_REACHED", lambda m: m.seq == 1, timeout_s=120.0)
+        truth, belief = rig.recording.truth[-1], rig.recording.pilot[-1]
+        pivot = ROCKY7.pivot_x_m
+        true_ref = (
+            truth.x_m + pivot * math.cos(truth.yaw_rad),
+            truth.y_m + pivot * math.sin(truth.yaw_rad),
+        )
+        believed_ref = (
+            belief.x_m + pivot * math.cos(belief.heading_rad),
+            belief.y_m + pivot * math.sin(belief.heading_rad),
+        )
+        error_m, estimate_error_m = math.dist(true_ref, set_xy), math.dist(believed_ref, true_ref)
+        print(f"\nRTL: {error_m:.3f} m from home by truth (estimate off {estimate_error_m:.3f} m)")
+        assert error_m < 0.10 + estimate_error_m + 0.2 * 0.02 + 0.002  # + one cycle driving
