@@ -3,8 +3,8 @@
 The file is ``mission.waypoints``, a QGroundControl WPL 110 text (``gateway.mavlink.wpl``:
 MAVProxy's ``wp load`` reads it as it is) holding the items exactly as the ground station
 uploaded them, so a download after a restart returns the same items; it is rewritten
-whole and atomically (``gateway.state_dir``) whenever the endpoint's stored mission
-changes. ``docs/deployment.md`` says what a restart keeps.
+whole and atomically (``gateway.state_dir``, off the cycle: ``gateway.state_writer``)
+whenever the endpoint's stored mission changes. ``docs/deployment.md`` says what a restart keeps.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from gateway.mavlink.missions import MissionService
 from gateway.mavlink.model import VehicleModel
 from gateway.mavlink.wpl import WplError, dumps, loads
 from gateway.state_dir import MISSION_FILE, StateDir
+from gateway.state_writer import StateWriter
 from pilot.types import Event
 
 
@@ -22,8 +23,9 @@ class MissionStore:
     """``state.dir/mission.waypoints`` (nothing is kept when ``state.dir`` is not a
     directory: see ``StateDir``)."""
 
-    def __init__(self, state: StateDir) -> None:
+    def __init__(self, state: StateDir, writer: StateWriter) -> None:
         self._state = state
+        self._writer = writer
         self.path = state.file(MISSION_FILE)
         self._saved: tuple[WireItem, ...] | None = None
         self.failures = 0
@@ -44,21 +46,14 @@ class MissionStore:
         """``items`` (from ``load``) are the service's mission now: nothing to write."""
         self._saved = items
 
-    def save_if_changed(self, items: tuple[WireItem, ...]) -> Event | None:
-        """Write ``items`` when they are not what was last loaded or written; an event
-        when writing fails (the service carries on: the mission is still loaded)."""
+    def save_if_changed(self, items: tuple[WireItem, ...]) -> None:
+        """Have ``items`` written when they are not what was last loaded or written (a
+        failed write is reported by the writer's owner; the mission stays loaded)."""
         if not self._state.enabled or items is self._saved or items == self._saved:
             self._saved = items
-            return None
+            return
         self._saved = items
-        try:
-            self._state.write(MISSION_FILE, dumps(items).encode("utf-8"))
-        except OSError as exc:
-            self.failures += 1
-            return service_events.MISSION_SAVE_FAILED.make(
-                0.0, f"mission not kept for a restart: {exc}"
-            )
-        return None
+        self._writer.submit(MISSION_FILE, dumps(items).encode("utf-8"))
 
 
 def restore_mission(

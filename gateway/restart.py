@@ -18,7 +18,8 @@
 - on request (``request``, from the zenoh ``localize`` query or MAVLink): confirm or
   re-localize.
 
-Every write is atomic; a write that fails is an event and leaves the old file.
+Every write is atomic and made off the cycle (``gateway.state_writer``); a write that
+fails is an event (at the next cycle) and leaves the old file.
 """
 
 from __future__ import annotations
@@ -38,11 +39,13 @@ from gateway.pilot_vehicle import PilotVehicle
 from gateway.pose_checkpoint import PoseCheckpoint, wheel_motion_rad
 from gateway.state_dir import (
     GEO_FILE,
+    MISSION_FILE,
     PARAM_METADATA_FILE,
     PARAMS_FILE,
     POSE_FILE,
     StateDir,
 )
+from gateway.state_writer import StateWriter
 from pilot.layer import PilotingLayer
 from pilot.outputs import Telemetry
 from pilot.types import Event, Pose2D
@@ -69,7 +72,8 @@ class Keeper:
         self.state = state
         self.leftovers = state.remove_leftovers()
         """Temporary files of writes interrupted before this start (removed)."""
-        self.missions = MissionStore(state)
+        self.writer = StateWriter(state)
+        self.missions = MissionStore(state, self.writer)
         self._period_s = 1.0 / checkpoint_rate_hz
         self._wheel_radius_m = wheel_radius_m
         self._wall_clock_s = wall_clock_s
@@ -173,16 +177,16 @@ class Keeper:
     ) -> list[Event]:
         """Write what is due (see the module docstring); events for failures and for
         the first cycle after a restore."""
-        events: list[Event] = []
+        events = self._failures(now_s)
         if self._restored is not None and all(w is not None for w in wheel_rad):
             events.append(self._report_restore(now_s, wheel_rad))
         geo = GeoState(vehicle.origin, vehicle.home)
         if geo != self._geo:
             self._geo = geo
-            events += self._write(now_s, GEO_FILE, geo.encode())
+            self._write(GEO_FILE, geo.encode())
         if params_changed:
             data = encode_values(vehicle.parameters(), vehicle.param_values())
-            events += self._write(now_s, PARAMS_FILE, data)
+            self._write(PARAMS_FILE, data)
         if vehicle.relocalizations != self._relocalizations:
             # Set after this cycle's step: its telemetry has the old pose. The next one.
             self._relocalizations = vehicle.relocalizations
@@ -196,10 +200,13 @@ class Keeper:
                 wheel_rad=tuple(wheel_rad),
                 mission_seq=telemetry.mission_index,
             )
-            written = self._write(now_s, POSE_FILE, checkpoint.encode())
-            self.checkpoints += not written
-            events += written
+            self._write(POSE_FILE, checkpoint.encode())
+            self.checkpoints += 1
         return events
+
+    def close(self) -> None:
+        """Write what is pending (the last checkpoint among it)."""
+        self.writer.close()
 
     def _report_restore(self, now_s: float, wheel_rad: Sequence[float | None]) -> Event:
         checkpoint = self._restored
@@ -230,14 +237,22 @@ class Keeper:
             moved_m=moved_m,
         )
 
-    def _write(self, now_s: float, name: str, data: bytes) -> list[Event]:
-        try:
-            self.state.write(name, data)
-        except OSError as exc:
+    def _write(self, name: str, data: bytes) -> None:
+        self.writer.submit(name, data)
+
+    def _failures(self, now_s: float) -> list[Event]:
+        """The writes that failed since the last cycle, as events."""
+        events = []
+        for name, exc in self.writer.failures():
             self.write_failures += 1
-            text = f"{self.state.file(name)} not written: {exc}"
-            return [service_events.STATE_WRITE_FAILED.make(now_s, text)]
-        return []
+            if name == MISSION_FILE:
+                self.missions.failures += 1
+                text = f"mission not kept for a restart: {exc}"
+                events.append(service_events.MISSION_SAVE_FAILED.make(now_s, text))
+            else:
+                text = f"{self.state.file(name)} not written: {exc}"
+                events.append(service_events.STATE_WRITE_FAILED.make(now_s, text))
+        return events
 
 
 def localize_request(vehicle: PilotVehicle, payload: bytes | None) -> dict[str, object]:

@@ -367,9 +367,7 @@ class PilotService:
         if self.zenoh is not None:
             self._publish(out, samples, setpoints or out.setpoints, elevation, k)
         self.mavlink.poll(tick.now_s)
-        failed = self.keeper.missions.save_if_changed(self.mavlink.missions.items)
-        if failed is not None:
-            self._pending_events.append(failed)
+        self.keeper.missions.save_if_changed(self.mavlink.missions.items)
         self._pending_events += self.keeper.after_cycle(
             tick.now_s,
             out.telemetry,
@@ -411,6 +409,7 @@ class PilotService:
             self.rover.finalize()
         finally:
             self.perception.stop()
+            self.keeper.close()
             self.mavlink.close()
             if self.zenoh is not None:
                 self.zenoh.close()

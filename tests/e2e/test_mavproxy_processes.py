@@ -3,9 +3,10 @@
 Everything an operator with a map types, and nothing else: ``signing key``, ``wp load``
 of a global-frame QGC WPL 110 file (five waypoints with their acceptance radius and a
 DO_CHANGE_SPEED, as MAVProxy sends them by default: MISSION_ITEM_INT, degrees * 1e7),
-``mode AUTO``, ``arm throttle``, ``mode GUIDED`` + ``guided LAT LON ALT``, ``param set``,
-``param help`` from the pilot's metadata file, and ``param fetch`` after the pilot was
-restarted. The plant, the pilot and MAVProxy run in one private network namespace
+``wp save`` (the download gives the same items back), ``mode AUTO``, ``arm throttle``,
+``mode GUIDED`` + ``guided LAT LON ALT``, ``param set``, ``param help`` from the pilot's
+metadata file, and ``param fetch`` after the pilot was restarted. The plant, the pilot
+and MAVProxy run in one private network namespace
 (``vcan_sim.harness.processes``: CAN on ``udp_multicast``, MAVLink on the namespace's
 loopback), lockstep. Each waypoint is judged by the plant's truth when the pilot
 reported it done; every wait is on a condition (MAVProxy's output, the plant's truth,
@@ -61,6 +62,24 @@ def mission_file(path: Path) -> Path:
         )
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def same_items(a: Path, b: Path) -> bool:
+    """Whether two WPL 110 files hold the same items: frame, command, params, and positions
+    to the wire's 1e-7 degree (MAVProxy truncates to it when it sends)."""
+
+    def rows(path: Path) -> list[list[float]]:
+        return [
+            [float(f) for f in line.split("\t")]
+            for line in path.read_text().split("\n")[1:]
+            if line
+        ]
+
+    pairs = list(zip(rows(a), rows(b), strict=True))
+    return all(
+        ra[:8] == rb[:8] and abs(ra[8] - rb[8]) < 1.5e-7 and abs(ra[9] - rb[9]) < 1.5e-7
+        for ra, rb in pairs
+    )
 
 
 def reference(row: TruthRow) -> tuple[float, float]:
@@ -121,7 +140,11 @@ def fly(rig: ProcessRig, proxy: MavProxy, recording: Recording, tmp: Path, state
     proxy.command("module list", "signing")
     proxy.send(f"signing key {PASSPHRASE}")
     proxy.wait_for("online system 1")
-    proxy.command(f"wp load {mission_file(tmp / 'global.txt')}", "TYPE_MISSION: ACCEPTED")
+    loaded = mission_file(tmp / "global.txt")
+    proxy.command(f"wp load {loaded}", "TYPE_MISSION: ACCEPTED")
+    saved = tmp / "saved.txt"
+    proxy.command(f"wp save {saved}", f"Saved 6 waypoints to {saved}")  # a download
+    assert same_items(loaded, saved)
     proxy.command("mode AUTO", "DO_SET_MODE: ACCEPTED")
     proxy.command("arm throttle", "COMPONENT_ARM_DISARM: ACCEPTED")
 

@@ -149,6 +149,7 @@ def test_a_fresh_state_dir_starts_without_a_hold(tmp_path: Path) -> None:
     with started(tmp_path) as (service, _ground):
         service.run_cycle()
         assert service.vehicle.hold is None
+        assert service.keeper.writer.flush()
         assert (tmp_path / POSE_FILE).exists()  # the first checkpoint
         assert (tmp_path / "params.pdef.xml").read_bytes().startswith(b"<?xml")
 

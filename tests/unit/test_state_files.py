@@ -29,6 +29,7 @@ from gateway.mavlink.wpl import WplError, dumps, loads
 from gateway.param_store import decode_values, encode_values, metadata_xml
 from gateway.pose_checkpoint import PoseCheckpoint, wheel_motion_rad
 from gateway.state_dir import GEO_FILE, MISSION_FILE, PARAMS_FILE, POSE_FILE, StateDir
+from gateway.state_writer import StateWriter
 from pilot.types import Pose2D
 
 
@@ -233,3 +234,28 @@ def test_the_metadata_file_is_what_mavproxy_reads(tmp_path: Path) -> None:
     fields = {f.get("name"): str(f) for f in tree["CRUISE_SPEED"].field}
     assert fields == {"Range": "0.01 0.5", "Units": "m/s", "Default": "0.1"}
     assert tree["WP_BAND"].get("documentation") == "go to a waypoint: band"
+
+
+def test_the_writer_writes_off_the_caller_the_newest_bytes_and_reports_failures(
+    tmp_path: Path,
+) -> None:
+    """``StateWriter``: what is submitted is on disk after ``flush``, the newest bytes of a
+    file win, and a write that fails (its target is a directory) is kept for the caller
+    to report, the other files written all the same."""
+    writer = StateWriter(StateDir(tmp_path))
+    (tmp_path / GEO_FILE).mkdir()  # os.replace onto a directory fails
+    for i in range(20):
+        writer.submit(POSE_FILE, f"pose {i}".encode())
+    writer.submit(GEO_FILE, b"geo")
+    writer.submit(PARAMS_FILE, b"params")
+    assert writer.flush(timeout_s=10.0)
+    assert (tmp_path / POSE_FILE).read_bytes() == b"pose 19"
+    assert (tmp_path / PARAMS_FILE).read_bytes() == b"params"
+    failed = writer.failures()
+    assert [name for name, _exc in failed] == [GEO_FILE]
+    assert isinstance(failed[0][1], OSError)
+    assert writer.failures() == []  # each failure once
+    writer.submit(MISSION_FILE, b"mission")
+    writer.close()  # writes what is pending
+    assert (tmp_path / MISSION_FILE).read_bytes() == b"mission"
+    assert not list(tmp_path.glob(".*.tmp"))

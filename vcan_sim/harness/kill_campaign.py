@@ -72,7 +72,9 @@ PASSED_RADIUS_M = PilotParams().passed_goal_radius_m
 SPEED_M_S = 0.3
 WALL_LIMIT_S = 120.0
 ACTIONS = ("drive", "param", "home", "mission")
-WEIGHTS = (4, 2, 2, 2)
+WEIGHTS = (6, 2, 2, 1)
+"""A mission upload starts the mission over: rarer than the rest, so that missions
+complete across kills (the case a restart must not re-base)."""
 WRITES = {"drive": POSE_FILE, "param": PARAMS_FILE, "home": GEO_FILE, "mission": MISSION_FILE}
 """The state file each action makes the pilot write, the one whose write the kill aims at."""
 WRITE_WAIT_S = 1.0
