@@ -181,7 +181,11 @@ def campaign(
     """``service_rig`` on ``scenario`` with a sniffer on its channel and a cycle log; with
     ``with_zenoh``, real zenoh sessions on loopback and a ground session on ``events``;
     plant and service on the drive protocol ``drives``."""
-    keys = list(overrides)
+    # No state.dir: the pose checkpoint's disk writes (10 Hz, two fsyncs each) are no part
+    # of a bus campaign, and on a loaded machine they shifted the lossy runs' answer
+    # timing enough to make the missing-answer count differ from the sniffer's by one
+    # (issue #19's rebase: 2 of 4 runs; none in 3 without). The restart tests cover them.
+    keys = ['state.dir="/nonexistent"', *overrides]
     endpoint = free_zenoh_endpoint()
     if with_zenoh:
         keys += [f'zenoh.listen=["{endpoint}"]', "zenoh.connect=[]"]
