@@ -65,8 +65,9 @@ def mission_file(path: Path) -> Path:
 
 
 def same_items(a: Path, b: Path) -> bool:
-    """Whether two WPL 110 files hold the same items: frame, command, params, and positions
-    to the wire's 1e-7 degree (MAVProxy truncates to it when it sends)."""
+    """Whether two WPL 110 files hold the same items: number, frame, command, params (as
+    float32), and positions to the wire's 1e-7 degree (MAVProxy truncates to it when it
+    sends). The current-item column is the vehicle's, not the file's."""
 
     def rows(path: Path) -> list[list[float]]:
         return [
@@ -77,7 +78,10 @@ def same_items(a: Path, b: Path) -> bool:
 
     pairs = list(zip(rows(a), rows(b), strict=True))
     return all(
-        ra[:8] == rb[:8] and abs(ra[8] - rb[8]) < 1.5e-7 and abs(ra[9] - rb[9]) < 1.5e-7
+        [ra[0], *ra[2:4]] == [rb[0], *rb[2:4]]
+        and all(abs(x - y) < 1e-6 for x, y in zip(ra[4:8], rb[4:8], strict=True))
+        and abs(ra[8] - rb[8]) < 1.5e-7
+        and abs(ra[9] - rb[9]) < 1.5e-7
         for ra, rb in pairs
     )
 

@@ -15,8 +15,9 @@ per round:
   shows the kill came mid-write: counted per file);
 - the restarted pilot reports the pose it restored (``restart.pose_restored``), which
   must be exactly the checkpoint on disk, and refuses to arm;
-- the operator re-localizes it at the plant's truth (MAV_CMD_USER_5 p1=2), switches to
-  AUTO and arms; the mission continues from the item the checkpoint names.
+- the operator re-localizes it at the plant's truth once the rover stands still
+  (MAV_CMD_USER_5 p1=2), switches to AUTO and arms; the mission continues from the item
+  the checkpoint names.
 
 At the end, every mission completion is judged by the plant's truth: the reference point
 when ``mission.complete`` arrived must be near the last waypoint, and the truth path
@@ -77,6 +78,8 @@ WEIGHTS = (6, 2, 2, 1)
 complete across kills (the case a restart must not re-base)."""
 WRITES = {"drive": POSE_FILE, "param": PARAMS_FILE, "home": GEO_FILE, "mission": MISSION_FILE}
 """The state file each action makes the pilot write, the one whose write the kill aims at."""
+REST_S, REST_M, REST_RAD = 0.3, 0.0005, 0.0005
+"""At rest: moved less than this (m, rad) over this much sim time (s)."""
 WRITE_WAIT_S = 1.0
 """Longest the kill waits for that write to begin (then it comes anyway)."""
 READERS: dict[str, Callable[[bytes], object]] = {
@@ -265,7 +268,7 @@ class _Campaign:
         self.check_files()
         data = (rig.state_dir / POSE_FILE).read_bytes()
         expected = PoseCheckpoint.decode(data).pose
-        start = len(self.recording.events)
+        start, truth_start = len(self.recording.events), len(self.recording.truth)
         rig.start_pilot()
         self.gcs.inbox.clear()
         self.until(lambda: bool(self.events_since(start, "restart.pose_restored")), "restore")
@@ -279,10 +282,31 @@ class _Campaign:
         held = self.gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
         if held.result != mavlink.MAV_RESULT_DENIED:  # held: arming must be refused
             raise CampaignError(f"round {report.kills}: armed before the pose was confirmed")
-        truth = self.recording.truth[-1]  # the plant stood still while the pilot was down
+        truth = self.truth_at_rest(truth_start)
         bearing = math.degrees(-truth.yaw_rad) % 360.0
         self.gcs.command_accepted(CMD_RESTART_HOLD, 2, 0, 0, bearing, truth.x_m, -truth.y_m)
         self.start_driving()
+
+    def truth_at_rest(self, since: int) -> TruthRow:
+        """The plant's truth once the rover stands still after the restart. In lockstep the
+        plant froze with the rover moving when the pilot died; the restarted pilot's SYNCs
+        run it on, and the drives stop the wheels (their command timeout, then the held
+        pilot's zero commands), so it rolls on a little, after how much sim time the
+        waits so far took, which depends on the machine's speed."""
+
+        def at_rest() -> bool:
+            rows = self.recording.truth[since:]
+            if not rows:
+                return False
+            last = rows[-1]
+            before = [r for r in rows if r.sim_time_s <= last.sim_time_s - REST_S]
+            return bool(before) and (
+                math.dist((before[-1].x_m, before[-1].y_m), (last.x_m, last.y_m)) < REST_M
+                and abs(before[-1].yaw_rad - last.yaw_rad) < REST_RAD
+            )
+
+        self.until(at_rest, "the rover at rest after the restart")
+        return self.recording.truth[-1]
 
     def check_files(self) -> None:
         for name, read in READERS.items():
