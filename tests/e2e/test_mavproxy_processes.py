@@ -66,8 +66,8 @@ def mission_file(path: Path) -> Path:
 
 def same_items(a: Path, b: Path) -> bool:
     """Whether two WPL 110 files hold the same items: number, frame, command, params (as
-    float32), and positions to the wire's 1e-7 degree (MAVProxy truncates to it when it
-    sends). The current-item column is the vehicle's, not the file's."""
+    float32), positions to the 1e-6 degree MAVProxy saves (it sends 1e-7 degree, and
+    truncates to it). The current-item column is the vehicle's, not the file's."""
 
     def rows(path: Path) -> list[list[float]]:
         return [
@@ -80,8 +80,8 @@ def same_items(a: Path, b: Path) -> bool:
     return all(
         [ra[0], *ra[2:4]] == [rb[0], *rb[2:4]]
         and all(abs(x - y) < 1e-6 for x, y in zip(ra[4:8], rb[4:8], strict=True))
-        and abs(ra[8] - rb[8]) < 1.5e-7
-        and abs(ra[9] - rb[9]) < 1.5e-7
+        and abs(ra[8] - rb[8]) < 6e-7
+        and abs(ra[9] - rb[9]) < 6e-7
         for ra, rb in pairs
     )
 

@@ -15,7 +15,7 @@ per round:
   shows the kill came mid-write: counted per file);
 - the restarted pilot reports the pose it restored (``restart.pose_restored``), which
   must be exactly the checkpoint on disk, and refuses to arm;
-- the operator re-localizes it at the plant's truth once the rover stands still
+- the operator re-localizes it at the plant's truth once the rover has stopped
   (MAV_CMD_USER_5 p1=2), switches to AUTO and arms; the mission continues from the item
   the checkpoint names.
 
@@ -78,8 +78,8 @@ WEIGHTS = (6, 2, 2, 1)
 complete across kills (the case a restart must not re-base)."""
 WRITES = {"drive": POSE_FILE, "param": PARAMS_FILE, "home": GEO_FILE, "mission": MISSION_FILE}
 """The state file each action makes the pilot write, the one whose write the kill aims at."""
-REST_S, REST_M, REST_RAD = 0.3, 0.0005, 0.0005
-"""At rest: moved less than this (m, rad) over this much sim time (s)."""
+SETTLE_S = 1.5
+"""Sim time after a restart by which the drives have stopped the rover."""
 WRITE_WAIT_S = 1.0
 """Longest the kill waits for that write to begin (then it comes anyway)."""
 READERS: dict[str, Callable[[bytes], object]] = {
@@ -288,24 +288,17 @@ class _Campaign:
         self.start_driving()
 
     def truth_at_rest(self, since: int) -> TruthRow:
-        """The plant's truth once the rover stands still after the restart. In lockstep the
+        """The plant's truth once the rover has stopped after the restart. In lockstep the
         plant froze with the rover moving when the pilot died; the restarted pilot's SYNCs
-        run it on, and the drives stop the wheels (their command timeout, then the held
-        pilot's zero commands), so it rolls on a little, after how much sim time the
-        waits so far took, which depends on the machine's speed."""
+        run it on, and the drives stop the wheels (their command timeout, 0.2 s, then
+        braking, under 0.7 s): ``SETTLE_S`` of sim time after the first truth sample of
+        the restarted run, however long the machine takes to get there."""
 
-        def at_rest() -> bool:
+        def settled() -> bool:
             rows = self.recording.truth[since:]
-            if not rows:
-                return False
-            last = rows[-1]
-            before = [r for r in rows if r.sim_time_s <= last.sim_time_s - REST_S]
-            return bool(before) and (
-                math.dist((before[-1].x_m, before[-1].y_m), (last.x_m, last.y_m)) < REST_M
-                and abs(before[-1].yaw_rad - last.yaw_rad) < REST_RAD
-            )
+            return bool(rows) and rows[-1].sim_time_s - rows[0].sim_time_s >= SETTLE_S
 
-        self.until(at_rest, "the rover at rest after the restart")
+        self.until(settled, "the rover to stop after the restart")
         return self.recording.truth[-1]
 
     def check_files(self) -> None:
