@@ -173,6 +173,7 @@ class Observer:
         self.bad_messages = 0
         self.truth_seen = threading.Condition()
         self._poses: dict[int, Mapping[str, Any]] = {}
+        self._poses_lock = threading.Lock()
         try:
             self._session = zenoh.open(
                 session_config(ZenohSection(mode="peer", listen=listen, connect=connect))
@@ -215,15 +216,17 @@ class Observer:
             return self.truth_seen.wait_for(lambda: len(truth) > more_than, timeout=timeout_s)
 
     def _on_pose(self, message: Mapping[str, Any]) -> None:
-        self._poses[int(message["cycle"])] = message
+        with self._poses_lock:  # zenoh calls the pose and state handlers on two threads
+            self._poses[int(message["cycle"])] = message
 
     def _on_state(self, state: Mapping[str, Any]) -> None:
         """A pilot row from the state and the pose of the same cycle (the pilot publishes
         the pose first)."""
         cycle = int(state["cycle"])
-        pose = self._poses.pop(cycle, None)
-        for old in [c for c in self._poses if c < cycle]:
-            del self._poses[old]
+        with self._poses_lock:
+            pose = self._poses.pop(cycle, None)
+            for old in [c for c in self._poses if c < cycle]:
+                del self._poses[old]
         if pose is None:
             return
         self.recording.pilot.append(
