@@ -12,6 +12,7 @@ import math
 import os
 import socket
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -93,8 +94,11 @@ def localize(service: PilotService, ground: zenoh.Session, request: object) -> d
     """A zenoh ``localize`` query, answered while this thread runs the service's cycles."""
     answers: list[dict[str, object]] = []
 
+    pace = threading.Event()
+
     def ask() -> None:
-        for _ in range(50):  # until the service's queryable is known to this session
+        deadline = time.monotonic() + 60.0  # a bound, on a loaded machine too
+        while time.monotonic() < deadline:  # until the service's queryable is known here
             replies = list(
                 ground.get(
                     rover_key("rocky7", "localize"), payload=json.dumps(request), timeout=5.0
@@ -103,6 +107,7 @@ def localize(service: PilotService, ground: zenoh.Session, request: object) -> d
             if replies and replies[0].ok is not None:
                 answers.append(json.loads(replies[0].ok.payload.to_bytes()))
                 return
+            pace.wait(0.05)  # the next try
 
     asker = threading.Thread(target=ask)
     asker.start()
