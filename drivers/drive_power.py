@@ -5,7 +5,9 @@ setpoints stop asking for power (disarm, SAFE_STOP) the drives first get zero ve
 with power on, until every wheel that answers has rested for ``BRAKE_HOLD_S`` (or
 ``BRAKE_TIMEOUT_S`` has passed), and only then are they released
 (``RoverBus.deactivate``). Setpoints with ``release_now`` (the drives do not obey)
-release them at once.
+release them at once. Wheels found turning while the
+drives are idle at start (a pilot restarted while the rover rolled on) are braked the
+same way.
 """
 
 from __future__ import annotations
@@ -35,6 +37,9 @@ class DrivePower:
         self._braking_since_s: float | None = None
         self._at_rest_since_s: float | None = None
         self._last_steer_rad: tuple[float, ...] = (0.0,) * len(rover.steers)
+        self._ever_active = False
+        """Whether this service energised the drives yet (coasting wheels are braked only
+        before: afterwards a release is this service's own, braked already)."""
 
     def setpoints(self, wanted: Setpoints, samples: Samples, now_s: float) -> Setpoints | None:
         """The setpoints to send this cycle, energising or braking the drives as needed.
@@ -48,10 +53,21 @@ class DrivePower:
             self._braking_since_s = self._at_rest_since_s = None
             if not active:
                 rover.activate()
+                self._ever_active = True
             self._last_steer_rad = wanted.steer_angle_rad
             return wanted
         if not active:
-            return wanted
+            coasting = not (self._ever_active or wanted.release_now) and any(
+                w.valid and abs(w.velocity_rad_s) >= WHEEL_REST_RAD_S for w in samples.wheels
+            )
+            if not coasting:
+                return wanted
+            rover.activate()  # idle at start, wheels turning (a restart mid-drive): brake them
+            self._ever_active = True
+            self._last_steer_rad = tuple(  # steering held where it is
+                st.angle_rad if st.valid else last
+                for st, last in zip(samples.steers, self._last_steer_rad, strict=True)
+            )
         if wanted.release_now:  # commands are not obeyed: braking by command cannot work
             self._braking_since_s = self._at_rest_since_s = None
             rover.deactivate()

@@ -142,3 +142,22 @@ def test_setpoints_that_release_now_release_turning_drives_without_braking(
     assert sent is None
     assert state(rover) is LifecycleState.INACTIVE
     assert NmtCommand.DISABLE_DRIVES in nmt_sent(listener)
+
+
+def test_wheels_turning_while_the_drives_are_idle_are_braked_then_released(
+    rig: tuple[RoverBus, can.BusABC],
+) -> None:
+    """A pilot restarted while the rover rolled on finds its drives idle and the wheels
+    turning: it energises them and brakes (zero velocity, steering held where it is)
+    until they rest, then releases them; wheels at rest leave idle drives idle."""
+    rover, _listener = rig
+    power = DrivePower(rover)
+    assert power.setpoints(RELEASE, samples(0.0), 0.0) == RELEASE
+    assert state(rover) is not LifecycleState.ACTIVE
+    turning = samples(4.0)
+    sent = power.setpoints(RELEASE, turning, DT_S)
+    assert sent == Setpoints((0.0,) * 6, DRIVE.steer_angle_rad, drive_enabled=True)
+    assert state(rover) is LifecycleState.ACTIVE
+    braked_s = brake_until_released(power, samples(0.0), start_s=DT_S)
+    assert BRAKE_HOLD_S <= braked_s <= BRAKE_HOLD_S + 3 * DT_S  # held at rest, then released
+    assert state(rover) is not LifecycleState.ACTIVE
