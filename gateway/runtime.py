@@ -221,7 +221,7 @@ class PilotService:
             LockstepClock(cycle.rate_hz) if self.lockstep else WallClock(cycle.rate_hz)
         )
         self.pilot, mapper = build_pilot(config)
-        geometry = ROCKY7
+        geometry = rover_geometry(config.rover.geometry)
         self.keeper = Keeper(
             StateDir(Path(config.state.dir)),
             checkpoint_rate_hz=config.state.checkpoint_rate_hz,
