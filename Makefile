@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test lint unit vm bench clean constraints
+.PHONY: demo test test-loaded lint unit vm bench clean constraints
 
 $(STAMP): pyproject.toml constraints.txt
 	scripts/debian-packages
@@ -31,13 +31,25 @@ vm: $(STAMP)
 	VCAN_VM_REQUIRED=$${VCAN_VM_REQUIRED:-$${CI:+1}} \
 	    scripts/vcan-vm $(BIN)/pytest -p no:hypothesispytest -m socketcan tests/*/test_*socketcan*.py
 
-test: lint unit vm
+# lint, then the suite, then the socketcan part: the socketcan part runs and reports even
+# when the suite failed, and the target fails when either did. It prints its wall time.
+test: lint
+	@start=$$(date +%s); status=0; \
+	$(MAKE) --no-print-directory unit || status=$$?; \
+	$(MAKE) --no-print-directory vm || status=$$?; \
+	echo "make test: $$(( $$(date +%s) - start )) s of wall time, exit status $$status"; \
+	exit $$status
+
+# `make test` beside two CPU-bound load processes (scripts/cpu-load), which stop by
+# themselves after LOAD_S seconds (default 3600) or when the suite ends.
+test-loaded: $(STAMP)
+	scripts/cpu-load --processes 2 --seconds $${LOAD_S:-3600} -- $(MAKE) --no-print-directory test
 
 bench: $(STAMP)
 	scripts/bench --out bench.json
 
 clean:
-	rm -rf $(VENV) build *.egg-info .mypy_cache .ruff_cache .pytest_cache .vm
+	rm -rf $(VENV) build *.egg-info .mypy_cache .ruff_cache .pytest_cache .hypothesis .vm
 
 # Re-pin constraints.txt to the newest versions pyproject.toml allows (a throw-away venv
 # without the constraints), then `make clean test` to see whether they pass.

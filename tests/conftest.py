@@ -1,19 +1,31 @@
 """Suite-wide fixtures: every test must leave no thread behind (a leaked bus notifier,
 zenoh session or plant loop would otherwise hide in later tests); a test marked
-``netns`` skips, saying why, where no private network namespace can be made."""
+``netns`` skips, saying why, where no private network namespace can be made.
+
+Hypothesis runs the ``ci`` profile: derandomized (the same examples on every run and
+every machine) and without an example database, so a run never replays what an earlier
+one found. ``MORCA_HYPOTHESIS_PROFILE=explore`` (what ``scripts/fuzz`` sets) draws new
+examples each run and keeps failures in ``.hypothesis/`` (docs/fuzzing.md)."""
 
 from __future__ import annotations
 
 import functools
+import os
 import threading
 import time
 from collections.abc import Iterator
 
 import pytest
+from hypothesis import settings
 
 from vcan_sim.harness.netns import PrivateNetns, netns_unavailable
 
 pytest.register_assert_rewrite("tests.support")  # their asserts report as the tests' do
+
+HYPOTHESIS_PROFILE_ENV = "MORCA_HYPOTHESIS_PROFILE"
+settings.register_profile("ci", derandomize=True, database=None, print_blob=True)
+settings.register_profile("explore", print_blob=True)
+settings.load_profile(os.environ.get(HYPOTHESIS_PROFILE_ENV, "ci"))
 
 # Threads owned by libraries for the life of the process, not by a test.
 _PROCESS_THREADS = ("pyo3", "zenoh", "tokio", "rx-", "tx-", "acc-", "net-", "app-")

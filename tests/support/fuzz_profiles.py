@@ -6,9 +6,8 @@ a minute on a shared 2-core machine). ``MORCA_FUZZ_EXAMPLES=N`` (what ``scripts/
 --examples N`` sets) makes every fuzz test run N examples instead; ``docs/fuzzing.md``
 explains the targets and what was found.
 
-The settings are applied per test, not as a hypothesis profile, so the other tests of
-the suite keep hypothesis's defaults (a profile would have to be registered in
-``tests/conftest.py`` before any test module is imported).
+The settings are applied per test on top of the loaded profile (``tests/conftest.py``:
+``ci``, derandomized, in the suite; ``explore`` under ``scripts/fuzz``).
 
 >>> fuzz(50, io=True).deadline is None
 True
