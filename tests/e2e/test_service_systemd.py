@@ -7,8 +7,10 @@ bus is python-can ``udp_multicast`` inside a private network namespace the test 
 (loopback only: no multicast leaves the machine), where a recorder on the same group
 decodes every frame with the DBC codec. In the first test no plant runs: the drives
 answer nothing, the pilot still cycles (SYNC at 50 Hz) and must still stop cleanly. In
-the second ``morca sim`` runs in the namespace too, a ground station there makes the
-rover drive, and SIGTERM must brake its wheels to rest before the drives are released.
+the second ``morca sim`` runs in the namespace too, plant and pilot in lockstep (time
+passes per SYNC, so a loaded machine cannot make the nodes silent), a ground station
+there makes the rover drive, and SIGTERM must brake its wheels to rest before the drives
+are released.
 """
 
 from __future__ import annotations
@@ -71,7 +73,13 @@ class NotifySocket:
         self._sock.close()
 
 
-def config_file(tmp_path: Path) -> Path:
+LOCKSTEP_ANSWER_TIMEOUT_S = 2.0
+"""Lockstep: how long a SYNC waits for the plant; far above what a loaded machine delays a
+plant that answers (milliseconds), so only a dead plant makes a node silent."""
+
+
+def config_file(tmp_path: Path, *, clock: str = "wall") -> Path:
+    """``morca pilot``'s configuration on the namespace's bus, cycling on ``clock``."""
     state = tmp_path / "state"
     state.mkdir()
     path = tmp_path / "pilot.toml"
@@ -82,8 +90,9 @@ interface = "udp_multicast"
 channel = "{UDP_MULTICAST_GROUP}"
 
 [cycle]
-clock = "wall"
+clock = "{clock}"
 rate_hz = 50.0
+{f"answer_timeout_s = {LOCKSTEP_ANSWER_TIMEOUT_S}" if clock == "lockstep" else ""}
 
 [zenoh]
 listen = ["tcp/127.0.0.1:7447"]
@@ -183,7 +192,9 @@ def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
         pytest.skip(reason)
     with netns.entered():
         recorder = BusTap(open_bus(BusConfig.parse(BUS)))
-    sim_argv = ["sim", "--scenario", "fig11", "--can", BUS, "--clock", "wall", "--no-zenoh"]
+    # Lockstep (plant and pilot): time passes per SYNC, so a loaded machine slows the run
+    # down but cannot make the nodes silent or the braking short.
+    sim_argv = ["sim", "--scenario", "fig11", "--can", BUS, "--clock", "lockstep", "--no-zenoh"]
     sim = subprocess.Popen(
         netns.command([str(MORCA), *sim_argv, "--no-stereo"]),
         cwd=tmp_path,
@@ -199,7 +210,9 @@ def test_sigterm_while_driving_brakes_the_plants_rover_before_nmt_stop(
         assert sim.stdout is not None
         assert sim.stdout.readline().startswith("morca sim: ready")
         pilot = subprocess.Popen(
-            netns.command([str(MORCA), "pilot", "--config", str(config_file(tmp_path))]),
+            netns.command(
+                [str(MORCA), "pilot", "--config", str(config_file(tmp_path, clock="lockstep"))]
+            ),
             cwd=tmp_path,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,

@@ -14,6 +14,8 @@ driven to its end, every command among the flood is answered, every subscriber g
 every telemetry sample the service publishes at its rate (every 5th cycle: 10 Hz of a
 50 Hz cycle), the overrun counter is reported, and the garbage is counted.
 
+The goal is checked at the pilot's reference point (the bogie pivot, 0.15 m behind the
+body's origin) within a limit from the waypoint's tolerance and the cruise speed.
 The node silence monitor is given 1 s (``cycle.silent_cycles = 50``) instead of 60 ms:
 on a shared machine the plant's process can be descheduled for a few hundred ms, and a
 safe stop for that is the monitor's own business (its tests), not this one's. Should a
@@ -30,6 +32,8 @@ from typing import Any
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from pilot.commands import MoveTo
+from pilot.geometry import ROCKY7
 from vcan_sim.harness.load import PROBE_COMMAND, LoadProcess, LoadRig, load, load_rig, unit_nice
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
@@ -39,6 +43,13 @@ UNIT = Path(__file__).resolve().parents[2] / "scripts" / "morca-pilot.service"
 
 GOAL = (1.8, 0.0)
 """About 20 s at the paper's 0.1 m/s, straight ahead on fig11's flat ground."""
+SPEED_M_S = 0.1
+SILENT_CYCLES = 50
+PERIOD_S = 0.02
+GOAL_LIMIT_M = MoveTo(*GOAL).tolerance_m + SPEED_M_S * SILENT_CYCLES * PERIOD_S
+"""Where the pilot's reference point may be once the goal is reached: within the
+waypoint's tolerance when the pilot decides, plus what the rover rolls on at cruise speed
+during the longest stall the service rides out without a safe stop (50 cycles, 1 s)."""
 SUBSCRIBERS = 10
 FLOOD_RATE_PER_S = 10_000.0
 EVERY = 5
@@ -66,8 +77,9 @@ def caught_up(subs: LoadProcess, rig: LoadRig, cycle: int) -> list[dict[str, Any
 
 
 def test_under_load_the_mission_is_driven_commands_answered_and_telemetry_flows() -> None:
-    with load_rig(nice=unit_nice(UNIT), overrides=["cycle.silent_cycles=50"]) as rig:
-        rig.fly(GOAL, speed_m_s=0.1)
+    overrides = [f"cycle.silent_cycles={SILENT_CYCLES}"]
+    with load_rig(nice=unit_nice(UNIT), overrides=overrides) as rig:
+        rig.fly(GOAL, speed_m_s=SPEED_M_S)
         with load(rig, subscribers=SUBSCRIBERS, flood_rate_per_s=FLOOD_RATE_PER_S) as (
             subs,
             flood,
@@ -76,8 +88,14 @@ def test_under_load_the_mission_is_driven_commands_answered_and_telemetry_flows(
             datagrams, bad, errors = stats.datagrams, stats.bad_packets, stats.handler_errors
             subscribed_by = telemetry_cycle(rig)
             first = rig.command(PROBE_COMMAND, mavlink.MAVLINK_MSG_ID_ATTITUDE)
-            driven = rig.window(0.0, until=lambda: 0 in rig.gcs.reached)
-            end = rig.position()
+            # ~20 s of driving; the wall limit only guards against a hang (a loaded
+            # machine may add safe stops and re-arms, see above).
+            driven = rig.window(0.0, until=lambda: 0 in rig.gcs.reached, more_s=200.0)
+            last = rig.rig.recording.truth[-1]
+            end = (  # the pilot's reference point, under the bogie pivot
+                last.x_m + ROCKY7.pivot_x_m * math.cos(last.yaw_rad),
+                last.y_m + ROCKY7.pivot_x_m * math.sin(last.yaw_rad),
+            )
             summaries = caught_up(subs, rig, telemetry_cycle(rig) - EVERY)
             flooded = flood.finish()
             rig.check()
@@ -87,7 +105,7 @@ def test_under_load_the_mission_is_driven_commands_answered_and_telemetry_flows(
 
     # The mission was driven to its end under the load.
     assert 0 in rig.gcs.reached, f"not reached; at ({end[0]:.2f}, {end[1]:.2f})"
-    assert math.hypot(end[0] - GOAL[0], end[1] - GOAL[1]) < 0.2
+    assert math.hypot(end[0] - GOAL[0], end[1] - GOAL[1]) < GOAL_LIMIT_M
     # Every command among the flood was answered (a ground station resends until then).
     for probe in [first, *driven.probes]:
         assert probe.ack is not None, "a COMMAND_LONG was never answered under the flood"

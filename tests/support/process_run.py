@@ -18,9 +18,15 @@ from vcan_sim.harness.rig import Clock
 from vcan_sim.scenarios.reader import load_scenario, scenario_dir
 
 SPEED_M_S = 0.3
-WALL_SILENT_CYCLES = 10
-"""On the wall clock a loaded machine delays answers now and then: 200 ms before silent."""
-WALL_LIMIT_S = 30.0
+WALL_SILENT_CYCLES = 50
+"""On the wall clock a loaded machine delays the plant's answers now and then, for a few
+hundred ms at worst: 1 s (the most the configuration allows) before a node is silent, so
+the drive before the fault is not ended by a safe stop (the monitor has its own tests)."""
+SIM_LIMIT_S = 30.0
+"""How much of the plant's sim time a wait may take: fig11's 1.4 m at 0.3 m/s is ~5 s."""
+WALL_LIMIT_S = 240.0
+"""A hang guard only (below pytest's 300 s): a loaded machine may run lockstep far slower
+than real time, which must not fail a test; a rig that stopped answering must."""
 
 
 @dataclass
@@ -30,12 +36,21 @@ class Run:
     recording: Recording
     tap: BusTap
 
+    def sim_time_s(self) -> float:
+        """The plant's latest sim time (0 before its first truth sample)."""
+        truth = self.recording.truth
+        return truth[-1].sim_time_s if truth else 0.0
+
     def step_until(self, condition: Callable[[], bool], *, what: str) -> None:
-        """Run the ground station until ``condition`` (a bound in wall time)."""
+        """Run the ground station until ``condition``, within ``SIM_LIMIT_S`` of the plant's
+        sim time (``WALL_LIMIT_S`` of wall time only guards against a hang)."""
+        sim_deadline_s = self.sim_time_s() + SIM_LIMIT_S
         deadline = time.monotonic() + WALL_LIMIT_S
         while not condition():
-            assert time.monotonic() < deadline, (
-                f"timed out waiting for {what}; last events "
+            in_time = self.sim_time_s() < sim_deadline_s and time.monotonic() < deadline
+            assert in_time, (
+                f"waited {SIM_LIMIT_S:g} s of sim time (or {WALL_LIMIT_S:g} s of wall time) "
+                f"for {what}; sim time {self.sim_time_s():.1f} s, last events "
                 f"{[(e.kind, e.message) for e in self.recording.events[-5:]]}, last pilot row "
                 f"{self.recording.pilot[-1] if self.recording.pilot else None}"
             )

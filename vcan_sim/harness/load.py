@@ -286,9 +286,11 @@ class LoadRig:
             while time.monotonic() < wait_until:
                 self.gcs.step()
 
-    def window(self, seconds: float, *, until: Callable[[], bool] = lambda: True) -> Window:
-        """Run the ground station for ``seconds``, then on until ``until()`` (at most 60 s
-        more), probing the command round trip every ``PROBE_EVERY_S``."""
+    def window(
+        self, seconds: float, *, until: Callable[[], bool] = lambda: True, more_s: float = 60.0
+    ) -> Window:
+        """Run the ground station for ``seconds``, then on until ``until()`` (at most
+        ``more_s`` more), probing the command round trip every ``PROBE_EVERY_S``."""
         service, probe = self.service, self.probe
         first, first_poll, cpu = len(probe.periods_s), len(probe.polls_s), probe.thread_cpu_s
         first_overrun = len(probe.overrun_spans)
@@ -302,7 +304,7 @@ class LoadRig:
         next_probe = t0
         while True:
             now = time.monotonic()
-            if now - t0 >= seconds and (until() or now - t0 >= seconds + 60.0):
+            if now - t0 >= seconds and (until() or now - t0 >= seconds + more_s):
                 break
             self.check()
             if now >= next_probe:
