@@ -86,19 +86,24 @@ def load_key(path: Path) -> bytes:
             f"signing key file {str(path)!r} has mode {stat.S_IMODE(info.st_mode):04o};"
             " it must not be accessible by group or others (chmod 600)"
         )
+    expected = (
+        f"signing key file {str(path)!r}: expected 64 hexadecimal characters"
+        " (a 32-byte key), e.g. from `openssl rand -hex 32`"
+    )
     try:
-        text = path.read_text(encoding="ascii").strip()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SigningError(f"signing key file {str(path)!r}: cannot read: {exc}") from exc
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise SigningError(f"signing key file {str(path)!r}: cannot read: {exc.strerror}") from exc
+    try:
+        text = raw.decode("ascii").strip()
+    except UnicodeDecodeError:
+        raise SigningError(f"{expected}; it holds {len(raw)} bytes of binary data") from None
     try:
         key = bytes.fromhex(text)
     except ValueError:
         key = b""
     if len(key) != 32 or len(text) != 64:
-        raise SigningError(
-            f"signing key file {str(path)!r}: expected 64 hexadecimal characters"
-            " (a 32-byte key), e.g. from `openssl rand -hex 32`"
-        )
+        raise SigningError(expected)
     return key
 
 

@@ -13,8 +13,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from vcan_sim.demo.preflight import scenario_problem
 from vcan_sim.scenarios.model import Scenario, ScenarioError, StereoSpec
-from vcan_sim.scenarios.reader import SCENARIO_SUFFIX, load_scenario, scenario_dir
+from vcan_sim.scenarios.reader import load_scenario, scenario_path
 
 if TYPE_CHECKING:
     from vcan_sim.demo.run import DemoResult
@@ -48,7 +49,8 @@ def configure(parser: argparse.ArgumentParser) -> Run:
     which.add_argument(
         "--scenario",
         metavar="NAME",
-        help=f"a shipped scenario: fig11, fig13, marsyard, … (default {DEFAULT_SCENARIO})",
+        help=f"a shipped scenario (fig11, fig13, marsyard, …) or a scenario file's path "
+        f"(default {DEFAULT_SCENARIO})",
     )
     which.add_argument("--scenario-file", type=Path, metavar="FILE", help="a scenario file")
     parser.add_argument(
@@ -149,6 +151,10 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"morca demo: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    problem = scenario_problem(scenario)
+    if problem is not None:
+        print(f"morca demo: {problem}", file=sys.stderr)
+        return EXIT_USAGE
     if args.processes:
         from vcan_sim.harness.netns import netns_unavailable  # noqa: PLC0415
 
@@ -197,6 +203,8 @@ def _check(args: argparse.Namespace) -> str | None:
         return f"--seed {args.seed} must be >= 0"
     if args.foxglove is not None and not 0 <= args.foxglove <= 65535:
         return f"--foxglove {args.foxglove} is outside 0-65535"
+    if args.out is not None and args.out.exists() and not args.out.is_dir():
+        return f"--out {args.out}: exists and is not a directory"
     return None
 
 
@@ -220,7 +228,7 @@ def scenario_file(args: argparse.Namespace) -> Path:
     """The file of the scenario ``--scenario`` / ``--scenario-file`` name."""
     if args.scenario_file is not None:
         return Path(args.scenario_file)
-    return scenario_dir() / f"{args.scenario or DEFAULT_SCENARIO}{SCENARIO_SUFFIX}"
+    return scenario_path(args.scenario or DEFAULT_SCENARIO)
 
 
 def summary(result: DemoResult) -> str:

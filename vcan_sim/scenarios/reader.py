@@ -45,28 +45,44 @@ def available_scenarios() -> list[str]:
     return sorted(p.stem for p in scenario_dir().glob(f"*{SCENARIO_SUFFIX}"))
 
 
+def scenario_path(name_or_path: str | Path) -> Path:
+    """The file of a shipped scenario's name (``"fig13"``), or ``name_or_path`` itself when
+    it looks like a path (a ``Path``, a ``/`` in it, or the ``.toml`` suffix); ScenarioError
+    naming the shipped scenarios for an unknown name."""
+    text_arg = str(name_or_path)
+    if isinstance(name_or_path, Path) or text_arg.endswith(SCENARIO_SUFFIX) or "/" in text_arg:
+        return Path(name_or_path)
+    path = scenario_dir() / f"{text_arg}{SCENARIO_SUFFIX}"
+    if not path.is_file():
+        known = ", ".join(available_scenarios())
+        raise ScenarioError([f"no shipped scenario called {text_arg!r} (known: {known})"])
+    return path
+
+
 def load_scenario(name_or_path: str | Path, *, seed: int | None = None) -> Scenario:
     """A shipped scenario by name (``"fig13"``) or any scenario file by path, built with
     ``seed`` instead of the file's own when given."""
-    text_arg = str(name_or_path)
-    looks_like_path = (
-        isinstance(name_or_path, Path) or text_arg.endswith(SCENARIO_SUFFIX) or "/" in text_arg
-    )
-    if looks_like_path:
-        path = Path(name_or_path)
-    else:
-        path = scenario_dir() / f"{text_arg}{SCENARIO_SUFFIX}"
-        if not path.is_file():
-            known = ", ".join(available_scenarios())
-            raise ScenarioError([f"no shipped scenario called {text_arg!r} (known: {known})"])
+    path = scenario_path(name_or_path)
     try:
-        text = path.read_text(encoding="utf-8")
+        raw = path.read_bytes()
     except OSError as exc:
         raise ScenarioError([f"{path}: cannot read: {exc.strerror or exc}"]) from exc
     source = path.name if seed is None else f"{path.name} (seed {seed})"
     return parse_scenario(
-        text, source=source, base_dir=path.parent, default_name=path.stem, seed=seed
+        _text(raw, path), source=source, base_dir=path.parent, default_name=path.stem, seed=seed
     )
+
+
+def _text(raw: bytes, path: Path) -> str:
+    """The scenario file's bytes as text; ScenarioError for a binary or non-UTF-8 file."""
+    if b"\x00" in raw:
+        raise ScenarioError([f"{path}: a binary file (NUL bytes), not a scenario's TOML text"])
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(
+            [f"{path}: not UTF-8 text (byte 0x{raw[exc.start]:02x} at offset {exc.start})"]
+        ) from None
 
 
 def parse_scenario(
