@@ -12,7 +12,9 @@ from __future__ import annotations
 import argparse
 import sys
 from collections.abc import Callable, Sequence
-from importlib.metadata import entry_points
+from importlib.metadata import PackageNotFoundError, entry_points, version
+
+from gateway.exit_codes import ExitCode
 
 Run = Callable[[argparse.Namespace], int]
 Configure = Callable[[argparse.ArgumentParser], Run]
@@ -27,7 +29,7 @@ def _unavailable(name: str, exc: Exception) -> Configure:
     def configure(parser: argparse.ArgumentParser) -> Run:
         def run(_args: argparse.Namespace) -> int:
             print(f"morca {name}: unavailable in this installation ({reason})", file=sys.stderr)
-            return 1
+            return ExitCode.FAILED
 
         return run
 
@@ -35,11 +37,20 @@ def _unavailable(name: str, exc: Exception) -> Configure:
     return configure
 
 
+def _version() -> str:
+    """The installed distribution's version."""
+    try:
+        return version("morca")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with one subparser per installed subcommand."""
     parser = argparse.ArgumentParser(
         prog="morca", description="Fuzzy reactive piloting for planetary micro-rovers."
     )
+    parser.add_argument("--version", action="version", version=f"morca {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     for ep in sorted(entry_points(group=GROUP), key=lambda e: e.name):
         try:

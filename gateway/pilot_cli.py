@@ -1,18 +1,21 @@
 """``morca pilot``: the rover service (run under systemd as ``morca-pilot.service``).
 
 ``--param-metadata`` prints the tunables' metadata file (``gateway.param_store``) and
-exits. ``--check-config FILE`` validates and exits (0 valid, 2 invalid: one line per problem,
-naming the key). A valid configuration the service still cannot start with (a port or
-endpoint in use, a CAN interface that is not there, an unreadable signing state file) is
-one line too, and exit status 1. SIGTERM and SIGINT stop the cycle: the service disarms,
-brakes the wheels to rest, commands idle, disables the drives and sends NMT STOP before
-it exits (``docs/deployment.md``).
+exits. ``--check-config FILE`` validates and exits (0 valid, 78 invalid: one line per problem,
+naming the key); the service exits 78 (EX_CONFIG, ``gateway.exit_codes``) on an invalid
+configuration too, which its unit does not restart. A valid configuration the service
+still cannot start with (a port or endpoint in use, a CAN interface that is not there, an
+unreadable signing state file) is one line too, and exit status 1. Under systemd
+(``JOURNAL_STREAM`` set) each log line carries its syslog level for the journal.
+SIGTERM and SIGINT stop the cycle: the service disarms, brakes the wheels to rest,
+commands idle, disables the drives and sends NMT STOP before it exits (``docs/deployment.md``).
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import os
 import signal
 import sys
 import threading
@@ -23,6 +26,7 @@ from types import FrameType
 import zenoh
 
 from gateway.config import ConfigError, ServiceConfig, load_config
+from gateway.exit_codes import ExitCode
 from gateway.mavlink.signing import SigningError
 from gateway.param_store import metadata_xml
 from gateway.pilot_vehicle import PilotVehicle
@@ -31,6 +35,36 @@ from gateway.runtime import PilotService, build_pilot
 CANNOT_START = (OSError, ValueError, SigningError, zenoh.ZError)
 """What opening the bus and the links raises for a cause outside the program (a port or
 endpoint in use, no CAN interface, an unreadable signing state file): one line, exit 1."""
+
+
+SYSLOG_PRIORITY = {
+    logging.CRITICAL: 2,
+    logging.ERROR: 3,
+    logging.WARNING: 4,
+    logging.INFO: 6,
+    logging.DEBUG: 7,
+}
+"""Python's levels as syslog priorities (``<N>`` prefixes, sd-daemon(3))."""
+
+
+class JournalFormatter(logging.Formatter):
+    """``<N>`` in front of every line, so the journal files it at level N
+    (``journalctl -p warning`` filters); systemd strips the prefix."""
+
+    def format(self, record: logging.LogRecord) -> str:
+        priority = SYSLOG_PRIORITY.get(record.levelno, 6)
+        return f"<{priority}>{super().format(record)}"
+
+
+def configure_logging() -> None:
+    """The service's log to stderr: with syslog level prefixes under systemd (which sets
+    ``JOURNAL_STREAM`` on the streams it connects to the journal), plain otherwise."""
+    handler = logging.StreamHandler(sys.stderr)
+    if os.environ.get("JOURNAL_STREAM"):
+        handler.setFormatter(JournalFormatter("%(name)s: %(message)s"))
+    else:
+        handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    logging.basicConfig(level=logging.INFO, handlers=[handler])
 
 
 def _load(args: argparse.Namespace) -> ServiceConfig | None:
@@ -66,15 +100,15 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
     def run(args: argparse.Namespace) -> int:
         config = _load(args)
         if config is None:
-            return 2
+            return ExitCode.CONFIG
         if args.check_config is not None:
             print(f"morca pilot: {args.check_config}: configuration is valid")
-            return 0
+            return ExitCode.OK
         if args.param_metadata:
             pilot, _mapper = build_pilot(config)
             sys.stdout.write(metadata_xml(PilotVehicle(pilot).parameters()).decode())
-            return 0
-        logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+            return ExitCode.OK
+        configure_logging()
         stop = threading.Event()
 
         def on_signal(signum: int, _frame: FrameType | None) -> None:
@@ -86,8 +120,8 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
             service = PilotService(config)
         except CANNOT_START as exc:
             print(f"morca pilot: cannot start: {exc}", file=sys.stderr)
-            return 1
+            return ExitCode.FAILED
         service.run(stop, max_cycles=args.max_cycles)
-        return 0
+        return ExitCode.OK
 
     return run

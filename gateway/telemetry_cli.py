@@ -27,8 +27,13 @@ import zenoh
 
 from drivers.bus_config import BusConfig, BusConfigError, open_bus
 from gateway.config import ZenohSection, check_zenoh_file
+from gateway.exit_codes import ExitCode
 from gateway.zenoh_link import TELEMETRY_TOPICS, rover_key, session_config
 
+DEFAULT_CONNECT = "tcp/127.0.0.1:7447"
+REACH_TIMEOUT_S = 5.0
+"""How long ``morca telemetry`` waits to reach a zenoh router or peer before it fails."""
+REACH_POLL_S = 0.05
 GRID_ROWS = (("FL", "FF", "FR"), ("ML", "MF", "MR"), ("CL", "CF", "CR"))
 
 
@@ -148,24 +153,37 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
     """Show a rover's live telemetry (pose, state, 3×3 grid, events) or record it."""
     parser.add_argument("--rover", default="rocky7", help="rover id (default: rocky7)")
     parser.add_argument(
+        "-m",
         "--mode",
         choices=("peer", "client"),
         default="peer",
         help="zenoh mode; client to go through a zenoh router",
     )
     parser.add_argument(
+        "-e",
         "--connect",
         action="append",
         default=None,
         metavar="ENDPOINT",
-        help="zenoh endpoint of the pilot or router (default tcp/127.0.0.1:7447)",
+        help=f"zenoh endpoint of the pilot or router (default {DEFAULT_CONNECT})",
     )
     parser.add_argument(
+        "-c",
+        "--config",
         "--zenoh-config",
+        dest="zenoh_config",
         metavar="FILE",
         default="",
         help="zenoh JSON5 file with this ground tool's credentials (docs/security.md); "
         "--mode and --connect override its mode and endpoints",
+    )
+    parser.add_argument(
+        "--reach-timeout",
+        type=float,
+        default=REACH_TIMEOUT_S,
+        metavar="S",
+        help="fail (exit 1) when no zenoh router or peer is reached within S seconds "
+        f"(default {REACH_TIMEOUT_S:g})",
     )
     parser.add_argument(
         "--record",
@@ -197,7 +215,7 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
     parser.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
 
     def run(args: argparse.Namespace) -> int:
-        endpoints = tuple(args.connect or ["tcp/127.0.0.1:7447"])
+        endpoints = tuple(args.connect or [DEFAULT_CONNECT])
         section = ZenohSection(
             mode=args.mode, listen=(), connect=endpoints, config_file=args.zenoh_config
         )
@@ -205,21 +223,30 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
             rover_key(args.rover, "events")
         except ValueError as exc:
             print(f"morca telemetry: {exc}", file=sys.stderr)
-            return 2
+            return ExitCode.USAGE
+        if not args.reach_timeout > 0:
+            print(
+                f"morca telemetry: --reach-timeout {args.reach_timeout:g} must be > 0",
+                file=sys.stderr,
+            )
+            return ExitCode.USAGE
         problems = (
             check_zenoh_file(args.zenoh_config, name="--zenoh-config") if args.zenoh_config else []
         )
         for problem in problems:
             print(f"morca telemetry: {problem}", file=sys.stderr)
         if problems:
-            return 2
+            return ExitCode.USAGE
         if args.foxglove is not None or _is_mcap(args.record):
             return _run_view(args, section)
         if args.bus is not None:
             print("morca telemetry: --bus needs --foxglove or an .mcap record", file=sys.stderr)
-            return 2
+            return ExitCode.USAGE
         session = zenoh.open(session_config(section))
         try:
+            if not reached(session, args.reach_timeout):
+                print(unreached(section, args.reach_timeout), file=sys.stderr)
+                return ExitCode.FAILED
             seen = watch(
                 session,
                 args.rover,
@@ -231,9 +258,30 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
         finally:
             session.close()
         print(f"morca telemetry: {seen} messages", file=sys.stderr)
-        return 0
+        return ExitCode.OK
 
     return run
+
+
+def reached(session: zenoh.Session, timeout_s: float) -> bool:
+    """True once ``session`` has a zenoh router or peer, within ``timeout_s`` (monotonic)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        if any(True for _ in session.info.routers_zid()) or any(
+            True for _ in session.info.peers_zid()
+        ):
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(REACH_POLL_S)  # polling zenoh's session info, which has no event
+
+
+def unreached(section: ZenohSection, timeout_s: float) -> str:
+    """The one line for a session that reached nobody."""
+    return (
+        f"morca telemetry: reached no zenoh router or peer at {', '.join(section.connect)} "
+        f"within {timeout_s:g} s (is the pilot running, and listening there?)"
+    )
 
 
 VIEW_HOST = "127.0.0.1"
@@ -254,17 +302,17 @@ def _run_view(args: argparse.Namespace, section: ZenohSection) -> int:
         from gateway.viz.watch import Listen, WatchOptions, watch_view  # noqa: PLC0415
     except ImportError:
         print(MISSING_VIZ_EXTRA, file=sys.stderr)
-        return 2
+        return ExitCode.USAGE
     try:
         listen = Listen.parse(args.foxglove) if args.foxglove is not None else None
         bus = open_bus(BusConfig.parse(args.bus)) if args.bus is not None else None
     except (ValueError, BusConfigError) as exc:
         print(f"morca telemetry: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.USAGE
     record = args.record if _is_mcap(args.record) else None
     if args.record is not None and record is None:
         print("morca telemetry: with --foxglove, --record takes an .mcap file", file=sys.stderr)
-        return 2
+        return ExitCode.USAGE
 
     def ready(port: int | None) -> None:
         if record is not None:
@@ -278,6 +326,9 @@ def _run_view(args: argparse.Namespace, section: ZenohSection) -> int:
 
     session = zenoh.open(session_config(section))
     try:
+        if not reached(session, args.reach_timeout):
+            print(unreached(section, args.reach_timeout), file=sys.stderr)
+            return ExitCode.FAILED
         seen = watch_view(
             session,
             WatchOptions(
@@ -296,4 +347,4 @@ def _run_view(args: argparse.Namespace, section: ZenohSection) -> int:
         if bus is not None:
             bus.shutdown()
     print(f"morca telemetry: {seen} messages", file=sys.stderr)
-    return 0
+    return ExitCode.OK

@@ -83,3 +83,22 @@ def test_render_shows_pose_grid_and_events() -> None:
 def test_parse_payload_rejects_non_objects() -> None:
     assert parse_payload(b"[1, 2]")["error"] == "not a JSON object"
     assert parse_payload(b'{"a": 1}') == {"a": 1}
+
+
+def test_reaching_nobody_is_one_line_and_exit_1(tmp_path: Path) -> None:
+    """Nothing listens at the endpoint: it says so within its timeout, instead of
+    reporting 0 messages as a success."""
+    endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
+    done = subprocess.run(
+        [sys.executable, "-m", "gateway.cli", "telemetry", "-e", endpoint, "--reach-timeout", "1"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+        cwd=tmp_path,
+    )
+    assert done.returncode == 1
+    assert done.stderr == (
+        f"morca telemetry: reached no zenoh router or peer at {endpoint} within 1 s "
+        "(is the pilot running, and listening there?)\n"
+    )

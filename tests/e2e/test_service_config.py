@@ -64,7 +64,7 @@ def deployment(tmp_path: Path, **replace: str) -> Path:
 
 
 def problems(result: subprocess.CompletedProcess[str]) -> list[str]:
-    assert result.returncode == 2, result
+    assert result.returncode == 78, result  # EX_CONFIG
     assert result.stdout == ""
     assert "Traceback" not in result.stderr
     lines = result.stderr.splitlines()

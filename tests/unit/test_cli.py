@@ -4,12 +4,16 @@ whose module cannot be imported says why instead of breaking the whole command."
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
+from importlib.metadata import version
 from pathlib import Path
 
 import pytest
 
 from gateway.cli import _unavailable, build_parser, main
+from gateway.exit_codes import ExitCode
+from gateway.pilot_cli import JournalFormatter
 
 
 def test_installed_subcommands_are_listed() -> None:
@@ -26,12 +30,13 @@ def test_a_broken_subcommand_reports_itself(capsys: pytest.CaptureFixture[str]) 
     assert "pybullet" in (configure.__doc__ or "")
 
 
-def test_check_config_of_a_broken_file_exits_2(
+def test_check_config_of_a_broken_file_exits_78(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    """EX_CONFIG, which the unit's ``RestartPreventExitStatus=`` names."""
     path = tmp_path / "bad.toml"
     path.write_text("[cycle]\nrate_hz = 500\n")
-    assert main(["pilot", "--check-config", str(path)]) == 2
+    assert main(["pilot", "--check-config", str(path)]) == ExitCode.CONFIG == 78
     err = capsys.readouterr().err
     assert "morca pilot: cycle.rate_hz: must be <= 100, got 500" in err
 
@@ -56,3 +61,19 @@ def test_param_metadata_prints_every_tunable(capsys: pytest.CaptureFixture[str])
     assert text.startswith("<?xml")
     assert 'name="Rover:CRUISE_SPEED"' in text
     assert '<field name="Units">m/s</field>' in text
+
+
+def test_version_names_the_installed_distribution(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out == f"morca {version('morca')}\n"
+
+
+def test_journal_lines_carry_their_syslog_level() -> None:
+    """Under systemd, ``<N>`` prefixes let ``journalctl -p warning`` filter (sd-daemon(3))."""
+    formatter = JournalFormatter("%(name)s: %(message)s")
+    levels = {logging.ERROR: "<3>", logging.WARNING: "<4>", logging.INFO: "<6>"}
+    for level, prefix in levels.items():
+        record = logging.LogRecord("gateway.runtime", level, __file__, 1, "x", None, None)
+        assert formatter.format(record) == f"{prefix}gateway.runtime: x"
