@@ -693,10 +693,35 @@ def _check_files(config: ServiceConfig, problems: list[str]) -> None:
             )
 
 
+KEY_CREDENTIAL = "mavlink.key"
+"""The signing key's credential name (the unit's ``LoadCredential=mavlink.key:…``)."""
+
+
+def environment_defaults(environ: Mapping[str, str]) -> dict[str, dict[str, str]]:
+    """The defaults systemd's environment gives (``systemd.exec(5)``): ``state.dir`` from
+    ``$STATE_DIRECTORY`` (its first entry), ``mavlink.key_file`` from the credential
+    ``mavlink.key`` in ``$CREDENTIALS_DIRECTORY``. A file or ``--set`` still wins."""
+    defaults: dict[str, dict[str, str]] = {}
+    state = environ.get("STATE_DIRECTORY", "").split(":")[0]
+    if state:
+        defaults["state"] = {"dir": state}
+    credentials = environ.get("CREDENTIALS_DIRECTORY", "")
+    if credentials and (Path(credentials) / KEY_CREDENTIAL).exists():
+        defaults["mavlink"] = {"key_file": str(Path(credentials) / KEY_CREDENTIAL)}
+    return defaults
+
+
 def load_config(
-    path: Path | None, *, overrides: Sequence[str] = (), check_files: bool = True
+    path: Path | None,
+    *,
+    overrides: Sequence[str] = (),
+    check_files: bool = True,
+    environ: Mapping[str, str] | None = None,
 ) -> ServiceConfig:
-    """Read, override and validate; raise ``ConfigError`` listing every problem."""
+    """Read, override and validate; raise ``ConfigError`` listing every problem.
+
+    ``environ`` (``morca pilot`` passes ``os.environ``) supplies the defaults of
+    ``environment_defaults`` for the keys the file does not set."""
     problems = Problems()
     data: dict[str, Any] = {}
     if path is not None:
@@ -708,6 +733,11 @@ def load_config(
             raise ConfigError([f"{path}: not UTF-8 text ({exc.reason})"]) from exc
         except SchemaError as exc:
             raise ConfigError(exc.problems) from exc
+    for section, keys in environment_defaults(environ or {}).items():
+        table = data.setdefault(section, {})
+        if isinstance(table, dict):  # otherwise reading reports the section's type
+            for key, value in keys.items():
+                table.setdefault(key, value)
     for override in overrides:
         _apply_override(data, override, problems.lines)
     config = _read_section(ServiceConfig, Table(data, path="", problems=problems))

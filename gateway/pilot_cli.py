@@ -67,10 +67,24 @@ def configure_logging() -> None:
     logging.basicConfig(level=logging.INFO, handlers=[handler])
 
 
+CONFIG_FILE_NAME = "pilot.toml"
+"""Read from ``$CONFIGURATION_DIRECTORY`` (the unit's ``ConfigurationDirectory=``) when no
+``--config`` is given."""
+
+
+def config_path(args: argparse.Namespace) -> Path | None:
+    """``--check-config`` or ``--config``; else ``$CONFIGURATION_DIRECTORY/pilot.toml``
+    under systemd; else None (the built-in defaults)."""
+    path: Path | None = args.check_config or args.config
+    directory = os.environ.get("CONFIGURATION_DIRECTORY", "").split(":")[0]
+    if path is None and directory:
+        path = Path(directory) / CONFIG_FILE_NAME
+    return path
+
+
 def _load(args: argparse.Namespace) -> ServiceConfig | None:
-    path = args.check_config or args.config
     try:
-        return load_config(path, overrides=args.set)
+        return load_config(config_path(args), overrides=args.set, environ=os.environ)
     except ConfigError as exc:
         for problem in exc.problems:
             print(f"morca pilot: {problem}", file=sys.stderr)

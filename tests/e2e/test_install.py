@@ -16,6 +16,9 @@ from gateway.config import check_zenoh_file
 ROOT = Path(__file__).resolve().parents[2]
 UNIT = "morca-pilot.service"
 CAMERA_UNIT = "morca-camera.service"
+TEMPLATE = "morca-pilot@.service"
+TEMPLATE_INSTANCE = "morca-pilot@can0.service"
+"""The template as systemd loads it: an instance (its file is the template's)."""
 
 
 @pytest.fixture(scope="module")
@@ -45,6 +48,7 @@ def mode(path: Path) -> int:
 def test_layout_and_modes(installed: Path) -> None:
     assert (installed / "opt/morca/venv/bin/morca").is_file()
     assert (installed / f"etc/systemd/system/{UNIT}").is_file()
+    assert (installed / f"etc/systemd/system/{TEMPLATE}").is_file()
     assert mode(installed / "etc/morca/mavlink.key") == 0o600
     assert mode(installed / "etc/morca/pilot.toml") == 0o640
     assert mode(installed / "var/lib/morca") == 0o750
@@ -109,7 +113,7 @@ def test_the_wheel_finds_its_dbc_outside_the_checkout(installed: Path, tmp_path:
 
 
 @pytest.mark.skipif(shutil.which("systemd-analyze") is None, reason="systemd-analyze not installed")
-@pytest.mark.parametrize("unit_name", [UNIT, CAMERA_UNIT])
+@pytest.mark.parametrize("unit_name", [UNIT, TEMPLATE_INSTANCE, CAMERA_UNIT])
 def test_unit_verifies_and_is_hardened(installed: Path, unit_name: str) -> None:
     # verify --root resolves the targets the unit names inside the root: give it the host's.
     if not (installed / "usr/lib/systemd/system").exists():  # once per installed root
@@ -125,7 +129,8 @@ def test_unit_verifies_and_is_hardened(installed: Path, unit_name: str) -> None:
     )
     assert verify.returncode == 0, verify.stderr
     assert verify.stderr.strip() == "", verify.stderr
-    unit = (installed / f"etc/systemd/system/{unit_name}").read_text()
+    file_name = TEMPLATE if unit_name == TEMPLATE_INSTANCE else unit_name
+    unit = (installed / f"etc/systemd/system/{file_name}").read_text()
     for line in (
         "Type=notify",
         "WatchdogSec=",
@@ -135,6 +140,9 @@ def test_unit_verifies_and_is_hardened(installed: Path, unit_name: str) -> None:
         "ProtectSystem=strict",
     ):
         assert line in unit
+    if unit_name != CAMERA_UNIT:  # the pilot's: no restart loop on a bad config, the key
+        assert "RestartPreventExitStatus=78" in unit
+        assert "LoadCredential=mavlink.key:/etc/morca/mavlink.key" in unit
     security = subprocess.run(
         ["systemd-analyze", "security", "--offline=true", f"--root={installed}", unit_name],
         check=True,
@@ -144,6 +152,25 @@ def test_unit_verifies_and_is_hardened(installed: Path, unit_name: str) -> None:
     )
     score = float(security.stdout.rsplit("exposure level for", 1)[1].split(":")[1].split()[0])
     assert score <= 2.0, security.stdout[-400:]
+
+
+def test_the_template_unit_is_the_unit_bound_to_its_can_device() -> None:
+    """``morca-pilot@.service`` differs from ``morca-pilot.service`` only where it names
+    its instance %i (the CAN device): the same hardening, watchdog and restart rules."""
+    unit = (ROOT / "scripts" / UNIT).read_text().splitlines()
+    template = (ROOT / "scripts" / TEMPLATE).read_text().splitlines()
+    settings = [line for line in template if line and not line.startswith("#")]
+    assert [line for line in settings if "%i" not in line] == [
+        line
+        for line in unit
+        if line
+        and not line.startswith(("#", "Description=", "After="))
+        and line not in ("ExecStart=/opt/morca/venv/bin/morca pilot", "StateDirectory=morca")
+    ]
+    assert "BindsTo=sys-subsystem-net-devices-%i.device" in template
+    assert "After=sys-subsystem-net-devices-%i.device network-online.target" in template
+    assert "ExecStart=/opt/morca/venv/bin/morca pilot --set can.channel=%i" in template
+    assert "StateDirectory=morca/%i" in template
 
 
 def test_the_wheel_carries_the_telemetry_schemas(installed: Path, tmp_path: Path) -> None:

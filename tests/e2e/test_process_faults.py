@@ -53,6 +53,7 @@ from tests.support.process_run import (
     fly_until_moving,
     open_run,
 )
+from tests.support.waiting import wait_until
 from vcan_sim.harness.ground_station import AUTO_MODE
 from vcan_sim.harness.recording import TruthRow
 from vcan_sim.scenarios.reader import load_scenario
@@ -137,9 +138,19 @@ def test_pilot_killed_the_drives_time_out_and_stop() -> None:
         check_pilot_killed(run)
 
 
+def fresh_truth(run: Run) -> tuple[float, TruthRow]:
+    """The next truth sample from the plant and when it arrived (``time.time()``, the
+    tap's clock), to within the polling period."""
+    truth = run.recording.truth
+    seen = len(truth)
+    wait_until(lambda: len(truth) > seen, timeout_s=WALL_LIMIT_S, what="a truth sample")
+    return time.time(), truth[-1]
+
+
 def check_pilot_killed(run: Run) -> None:
     fly_until_moving(run)
     tap = run.tap
+    before_s, before = fresh_truth(run)
     run.rig.kill_pilot(signal.SIGKILL)
     # From now on the tap samples the wheels with SYNCs of its own every period (any
     # SYNC producer may; the counter goes on from the pilot's last).
@@ -175,19 +186,27 @@ def check_pilot_killed(run: Run) -> None:
     emcy = {h.frame.node: h for h in tap.named("EMCY_WD_")}
     assert {h.frame.signals["error_code"] for h in emcy.values()} == {EmcyCode.COMMAND_TIMEOUT}
     delays_ms = sorted((h.time_s - last_command[node].time_s) * 1000.0 for node, h in emcy.items())
+    after_s, after = fresh_truth(run)
+    # The wall time the plant lost meanwhile (a loaded machine deschedules it; on the wall
+    # clock it then drops physics cycles), which the drives' clocks did not see pass.
+    lag_ms = max(0.0, (after_s - before_s) - (after.sim_time_s - before.sim_time_s)) * 1000.0
     assert at_rest_s is not None, "the wheels did not come to rest"
     rest_ms = (at_rest_s - max(h.time_s for h in last_command.values())) * 1000.0
     print(
         f"\npilot killed: EMCY COMMAND_TIMEOUT {delays_ms[0]:.0f}-{delays_ms[-1]:.0f} ms after "
-        f"the last WHEEL_CMD; every wheel below {WHEEL_REST_RAD_S} rad/s at {rest_ms:.0f} ms"
+        f"the last WHEEL_CMD; every wheel below {WHEEL_REST_RAD_S} rad/s at {rest_ms:.0f} ms; "
+        f"the plant lost {lag_ms:.0f} ms of wall time meanwhile"
     )
     # 200 ms of the drive's own clock, which ticks in physics cycles: a command is
     # stamped with the last cycle's time and the timeout checked after each step, so up
-    # to a cycle either way (plus bus delivery on a loaded machine).
+    # to a cycle either way (plus bus delivery on a loaded machine, plus the wall time
+    # the plant lost, measured on its truth: its sim time is what the drives count).
     assert all(
-        COMMAND_TIMEOUT_S * 1000 - 2 * PERIOD_S * 1000 <= d <= COMMAND_TIMEOUT_S * 1000 + 150
+        COMMAND_TIMEOUT_S * 1000 - 2 * PERIOD_S * 1000
+        <= d
+        <= COMMAND_TIMEOUT_S * 1000 + 150 + lag_ms
         for d in delays_ms
-    ), delays_ms
+    ), (delays_ms, lag_ms)
     assert rest_ms >= delays_ms[0]  # the wheels turned until the drives timed out
     truth = run.recording.truth  # and the rover itself comes to rest (the plant's truth)
     run.step_until(

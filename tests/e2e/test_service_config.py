@@ -1,5 +1,5 @@
 """Configuration errors through the real ``morca pilot`` command: one clear line per
-problem naming the key, exit status 2, no traceback, and nothing started.
+problem naming the key, exit status 78 (EX_CONFIG), no traceback, and nothing started.
 
 ``tests/unit/test_config.py`` covers the validation rules on ``load_config``; this module
 runs the installed console script as systemd would (``--config``) and as an operator
