@@ -31,6 +31,8 @@ DEFAULT_LATENCY_S = 0.3
 MAX_LATENCY_S = 60.0
 PAPER_TIMING_S = 8.0
 """Rocky 7's stereo: a pair every 8 s, its map 8 s after it was taken (paper §5)."""
+BUS_LOG_SUFFIXES = (".log", ".asc", ".blf", ".csv", ".trc")
+"""What ``--record-bus`` writes, by suffix (python-can's ``can.Logger``)."""
 EXIT_OK, EXIT_FAILED, EXIT_USAGE = 0, 1, 2
 MISSING_SIM_EXTRA = (
     "morca demo needs {module} ({why}), which is not installed here.\n"
@@ -126,6 +128,13 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         "127.0.0.1:PORT (0: any free port, printed)",
     )
     parser.add_argument(
+        "--record-bus",
+        type=Path,
+        metavar="FILE",
+        help="write the run's CAN traffic to FILE, in the format of its suffix: .log "
+        "(candump -L, what `cantools decode` reads), .asc, .blf, .csv, .trc (python-can)",
+    )
+    parser.add_argument(
         "--processes",
         action="store_true",
         help="run the plant and the pilot as separate processes (morca sim, morca pilot) over "
@@ -184,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
         rover=args.rover,
         record_mcap=not args.no_mcap,
         foxglove_port=args.foxglove,
+        record_bus=args.record_bus,
     )
     result = run_demo(options)
     print(summary(result))
@@ -205,6 +215,22 @@ def _check(args: argparse.Namespace) -> str | None:
         return f"--foxglove {args.foxglove} is outside 0-65535"
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         return f"--out {args.out}: exists and is not a directory"
+    if args.record_bus is not None:
+        return _record_bus_problem(args.record_bus)
+    return None
+
+
+def _record_bus_problem(path: Path) -> str | None:
+    suffix = path.suffix.lower()
+    if suffix not in BUS_LOG_SUFFIXES:
+        return (
+            f"--record-bus {path}: unknown suffix {suffix or '(none)'!r}; one of "
+            f"{', '.join(BUS_LOG_SUFFIXES)}"
+        )
+    if path.is_dir():
+        return f"--record-bus {path}: is a directory"
+    if not path.parent.is_dir():
+        return f"--record-bus {path}: no directory {str(path.parent)!r}"
     return None
 
 

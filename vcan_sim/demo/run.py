@@ -17,6 +17,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, TextIO
 
+import can
+
 from pilot import events as pilot_events
 from vcan_sim.demo.mission import PilotFrame, final_goal_xy, goal_tolerance_m
 from vcan_sim.demo.plots import plot_trajectory
@@ -76,6 +78,9 @@ class DemoOptions:
     """The simulated rover (``vcan_sim.plant.rovers``)."""
     record_mcap: bool = True
     foxglove_port: int | None = None
+    record_bus: Path | None = None
+    """Write every CAN frame of the run there, in the format its suffix names (python-can's
+    ``can.Logger``: ``.log`` candump, ``.asc``, ``.blf``, …)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -121,6 +126,7 @@ def run_demo(options: DemoOptions) -> DemoResult:
     options.out_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     view: ViewProcess | None = None
+    bus_log: can.Listener | None = None
     try:
         with _log_to(options.out_dir / LOG_FILE), _rig(options, recording) as rig:
             view = open_view(
@@ -132,6 +138,9 @@ def run_demo(options: DemoOptions) -> DemoResult:
                 foxglove_port=options.foxglove_port,
                 can_frames=options.drives == "rocky7",
             )
+            if options.record_bus is not None:
+                bus_log = can.Logger(str(options.record_bus))
+                rig.tap_can(bus_log)
             outcome.setup_wall_s = time.perf_counter() - started
             gcs = rig.gcs
             first_cycle, first_cpu = time.perf_counter(), rig.cpu_s()
@@ -156,6 +165,8 @@ def run_demo(options: DemoOptions) -> DemoResult:
         outcome.end_reason, outcome.detail = "rig_error", str(exc)
     finally:
         finish_view(view)  # after the rig: it has taken in all the rig published
+        if bus_log is not None:
+            bus_log.stop()
     result = _write_outputs(
         options=options, recording=recording, outcome=outcome, link=link, frame=frame
     )
