@@ -320,20 +320,36 @@ class Terminal(io.StringIO):
         return True
 
 
-def test_the_progress_bar_draws_on_a_terminal_only() -> None:
-    pipe = io.StringIO()
-    ProgressBar("fig13", time_limit_s=100.0, stream=pipe).update(sim_s=1.0, distance_to_goal_m=9.0)
-    assert pipe.getvalue() == ""
+def test_the_progress_bar_redraws_on_a_terminal_with_elapsed_time_and_eta() -> None:
+    now = [0.0]
     tty = Terminal()
-    bar = ProgressBar("fig13", time_limit_s=100.0, stream=tty, redraw_s=0.0)
+    bar = ProgressBar("fig13", time_limit_s=100.0, stream=tty, redraw_s=0.0, clock=lambda: now[0])
     bar.update(sim_s=0.0, distance_to_goal_m=100.0)
+    now[0] = 40.0
     bar.update(sim_s=500.0, distance_to_goal_m=50.0)
     bar.close()
     last = tty.getvalue().rstrip("\n").split("\r")[-1]
     assert last.startswith("fig13 [##########..........]")
     assert "50.0 m to goal" in last
     assert "sim   500 s" in last
-    assert "x real time" in last
+    assert " 12.5x real time" in last
+    assert last.endswith("| 40 s, ETA 40 s")  # half the way in 40 s: 40 s to go
+
+
+def test_off_a_terminal_the_progress_is_one_line_per_tenth_of_the_way() -> None:
+    now = [0.0]
+    pipe = io.StringIO()
+    bar = ProgressBar("fig13", time_limit_s=100.0, stream=pipe, clock=lambda: now[0])
+    for step in range(101):  # the rover closes in on the goal, a metre a second
+        now[0] = float(step)
+        bar.update(sim_s=10.0 * step, distance_to_goal_m=100.0 - step)
+    bar.close()
+    lines = pipe.getvalue().splitlines()
+    assert len(lines) == 10
+    assert "\r" not in pipe.getvalue()
+    assert lines[0].startswith("fig13 [##..................]   90.0 m to goal")
+    assert lines[0].endswith("| 10 s, ETA 90 s")
+    assert lines[-1].endswith("| 100 s, ETA 0 s")
 
 
 # --- judged by the truth ------------------------------------------------------------------------
