@@ -4,9 +4,9 @@ Prints one line per frame (decoded signals, or the rejection and its reason), op
 records the bus to a candump log (``--record FILE``), and ends with the statistics
 (frames per id, rejections by reason, observed load). It only listens: it sends nothing.
 
-    morca bus --bus socketcan:can0 --record run.log
-    morca bus --bus udp_multicast:239.74.163.2 --count 100 --quiet
-    morca bus --bus socketcan:can0 --drives cia402     # CANopen drives + the DBC's IMU
+    morca bus --can socketcan:can0 --record run.log
+    morca bus --can udp_multicast:239.74.163.2 --count 100 --quiet
+    morca bus --can socketcan:can0 --drives cia402     # CANopen drives + the DBC's IMU
 
 Stops after ``--count`` frames, after ``--duration`` seconds, or on Ctrl-C.
 """
@@ -130,9 +130,12 @@ def monitor(
 def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     """Watch a CAN bus: decoded frames, rejections, statistics, optional recording."""
     parser.add_argument(
+        "--can",
         "--bus",
+        dest="bus",
         default="socketcan:can0",
-        help="INTERFACE:CHANNEL[,KEY=VALUE...] (default socketcan:can0)",
+        metavar="INTERFACE:CHANNEL",
+        help="INTERFACE:CHANNEL[,KEY=VALUE...] (default socketcan:can0; --bus: its old name)",
     )
     parser.add_argument("--count", type=int, help="stop after this many frames")
     parser.add_argument("--duration", type=float, help="stop after this many seconds")

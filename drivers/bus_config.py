@@ -18,6 +18,7 @@ any interface but loopback (it would leave the machine), unless the option
 
 from __future__ import annotations
 
+import errno
 import socket
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -158,4 +159,24 @@ def open_bus(config: BusConfig) -> can.BusABC:
             **options,
         )
     except (can.CanError, ImportError, OSError, TypeError, ValueError) as exc:
-        raise BusConfigError(f"cannot open CAN bus {config}: {exc}") from exc
+        raise BusConfigError(f"cannot open CAN bus {config}: {exc}{_hint(config, exc)}") from exc
+
+
+NO_CAN_IN_KERNEL = errno.EAFNOSUPPORT
+"""``socket(AF_CAN)`` on a kernel built without CAN (CONFIG_CAN unset): errno 97."""
+
+
+def _hint(config: BusConfig, exc: Exception) -> str:
+    """What to do about a failure to open ``config``, when the error alone does not say."""
+    cause: BaseException | None = exc
+    while cause is not None and not isinstance(cause, OSError):
+        cause = cause.__cause__ or cause.__context__
+    if config.interface == "socketcan" and isinstance(cause, OSError):
+        if cause.errno == NO_CAN_IN_KERNEL:
+            return (
+                " (this kernel has no SocketCAN: load the can and can_raw modules, or use "
+                "another interface, e.g. virtual:NAME; docs/vcan-vm.md)"
+            )
+        if cause.errno == errno.ENODEV:
+            return f" (no network device {config.channel!r}: `ip link show` lists them)"
+    return ""

@@ -8,7 +8,7 @@ grid, the latest events); with ``--record FILE`` it appends one JSON line per me
 
 ``--record FILE.mcap`` (by suffix) records the Foxglove view instead, and ``--foxglove
 [HOST:]PORT`` serves it live (``gateway.viz``, ``docs/visualization.md``; both need the
-``viz`` extra): stereo images, the plant's truth and, with ``--bus``, the CAN frames too.
+``viz`` extra): stereo images, the plant's truth and, with ``--can``, the CAN frames too.
 """
 
 from __future__ import annotations
@@ -199,7 +199,9 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
         f"(host default {VIEW_HOST}; port 0: any free one)",
     )
     parser.add_argument(
+        "--can",
         "--bus",
+        dest="bus",
         metavar="INTERFACE:CHANNEL",
         help="with --foxglove or an .mcap record: also show this CAN bus's frames, "
         "decoded by the DBC (listen only), e.g. socketcan:can0",
@@ -240,7 +242,7 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
         if args.foxglove is not None or _is_mcap(args.record):
             return _run_view(args, section)
         if args.bus is not None:
-            print("morca telemetry: --bus needs --foxglove or an .mcap record", file=sys.stderr)
+            print("morca telemetry: --can needs --foxglove or an .mcap record", file=sys.stderr)
             return ExitCode.USAGE
         session = zenoh.open(session_config(section))
         try:

@@ -10,8 +10,8 @@ wheel) or ``--angle`` (a steering drive) it also switches the power on through t
 steps and commands that target; at the end it powers the drive off (READY TO SWITCH ON)
 and sends NMT STOP. Every SDO abort or timeout is one line naming the object.
 
-    morca drive --bus socketcan:can0 --node 1 --kind wheel
-    morca drive --bus socketcan:can0 --node 7 --kind steer --eds my_steer.eds --angle 0.2
+    morca drive --can socketcan:can0 --node 1 --kind wheel
+    morca drive --can socketcan:can0 --node 7 --kind steer --eds my_steer.eds --angle 0.2
 """
 
 from __future__ import annotations
@@ -145,7 +145,14 @@ class _Answers(can.Listener):
 
 def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     """Check one CiA 402 drive on the bench with the pilot's set-up (docs/drives.md)."""
-    parser.add_argument("--bus", default="socketcan:can0", help="INTERFACE:CHANNEL")
+    parser.add_argument(
+        "--can",
+        "--bus",
+        dest="bus",
+        default="socketcan:can0",
+        metavar="INTERFACE:CHANNEL",
+        help="INTERFACE:CHANNEL (default socketcan:can0; --bus: its old name)",
+    )
     parser.add_argument("--node", type=int, required=True, help="the drive's node id")
     parser.add_argument("--kind", choices=("wheel", "steer"), required=True)
     parser.add_argument("--eds", type=Path, help="the drive's EDS (default: Morca's)")

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import io
+import socket
 import subprocess
 import sys
 import threading
@@ -16,7 +18,7 @@ import pytest
 
 import dbc
 from drivers.bus_cli import configure, monitor
-from drivers.bus_config import BusConfig, open_bus
+from drivers.bus_config import BusConfig, _hint, open_bus
 from drivers.codec import Codec
 
 CODEC = Codec.load()
@@ -99,7 +101,7 @@ def test_the_subcommand_runs_until_its_count(
 
 def test_the_morca_command_has_the_subcommand() -> None:
     result = subprocess.run(
-        [str(MORCA), "bus", "--bus", "nonsense:x", "--count", "1"],
+        [str(MORCA), "bus", "--can", "nonsense:x", "--count", "1"],
         check=False,
         capture_output=True,
         text=True,
@@ -107,3 +109,37 @@ def test_the_morca_command_has_the_subcommand() -> None:
     )
     assert result.returncode == 2
     assert "unknown CAN interface 'nonsense'" in result.stderr
+
+
+def _kernel_has_can() -> bool:
+    try:
+        socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
+    except OSError:
+        return False
+    return True
+
+
+@pytest.mark.skipif(_kernel_has_can(), reason="this kernel has SocketCAN")
+def test_socketcan_on_a_kernel_without_can_says_so_in_one_line() -> None:
+    result = subprocess.run(
+        [str(MORCA), "bus", "--can", "socketcan:can0", "--count", "1"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2
+    assert result.stderr == (
+        "morca bus: cannot open CAN bus socketcan:can0: [Errno 97] Address family not "
+        "supported by protocol (this kernel has no SocketCAN: load the can and can_raw "
+        "modules, or use another interface, e.g. virtual:NAME; docs/vcan-vm.md)\n"
+    )
+
+
+def test_the_hint_names_the_missing_kernel_support_or_device() -> None:
+    socketcan = BusConfig.parse("socketcan:can7")
+    no_can = OSError(errno.EAFNOSUPPORT, "Address family not supported by protocol")
+    assert "this kernel has no SocketCAN" in _hint(socketcan, no_can)
+    no_device = OSError(errno.ENODEV, "No such device")
+    assert _hint(socketcan, no_device) == " (no network device 'can7': `ip link show` lists them)"
+    assert _hint(BusConfig.parse("virtual:x"), no_can) == ""
