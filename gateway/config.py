@@ -588,6 +588,12 @@ def check_zenoh_file(path: str, *, name: str = "zenoh.config_file") -> list[str]
 _ZENOH_ENDPOINT = re.compile(r"^(tcp|udp|tls|quic|ws|unixsock-stream)/\S+$")
 
 
+def is_zenoh_endpoint(text: str) -> bool:
+    """Whether ``text`` is a zenoh endpoint as the configuration accepts them
+    (``tcp/127.0.0.1:7447``, ``udp/…``, ``unixsock-stream/…``)."""
+    return _ZENOH_ENDPOINT.match(text) is not None
+
+
 def _check_consistency(config: ServiceConfig, problems: list[str]) -> None:
     """Problems only visible across keys, or that would otherwise surface only at start."""
     try:

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from gateway.config import is_zenoh_endpoint
 from vcan_sim.demo.preflight import scenario_problem
 from vcan_sim.scenarios.model import Scenario, ScenarioError, StereoSpec
 from vcan_sim.scenarios.reader import load_scenario, scenario_path
@@ -128,6 +129,13 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         "127.0.0.1:PORT (0: any free port, printed)",
     )
     parser.add_argument(
+        "-l",
+        "--zenoh-listen",
+        metavar="ENDPOINT",
+        help="the zenoh endpoint the pilot listens on, for `morca telemetry -e ENDPOINT` "
+        "(default: a free one on 127.0.0.1, printed at the start)",
+    )
+    parser.add_argument(
         "--record-bus",
         type=Path,
         metavar="FILE",
@@ -194,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
         record_mcap=not args.no_mcap,
         foxglove_port=args.foxglove,
         record_bus=args.record_bus,
+        zenoh_listen=args.zenoh_listen,
     )
     result = run_demo(options)
     print(summary(result))
@@ -215,6 +224,14 @@ def _check(args: argparse.Namespace) -> str | None:
         return f"--foxglove {args.foxglove} is outside 0-65535"
     if args.out is not None and args.out.exists() and not args.out.is_dir():
         return f"--out {args.out}: exists and is not a directory"
+    if args.zenoh_listen is not None:
+        if args.processes:
+            return "--zenoh-listen is for the demo in one process (not with --processes)"
+        if not is_zenoh_endpoint(args.zenoh_listen):
+            return (
+                f"--zenoh-listen {args.zenoh_listen!r} is not a zenoh endpoint "
+                "(e.g. tcp/127.0.0.1:7447)"
+            )
     if args.record_bus is not None:
         return _record_bus_problem(args.record_bus)
     return None

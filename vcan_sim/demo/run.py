@@ -10,6 +10,7 @@ import dataclasses
 import json
 import logging
 import math
+import sys
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -29,7 +30,7 @@ from vcan_sim.harness.ground_station import GroundStation, GroundStationError
 from vcan_sim.harness.in_process import InProcessRig, InProcessSettings
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
 from vcan_sim.harness.recording import Recording
-from vcan_sim.harness.rig import Rig, RigError
+from vcan_sim.harness.rig import Rig, RigError, free_zenoh_endpoint
 from vcan_sim.plant.rovers import ROVERS
 from vcan_sim.scenarios.model import Scenario
 
@@ -78,6 +79,9 @@ class DemoOptions:
     """The simulated rover (``vcan_sim.plant.rovers``)."""
     record_mcap: bool = True
     foxglove_port: int | None = None
+    zenoh_listen: str | None = None
+    """In one process: the endpoint the pilot's zenoh session listens on, printed on
+    ``progress`` (None: a free one on 127.0.0.1), so ``morca telemetry`` can watch."""
     record_bus: Path | None = None
     """Write every CAN frame of the run there, in the format its suffix names (python-can's
     ``can.Logger``: ``.log`` candump, ``.asc``, ``.blf``, …)."""
@@ -138,6 +142,13 @@ def run_demo(options: DemoOptions) -> DemoResult:
                 foxglove_port=options.foxglove_port,
                 can_frames=options.drives == "rocky7",
             )
+            if isinstance(rig, InProcessRig):
+                (endpoint,) = rig.settings.pilot_listen
+                print(
+                    f"morca demo: zenoh on {endpoint}; watch with: morca telemetry -e {endpoint}",
+                    file=options.progress or sys.stderr,
+                    flush=True,
+                )
             if options.record_bus is not None:
                 bus_log = can.Logger(str(options.record_bus))
                 rig.tap_can(bus_log)
@@ -198,6 +209,7 @@ def _rig(options: DemoOptions, recording: Recording) -> Rig:
                 drives=options.drives,
                 rover=options.rover,
                 pilot_overrides=options.pilot_overrides,
+                pilot_listen=(options.zenoh_listen or free_zenoh_endpoint(),),
             ),
             recording,
         )

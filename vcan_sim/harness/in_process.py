@@ -52,6 +52,9 @@ class InProcessSettings(RigSettings):
     service_thread: bool = False
     zenoh: bool = True
     plant_zenoh: ZenohSection | None = None
+    pilot_listen: tuple[str, ...] = ()
+    """Zenoh endpoints the pilot's session listens on, for tools outside the rig
+    (``morca telemetry -e``); it connects to the plant's session either way."""
     render_workers: bool = True
     plant_outputs: tuple[PlantOutput, ...] = ()
 
@@ -110,7 +113,7 @@ class InProcessRig(RigBase):
         if endpoint is not None:
             overrides += [
                 'zenoh.mode="peer"',
-                "zenoh.listen=[]",
+                f"zenoh.listen={json.dumps(list(s.pilot_listen))}",
                 f"zenoh.connect={json.dumps([endpoint])}",
             ]
         config = load_config(pilot_config(s.rover), overrides=[*overrides, *s.pilot_overrides])
