@@ -14,7 +14,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from gateway.config import is_zenoh_endpoint
-from vcan_sim.demo.preflight import scenario_problem
 from vcan_sim.scenarios.model import Scenario, ScenarioError, StereoSpec
 from vcan_sim.scenarios.reader import load_scenario, scenario_path
 
@@ -168,6 +167,8 @@ def run(args: argparse.Namespace) -> int:
     except ScenarioError as exc:
         print(f"morca demo: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    from vcan_sim.demo.preflight import scenario_problem  # noqa: PLC0415 (numpy, the plant)
+
     problem = scenario_problem(scenario)
     if problem is not None:
         print(f"morca demo: {problem}", file=sys.stderr)
