@@ -26,7 +26,7 @@ from typing import Any, TextIO
 import zenoh
 
 from drivers.bus_config import BusConfig, BusConfigError, open_bus
-from gateway.config import ZenohSection, check_zenoh_file
+from gateway.config import ZenohSection, check_zenoh_file, is_zenoh_endpoint
 from gateway.exit_codes import ExitCode
 from gateway.zenoh_link import TELEMETRY_TOPICS, rover_key, session_config
 
@@ -168,6 +168,14 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
         help=f"zenoh endpoint of the pilot or router (default {DEFAULT_CONNECT})",
     )
     parser.add_argument(
+        "-l",
+        "--listen",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="zenoh endpoint to listen on as well (repeatable), for peers that connect here",
+    )
+    parser.add_argument(
         "-c",
         "--config",
         "--zenoh-config",
@@ -219,13 +227,24 @@ def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace],
     def run(args: argparse.Namespace) -> int:
         endpoints = tuple(args.connect or [DEFAULT_CONNECT])
         section = ZenohSection(
-            mode=args.mode, listen=(), connect=endpoints, config_file=args.zenoh_config
+            mode=args.mode,
+            listen=tuple(args.listen),
+            connect=endpoints,
+            config_file=args.zenoh_config,
         )
         try:
             rover_key(args.rover, "events")
         except ValueError as exc:
             print(f"morca telemetry: {exc}", file=sys.stderr)
             return ExitCode.USAGE
+        for flag, endpoint in [("-e", e) for e in endpoints] + [("-l", e) for e in args.listen]:
+            if not is_zenoh_endpoint(endpoint):
+                print(
+                    f"morca telemetry: {flag} {endpoint!r} is not a zenoh endpoint "
+                    "(e.g. tcp/127.0.0.1:7447)",
+                    file=sys.stderr,
+                )
+                return ExitCode.USAGE
         if not args.reach_timeout > 0:
             print(
                 f"morca telemetry: --reach-timeout {args.reach_timeout:g} must be > 0",

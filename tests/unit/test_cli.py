@@ -36,7 +36,8 @@ def test_check_config_of_a_broken_file_exits_78(
     """EX_CONFIG, which the unit's ``RestartPreventExitStatus=`` names."""
     path = tmp_path / "bad.toml"
     path.write_text("[cycle]\nrate_hz = 500\n")
-    assert main(["pilot", "--check-config", str(path)]) == ExitCode.CONFIG == 78
+    assert main(["pilot", "--check-config", str(path)]) == 78
+    assert ExitCode.CONFIG.value == 78
     err = capsys.readouterr().err
     assert "morca pilot: cycle.rate_hz: must be <= 100, got 500" in err
 
@@ -77,3 +78,15 @@ def test_journal_lines_carry_their_syslog_level() -> None:
     for level, prefix in levels.items():
         record = logging.LogRecord("gateway.runtime", level, __file__, 1, "x", None, None)
         assert formatter.format(record) == f"{prefix}gateway.runtime: x"
+
+
+@pytest.mark.parametrize("flags", [["-e", "bogus"], ["-l", "127.0.0.1:7447"]])
+def test_telemetry_refuses_what_is_not_a_zenoh_endpoint(
+    flags: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["telemetry", *flags]) == ExitCode.USAGE
+    err = capsys.readouterr().err
+    flag, value = flags
+    assert err == (
+        f"morca telemetry: {flag} {value!r} is not a zenoh endpoint (e.g. tcp/127.0.0.1:7447)\n"
+    )

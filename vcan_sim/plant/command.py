@@ -73,17 +73,25 @@ def configure(parser: argparse.ArgumentParser) -> Run:
         help="the drive electronics: rocky7 (dbc/rocky7.dbc) or cia402 (CiA 402 drives from "
         "the EDS files in dbc/; the IMU stays on the DBC). Default rocky7",
     )
-    parser.add_argument("--zenoh-mode", choices=("peer", "client"), default="peer")
+    # Zenoh's own tools' short flags: -m mode, -l listen, -e connect, -c config.
+    parser.add_argument("-m", "--zenoh-mode", choices=("peer", "client"), default="peer")
     parser.add_argument(
+        "-l",
         "--zenoh-listen",
         action="append",
         metavar="ENDPOINT",
         help=f"zenoh endpoint to listen on (repeatable; default {DEFAULT_ZENOH_LISTEN})",
     )
     parser.add_argument(
-        "--zenoh-connect", action="append", default=[], metavar="ENDPOINT", help="(repeatable)"
+        "-e",
+        "--zenoh-connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="(repeatable)",
     )
     parser.add_argument(
+        "-c",
         "--zenoh-config",
         metavar="FILE",
         default="",
