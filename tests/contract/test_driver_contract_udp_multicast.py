@@ -18,6 +18,7 @@ from drivers.bus_config import UDP_MULTICAST_GROUP
 from drivers.rover_bus import RoverBus
 from tests.support.bus_pairs import BusPair, netns_udp_bus_pair
 from tests.support.driver_contract import DriverContract
+from tests.support.waiting import HANG_GUARD_S
 from vcan_sim.harness.netns import PrivateNetns
 from vcan_sim.harness.responder import ResponderSpec
 
@@ -42,7 +43,7 @@ def test_junk_datagrams_on_the_group_are_counted_not_raised(netns: PrivateNetns)
             sender.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 1)
             for _ in range(5):
                 sender.sendto(b"\xc1 not msgpack", (UDP_MULTICAST_GROUP, 43113))
-            deadline = time.monotonic() + 10
+            deadline = time.monotonic() + HANG_GUARD_S
             while rover.rx_errors < 5 and time.monotonic() < deadline:
                 rover.poll(timeout_s=0.1)
         finally:

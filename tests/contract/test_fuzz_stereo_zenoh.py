@@ -29,7 +29,7 @@ from gateway.zenoh_link import ZenohLink
 from pilot.elevation.mapper import ElevationMapper
 from tests.support.fuzz_profiles import fuzz
 from tests.support.stereo_payloads import mutated_payloads, spec_valid, valid_payload
-from tests.support.waiting import holds_within, wait_until
+from tests.support.waiting import HANG_GUARD_S, holds_within, wait_until
 from vcan_sim.harness.rig import free_tcp_port
 
 
@@ -63,7 +63,7 @@ def test_malformed_stereo_payloads_over_zenoh_are_counted_and_frames_still_mappe
     with stereo_link() as (plant, perception):
         worker = perception.worker
         # Discovery takes a moment: publish a first frame until the pilot has it.
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + HANG_GUARD_S
         while not holds_within(lambda: worker.received > 0, 0.05):
             assert time.monotonic() < deadline, "no stereo frame arrived over zenoh"
             plant.publish_bytes("stereo", valid_payload(0, seed=0))

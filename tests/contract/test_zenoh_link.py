@@ -14,6 +14,7 @@ import zenoh
 
 from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink, rover_key, session_config
+from tests.support.waiting import HANG_GUARD_S
 from vcan_sim.harness.rig import free_tcp_port
 
 
@@ -21,7 +22,7 @@ def receive_while_publishing(
     link: ZenohLink, suffix: str, inbox: queue.Queue[bytes], message: dict[str, Any]
 ) -> dict[str, Any]:
     """Publish until the subscriber has one (discovery takes a moment), then return it."""
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + HANG_GUARD_S
     while time.monotonic() < deadline:
         link.publish_json(suffix, message)
         try:
@@ -69,7 +70,7 @@ def test_events_are_delivered_in_order(peers: tuple[ZenohLink, ZenohLink]) -> No
 def test_status_queryable_answers(peers: tuple[ZenohLink, ZenohLink]) -> None:
     pilot, ground = peers
     pilot.declare_status(lambda: {"mode": "HOLD", "armed": False})
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + HANG_GUARD_S
     answers: list[bytes] = []
     while not answers and time.monotonic() < deadline:
         replies = ground._session.get(rover_key("rocky7", "status"), timeout=1.0)

@@ -53,7 +53,7 @@ from tests.support.process_run import (
     fly_until_moving,
     open_run,
 )
-from tests.support.waiting import wait_until
+from tests.support.waiting import HANG_GUARD_S, wait_until
 from vcan_sim.harness.ground_station import AUTO_MODE
 from vcan_sim.harness.recording import TruthRow
 from vcan_sim.scenarios.reader import load_scenario
@@ -157,7 +157,7 @@ def check_pilot_killed(run: Run) -> None:
     sync_counter = tap.named("SYNC")[-1].frame.sequence + 1
     at_rest_s: float | None = None
     pace = threading.Event()
-    deadline = time.monotonic() + 5.0
+    deadline = time.monotonic() + HANG_GUARD_S
     while at_rest_s is None and time.monotonic() < deadline:
         sent_s = time.time()
         tap.bus.send(tap.codec.encode("SYNC", {}, sequence=sync_counter))

@@ -22,6 +22,7 @@ from gateway import stereo_wire
 from gateway.cli import main
 from gateway.config import ZenohSection
 from gateway.zenoh_link import ZenohLink
+from tests.support.waiting import HANG_GUARD_S
 from vcan_sim.harness.netns import PrivateNetns
 from vcan_sim.harness.rig import free_tcp_port
 
@@ -115,7 +116,7 @@ def test_lockstep_over_udp_multicast_in_a_private_namespace(netns: PrivateNetns)
         answers: list[Frame] = []
         for k in range(100):
             pilot.send(codec.encode("SYNC", {}, sequence=k % 256))
-            deadline = time.monotonic() + 5.0
+            deadline = time.monotonic() + HANG_GUARD_S
             got = 0
             while got < 10 and time.monotonic() < deadline:  # 6 + 2 + 2 status frames
                 msg = pilot.recv(timeout=0.5)

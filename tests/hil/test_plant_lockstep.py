@@ -13,6 +13,7 @@ import pytest
 
 from drivers.codec import Frame
 from tests.support.mini_pilot import MiniPilot, PlantBench, close_bench, named, open_bench
+from tests.support.waiting import HANG_GUARD_S
 from vcan_sim.plant.loop import Plant
 from vcan_sim.scenarios.fault_entries import parse_fault_option
 from vcan_sim.scenarios.model import Scenario
@@ -174,7 +175,7 @@ def test_wall_clock_paces_physics_and_answers_sync_from_the_latest_step() -> Non
     )
     try:
         plant.start()
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + HANG_GUARD_S
         while plant.sim_time_s < 0.3 and time.monotonic() < deadline:
             threading.Event().wait(0.01)
         assert plant.sim_time_s >= 0.3  # physics ran without a single SYNC
@@ -204,7 +205,7 @@ def test_lockstep_on_a_thread_answers_a_pilot_in_another_thread() -> None:
         plant.start()
         for k in range(50):
             pilot_bus.send(codec.encode("SYNC", {}, sequence=k))
-            deadline = time.monotonic() + 5.0
+            deadline = time.monotonic() + HANG_GUARD_S
             answered = False
             while not answered and time.monotonic() < deadline:
                 msg = pilot_bus.recv(timeout=0.5)

@@ -26,3 +26,8 @@ def wait_until(
     """Return once ``condition()`` holds; AssertionError naming ``what`` after
     ``timeout_s`` of wall time."""
     assert holds_within(condition, timeout_s), f"timed out after {timeout_s:g} s waiting for {what}"
+
+
+HANG_GUARD_S = 60.0
+"""The wall-clock limit of a wait that only guards against a hang: far above what a
+passing run takes even on a loaded machine (seconds), so it never decides a result."""
