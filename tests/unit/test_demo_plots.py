@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from vcan_sim.demo.footprints import rock_outline
-from vcan_sim.demo.plots import LABEL_OFFSETS_PT, _zoom_box, plural, trajectory_figure
-from vcan_sim.demo.report import Track
+from vcan_sim.demo.plots import LABEL_OFFSETS_PT, _zoom_box, trajectory_figure
+from vcan_sim.demo.report import Track, plural
 from vcan_sim.plant.params import DEFAULT_PARAMS
 from vcan_sim.scenarios.reader import load_scenario
 

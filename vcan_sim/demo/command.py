@@ -284,10 +284,13 @@ def summary(result: DemoResult) -> str:
         goal += ", the pilot arrived)" if r["estimate_arrived"] else ", the pilot did not arrive)"
     cause = "" if r["clean"] else f" [{r['failure_cause']}]"
     error = r["estimator_error_pct"]
+    from vcan_sim.demo.report import plural  # noqa: PLC0415 (numpy: only once a run ended)
+
     return (
         f"morca demo: {r['scenario']} seed {r['seed']} at {r['speed_m_s']:g} m/s: {goal}{cause}; "
-        f"{r['collisions']} collisions, {r['stops']} stops, {r['avoidance_manoeuvres']} "
-        f"manoeuvres ({r['backups']} backups), {r['distance_m']:.1f} m in {r['sim_s']:.0f} s "
+        f"{plural(r['collisions'], 'collision')}, {plural(r['stops'], 'stop')}, "
+        f"{plural(r['avoidance_manoeuvres'], 'manoeuvre')} ({plural(r['backups'], 'backup')}), "
+        f"{r['distance_m']:.1f} m in {r['sim_s']:.0f} s "
         f"sim / {r['wall_s']:.1f} s wall ({r['rtf'] or 0:.1f}x), estimator error "
         f"{'n/a' if error is None else f'{error:.2f} %'}; {result.report_path.parent}/"
     )

@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
 
 from vcan_sim.demo.footprints import RoverFootprint, rock_outline
-from vcan_sim.demo.report import OBSTACLE_HEIGHT_M, Track
+from vcan_sim.demo.report import OBSTACLE_HEIGHT_M, Track, plural
 from vcan_sim.plant.params import DEFAULT_PARAMS, GeometryParams
 from vcan_sim.scenarios.model import Scenario
 
@@ -124,11 +124,6 @@ def trajectory_figure(
 def _stretch(ratio: float) -> float:
     """How much the y axis of a ground ``ratio`` times wider than tall is stretched."""
     return max(1.0, ratio / MAX_PANEL_RATIO)
-
-
-def plural(count: int, noun: str, plural_noun: str | None = None) -> str:
-    """``1 backup``, ``2 backups``."""
-    return f"{count} {noun if count == 1 else (plural_noun or noun + 's')}"
 
 
 def _headline(report: dict[str, Any]) -> str:
@@ -309,4 +304,4 @@ def _zoom_box(
     return float(x0), float(y0), float(x1), float(y1)
 
 
-__all__ = ["plot_trajectory", "plural", "trajectory_figure"]
+__all__ = ["plot_trajectory", "trajectory_figure"]

@@ -39,6 +39,11 @@ BACKUP_ACTIVITIES = ("BACKUP", "BACK_DOWN")
 OBSTACLE_HEIGHT_M = ElevationParams().elevation_threshold_m
 
 
+def plural(count: int, noun: str, plural_noun: str | None = None) -> str:
+    """``1 backup``, ``2 backups``: a count in words, for the summary and the plot."""
+    return f"{count} {noun if count == 1 else (plural_noun or noun + 's')}"
+
+
 @dataclass(frozen=True)
 class Track:
     """Truth and estimate per cycle, aligned by SYNC counter, world frame.
