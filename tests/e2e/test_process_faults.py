@@ -51,9 +51,10 @@ from tests.support.process_run import (
     WALL_SILENT_CYCLES,
     Run,
     fly_until_moving,
+    fresh_truth,
     open_run,
 )
-from tests.support.waiting import HANG_GUARD_S, wait_until
+from tests.support.waiting import HANG_GUARD_S
 from vcan_sim.harness.ground_station import AUTO_MODE
 from vcan_sim.harness.recording import TruthRow
 from vcan_sim.scenarios.reader import load_scenario
@@ -136,15 +137,6 @@ def test_pilot_killed_the_drives_time_out_and_stop() -> None:
         clock="wall", silent_cycles=WALL_SILENT_CYCLES, answer_timeout_s=WALL_ANSWER_TIMEOUT_S
     ) as run:
         check_pilot_killed(run)
-
-
-def fresh_truth(run: Run) -> tuple[float, TruthRow]:
-    """The next truth sample from the plant and when it arrived (``time.time()``, the
-    tap's clock), to within the polling period."""
-    truth = run.recording.truth
-    seen = len(truth)
-    wait_until(lambda: len(truth) > seen, timeout_s=WALL_LIMIT_S, what="a truth sample")
-    return time.time(), truth[-1]
 
 
 def check_pilot_killed(run: Run) -> None:

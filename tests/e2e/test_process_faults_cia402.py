@@ -28,7 +28,13 @@ from drivers.cia402.state_machine import State, decode_statusword
 from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.sync import CIA301_SYNC
 from tests.support.bus_tap import BusTap
-from tests.support.process_run import WALL_SILENT_CYCLES, fly_until_moving, open_run
+from tests.support.process_run import (
+    WALL_SILENT_CYCLES,
+    fly_until_moving,
+    fresh_truth,
+    open_run,
+)
+from tests.support.waiting import HANG_GUARD_S
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 
@@ -84,6 +90,7 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
     ) as run:
         fly_until_moving(run)
         tap = run.tap
+        before_s, before = fresh_truth(run)
         # Sampled from the kill on (a SYNC or two of the tap's may still meet the dying
         # pilot's): the rig reaps the pilot on a thread meanwhile.
         reaper = threading.Thread(target=run.rig.kill_pilot, args=(signal.SIGKILL,))
@@ -100,7 +107,7 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         trace: list[tuple[float, float]] = []
         """(receive time, fastest wheel rad/s) of each sample after the kill."""
         pace = threading.Event()
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + HANG_GUARD_S
         while at_rest_s is None and time.monotonic() < deadline:
             sent = len(tap.raw)
             tap.bus.send(
@@ -133,6 +140,9 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
             k += 1
             pace.wait(SAMPLE_S)  # the sampling rate, not a synchronisation
         reaper.join()
+        after_s, after = fresh_truth(run)
+        # The wall time the plant lost meanwhile: its sim time is the drives' clock.
+        lag_ms = max(0.0, (after_s - before_s) - (after.sim_time_s - before.sim_time_s)) * 1e3
         frames = list(tap.raw)
         heartbeats = [m for m in frames[:killed] if m.arbitration_id == PILOT_HEARTBEAT]
         assert heartbeats, "the pilot sent no heartbeat"
@@ -150,7 +160,8 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         print(
             f"\ncia402 pilot killed: EMCY 0x8130 {delays_ms[0]:.0f}-{delays_ms[-1]:.0f} ms after "
             f"the pilot's last heartbeat; every wheel below {WHEEL_REST_RAD_S} rad/s in QUICK "
-            f"STOP ACTIVE at {stop_ms:.0f} ms (target {STOP_TARGET_S * 1000:.0f} ms); samples "
+            f"STOP ACTIVE at {stop_ms:.0f} ms (target {STOP_TARGET_S * 1000:.0f} ms); the plant "
+            f"lost {lag_ms:.0f} ms of wall time; samples "
             f"(fastest wheel, rad/s): {samples}"
         )
         consumer_ms = DrivesConfig.default().heartbeat_consumer_ms
@@ -160,7 +171,8 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         # drives' clock) lags; the bound only says the drives did stop. The figure in sim
         # time is the bench's (cia402_emcy_after_kill_ms).
         lowest_ms = consumer_ms - (PERIOD_S + SAMPLE_S) * 1000
-        assert all(lowest_ms <= d <= consumer_ms + 1000 for d in delays_ms), delays_ms
+        highest_ms = consumer_ms + 1000 + lag_ms
+        assert all(lowest_ms <= d <= highest_ms for d in delays_ms), (delays_ms, lag_ms)
         assert stop_ms >= delays_ms[0]
 
 

@@ -11,9 +11,10 @@ from dataclasses import dataclass
 from typing import Literal
 
 from tests.support.bus_tap import BusTap
+from tests.support.waiting import wait_until
 from vcan_sim.harness.ground_station import GroundStation
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
-from vcan_sim.harness.recording import Recording
+from vcan_sim.harness.recording import Recording, TruthRow
 from vcan_sim.harness.rig import Clock
 from vcan_sim.scenarios.reader import load_scenario, scenario_dir
 
@@ -89,6 +90,15 @@ def open_run(
             yield Run(rig, rig.gcs, rig.recording, tap)
         finally:
             tap.close()
+
+
+def fresh_truth(run: Run) -> tuple[float, TruthRow]:
+    """The next truth sample from the plant and when it arrived (``time.time()``, the
+    tap's clock), to within the polling period."""
+    truth = run.recording.truth
+    seen = len(truth)
+    wait_until(lambda: len(truth) > seen, timeout_s=WALL_LIMIT_S, what="a truth sample")
+    return time.time(), truth[-1]
 
 
 def fly_until_moving(run: Run, *, metres: float = 0.2) -> None:
