@@ -4,11 +4,12 @@ plain tests so they are checked on every run whatever the fuzzers draw.
 
 from __future__ import annotations
 
+from dataclasses import fields
 from pathlib import Path
 
 import pytest
 
-from gateway.config import ConfigError, load_config
+from gateway.config import CanSection, ConfigError, ServiceConfig, load_config
 from gateway.perception import Perception
 from pilot.elevation.mapper import ElevationMapper
 from pilot.types import Event
@@ -51,11 +52,11 @@ def test_config_problems_stay_one_line_whatever_the_key(tmp_path: Path) -> None:
     )
     with pytest.raises(ConfigError) as info:
         load_config(path)
+    can_keys = ", ".join(sorted(f.name for f in fields(CanSection)))
+    top_keys = ", ".join(sorted(f.name for f in fields(ServiceConfig)))
     assert info.value.problems == [
-        "can.'x y': unknown key (known here: authentication, bitrate, channel, dbc, interface, "
-        "key_file, options)",
-        "'a\\nb': unknown key (known here: camera, can, cycle, drives, mavlink, perception, "
-        "pilot, rover, state, zenoh)",
+        f"can.'x y': unknown key (known here: {can_keys})",
+        f"'a\\nb': unknown key (known here: {top_keys})",
     ]
     path.write_text(
         '[mavlink]\nsigning = "off"\nstream_rates_hz = { "\\n" = 1.0, "ATTITUD" = 1 }\n'
