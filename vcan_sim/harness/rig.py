@@ -33,6 +33,11 @@ LOCKSTEP_ANSWER_TIMEOUT_S = 5.0
 """In lockstep the plant answers after its physics (and, on stereo cycles, its rendering):
 give it time rather than count it silent."""
 WALL_ANSWER_TIMEOUT_S = 0.008
+RIG_SDO_TIMEOUT_S = 2.0
+"""The emulated CiA 402 drives answer SDOs from a Python process on a shared machine: a
+loaded one takes longer than real drives (the product's 0.3 s), and a late start-up is not
+what a rig tests."""
+RIG_CONFIGURE_TIMEOUT_S = 120.0
 
 
 class RigError(RuntimeError):
@@ -211,6 +216,11 @@ class RigBase:
             overrides.append('mavlink.signing="off"')
         overrides.append(f"state.dir={json.dumps(str(self.state_dir))}")
         overrides.append(f"drives.profile={json.dumps(s.drives)}")
+        if s.drives == "cia402":
+            overrides += [
+                f"drives.sdo_timeout_s={RIG_SDO_TIMEOUT_S!r}",
+                f"drives.configure_timeout_s={RIG_CONFIGURE_TIMEOUT_S!r}",
+            ]
         return overrides
 
 
