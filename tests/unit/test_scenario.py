@@ -372,3 +372,14 @@ def test_a_trap_dimension_out_of_the_kinds_is_named() -> None:
     text = '[trap]\nkind = "spiral"\n[[mission]]\ncommand = "MOVE_TO"\nx_m = 5.0\ny_m = 0.0\n'
     with pytest.raises(ScenarioError, match=r"trap\.kind"):
         parse_scenario(text, source="t.toml")
+
+
+@pytest.mark.parametrize("key", ["length_m", "width_m", "distance_m"])
+def test_a_trap_too_large_to_place_is_refused_naming_the_key(key: str) -> None:
+    """A wall of 10^12 m would be 3·10^12 boulders: refused, not placed."""
+    text = (
+        f'[trap]\nkind = "u"\n{key} = 1e12\n'
+        '[[mission]]\ncommand = "MOVE_TO"\nx_m = 5.0\ny_m = 0.0\n'
+    )
+    with pytest.raises(ScenarioError, match=rf"trap\.{key}"):
+        parse_scenario(text, source="t.toml")

@@ -37,6 +37,18 @@ RANGES = {
     "yaw_deg": (-15.0, 15.0),
 }
 """What each dimension is drawn from (uniform), in m or degrees."""
+LIMITS = {
+    "distance_m": (0.5, 50.0),
+    "width_m": (0.5, 50.0),
+    "depth_m": (0.3, 50.0),
+    "length_m": (0.5, 100.0),
+    "gap_m": (0.0, 20.0),
+    "gap_offset_m": (-50.0, 50.0),
+    "spacing_m": (0.5, 20.0),
+    "offset_m": (-50.0, 50.0),
+    "yaw_deg": (-180.0, 180.0),
+}
+"""What a file may give for each dimension: a trap on a marsyard, a few hundred boulders."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,7 +77,9 @@ def read_trap(table: Table, *, seed: int) -> TrapSpec:
         drawn = float(rng.uniform(low, high))  # drawn even when given: the others stay put
         if key == "gap_offset_m":
             drawn *= side
-        values[key] = table.number(key) if table.has(key) else drawn
+        low_limit, high_limit = LIMITS[key]
+        given = table.has(key)
+        values[key] = table.number(key, minimum=low_limit, maximum=high_limit) if given else drawn
     table.finish()
     return TrapSpec(kind, values)
 
