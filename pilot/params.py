@@ -29,7 +29,8 @@ class PilotParams:
     Steering jam: ``steer_jam_tolerance_rad`` for longer than ``steer_jam_timeout_s``.
     Obedience: a wheel outside its drive model's band (ramp ``obey_accel_rad_s2``, margin
     ``obey_tolerance_rad_s``) for ``obey_timeout_s``, or a steering drive moving more than
-    ``steer_jam_tolerance_rad`` away from its command (``pilot.monitors.ObedienceMonitor``).
+    ``steer_jam_tolerance_rad`` away from its command
+    (``pilot.monitors.obedience.ObedienceMonitor``).
     Silent nodes: a safe stop caused only by silent nodes ends by itself when every node
     answers again within ``silent_resume_s`` of the stop (0: never; ``docs/faults.md``
     says why 0.1 s is safe).

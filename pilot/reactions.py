@@ -15,7 +15,7 @@ from pilot.avoidance import ObstacleAvoidance
 from pilot.command_queues import CommandQueues, is_planner
 from pilot.commands import CommandKind, QueuedCommand, SlopeBackDown, WaitCool
 from pilot.fsm import StateMachine, TableError, state_name
-from pilot.monitors import NodeMonitor
+from pilot.monitors.nodes import NodeMonitor
 from pilot.outputs import Mode
 from pilot.queues import BoundedFifo
 from pilot.reaction_table import REACTION_TABLE, ReactionState

@@ -7,15 +7,13 @@ import math
 import pytest
 
 from pilot import events
-from pilot.monitors import (
-    NodeMonitor,
-    ObedienceMonitor,
-    OverTemperatureMonitor,
-    PassedGoalMonitor,
-    PerceptionMonitor,
-    SteeringJamMonitor,
-    TiltMonitor,
-)
+from pilot.monitors.nodes import NodeMonitor
+from pilot.monitors.obedience import ObedienceMonitor
+from pilot.monitors.passed_goal import PassedGoalMonitor
+from pilot.monitors.perception import PerceptionMonitor
+from pilot.monitors.steering import SteeringJamMonitor
+from pilot.monitors.temperature import OverTemperatureMonitor
+from pilot.monitors.tilt import TiltMonitor
 from pilot.types import (
     Event,
     ImuSample,
