@@ -18,7 +18,7 @@ The RoverBus owns the device drivers, not the python-can bus (the caller opens a
 it down). It runs in the caller's thread and starts none; it is not thread-safe. Every
 received frame goes through ``ReceivePath`` (decode, E2E, counted); nothing raises out of
 ``collect`` or ``poll`` (bus receive errors are counted in ``rx_errors``), and neither
-waits longer than its timeout. Send errors are counted in ``tx_errors`` and do not
+waits longer than its timeout. Send errors are counted in ``sender.tx_errors`` and do not
 raise: the missing answers (and the drives' command timeout) make them visible and safe.
 """
 
@@ -32,6 +32,7 @@ import can
 from drivers.bus_stats import BusStats, StatsSnapshot
 from drivers.codec import Codec, Frame
 from drivers.cycle import CycleAssembler, NodeCycleCounters
+from drivers.frame_sender import FrameSender
 from drivers.imu import Imu
 from drivers.lifecycle import LifecycleState
 from drivers.nmt_master import EMITS, NmtMaster
@@ -90,11 +91,16 @@ class RoverBus:
             cycle_period_s=1.0 / config.cycle_rate_hz,
         )
         self.sync = SyncProducer(codec)
-        self._secured_ids = frozenset(codec.info(name).frame_id for name in SECURED)
-        self.tx_errors = 0
+        secured_ids = frozenset(codec.info(name).frame_id for name in SECURED)
+
+        def protect(msg: can.Message) -> can.Message:
+            if self.secoc is not None and msg.arbitration_id in secured_ids:
+                return self.secoc.protect(msg)
+            return msg
+
+        self.sender = FrameSender(bus, self.stats, clock=clock, protect=protect)
         self.rx_errors = 0
         self.last_rx_error = ""
-        self._listeners: list[can.Listener] = []
 
         answer: dict[int, tuple[str, Callable[[Frame], None]]] = {}
         per_sync: dict[int, str] = {}
@@ -160,27 +166,13 @@ class RoverBus:
 
     def add_listener(self, listener: can.Listener) -> None:
         """``listener`` sees every frame received and sent (e.g. a ``CanutilsLogWriter``)."""
-        self._listeners.append(listener)
-
-    def _send(self, msg: can.Message) -> bool:
-        msg.timestamp = time.time()
-        if self.secoc is not None and msg.arbitration_id in self._secured_ids:
-            msg = self.secoc.protect(msg)
-        try:
-            self.bus.send(msg)
-        except can.CanError:
-            self.tx_errors += 1
-            return False
-        self.stats.record_tx(msg, now_s=self._clock())
-        for listener in self._listeners:
-            listener.on_message_received(msg)
-        return True
+        self.sender.listeners.append(listener)
 
     def send_sync(self) -> int:
         """Send the next SYNC; returns its extended counter k (the wire has k mod 256)."""
         k, msg = self.sync.next()
         self.cycle.begin(k)
-        self._send(msg)
+        self.sender.send(msg)
         return k
 
     def send_setpoints(self, setpoints: Setpoints) -> None:
@@ -203,11 +195,11 @@ class RoverBus:
             frames = [w.idle_command() for w in self.wheels]
             frames += [s.idle_command() for s in self.steers]
         for msg in frames:
-            self._send(msg)
+            self.sender.send(msg)
 
     def nmt(self, command: NmtCommand, *, node: str | None = None) -> None:
         """Send NMT ``command`` to ``node`` (None: all nodes); see ``NmtMaster``."""
-        self._send(self.nmt_master.nmt_command(command, node=node))
+        self.sender.send(self.nmt_master.nmt_command(command, node=node))
         if command is NmtCommand.RESET_NODE:
             # A reset node restarts its counters: a repeat right after it is no fault.
             for nodes in ALL_NODES if node is None else (node,):
@@ -232,7 +224,7 @@ class RoverBus:
     # -- receiving ------------------------------------------------------------------
 
     def _handle(self, msg: can.Message) -> None:
-        for listener in self._listeners:
+        for listener in self.sender.listeners:
             listener.on_message_received(msg)
         frame = self.receive.process(msg, now_s=self._clock())
         if not isinstance(frame, Frame):

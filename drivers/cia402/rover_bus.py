@@ -48,6 +48,7 @@ from drivers.cia402.objects import emcy_text
 from drivers.cia402.setup_workers import Outcome, SetupWorkers
 from drivers.codec import Codec, Frame, Rejection, RejectReason
 from drivers.cycle import CycleAssembler, NodeCycleCounters
+from drivers.frame_sender import FrameSender
 from drivers.imu import Imu
 from drivers.lifecycle import Lifecycle, LifecycleState
 from drivers.nmt_master import NmtMaster
@@ -114,14 +115,13 @@ class Cia402RoverBus:
         self.config = config if config is not None else RoverBusConfig()
         self._clock = clock
         self.stats = BusStats(bitrate_bit_s=bitrate_bit_s)
-        self.tx_errors = 0
         self.rx_errors = 0
         self.last_rx_error = ""
         self._lock = threading.Lock()
-        self._listeners: list[can.Listener] = []
+        self.sender = FrameSender(bus, self.stats, clock=clock, lock=self._lock)
         self._events: list[Event] = []
         self._period_s = 1.0 / self.config.cycle_rate_hz
-        self.network = _PilotNetwork(self._send)
+        self.network = _PilotNetwork(self.sender.send)
         self.network.bus = bus
 
         def node_od(path: str, node_id: int) -> ObjectDictionary:
@@ -272,20 +272,7 @@ class Cia402RoverBus:
 
     def add_listener(self, listener: can.Listener) -> None:
         """``listener`` sees every frame received and sent."""
-        self._listeners.append(listener)
-
-    def _send(self, msg: can.Message) -> bool:
-        msg.timestamp = time.time()
-        with self._lock:
-            try:
-                self.bus.send(msg)
-            except can.CanError:
-                self.tx_errors += 1
-                return False
-            self.stats.record_tx(msg, now_s=self._clock())
-            for listener in self._listeners:
-                listener.on_message_received(msg)
-        return True
+        self.sender.listeners.append(listener)
 
     def send_sync(self) -> int:
         """The pilot's heartbeat (what the drives consume) and the next SYNC; returns k."""
@@ -294,14 +281,14 @@ class Cia402RoverBus:
         self.cycle.begin(k, echo=self._echo)
         for drive in self.all_drives:
             drive.begin_cycle(k)
-        self._send(
+        self.sender.send(
             can.Message(
                 arbitration_id=0x700 + self.drives_config.pilot_node_id,
                 data=bytes([HEARTBEAT_OPERATIONAL]),
                 is_extended_id=False,
             )
         )
-        self._send(msg)
+        self.sender.send(msg)
         return k
 
     def send_setpoints(self, setpoints: Setpoints) -> None:
@@ -330,7 +317,7 @@ class Cia402RoverBus:
         else:
             frames = [d.idle_command() for d in self.all_drives if d.configured]
         for msg in frames:
-            self._send(msg)
+            self.sender.send(msg)
 
     def _nmt(self, command: int, node: str | None) -> None:
         for driver in self.drivers:
@@ -357,13 +344,13 @@ class Cia402RoverBus:
         """Power off now: the idle RPDO (controlword toward READY TO SWITCH ON)."""
         for drive in self.all_drives:
             if drive.configured and (node is None or drive.node == node):
-                self._send(drive.idle_command())
+                self.sender.send(drive.idle_command())
 
     # -- receiving ------------------------------------------------------------------
 
     def _handle(self, msg: can.Message) -> None:
         with self._lock:
-            for listener in self._listeners:
+            for listener in self.sender.listeners:
                 listener.on_message_received(msg)
             frame_id = msg.arbitration_id
             if frame_id in self._imu_ids and not msg.is_extended_id:
