@@ -27,6 +27,7 @@ from drivers.rover_config import RoverBusConfig
 from gateway.config import DrivesSection
 from gateway.drive_profile import AnyRoverBus, build_rover_bus
 from pilot.types import NodeHealth, Samples, Setpoints
+from tests.support import bus_cycles
 from vcan_sim.plant.faults import NodeFaults
 from vcan_sim.plant.kinematic_rover import PlantThread, Profile
 from vcan_sim.scenarios.model import FaultKind, FaultSpec
@@ -76,7 +77,7 @@ def all_valid(samples: Samples) -> bool:
     return all(w.valid for w in samples.wheels) and all(s.valid for s in samples.steers)
 
 
-class DriveProfileContract:
+class DriveProfileContract(bus_cycles.BusCycles):
     collect_timeout_s: ClassVar[float] = 2.0
     answer_timeout_s: ClassVar[float] = 0.15
     max_cycles: ClassVar[int] = 60
@@ -95,32 +96,6 @@ class DriveProfileContract:
         return build_rover_bus(
             pair.pilot, section, codec=Codec.load(), config=self.config, bitrate_bit_s=1_000_000
         )
-
-    def cycle(
-        self,
-        rover: AnyRoverBus,
-        setpoints: Setpoints | None = None,
-        *,
-        timeout_s: float | None = None,
-    ) -> Samples:
-        k = rover.send_sync()
-        samples = rover.collect(k, timeout_s=timeout_s or self.collect_timeout_s)
-        rover.send_setpoints(setpoints or Setpoints.stop())
-        return samples
-
-    def run_until(
-        self,
-        rover: AnyRoverBus,
-        done: Callable[[Samples], bool],
-        *,
-        setpoints: Setpoints | None = None,
-        timeout_s: float | None = None,
-    ) -> Samples:
-        for _ in range(self.max_cycles):
-            samples = self.cycle(rover, setpoints, timeout_s=timeout_s)
-            if done(samples):
-                return samples
-        pytest.fail(f"condition not met within {self.max_cycles} cycles; last: {samples}")
 
     def started(self, pair: ProfilePair) -> AnyRoverBus:
         rover = self.rover(pair)

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
 from typing import ClassVar
 
 import pytest
@@ -33,13 +32,14 @@ from drivers.protocol import ALL_NODES, STEER_NODES, WHEEL_NODES, NmtState
 from drivers.rover_bus import RoverBus
 from drivers.rover_config import RoverBusConfig
 from pilot.types import NodeHealth, Samples, Setpoints
+from tests.support import bus_cycles
 from tests.support.bus_pairs import BusPair
 from vcan_sim.harness.responder import ENCODER_MODULUS, ResponderSpec
 
 ZERO = Setpoints((0.0,) * 6, (0.0,) * 2, drive_enabled=True)
 
 
-class DriverContract:
+class DriverContract(bus_cycles.BusCycles):
     collect_timeout_s: ClassVar[float] = 2.0
     answer_timeout_s: ClassVar[float] = 0.15
     max_cycles: ClassVar[int] = 40
@@ -54,29 +54,6 @@ class DriverContract:
     def rover(self, pair: BusPair, spec: ResponderSpec | None = None) -> RoverBus:
         pair.nodes.start(spec or ResponderSpec())
         return RoverBus(pair.pilot, config=self.config)
-
-    def cycle(
-        self, rover: RoverBus, setpoints: Setpoints | None = None, *, timeout_s: float | None = None
-    ) -> Samples:
-        k = rover.send_sync()
-        samples = rover.collect(k, timeout_s=timeout_s or self.collect_timeout_s)
-        rover.send_setpoints(setpoints or Setpoints.stop())
-        return samples
-
-    def run_until(
-        self,
-        rover: RoverBus,
-        done: Callable[[Samples], bool],
-        *,
-        setpoints: Setpoints | None = None,
-        timeout_s: float | None = None,
-    ) -> Samples:
-        """Run cycles until ``done(samples)``; fail after ``max_cycles``."""
-        for _ in range(self.max_cycles):
-            samples = self.cycle(rover, setpoints, timeout_s=timeout_s)
-            if done(samples):
-                return samples
-        pytest.fail(f"condition not met within {self.max_cycles} cycles; last: {samples}")
 
     def started(self, pair: BusPair, spec: ResponderSpec | None = None) -> RoverBus:
         """A RoverBus whose nodes are OPERATIONAL and answering every SYNC."""
