@@ -38,6 +38,25 @@ JSON_TOPICS = {
     "sim/truth": "truth",
 }
 """Zenoh key suffixes recorded as they are (topic ``/<suffix>``) -> their schema."""
+PROBLEMS_TOPIC = "/morca/problems"
+VIEW_TOPICS = (
+    *(f"/{s}" for s in JSON_TOPICS),
+    "/events",
+    PROBLEMS_TOPIC,
+    "/pose/estimate",
+    "/pose/truth",
+    "/path/estimate",
+    "/path/truth",
+    "/tf",
+    "/tf_static",
+    "/elevation/grid",
+    "/elevation/occupancy",
+    "/camera/left/image",
+    "/camera/left/calibration",
+    "/scene/rocks",
+    "/scene/rover",
+)
+"""The view's topics besides the CAN frames' (``Channels.topics`` has those too)."""
 LIVE = {"morca.sink": "live"}
 RECORDED = {"morca.sink": "record"}
 
@@ -79,7 +98,7 @@ class Channels:
             for suffix, name in JSON_TOPICS.items()
         }
         self.events = LogChannel("/events", context=ctx)
-        self.problems = LogChannel("/morca/problems", context=ctx)
+        self.problems = LogChannel(PROBLEMS_TOPIC, context=ctx)
         self.pose = {
             "estimate": PoseInFrameChannel("/pose/estimate", context=ctx),
             "truth": PoseInFrameChannel("/pose/truth", context=ctx),
@@ -118,24 +137,16 @@ class Channels:
     @property
     def topics(self) -> list[str]:
         """Every topic the view declares (each once, live twins aside)."""
-        fixed = [
-            *(f"/{s}" for s in JSON_TOPICS),
-            "/events",
-            "/morca/problems",
-            "/pose/estimate",
-            "/pose/truth",
-            "/path/estimate",
-            "/path/truth",
-            "/tf",
-            "/tf_static",
-            "/elevation/grid",
-            "/elevation/occupancy",
-            "/camera/left/image",
-            "/camera/left/calibration",
-            "/scene/rocks",
-            "/scene/rover",
-        ]
-        return [*fixed, *self.can_topics, REJECTED_TOPIC]
+        return [*VIEW_TOPICS, *self.can_topics, REJECTED_TOPIC]
 
 
-__all__ = ["JSON_TOPICS", "LIVE", "RECORDED", "Channels", "Latched", "schema"]
+__all__ = [
+    "JSON_TOPICS",
+    "LIVE",
+    "PROBLEMS_TOPIC",
+    "RECORDED",
+    "VIEW_TOPICS",
+    "Channels",
+    "Latched",
+    "schema",
+]

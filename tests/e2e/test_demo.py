@@ -10,18 +10,15 @@ from __future__ import annotations
 
 import csv
 import itertools
-import json
 import math
 import os
-import subprocess
-import sys
 from pathlib import Path
-from typing import Any
 
 import cv2
 import pytest
 
 from gateway.cli import main
+from tests.support.demo_runs import Run, fig11_run, morca_demo, read_report
 
 pytestmark = pytest.mark.sim
 
@@ -46,28 +43,9 @@ REQUIRED_FIELDS = {
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
-Run = tuple[subprocess.CompletedProcess[str], Path]
-
-
-def morca_demo(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "gateway.cli", "demo", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-        check=False,
-    )
-
-
-def read_report(out: Path) -> dict[str, Any]:
-    report: dict[str, Any] = json.loads((out / "report.json").read_text())
-    return report
-
-
 @pytest.fixture(scope="module")
 def fig11(tmp_path_factory: pytest.TempPathFactory) -> Run:
-    out = tmp_path_factory.mktemp("fig11")
-    return morca_demo("--scenario", "fig11", "--out", str(out)), out
+    return fig11_run(tmp_path_factory, "fig11")
 
 
 def test_fig11_reaches_the_goal_and_exits_0(

@@ -10,67 +10,27 @@ flies exactly as without it (the same ``trajectory.csv``, byte for byte: lockste
 
 from __future__ import annotations
 
-import json
 import re
 import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
-from typing import Any
 
 import pytest
 
+from gateway.viz.channels import PROBLEMS_TOPIC, VIEW_TOPICS
 from tests.support import viz_samples as samples
+from tests.support.demo_runs import Run, fig11_run, read_report
 from tests.support.foxglove_client import FoxgloveClient
 
 pytestmark = pytest.mark.sim
 
-Run = tuple[subprocess.CompletedProcess[str], Path]
-
-
-def morca_demo(*args: str, timeout_s: float = 300.0) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "gateway.cli", "demo", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout_s,
-        check=False,
-    )
-
-
-def read_report(out: Path) -> dict[str, Any]:
-    report: dict[str, Any] = json.loads((out / "report.json").read_text())
-    return report
-
-
-VIEW_TOPICS = {
-    "/telemetry/pose",
-    "/telemetry/wheels",
-    "/telemetry/imu",
-    "/telemetry/state",
-    "/telemetry/elevation",
-    "/sim/truth",
-    "/events",
-    "/pose/estimate",
-    "/pose/truth",
-    "/path/estimate",
-    "/path/truth",
-    "/tf",
-    "/tf_static",
-    "/elevation/grid",
-    "/elevation/occupancy",
-    "/camera/left/image",
-    "/camera/left/calibration",
-    "/scene/rocks",
-    "/scene/rover",
-}
 _JOURNAL = re.compile(r" (?:INFO|WARNING|ERROR|CRITICAL) gateway\.[\w.]+: ([\w.]+): ")
 
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory: pytest.TempPathFactory) -> Run:
-    out = tmp_path_factory.mktemp("fig11-mcap")
-    return morca_demo("--scenario", "fig11", "--out", str(out)), out
+    return fig11_run(tmp_path_factory, "fig11-mcap")
 
 
 def test_the_demo_records_its_run_with_what_the_pilot_published(recorded: Run) -> None:
@@ -79,12 +39,12 @@ def test_the_demo_records_its_run_with_what_the_pilot_published(recorded: Run) -
     report = read_report(out)
     messages = samples.read_all(out / "run.mcap")
     counts = Counter(c.topic for c, _m, _d in messages)
-    assert set(counts) >= VIEW_TOPICS
+    assert set(counts) >= set(VIEW_TOPICS) - {PROBLEMS_TOPIC}
     assert {"/can/SYNC", "/can/WHEEL_STATUS_LF", "/can/STEER_CMD_RF", "/can/IMU_RATE"} <= set(
         counts
     )
     assert counts["/can/rejected"] == 0
-    assert counts["/morca/problems"] == 0
+    assert counts[PROBLEMS_TOPIC] == 0
 
     cycles = [d["cycle"] for c, _m, d in messages if c.topic == "/telemetry/pose"]
     assert cycles == list(range(0, report["link"]["cycles"], 5))
