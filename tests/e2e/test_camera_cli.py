@@ -17,7 +17,8 @@ import numpy as np
 import zenoh
 
 from gateway import stereo_wire
-from gateway.camera.calibration import StereoCalibration, load, save
+from gateway.camera.calibration import load, save
+from tests.support.stereo_calibrations import ideal_calibration
 from tests.support.waiting import wait_until
 from vcan_sim.harness.rig import free_zenoh_endpoint
 from vcan_sim.plant.calibration_views import PinholePair, chessboard_pairs
@@ -29,21 +30,6 @@ WIDTH, HEIGHT = 160, 120
 def morca(*args: str, timeout_s: float = 120.0) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [*MORCA, *args], capture_output=True, text=True, timeout=timeout_s, check=False
-    )
-
-
-def ideal_calibration() -> StereoCalibration:
-    k = np.array([[150.0, 0.0, (WIDTH - 1) / 2], [0.0, 150.0, (HEIGHT - 1) / 2], [0.0, 0.0, 1.0]])
-    return StereoCalibration(
-        width_px=WIDTH,
-        height_px=HEIGHT,
-        k_left=k,
-        d_left=np.zeros((1, 5)),
-        k_right=k.copy(),
-        d_right=np.zeros((1, 5)),
-        r=np.eye(3),
-        t=np.array([[-0.07], [0.0], [0.0]]),
-        rms_px=0.1,
     )
 
 

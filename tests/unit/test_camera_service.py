@@ -11,32 +11,17 @@ import numpy as np
 import pytest
 
 from gateway import stereo_wire
-from gateway.camera.calibration import CalibrationError, StereoCalibration, save
+from gateway.camera.calibration import CalibrationError, save
 from gateway.camera.cli import build_rectifier
 from gateway.camera.rectify import Rectifier
 from gateway.camera.service import CameraService
 from gateway.camera.sources import CameraError, CapturePair, FolderPairs, PairSource, SideBySide
 from gateway.config import load_config
 from pilot.stereo_frame import CameraPose
+from tests.support.stereo_calibrations import ideal_calibration
 
 WIDTH, HEIGHT = 160, 120
 HEAD = CameraPose(0.25, 0.035, 0.29, 0.0, 0.6, 0.0)
-
-
-def ideal_calibration(width: int = WIDTH, height: int = HEIGHT) -> StereoCalibration:
-    """Two parallel, distortion-free cameras 7 cm apart (the plant's kind)."""
-    k = np.array([[150.0, 0.0, (width - 1) / 2], [0.0, 150.0, (height - 1) / 2], [0.0, 0.0, 1.0]])
-    return StereoCalibration(
-        width_px=width,
-        height_px=height,
-        k_left=k,
-        d_left=np.zeros((1, 5)),
-        k_right=k.copy(),
-        d_right=np.zeros((1, 5)),
-        r=np.eye(3),
-        t=np.array([[-0.07], [0.0], [0.0]]),
-        rms_px=0.1,
-    )
 
 
 def image(value: int, width: int = WIDTH, height: int = HEIGHT) -> np.ndarray:
