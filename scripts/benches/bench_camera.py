@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 import socket
-import statistics
 import tempfile
 import threading
 import time
@@ -31,7 +30,7 @@ from gateway.camera.rectify import Rectifier
 from gateway.camera.service import CameraService
 from gateway.camera.sources import FolderPairs
 from pilot.stereo_frame import CameraPose
-from scripts.benches.figure import Figure
+from scripts.benches.figure import Figure, median_ms
 from vcan_sim.plant.calibration_views import PinholePair, chessboard_pairs
 
 BOARD = Chessboard(9, 6, 0.03)
@@ -112,12 +111,11 @@ def run() -> list[Figure]:
             camera.run(threading.Event())
     publish_ms = [s * 1e3 for s in camera.stats.process_s]
     return [
-        Figure(
-            name="camera_rectify_640x480_ms_median",
-            value=statistics.median(rectify_ms),
-            unit="ms",
+        median_ms(
+            "camera_rectify_640x480_ms_median",
+            rectify_ms,
             target="<= 3 ms",
-            baseline=statistics.median(undistort_ms),
+            baseline_ms=undistort_ms,
             baseline_name="cv2.undistort of both images (tables per call)",
         ),
         Figure(
@@ -134,12 +132,11 @@ def run() -> list[Figure]:
             unit="ms",
             target="",
         ),
-        Figure(
-            name="camera_publish_ms_median",
-            value=statistics.median(publish_ms),
-            unit="ms",
+        median_ms(
+            "camera_publish_ms_median",
+            publish_ms,
             target="<= 10 ms beyond the capture",
-            baseline=statistics.median(capture_ms),
+            baseline_ms=capture_ms,
             baseline_name="the capture itself: two 640x480 PNG reads",
         ),
         Figure(

@@ -12,14 +12,13 @@ pipeline pays, so the ratio shows what padding, reprojection and gridding add on
 
 from __future__ import annotations
 
-import statistics
 import time
 
 import cv2
 
 from pilot.elevation import ElevationMapper, ElevationParams
 from pilot.stereo_frame import StereoFrame
-from scripts.benches.figure import Figure
+from scripts.benches.figure import Figure, median_ms
 from vcan_sim.plant.rover_model import RoverModel
 from vcan_sim.scenarios.reader import load_scenario
 
@@ -72,12 +71,11 @@ def run() -> list[Figure]:
             sgbm_ms.append((t2 - t1) * 1e3)
     ordered = sorted(pipeline_ms)
     return [
-        Figure(
-            name="stereo_frame_ms_median",
-            value=statistics.median(pipeline_ms),
-            unit="ms",
+        median_ms(
+            "stereo_frame_ms_median",
+            pipeline_ms,
             target="<= 15 ms",
-            baseline=statistics.median(sgbm_ms),
+            baseline_ms=sgbm_ms,
             baseline_name="raw StereoSGBM.compute 320x240, same parameters, unpadded",
         ),
         Figure(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import statistics
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 
@@ -32,3 +34,22 @@ class Figure:
             "baseline_name": self.baseline_name,
             "ratio": self.ratio,
         }
+
+
+def median_ms(
+    name: str,
+    samples_ms: Sequence[float],
+    *,
+    target: str,
+    baseline_ms: Sequence[float],
+    baseline_name: str,
+) -> Figure:
+    """The median of ``samples_ms`` against the median of a baseline timed in the same run."""
+    return Figure(
+        name=name,
+        value=statistics.median(samples_ms),
+        unit="ms",
+        target=target,
+        baseline=statistics.median(baseline_ms),
+        baseline_name=baseline_name,
+    )
