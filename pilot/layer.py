@@ -123,6 +123,7 @@ class PilotingLayer:
         self._last_drive_enabled = False
         self._motion = BodyMotion.stop()
         self._pending: list[Event] = []
+        self._situation.events = self._pending  # between steps, what is raised waits here
         self._new_maps: list[ElevationMap] = []
 
     # =====================================================================================
@@ -377,7 +378,8 @@ class PilotingLayer:
         situation = self._situation
         situation.now_s = now_s
         situation.cycle = samples.cycle
-        # Operator inputs between steps come out with this one, at its time.
+        # What operator inputs raised between steps (their notes, the state changes they
+        # fired) comes out with this one, at its time.
         situation.events = [
             dataclasses.replace(e, time_s=now_s) if e.time_s < now_s else e for e in self._pending
         ]
@@ -400,7 +402,9 @@ class PilotingLayer:
 
         for queue in (self.mission_queue, self.guided_queue, self.event_queue, self.nominal_queue):
             situation.events.extend(queue.overflow_events(now_s))
-        return CycleOutput(setpoints, self._telemetry(now_s), tuple(situation.events))
+        output = CycleOutput(setpoints, self._telemetry(now_s), tuple(situation.events))
+        situation.events = self._pending
+        return output
 
     # --- 2. non-nominal feedback ---------------------------------------------------------
 

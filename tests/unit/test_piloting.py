@@ -45,10 +45,11 @@ def test_a_move_to_mission_is_driven_to_its_goals() -> None:
     first = loop.step()
     assert loop.pilot.state == DRIVING
     assert first.telemetry.mission_index == 0
-    assert [e.kind for e in first.events][:3] == [
-        "operator.input",
-        "operator.input",
-        "operator.input",
+    assert [e.kind for e in first.events][:4] == [
+        "operator.input",  # mission loaded
+        "operator.input",  # mode AUTO
+        "fsm.state_changed",  # DISARMED -> IDLE on arm
+        "operator.input",  # armed
     ]
     loop.run_until(mission_complete, max_s=120)
     done = loop.events("command.done")
@@ -518,3 +519,31 @@ def test_set_speed_changes_the_driving_speed() -> None:
     loop.run_for(3.0)
     assert loop.outputs[-1].telemetry.motion.speed_m_s == pytest.approx(0.25)
     assert loop.outputs[-1].telemetry.cruise_speed_m_s == 0.25
+
+
+def test_state_changes_fired_between_steps_come_out_with_the_next_step() -> None:
+    """Arming and disarming change the FSM's state between steps; the next step reports
+    each change, at its own time, in the order it happened."""
+    loop = started([MoveTo(3.0, 0.0)], cruise_speed_m_s=0.2)
+    first = loop.step()
+    said = [
+        (e.data["source"], e.data["target"], e.data["trigger"])
+        if e.kind == "fsm.state_changed"
+        else e.message
+        for e in first.events
+        if e.kind in ("fsm.state_changed", "operator.input")
+    ]
+    assert said == [
+        "mission loaded: 1 items",
+        "mode AUTO",
+        ("DISARMED", "IDLE", "arm"),
+        "armed",
+        ("IDLE", "DRIVING", "dispatch_planner"),
+    ]
+    loop.run_for(0.5)
+    assert loop.pilot.disarm().accepted
+    now_s = loop.now_s
+    out = loop.step()
+    (change,) = [e for e in out.events if e.kind == "fsm.state_changed"]
+    assert (change.data["source"], change.data["target"]) == ("DRIVING", "DISARMED")
+    assert change.time_s == now_s
