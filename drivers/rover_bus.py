@@ -17,7 +17,7 @@ Start-up and shut-down::
 The RoverBus owns the device drivers, not the python-can bus (the caller opens and shuts
 it down). It runs in the caller's thread and starts none; it is not thread-safe. Every
 received frame goes through ``ReceivePath`` (decode, E2E, counted); nothing raises out of
-``collect`` or ``poll`` (bus receive errors are counted in ``rx_errors``), and neither
+``collect`` or ``poll`` (bus receive errors are counted in ``receiver.rx_errors``), and neither
 waits longer than its timeout. Send errors are counted in ``sender.tx_errors`` and do not
 raise: the missing answers (and the drives' command timeout) make them visible and safe.
 """
@@ -32,6 +32,7 @@ import can
 from drivers.bus_stats import BusStats, StatsSnapshot
 from drivers.codec import Codec, Frame
 from drivers.cycle import CycleAssembler, NodeCycleCounters
+from drivers.frame_receiver import FrameReceiver
 from drivers.frame_sender import FrameSender
 from drivers.imu import Imu
 from drivers.lifecycle import LifecycleState
@@ -99,8 +100,7 @@ class RoverBus:
             return msg
 
         self.sender = FrameSender(bus, self.stats, clock=clock, protect=protect)
-        self.rx_errors = 0
-        self.last_rx_error = ""
+        self.receiver = FrameReceiver(bus, self._handle, clock=clock)
 
         answer: dict[int, tuple[str, Callable[[Frame], None]]] = {}
         per_sync: dict[int, str] = {}
@@ -242,28 +242,12 @@ class RoverBus:
         elif frame_id in self._emcy_ids:
             self.nmt_master.on_emcy(frame, cycle=cycle)
 
-    def _receive(self, timeout_s: float) -> can.Message | None:
-        try:
-            return self.bus.recv(timeout=timeout_s)
-        except Exception as exc:  # the receive path never raises: count it, go on
-            self.rx_errors += 1
-            self.last_rx_error = repr(exc)
-            return None
-
     def poll(self, *, timeout_s: float) -> int:
         """Process frames for up to ``timeout_s`` (heartbeats between cycles); returns count.
 
         Bounded by the time, not by the traffic: a flood cannot keep it running.
         """
-        deadline = self._clock() + timeout_s
-        count = 0
-        while (remaining := deadline - self._clock()) > 0:
-            msg = self._receive(remaining)
-            if msg is None:
-                break
-            self._handle(msg)
-            count += 1
-        return count
+        return self.receiver.poll(timeout_s=timeout_s)
 
     def collect(self, k: int, *, timeout_s: float) -> Samples:
         """Wait up to ``timeout_s`` for the answers to SYNC ``k``; the cycle's samples.
@@ -275,13 +259,8 @@ class RoverBus:
         """
         if k != self.sync.last:
             raise ValueError(f"collect({k}): the last SYNC sent is {self.sync.last}")
-        deadline = self._clock() + timeout_s
         cycle = self.cycle
-        while not cycle.complete and (remaining := deadline - self._clock()) > 0:
-            msg = self._receive(remaining)
-            if msg is None:
-                break
-            self._handle(msg)
+        self.receiver.until(lambda: cycle.complete, timeout_s=timeout_s)
         answered = cycle.finish()
         for node in self.nmt_master.drain_restarts():  # rebooted: OPERATIONAL again, drives off
             self.start_nodes(node=node)

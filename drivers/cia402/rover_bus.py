@@ -48,6 +48,7 @@ from drivers.cia402.objects import emcy_text
 from drivers.cia402.setup_workers import Outcome, SetupWorkers
 from drivers.codec import Codec, Frame, Rejection, RejectReason
 from drivers.cycle import CycleAssembler, NodeCycleCounters
+from drivers.frame_receiver import FrameReceiver
 from drivers.frame_sender import FrameSender
 from drivers.imu import Imu
 from drivers.lifecycle import Lifecycle, LifecycleState
@@ -115,8 +116,7 @@ class Cia402RoverBus:
         self.config = config if config is not None else RoverBusConfig()
         self._clock = clock
         self.stats = BusStats(bitrate_bit_s=bitrate_bit_s)
-        self.rx_errors = 0
-        self.last_rx_error = ""
+        self.receiver = FrameReceiver(bus, self._handle, clock=clock)
         self._lock = threading.Lock()
         self.sender = FrameSender(bus, self.stats, clock=clock, lock=self._lock)
         self._events: list[Event] = []
@@ -216,7 +216,7 @@ class Cia402RoverBus:
         self._start_setup(*self.all_drives)
         deadline = start + self.drives_config.configure_timeout_s
         while self._setups and time.monotonic() < deadline:
-            self._pump(0.002)
+            self.receiver.pump(0.002)
             self._report_setups(self._setups.finished(), start_nodes=False)
         self._report_setups(self._setups.abandon(), start_nodes=False)
         self.configure_time_s = time.monotonic() - start
@@ -453,29 +453,9 @@ class Cia402RoverBus:
             register=entry.register,
         )
 
-    def _receive(self, timeout_s: float) -> can.Message | None:
-        try:
-            return self.bus.recv(timeout=timeout_s)
-        except Exception as exc:  # the receive path never raises: count it, go on
-            self.rx_errors += 1
-            self.last_rx_error = repr(exc)
-            return None
-
-    def _pump(self, timeout_s: float) -> None:
-        msg = self._receive(timeout_s)
-        if msg is not None:
-            self._handle(msg)
-
     def poll(self, *, timeout_s: float) -> int:
         """Process frames for up to ``timeout_s``; returns how many."""
-        deadline = self._clock() + timeout_s
-        count = 0
-        while (remaining := deadline - self._clock()) > 0:
-            msg = self._receive(remaining)
-            if msg is None:
-                break
-            self._handle(msg)
-            count += 1
+        count = self.receiver.poll(timeout_s=timeout_s)
         self._report_setups(self._setups.finished(), start_nodes=True)
         return count
 
@@ -483,13 +463,8 @@ class Cia402RoverBus:
         """Wait up to ``timeout_s`` for the answers to SYNC ``k``; the cycle's samples."""
         if k != self.sync.last:
             raise ValueError(f"collect({k}): the last SYNC sent is {self.sync.last}")
-        deadline = self._clock() + timeout_s
         cycle = self.cycle
-        while not cycle.complete and (remaining := deadline - self._clock()) > 0:
-            msg = self._receive(remaining)
-            if msg is None:
-                break
-            self._handle(msg)
+        self.receiver.until(lambda: cycle.complete, timeout_s=timeout_s)
         answered = cycle.finish()
         self._report_setups(self._setups.finished(), start_nodes=True)
         return self._samples(k, answered)

@@ -44,12 +44,12 @@ def test_junk_datagrams_on_the_group_are_counted_not_raised(netns: PrivateNetns)
             for _ in range(5):
                 sender.sendto(b"\xc1 not msgpack", (UDP_MULTICAST_GROUP, 43113))
             deadline = time.monotonic() + HANG_GUARD_S
-            while rover.rx_errors < 5 and time.monotonic() < deadline:
+            while rover.receiver.rx_errors < 5 and time.monotonic() < deadline:
                 rover.poll(timeout_s=0.1)
         finally:
             sender.close()
-        assert rover.rx_errors == 5
-        assert "could not unpack" in rover.last_rx_error
+        assert rover.receiver.rx_errors == 5
+        assert "could not unpack" in rover.receiver.last_rx_error
         pair.nodes.start(ResponderSpec())
         k = rover.send_sync()
         assert rover.collect(k, timeout_s=2.0).wheels[0].valid  # the bus still works

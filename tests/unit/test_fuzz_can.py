@@ -380,7 +380,7 @@ def test_valid_answers_mixed_with_junk_are_all_used_and_the_junk_counted(
     assert stats.accepted == valid_sent
     assert stats.rejected_by_reason == {r.value: n for r, n in sent_junk.items()}
     assert stats.rx_frames == valid_sent + sum(sent_junk.values())
-    assert rover.rx_errors == 0
+    assert rover.receiver.rx_errors == 0
     for node in ALL_NODES:
         counters = rover.node_counters[node]
         assert counters.answered_cycles == cycles, node
@@ -425,7 +425,7 @@ def test_frames_that_pass_the_crc_never_break_the_drivers(data: st.DataObject) -
             for event in rover.drain_events():
                 assert event.spec in RoverBus.EMITS, event
     stats = rover.statistics()
-    assert rover.rx_errors == 0
+    assert rover.receiver.rx_errors == 0
     assert stats.rx_frames == sent
     assert stats.accepted + stats.rejected + stats.ignored == sent
     assert RejectReason.UNDECODABLE.value not in stats.rejected_by_reason
