@@ -9,7 +9,6 @@ not hold back the view: the others still get everything, up to the last message.
 
 from __future__ import annotations
 
-import re
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -20,7 +19,7 @@ import numpy as np
 
 from gateway.zenoh_link import ZenohLink
 from tests.support import viz_samples as samples
-from tests.support.foxglove_client import FoxgloveClient, Received
+from tests.support.foxglove_client import FoxgloveClient, Received, served_url
 from tests.support.viz_samples import (
     PERIOD_S,
     payload,
@@ -64,13 +63,7 @@ def live_view() -> Iterator[tuple[ZenohLink, str]]:
         )
         try:
             assert proc.stderr is not None
-            url = None
-            for line in proc.stderr:
-                found = re.search(r"ws://127\.0\.0\.1:\d+", line)
-                if found:
-                    url = found.group(0)
-                    break
-            assert url is not None, "morca telemetry did not say where it serves"
+            url = served_url(proc.stderr, "morca telemetry")
             wait_for_subscribers(link)
             yield link, url
         finally:

@@ -21,7 +21,7 @@ import pytest
 from gateway.viz.channels import PROBLEMS_TOPIC, VIEW_TOPICS
 from tests.support import viz_samples as samples
 from tests.support.demo_runs import Run, fig11_run, read_report
-from tests.support.foxglove_client import FoxgloveClient
+from tests.support.foxglove_client import FoxgloveClient, served_url
 
 pytestmark = pytest.mark.sim
 
@@ -98,13 +98,7 @@ def test_a_stalled_live_client_changes_nothing_in_the_run(recorded: Run, tmp_pat
     reader: FoxgloveClient | None = None
     try:
         assert proc.stderr is not None
-        url = None
-        for line in proc.stderr:
-            found = re.search(r"ws://127\.0\.0\.1:\d+", line)
-            if found:
-                url = found.group(0)
-                break
-        assert url is not None, "morca demo did not say where it serves"
+        url = served_url(proc.stderr, "morca demo")
         stalled = FoxgloveClient(url, max_queue=1)
         reader = FoxgloveClient(url)
         for client in (stalled, reader):

@@ -12,8 +12,10 @@ from __future__ import annotations
 import base64
 import contextlib
 import json
+import re
 import struct
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -119,3 +121,16 @@ class FoxgloveClient:
 
     def close(self) -> None:
         self._stack.close()
+
+
+_SERVED = re.compile(r"ws://127\.0\.0\.1:\d+")
+
+
+def served_url(lines: Iterable[str], who: str) -> str:
+    """The ``ws://`` address a process says it serves on (read from its ``lines``, its
+    stderr); the lines after it are left unread."""
+    for line in lines:
+        found = _SERVED.search(line)
+        if found:
+            return found.group(0)
+    raise AssertionError(f"{who} did not say where it serves")
