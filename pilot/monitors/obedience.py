@@ -22,8 +22,10 @@ class ObedienceMonitor:
     too fast — for longer than ``timeout_s`` raises ``drive.disobeyed``. Steering: the
     measured angle moving away from its command by more than ``tolerance_rad`` in all
     (any motion towards it starts the sum again; a jammed drive that does not move is
-    the steering-jam monitor's). Drives disabled,
-    or a missing or invalid sample, reset the wheel's or steer's state.
+    the steering-jam monitor's). Drives disabled, or a missing or invalid sample, reset the
+    wheel's or steer's state; the model's setpoint starts at the first measured velocity
+    after the drives are enabled (re-armed while a released wheel still coasts, the drive
+    ramps it down from there: obeying).
 
     Detection bound, a wheel reversed from ``w`` rad/s: the time its ramp needs to cross
     ``tolerance_rad_s`` on the other side, ``(w + tolerance_rad_s) / accel_rad_s2``,
@@ -98,7 +100,9 @@ class ObedienceMonitor:
     def _wheel(
         self, now_s: float, i: int, cmd_rad_s: float, wheel: WheelSample, *, dt_s: float
     ) -> str:
-        setpoint = self._setpoint_rad_s.get(i, 0.0)
+        setpoint = self._setpoint_rad_s.get(i)
+        if setpoint is None:  # enabled (again): the drive's ramp starts where the wheel is
+            setpoint = wheel.velocity_rad_s if wheel.valid else 0.0
         step = self.accel_rad_s2 * dt_s
         setpoint += min(max(cmd_rad_s - setpoint, -step), step)
         self._setpoint_rad_s[i] = setpoint

@@ -243,6 +243,27 @@ def test_a_wheel_reversed_or_too_fast_disobeys_after_the_timeout() -> None:
         assert not m.disobeyed
 
 
+def test_drives_enabled_while_a_wheel_coasts_ramp_it_down_from_there() -> None:
+    """Re-armed after a release with the wheels still turning at 3 rad/s and a command of
+    0.3: the drive ramps the wheel down at its ramp (obeying); one that keeps it at 3 rad/s
+    disobeys once the ramp from 3 rad/s would have brought it down."""
+    for follows in (True, False):
+        m = ObedienceMonitor(accel_rad_s2=15.0, tolerance_rad_s=0.5, timeout_s=0.06)
+        assert obey(m, 0.0, 0.0, 3.0, enabled=False) == []  # released, coasting
+        found: list[Event] = []
+        for k in range(1, 40):
+            t = 0.02 * k
+            measured = max(0.3, 3.0 - 15.0 * (t - 0.02)) if follows else 3.0
+            found += obey(m, t, 0.3, measured)
+        if follows:
+            assert found == []
+            assert not m.disobeyed
+        else:
+            (e,) = found
+            # the model reaches 3.0 / 1.25 - 0.5 / 1.25 = 2.0 rad/s after (3.0 - 2.0) / 15 s
+            assert e.time_s <= 0.02 + (3.0 - 2.0) / 15.0 + 0.06 + 2 * 0.02
+
+
 def test_steering_moving_away_from_its_command_disobeys_a_jammed_one_does_not() -> None:
     m = ObedienceMonitor(tolerance_rad=math.radians(10))
     for k in range(100):  # jammed at 0 while the command sweeps away: not moving
