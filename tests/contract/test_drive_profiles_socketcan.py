@@ -45,5 +45,3 @@ def profile_pair(request: pytest.FixtureRequest) -> Iterator[ProfilePair]:
 class TestDriveProfilesSocketcan(DriveProfileContract):
     collect_timeout_s = 5.0
     answer_timeout_s = 0.5
-    sdo_timeout_s = 2.0
-    configure_timeout_s = 120.0

@@ -62,7 +62,10 @@ def test_an_interrupted_campaign_resumes_without_running_finished_cells(tmp_path
     )
     try:
         wait_until(lambda: len(done_cells(out)) >= 1, timeout_s=RUN_S, what="a finished cell")
-        first.send_signal(signal.SIGINT)
+        # SIGTERM takes Ctrl-C's path (KeyboardInterrupt). SIGINT itself would be ignored
+        # when this test's parent ignores it (a background job of a non-interactive shell,
+        # a pytest-xdist worker): a child inherits that, and Python keeps it ignored.
+        first.send_signal(signal.SIGTERM)
         stdout, stderr = first.communicate(timeout=RUN_S)
     finally:
         if first.poll() is None:

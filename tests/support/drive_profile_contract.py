@@ -81,8 +81,10 @@ class DriveProfileContract(bus_cycles.BusCycles):
     collect_timeout_s: ClassVar[float] = 2.0
     answer_timeout_s: ClassVar[float] = 0.15
     max_cycles: ClassVar[int] = 60
-    sdo_timeout_s: ClassVar[float] = 0.3
-    configure_timeout_s: ClassVar[float] = 10.0
+    sdo_timeout_s: ClassVar[float] = 2.0
+    """The emulated CiA 402 drives answer SDOs from another thread or process: on a loaded
+    machine that takes far longer than a real drive's milliseconds, never a failure here."""
+    configure_timeout_s: ClassVar[float] = 120.0
     config: ClassVar[RoverBusConfig] = RoverBusConfig()
 
     # -- helpers --------------------------------------------------------------------
