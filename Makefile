@@ -22,8 +22,12 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
+# The suite on every core (pytest-xdist; TEST_WORKERS=1 runs it in this process). A
+# module's tests stay on one worker: several share one expensive fixture (a demo run).
+TEST_WORKERS ?= auto
+
 unit: $(STAMP)
-	$(BIN)/pytest -m "not socketcan"
+	$(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile -m "not socketcan"
 
 # The socketcan part of the suite on a real kernel vcan0: natively where the kernel has
 # vcan, otherwise inside a qemu VM (scripts/vcan-vm explains when and why it skips).
@@ -31,12 +35,18 @@ vm: $(STAMP)
 	VCAN_VM_REQUIRED=$${VCAN_VM_REQUIRED:-$${CI:+1}} \
 	    scripts/vcan-vm $(BIN)/pytest -p no:hypothesispytest -m socketcan tests/*/test_*socketcan*.py
 
-# lint, then the suite, then the socketcan part: the socketcan part runs and reports even
-# when the suite failed, and the target fails when either did. It prints its wall time.
+# lint, then the suite and the socketcan part side by side (the VM is one more core's
+# work; its output is kept in .vm/last-run.log and printed after the suite's): the
+# socketcan part runs and reports even when the suite failed, and the target fails when
+# either did. It prints its wall time.
 test: lint
-	@start=$$(date +%s); status=0; \
+	@start=$$(date +%s); status=0; mkdir -p .vm; \
+	setsid $(MAKE) --no-print-directory vm >.vm/last-run.log 2>&1 & vm=$$!; \
+	trap 'kill -TERM -- -$$vm 2>/dev/null; exit 130' INT TERM; \
 	$(MAKE) --no-print-directory unit || status=$$?; \
-	$(MAKE) --no-print-directory vm || status=$$?; \
+	echo "make test: the suite is done; the socketcan part (make vm):"; \
+	wait $$vm || status=$$?; \
+	cat .vm/last-run.log; \
 	echo "make test: $$(( $$(date +%s) - start )) s of wall time, exit status $$status"; \
 	exit $$status
 

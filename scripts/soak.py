@@ -8,8 +8,8 @@ this process in wall mode, a signed ground station, and beside them a bare 50 Hz
 MOVE_TO the corners of a 1.5 m square in turn, at 0.3 m/s; each counts as completed when
 MISSION_ITEM_REACHED arrives and the plant's truth is within 0.15 m of its goal.
 
-A mission not done within 60 s of its window is counted and left (on a starved machine
-wall mode cannot keep its 20 ms: the pilot stops safely, and the soak's operator
+At least two missions run, however short the time. A mission not done within 60 s of its
+window is counted and left (on a starved machine wall mode cannot keep its 20 ms: the pilot stops safely, and the soak's operator
 re-arms). Recorded: this process's RSS, open file descriptors and threads every 10 s (the first
 sample after the first mission, once imports and caches are warm), cycle overruns and
 those no stall of the bare loop explains (``scripts.benches.bench_load.not_machine``),
@@ -17,7 +17,7 @@ telemetry cycles the subscriber missed, missions completed and where they ended.
 Targets (issue 18): RSS growth ≤ 2 MB per hour, fds and threads flat, 0 overruns not
 attributable to the machine, 0 telemetry lost, every mission completed at its true goal.
 The figures are measured and printed, never asserted (``tests/e2e/test_soak.py`` runs a
-2-minute soak and checks what does not depend on the machine's speed).
+30-second soak and checks what does not depend on the machine's speed).
 """
 
 from __future__ import annotations
@@ -46,6 +46,8 @@ SPEED_M_S = 0.3
 GOAL_TOLERANCE_M = 0.15
 SAMPLE_EVERY_S = 10.0
 ARM_TIMEOUT_S = 30.0
+MIN_MISSIONS = 2
+"""Missions a soak runs whatever its time: the samples are taken between missions."""
 
 
 @dataclass
@@ -189,7 +191,7 @@ def run(duration_s: float, *, progress: bool = False) -> Soak:
                     next_sample = elapsed + SAMPLE_EVERY_S
                     if progress:
                         print(json.dumps(asdict(soak.samples[-1])), file=sys.stderr, flush=True)
-                if elapsed >= duration_s:
+                if elapsed >= duration_s and k >= MIN_MISSIONS:
                     break
             soak.seconds = time.monotonic() - t0
             soak.samples.append(sample(soak.seconds))

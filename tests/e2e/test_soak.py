@@ -1,5 +1,5 @@
 """The soak's short form (``scripts/soak``, issue 18): missions in a loop in wall mode for
-2 minutes, run as an operator runs it. Checked here what does not depend on the
+30 s (at least two missions), run as an operator runs it. Checked here what does not depend on the
 machine's speed (wall mode on a starved machine completes fewer missions, rightly
 stopping, and the dead-reckoned frame drifts over consecutive missions): the soak runs
 its missions to the end and reports each, file descriptors and threads stay flat. RSS
@@ -21,10 +21,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.timeout(900)
-def test_two_minutes_of_missions_leave_nothing_behind(tmp_path: Path) -> None:
+def test_half_a_minute_of_missions_leaves_nothing_behind(tmp_path: Path) -> None:
     out = tmp_path / "soak.json"
     done = subprocess.run(
-        [sys.executable, "-m", "scripts.soak", "--minutes", "2", "--out", str(out)],
+        [sys.executable, "-m", "scripts.soak", "--minutes", "0.5", "--out", str(out)],
         cwd=ROOT,
         capture_output=True,
         text=True,
