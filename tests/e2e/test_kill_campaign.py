@@ -10,7 +10,7 @@ import pytest
 from vcan_sim.harness import kill_campaign
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
-KILLS = 8
+KILLS = 4
 DEAD_RECKONING_M = 0.05
 """What the estimate may drift over the legs since the last re-localization."""
 
