@@ -9,15 +9,16 @@ MOVE_TO the corners of a 1.5 m square in turn, at 0.3 m/s; each counts as comple
 MISSION_ITEM_REACHED arrives and the plant's truth is within 0.15 m of its goal.
 
 At least two missions run, however short the time. A mission not done within 60 s of its
-window is counted and left (on a starved machine wall mode cannot keep its 20 ms: the pilot stops safely, and the soak's operator
-re-arms). Recorded: this process's RSS, open file descriptors and threads every 10 s (the first
-sample after the first mission, once imports and caches are warm), cycle overruns and
-those no stall of the bare loop explains (``scripts.benches.bench_load.not_machine``),
-telemetry cycles the subscriber missed, missions completed and where they ended.
-Targets (issue 18): RSS growth ≤ 2 MB per hour, fds and threads flat, 0 overruns not
-attributable to the machine, 0 telemetry lost, every mission completed at its true goal.
-The figures are measured and printed, never asserted (``tests/e2e/test_soak.py`` runs a
-30-second soak and checks what does not depend on the machine's speed).
+window is counted and left (on a starved machine wall mode cannot keep its 20 ms: the pilot
+stops safely, and the soak's operator re-arms). Recorded: this process's RSS, open file
+descriptors and threads every 10 s (the first sample after the first mission, once imports
+and caches are warm), cycle overruns and those no stall of the bare loop explains
+(``scripts.benches.bench_load.not_machine``), telemetry cycles the subscriber missed,
+missions completed and where they ended. Targets (issue 18): RSS growth ≤ 2 MB per hour, fds
+and threads flat, 0 overruns not attributable to the machine, 0 telemetry lost, every
+mission completed at its true goal. The figures are measured and printed, never asserted
+(``tests/e2e/test_soak.py`` runs a 30-second soak and checks what does not depend on the
+machine's speed).
 """
 
 from __future__ import annotations
