@@ -5,17 +5,17 @@
 without stereo (it has no rocks). A tap on the same CAN (a python-can bus in the
 namespace, read on a thread of this process) records every frame with its receive time;
 the measured figures are printed (``pytest -s``) and checked against the protocol's
-contract (DESIGN §3, §4). The pilot-killed case runs on the **wall** clock: in lockstep
-time only passes while the pilot sends SYNCs, so a drive's command timeout could never
-expire after the pilot died. The other two run in lockstep, which a loaded machine
-cannot turn into a spurious silence.
+contract (DESIGN §3, §4). All three run in lockstep, which a loaded machine cannot turn
+into a spurious silence; after the pilot is killed the tap is the SYNC producer (any may
+be), and each of its SYNCs is a physics cycle of the plant, so the drives' clocks (sim
+time) go on and the figures are counted in SYNCs.
 
 - plant killed: the pilot's node monitor finds every node silent after
   ``cycle.silent_cycles`` SYNCs without answers, tells the ground station on STATUSTEXT,
   and from then on commands zero wheel velocity, then disables the drives;
-- pilot killed (SIGKILL): every wheel drive sends EMCY COMMAND_TIMEOUT 200 ms after the
-  last WHEEL_CMD, and its wheel is at rest (the tap then polls with SYNCs, as any SYNC
-  producer may);
+- pilot killed (SIGKILL): every wheel drive sends EMCY COMMAND_TIMEOUT with the 10th
+  SYNC after its last WHEEL_CMD (200 ms of sim time), its wheel is at rest once its hold
+  ramp has run, and the rover stays at rest by the plant's truth;
 - pilot restarted: it comes up disarmed with the mission it had and the pose it had
   checkpointed (``state.dir``), refuses to arm until the operator confirms the pose, and
   then completes the mission at its true goal (issue #18: no silent re-basing).
@@ -27,8 +27,8 @@ import logging
 import math
 import os
 import signal
-import threading
 import time
+from functools import partial
 from pathlib import Path
 
 import pytest
@@ -36,7 +36,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from drivers.codec import Frame
 from drivers.drive_power import WHEEL_REST_RAD_S
-from drivers.protocol import EmcyCode, NmtCommand
+from drivers.protocol import SYNC_MODULUS, EmcyCode, NmtCommand
 from gateway.config import load_config
 from gateway.mavlink.commands import CMD_RESTART_HOLD
 from gateway.mavlink.mission_codec import WireItem, encode
@@ -44,30 +44,35 @@ from gateway.runtime import PilotService
 from gateway.state_dir import MISSION_FILE
 from pilot.commands import MoveTo
 from pilot.geometry import ROCKY7, WHEEL_NAMES
-from tests.support.bus_tap import Heard
+from tests.support.bus_tap import BusTap, Heard
 from tests.support.process_run import (
     SPEED_M_S,
     WALL_LIMIT_S,
-    WALL_SILENT_CYCLES,
     Run,
     fly_until_moving,
-    fresh_truth,
     open_run,
 )
-from tests.support.waiting import HANG_GUARD_S
 from vcan_sim.harness.ground_station import AUTO_MODE
-from vcan_sim.harness.recording import TruthRow
+from vcan_sim.plant.ecus.wheel_drive import ACCEL_LIMIT_RAD_S2
+from vcan_sim.plant.params import DEFAULT_PARAMS
 from vcan_sim.scenarios.reader import load_scenario
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 
-COMMAND_TIMEOUT_S = 0.2
 PERIOD_S = 0.02
+TIMEOUT_CYCLES = math.ceil(DEFAULT_PARAMS.wheel_drive.command_timeout_s / PERIOD_S - 1e-6)
+"""The drives' 200 ms in physics cycles (10 at 50 Hz; the watchdog's 1 µs tolerance)."""
+SETTLE_CYCLES = 3
+"""How far the wheel may lag its drive's hold ramp before it reads at rest (encoder
+velocity over a period, the servo following a ramp well inside its torque)."""
+REST_CHECK_CYCLES = 25
+"""How long (0.5 s) the rover is watched at rest by the plant's truth."""
+REST_SPEED_M_S = 0.005
+KILLED_CYCLES = 100
+"""The tap produces at most this many SYNCs (2 s of sim time) after the kill."""
 SILENT_CYCLES = 3
 LOCKSTEP_ANSWER_TIMEOUT_S = 0.1
 """Lockstep without stereo: the plant answers in milliseconds; a dead one costs this a cycle."""
-WALL_ANSWER_TIMEOUT_S = 0.01
-"""The most wall mode allows at 50 Hz (half the period)."""
 
 
 def velocities(frame: Frame) -> float:
@@ -133,81 +138,105 @@ def check_plant_killed(run: Run) -> None:
 
 
 def test_pilot_killed_the_drives_time_out_and_stop() -> None:
-    with open_run(
-        clock="wall", silent_cycles=WALL_SILENT_CYCLES, answer_timeout_s=WALL_ANSWER_TIMEOUT_S
-    ) as run:
+    with open_run(clock="lockstep") as run:
         check_pilot_killed(run)
 
 
 def check_pilot_killed(run: Run) -> None:
     fly_until_moving(run)
     tap = run.tap
-    before_s, before = fresh_truth(run)
-    run.rig.kill_pilot(signal.SIGKILL)
-    # From now on the tap samples the wheels with SYNCs of its own every period (any
-    # SYNC producer may; the counter goes on from the pilot's last).
-    sync_counter = tap.named("SYNC")[-1].frame.sequence + 1
-    at_rest_s: float | None = None
-    pace = threading.Event()
-    deadline = time.monotonic() + HANG_GUARD_S
-    while at_rest_s is None and time.monotonic() < deadline:
-        sent_s = time.time()
-        tap.bus.send(tap.codec.encode("SYNC", {}, sequence=sync_counter))
-
-        def answers(k: int = sync_counter % 256, sent_s: float = sent_s) -> list[Heard]:
-            return [
-                h
-                for h in tap.named("WHEEL_STATUS_", after_s=sent_s - 0.001)
-                if h.frame.sequence == k
-            ]
-
-        tap.wait_for(lambda: len(answers()) == len(WHEEL_NAMES), timeout_s=0.5)
-        status = answers()
-        if len(status) == len(WHEEL_NAMES) and all(
+    run.rig.kill_pilot(signal.SIGKILL)  # returns once it has ended: it sends nothing more
+    run.heard_all_sent_before()
+    killed = len(tap.heard)
+    last_truth = run.recording.truth[-1]
+    # From now on the tap is the SYNC producer (any may be; the counter goes on from the
+    # pilot's last), one SYNC at a time: each is a physics cycle of the plant.
+    wire = tap.named("SYNC")[-1].frame.sequence
+    cycle_of: dict[int, int] = {}
+    """The tap's SYNCs: the plant's extended cycle of each, by its index in ``tap.heard``."""
+    rest_cycle: int | None = None
+    end_cycle = math.inf
+    cycle = last_truth.cycle + (wire - last_truth.cycle) % SYNC_MODULUS  # the pilot's last
+    first_cycle = cycle
+    while rest_cycle is None or run.recording.truth[-1].cycle < end_cycle:  # truth may lag
+        cycle += 1
+        wire = cycle % SYNC_MODULUS
+        assert cycle - first_cycle <= KILLED_CYCLES, (
+            f"{KILLED_CYCLES} SYNCs after the kill: wheels at rest at cycle {rest_cycle}, "
+            f"the plant's truth at cycle {run.recording.truth[-1].cycle}"
+        )
+        heard = len(tap.heard)
+        run.sync(
+            tap.codec.encode("SYNC", {}, sequence=wire),
+            partial(_all_answered, tap, heard, wire),
+            what=f"the wheel statuses of SYNC {wire}",
+        )
+        cycle_of[heard] = cycle
+        status = _answers(tap, heard, wire)
+        if rest_cycle is None and all(
             abs(float(h.frame.signals["velocity"])) < WHEEL_REST_RAD_S for h in status
         ):
-            at_rest_s = max(h.time_s for h in status)
-        sync_counter += 1
-        pace.wait(PERIOD_S)  # the sampling rate, not a synchronisation
-    assert tap.wait_for(
-        lambda: len({h.frame.node for h in tap.named("EMCY_WD_")}) == len(WHEEL_NAMES),
-        timeout_s=5.0,
-    ), "not every wheel drive reported a command timeout"
-    last_command = {h.frame.node: h for h in tap.named("WHEEL_CMD_")}  # the last per drive
-    assert all(abs(velocities(h.frame)) > 1.0 for h in last_command.values()), "not driving"
-    emcy = {h.frame.node: h for h in tap.named("EMCY_WD_")}
-    assert {h.frame.signals["error_code"] for h in emcy.values()} == {EmcyCode.COMMAND_TIMEOUT}
-    delays_ms = sorted((h.time_s - last_command[node].time_s) * 1000.0 for node, h in emcy.items())
-    after_s, after = fresh_truth(run)
-    # The wall time the plant lost meanwhile (a loaded machine deschedules it; on the wall
-    # clock it then drops physics cycles), which the drives' clocks did not see pass.
-    lag_ms = max(0.0, (after_s - before_s) - (after.sim_time_s - before.sim_time_s)) * 1000.0
-    assert at_rest_s is not None, "the wheels did not come to rest"
-    rest_ms = (at_rest_s - max(h.time_s for h in last_command.values())) * 1000.0
+            rest_cycle = cycle
+            end_cycle = cycle + REST_CHECK_CYCLES
+    frames = list(tap.heard)
+    syncs = [i for i, h in enumerate(frames) if h.frame.name == "SYNC"]
+    last_command = {
+        str(h.frame.node): i
+        for i, h in enumerate(frames[:killed])
+        if h.frame.name.startswith("WHEEL_CMD_")
+    }  # the last per drive
+    assert len(last_command) == len(WHEEL_NAMES)
+    assert all(abs(velocities(frames[i].frame)) > 1.0 for i in last_command.values()), "not driving"
+    emcy: dict[str, tuple[int, Heard]] = {}  # the first per drive
+    for i, h in enumerate(frames):
+        if h.frame.name.startswith("EMCY_WD_"):
+            emcy.setdefault(str(h.frame.node), (i, h))
+    assert sorted(emcy) == sorted(last_command), "not every wheel drive reported a timeout"
+    assert {h.frame.signals["error_code"] for _, h in emcy.values()} == {EmcyCode.COMMAND_TIMEOUT}
+    # SYNCs (physics cycles) from each drive's last command to its EMCY.
+    timeout_after = {
+        node: sum(1 for j in syncs if last_command[node] < j < i) for node, (i, _) in emcy.items()
+    }
+    # The cycles to the wheels at rest, from the SYNC whose cycle timed the drives out.
+    timed_out = max(i for i, _ in emcy.values())
+    timed_out_cycle = max(k for i, k in cycle_of.items() if i < timed_out)
+    rest_after = rest_cycle - timed_out_cycle
+    truth = {row.cycle: row for row in run.recording.truth if row.cycle > last_truth.cycle}
+    at_rest = [truth[k] for k in sorted(truth) if rest_cycle <= k <= end_cycle]
+    crept_m = math.hypot(at_rest[-1].x_m - at_rest[0].x_m, at_rest[-1].y_m - at_rest[0].y_m)
+    ramp_cycles = math.ceil(
+        max(abs(velocities(frames[i].frame)) for i in last_command.values())
+        / (ACCEL_LIMIT_RAD_S2 * PERIOD_S)
+    )
     print(
-        f"\npilot killed: EMCY COMMAND_TIMEOUT {delays_ms[0]:.0f}-{delays_ms[-1]:.0f} ms after "
-        f"the last WHEEL_CMD; every wheel below {WHEEL_REST_RAD_S} rad/s at {rest_ms:.0f} ms; "
-        f"the plant lost {lag_ms:.0f} ms of wall time meanwhile"
+        f"\npilot killed: EMCY COMMAND_TIMEOUT {sorted(set(timeout_after.values()))} SYNCs after "
+        f"each drive's last WHEEL_CMD (the timeout is {TIMEOUT_CYCLES}); every wheel below "
+        f"{WHEEL_REST_RAD_S} rad/s {rest_after} cycles later (the hold ramp: {ramp_cycles}); "
+        f"the rover crept {crept_m * 1000:.1f} mm over the next {REST_CHECK_CYCLES} cycles"
     )
-    # 200 ms of the drive's own clock, which ticks in physics cycles: a command is
-    # stamped with the last cycle's time and the timeout checked after each step, so up
-    # to a cycle either way (plus bus delivery on a loaded machine, plus the wall time
-    # the plant lost, measured on its truth: its sim time is what the drives count).
-    assert all(
-        COMMAND_TIMEOUT_S * 1000 - 2 * PERIOD_S * 1000
-        <= d
-        <= COMMAND_TIMEOUT_S * 1000 + 150 + lag_ms
-        for d in delays_ms
-    ), (delays_ms, lag_ms)
-    assert rest_ms >= delays_ms[0]  # the wheels turned until the drives timed out
-    truth = run.recording.truth  # and the rover itself comes to rest (the plant's truth)
-    run.step_until(
-        lambda: _speed_m_s(truth[-25], truth[-1]) < 0.005, what="the rover to come to rest"
-    )
+    # 200 ms of the drive's own clock, which is the plant's sim time: a command is stamped
+    # with the sim time of the cycle it arrives in, each SYNC steps it by a period and the
+    # timeout is checked after the step, so the EMCY comes with the 10th SYNC after it.
+    assert set(timeout_after.values()) == {TIMEOUT_CYCLES}, timeout_after
+    # Then the drive holds: its setpoint ramps to zero at ACCEL_LIMIT_RAD_S2 from the next
+    # cycle on, and the wheel, servoed to it with torque to spare on flat ground, follows.
+    assert ramp_cycles - 1 <= rest_after <= ramp_cycles + SETTLE_CYCLES, (rest_after, ramp_cycles)
+    # And the rover itself is at rest (the plant's truth) while the drives hold.
+    assert len(at_rest) >= REST_CHECK_CYCLES // 2, "the plant's truth did not come"
+    assert crept_m < REST_SPEED_M_S * REST_CHECK_CYCLES * PERIOD_S
 
 
-def _speed_m_s(a: TruthRow, b: TruthRow) -> float:
-    return math.hypot(b.x_m - a.x_m, b.y_m - a.y_m) / max(b.sim_time_s - a.sim_time_s, 1e-9)
+def _all_answered(tap: BusTap, since: int, wire: int) -> bool:
+    return len(_answers(tap, since, wire)) == len(WHEEL_NAMES)
+
+
+def _answers(tap: BusTap, since: int, wire: int) -> list[Heard]:
+    """The wheel statuses answering the SYNC with counter ``wire`` heard from ``since`` on."""
+    return [
+        h
+        for h in tap.heard[since:]
+        if h.frame.name.startswith("WHEEL_STATUS_") and h.frame.sequence == wire
+    ]
 
 
 def test_pilot_restarted_holds_until_confirmed_then_completes_at_the_true_goal() -> None:

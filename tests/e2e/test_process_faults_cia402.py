@@ -1,22 +1,22 @@
 """The pilot killed on the CiA 402 profile: ``morca sim --drives cia402`` and ``morca
 pilot`` (``drives.profile = "cia402"``) as processes on ``udp_multicast`` in a private
-network namespace, on the **wall** clock, as ``tests/e2e/test_process_faults.py`` does for
-rocky7 (the same run and bus tap: ``tests.support.process_run``).
+network namespace, in lockstep, as ``tests/e2e/test_process_faults.py`` does for rocky7
+(the same run and bus tap: ``tests.support.process_run``).
 
-After SIGKILL no frame of the pilot's comes any more: every drive's heartbeat consumer
-(0x1016, ``drives.heartbeat_consumer_ms`` = 100 ms) runs out, it sends EMCY 0x8130 and
-quick-stops (0x6007 = 3) on its quick stop ramp (0x6085). Measured on the bus: from the
-pilot's last heartbeat to each drive's EMCY, and to every wheel's velocity actual (TPDO2,
-decoded with ``canopen`` from the EDS; the tap produces SYNCs from then on, as any SYNC
-producer may) below 0.05 rad/s with the statusword showing QUICK STOP ACTIVE. The target:
-stopped within 250 ms.
+After SIGKILL no frame of the pilot's comes any more and the tap becomes the SYNC producer
+(any may be), one SYNC at a time, each a physics cycle of the plant. Every drive's
+heartbeat consumer (0x1016, ``drives.heartbeat_consumer_ms`` = 100 ms of the drive's clock,
+the plant's sim time) runs out with the 5th SYNC after the pilot's last heartbeat: it sends
+EMCY 0x8130 and quick-stops (0x6007 = 3) on its quick stop ramp (0x6085), and every wheel's
+velocity actual (TPDO2, decoded with ``canopen`` from the EDS) falls below 0.05 rad/s with
+the statusword showing QUICK STOP ACTIVE after the cycles the ramp takes. Judged in SYNCs
+(cycles), so a loaded machine cannot change the outcome.
 """
 
 from __future__ import annotations
 
+import math
 import signal
-import threading
-import time
 from functools import partial
 
 import can
@@ -28,26 +28,24 @@ from drivers.cia402.state_machine import State, decode_statusword
 from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.sync import CIA301_SYNC
 from tests.support.bus_tap import BusTap
-from tests.support.process_run import (
-    WALL_SILENT_CYCLES,
-    fly_until_moving,
-    fresh_truth,
-    open_run,
-)
-from tests.support.waiting import HANG_GUARD_S
+from tests.support.process_run import fly_until_moving, open_run
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 
 WHEELS = ("WD_LF", "WD_LM", "WD_LR", "WD_RF", "WD_RM", "WD_RR")
+RPDO_IDS = frozenset(0x200 + DEFAULT_NODE_IDS[name] for name in WHEELS)
 PILOT_HEARTBEAT = 0x700 + DrivesConfig.default().pilot_node_id
-STOP_TARGET_S = 0.25
-RATE_HZ = 25.0
-"""The pilot's heartbeat goes with every SYNC: every 40 ms here, well inside the 100 ms the
-drives wait; 25 Hz leaves a loaded machine 20 ms for a cycle's answers on the wall clock."""
-PERIOD_S = 1.0 / RATE_HZ
-ANSWER_TIMEOUT_S = PERIOD_S / 2
-SAMPLE_S = 0.02
-"""The tap's own SYNC period after the kill (any SYNC producer may; a finer sampling)."""
+PERIOD_S = 0.02
+"""The run's 50 Hz: the plant's physics period, by which each SYNC steps sim time."""
+CONSUMER_CYCLES = math.ceil(DrivesConfig.default().heartbeat_consumer_ms / 1000 / PERIOD_S - 1e-6)
+"""The drives' 100 ms in physics cycles (5 at 50 Hz; the consumer's 1 µs tolerance)."""
+QUICK_STOP_RAD_S2 = DrivesConfig.default().wheel.quick_stop_deceleration_rad_s2
+"""0x6085 as the pilot configures it."""
+SETTLE_CYCLES = 3
+"""How far the wheel may lag its drive's quick stop ramp before it reads at rest (encoder
+velocity over a period, the servo following a ramp well inside its torque)."""
+KILLED_CYCLES = 100
+"""The tap produces at most this many SYNCs (2 s of sim time) after the kill."""
 
 
 class WheelPdos:
@@ -81,99 +79,89 @@ class WheelPdos:
 
 
 def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer() -> None:
-    with open_run(
-        clock="wall",
-        silent_cycles=WALL_SILENT_CYCLES,
-        answer_timeout_s=ANSWER_TIMEOUT_S,
-        drives="cia402",
-        rate_hz=RATE_HZ,
-    ) as run:
+    with open_run(clock="lockstep", drives="cia402") as run:
         fly_until_moving(run)
         tap = run.tap
-        before_s, before = fresh_truth(run)
-        # Sampled from the kill on (a SYNC or two of the tap's may still meet the dying
-        # pilot's): the rig reaps the pilot on a thread meanwhile.
-        reaper = threading.Thread(target=run.rig.kill_pilot, args=(signal.SIGKILL,))
-        reaper.start()
-        last_command = [m for m in tap.raw if m.arbitration_id == 0x201][-1]
-        assert last_command.data[0] & 0x0F == 0x0F, "WD_LF was not powered when killed"
-        assert int.from_bytes(last_command.data[2:6], "little", signed=True) > 1000
+        run.rig.kill_pilot(signal.SIGKILL)  # returns once it has ended: it sends nothing more
+        run.heard_all_sent_before()
         killed = len(tap.raw)
-        pdos = WheelPdos()
+        before = tap.raw[:killed]
+        commands = [m for m in before if m.arbitration_id in RPDO_IDS]
+        last_command = {m.arbitration_id: m for m in commands}  # the last per wheel
+        assert len(last_command) == len(WHEELS)
+        assert all(m.data[0] & 0x0F == 0x0F for m in last_command.values()), "not powered"
         units = DrivesConfig.default().wheel.units
-        last_sync = max(m.data[0] for m in tap.raw[:killed] if m.arbitration_id == 0x080)
-        k = last_sync  # wire counter 1..240: the pilot's last was cycle k - 1
-        at_rest_s: float | None = None
-        trace: list[tuple[float, float]] = []
-        """(receive time, fastest wheel rad/s) of each sample after the kill."""
-        pace = threading.Event()
-        deadline = time.monotonic() + HANG_GUARD_S
-        while at_rest_s is None and time.monotonic() < deadline:
-            sent = len(tap.raw)
-            tap.bus.send(
-                can.Message(
-                    arbitration_id=0x080, data=bytes([CIA301_SYNC.wire(k)]), is_extended_id=False
-                )
+        speed_rad_s = max(
+            abs(units.to_rad(int.from_bytes(m.data[2:6], "little", signed=True)))
+            for m in last_command.values()
+        )
+        assert speed_rad_s > 1.0, "not driving when killed"
+        pdos = WheelPdos()
+        k = CIA301_SYNC.cycle_of_first([m for m in before if m.arbitration_id == 0x080][-1].data[0])
+        first_k = k  # the pilot's last SYNC (extended counter; the wire runs 1..240)
+        sync_at: list[int] = []
+        """Where each of the tap's SYNCs starts in ``tap.raw``."""
+        velocity: dict[str, float] = {}
+        state: dict[str, State] = {}
+        while not (
+            len(velocity) == len(WHEELS)
+            and all(abs(v) < WHEEL_REST_RAD_S for v in velocity.values())
+            and set(state.values()) == {State.QUICK_STOP_ACTIVE}
+        ):
+            assert k - first_k < KILLED_CYCLES, (
+                f"not at rest in QUICK STOP ACTIVE {KILLED_CYCLES} SYNCs after the kill: "
+                f"{velocity} {state}"
             )
-            tap.wait_for(partial(_all_answered, tap, pdos, sent), timeout_s=0.5)
-            velocity: dict[str, float] = {}
-            state: dict[str, State] = {}
-            times: list[float] = []
-            for msg in tap.raw[sent:]:
+            k += 1
+            since = len(tap.raw)
+            sync_at.append(since)
+            message = can.Message(
+                arbitration_id=0x080, data=bytes([CIA301_SYNC.wire(k)]), is_extended_id=False
+            )
+            run.sync(message, partial(_all_answered, tap, pdos, since), what=f"SYNC {k}")
+            for msg in tap.raw[since:]:
                 decoded = pdos.decode(msg)
                 if decoded is None:
                     continue
                 name, number, value = decoded
-                times.append(msg.timestamp)
                 if number == 1:
                     state[name] = decode_statusword(value)
                 else:
                     velocity[name] = units.to_rad(value)
-            if times and velocity:
-                trace.append((max(times), max(abs(v) for v in velocity.values())))
-            if (
-                len(velocity) == len(WHEELS)
-                and all(abs(v) < WHEEL_REST_RAD_S for v in velocity.values())
-                and set(state.values()) == {State.QUICK_STOP_ACTIVE}
-            ):
-                at_rest_s = max(times)
-            k += 1
-            pace.wait(SAMPLE_S)  # the sampling rate, not a synchronisation
-        reaper.join()
-        after_s, after = fresh_truth(run)
-        # The wall time the plant lost meanwhile: its sim time is the drives' clock.
-        lag_ms = max(0.0, (after_s - before_s) - (after.sim_time_s - before.sim_time_s)) * 1e3
         frames = list(tap.raw)
-        heartbeats = [m for m in frames[:killed] if m.arbitration_id == PILOT_HEARTBEAT]
+        heartbeats = [
+            i for i, m in enumerate(frames[:killed]) if m.arbitration_id == PILOT_HEARTBEAT
+        ]
         assert heartbeats, "the pilot sent no heartbeat"
-        last_heartbeat_s = heartbeats[-1].timestamp
-        emcy = {
-            m.arbitration_id - 0x80: m
-            for m in frames
-            if 0x081 <= m.arbitration_id <= 0x088 and m.data[:2] == bytes([0x30, 0x81])
-        }
+        syncs = [i for i, m in enumerate(frames) if m.arbitration_id == 0x080]
+        emcy: dict[int, int] = {}  # the first 0x8130 per drive, by node id
+        for i, m in enumerate(frames):
+            if 0x081 <= m.arbitration_id <= 0x088 and m.data[:2] == bytes([0x30, 0x81]):
+                emcy.setdefault(m.arbitration_id - 0x80, i)
         assert sorted(emcy) == list(range(1, 9)), "not every drive reported 0x8130"
-        delays_ms = sorted((m.timestamp - last_heartbeat_s) * 1000.0 for m in emcy.values())
-        assert at_rest_s is not None, f"not at rest in QUICK STOP ACTIVE: {velocity} {state}"
-        stop_ms = (at_rest_s - last_heartbeat_s) * 1000.0
-        samples = ", ".join(f"{(t - last_heartbeat_s) * 1000:.0f} ms {v:.2f}" for t, v in trace)
+        lost_after = {
+            node: sum(1 for j in syncs if heartbeats[-1] < j < i) for node, i in emcy.items()
+        }
+        quick_stopped = max(n for n, at in enumerate(sync_at) if at < max(emcy.values()))
+        rest_after = len(sync_at) - 1 - quick_stopped
+        ramp_cycles = math.ceil(speed_rad_s / (QUICK_STOP_RAD_S2 * PERIOD_S))
         print(
-            f"\ncia402 pilot killed: EMCY 0x8130 {delays_ms[0]:.0f}-{delays_ms[-1]:.0f} ms after "
-            f"the pilot's last heartbeat; every wheel below {WHEEL_REST_RAD_S} rad/s in QUICK "
-            f"STOP ACTIVE at {stop_ms:.0f} ms (target {STOP_TARGET_S * 1000:.0f} ms); the plant "
-            f"lost {lag_ms:.0f} ms of wall time; samples "
-            f"(fastest wheel, rad/s): {samples}"
+            f"\ncia402 pilot killed: EMCY 0x8130 {sorted(set(lost_after.values()))} SYNCs after "
+            f"the pilot's last heartbeat (the consumer time is {CONSUMER_CYCLES}); every wheel "
+            f"below {WHEEL_REST_RAD_S} rad/s in QUICK STOP ACTIVE {rest_after} cycles later "
+            f"(the quick stop ramp from {speed_rad_s:.2f} rad/s: {ramp_cycles}); "
+            f"{len(sync_at)} SYNCs of the tap's"
         )
-        consumer_ms = DrivesConfig.default().heartbeat_consumer_ms
-        # Never before the consumer time (less a cycle of the pilot's and one of the drive's
-        # clock): the drives do not stop a pilot that is alive. Late by what a loaded
-        # machine adds: the plant's wall clock skips overrun steps, so its sim time (the
-        # drives' clock) lags; the bound only says the drives did stop. The figure in sim
-        # time is the bench's (cia402_emcy_after_kill_ms).
-        lowest_ms = consumer_ms - (PERIOD_S + SAMPLE_S) * 1000
-        highest_ms = consumer_ms + 1000 + lag_ms
-        assert all(lowest_ms <= d <= highest_ms for d in delays_ms), (delays_ms, lag_ms)
-        assert stop_ms >= delays_ms[0]
+        # 100 ms of the drive's clock (the plant's sim time): the pilot's heartbeat is heard
+        # at the sim time of the cycle it arrives in, each SYNC steps it by a period and the
+        # consumer is checked after the step, so the drive gives up with the 5th SYNC.
+        assert set(lost_after.values()) == {CONSUMER_CYCLES}, lost_after
+        # Then the quick stop ramp from the last target velocity (cyclic synchronous: the
+        # setpoint was the target), from the next cycle on; the wheel follows it.
+        assert ramp_cycles - 1 <= rest_after <= ramp_cycles + SETTLE_CYCLES, (
+            rest_after,
+            ramp_cycles,
+        )
 
 
 def _all_answered(tap: BusTap, pdos: WheelPdos, since: int) -> bool:

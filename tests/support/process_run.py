@@ -1,5 +1,6 @@
 """``morca sim`` and ``morca pilot`` as processes (``ProcessRig``) on fig11 without stereo,
-with a tap on their CAN: the process-fault tests' run."""
+with a tap on their CAN: the process-fault tests' run, and the tap as the SYNC producer
+once the pilot is gone (``Run.sync``)."""
 
 from __future__ import annotations
 
@@ -10,19 +11,19 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Literal
 
+import can
+
 from tests.support.bus_tap import BusTap
-from tests.support.waiting import wait_until
+from tests.support.waiting import HANG_GUARD_S
 from vcan_sim.harness.ground_station import GroundStation
 from vcan_sim.harness.processes import ProcessRig, ProcessSettings
-from vcan_sim.harness.recording import Recording, TruthRow
+from vcan_sim.harness.recording import Recording
 from vcan_sim.harness.rig import Clock
 from vcan_sim.scenarios.reader import load_scenario, scenario_dir
 
 SPEED_M_S = 0.3
-WALL_SILENT_CYCLES = 50
-"""On the wall clock a loaded machine delays the plant's answers now and then, for a few
-hundred ms at worst: 1 s (the most the configuration allows) before a node is silent, so
-the drive before the fault is not ended by a safe stop (the monitor has its own tests)."""
+BARRIER_ID = 0x1FFF_FFFF
+"""The tap's barrier frame: an extended id, which no node of either profile uses."""
 SIM_LIMIT_S = 30.0
 """How much of the plant's sim time a wait may take: fig11's 1.4 m at 0.3 m/s is ~5 s."""
 WALL_LIMIT_S = 240.0
@@ -57,6 +58,27 @@ class Run:
             )
             self.gcs.step()
 
+    def heard_all_sent_before(self) -> None:
+        """Return once the tap has heard every frame sent before this call: it sends a
+        frame no node uses (an extended id the codec rejects and every node ignores) and
+        waits for its own copy (``udp_multicast`` loops it back behind what came first)."""
+        tap = self.tap
+        since = len(tap.raw)
+        tap.bus.send(can.Message(arbitration_id=BARRIER_ID, data=b"", is_extended_id=True))
+        assert tap.wait_for(
+            lambda: any(m.arbitration_id == BARRIER_ID for m in tap.raw[since:]),
+            timeout_s=HANG_GUARD_S,
+        ), f"the tap did not hear its own frame within {HANG_GUARD_S:g} s (a hang guard)"
+
+    def sync(self, message: can.Message, answered: Callable[[], bool], *, what: str) -> None:
+        """Send the SYNC ``message`` from the tap (any SYNC producer may: in lockstep each
+        SYNC is a physics cycle of the plant) and wait until ``answered()`` holds: a
+        condition, with ``HANG_GUARD_S`` of wall time only guarding against a hang."""
+        self.tap.bus.send(message)
+        assert self.tap.wait_for(answered, timeout_s=HANG_GUARD_S), (
+            f"no answer to the tap's SYNC within {HANG_GUARD_S:g} s (a hang guard): {what}"
+        )
+
     def moved_m(self) -> float:
         truth = self.recording.truth
         return math.hypot(truth[-1].x_m - truth[0].x_m, truth[-1].y_m - truth[0].y_m)
@@ -90,15 +112,6 @@ def open_run(
             yield Run(rig, rig.gcs, rig.recording, tap)
         finally:
             tap.close()
-
-
-def fresh_truth(run: Run) -> tuple[float, TruthRow]:
-    """The next truth sample from the plant and when it arrived (``time.time()``, the
-    tap's clock), to within the polling period."""
-    truth = run.recording.truth
-    seen = len(truth)
-    wait_until(lambda: len(truth) > seen, timeout_s=WALL_LIMIT_S, what="a truth sample")
-    return time.time(), truth[-1]
 
 
 def fly_until_moving(run: Run, *, metres: float = 0.2) -> None:
