@@ -51,6 +51,7 @@ from tests.support.process_run import (
     Run,
     fly_until_moving,
     open_run,
+    ramp_cycles,
 )
 from vcan_sim.harness.ground_station import AUTO_MODE
 from vcan_sim.plant.ecus.wheel_drive import ACCEL_LIMIT_RAD_S2
@@ -204,14 +205,16 @@ def check_pilot_killed(run: Run) -> None:
     truth = {row.cycle: row for row in run.recording.truth if row.cycle > last_truth.cycle}
     at_rest = [truth[k] for k in sorted(truth) if rest_cycle <= k <= end_cycle]
     crept_m = math.hypot(at_rest[-1].x_m - at_rest[0].x_m, at_rest[-1].y_m - at_rest[0].y_m)
-    ramp_cycles = math.ceil(
-        max(abs(velocities(frames[i].frame)) for i in last_command.values())
-        / (ACCEL_LIMIT_RAD_S2 * PERIOD_S)
+    fastest_rad_s = min(  # the drive clamps its target to its speed limit
+        max(abs(velocities(frames[i].frame)) for i in last_command.values()),
+        DEFAULT_PARAMS.wheel_drive.max_wheel_speed_rad_s,
     )
+    ramp = ramp_cycles(fastest_rad_s, ACCEL_LIMIT_RAD_S2, period_s=PERIOD_S)
     print(
         f"\npilot killed: EMCY COMMAND_TIMEOUT {sorted(set(timeout_after.values()))} SYNCs after "
         f"each drive's last WHEEL_CMD (the timeout is {TIMEOUT_CYCLES}); every wheel below "
-        f"{WHEEL_REST_RAD_S} rad/s {rest_after} cycles later (the hold ramp: {ramp_cycles}); "
+        f"{WHEEL_REST_RAD_S} rad/s {rest_after} cycles later (the hold ramp from "
+        f"{fastest_rad_s:.2f} rad/s: {ramp}); "
         f"the rover crept {crept_m * 1000:.1f} mm over the next {REST_CHECK_CYCLES} cycles"
     )
     # 200 ms of the drive's own clock, which is the plant's sim time: a command is stamped
@@ -220,7 +223,7 @@ def check_pilot_killed(run: Run) -> None:
     assert set(timeout_after.values()) == {TIMEOUT_CYCLES}, timeout_after
     # Then the drive holds: its setpoint ramps to zero at ACCEL_LIMIT_RAD_S2 from the next
     # cycle on, and the wheel, servoed to it with torque to spare on flat ground, follows.
-    assert ramp_cycles - 1 <= rest_after <= ramp_cycles + SETTLE_CYCLES, (rest_after, ramp_cycles)
+    assert ramp - 1 <= rest_after <= ramp + SETTLE_CYCLES, (rest_after, ramp)
     # And the rover itself is at rest (the plant's truth) while the drives hold.
     assert len(at_rest) >= REST_CHECK_CYCLES // 2, "the plant's truth did not come"
     assert crept_m < REST_SPEED_M_S * REST_CHECK_CYCLES * PERIOD_S

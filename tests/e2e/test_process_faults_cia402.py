@@ -28,7 +28,8 @@ from drivers.cia402.state_machine import State, decode_statusword
 from drivers.drive_power import WHEEL_REST_RAD_S
 from drivers.sync import CIA301_SYNC
 from tests.support.bus_tap import BusTap
-from tests.support.process_run import fly_until_moving, open_run
+from tests.support.process_run import fly_until_moving, open_run, ramp_cycles
+from vcan_sim.plant.params import DEFAULT_PARAMS
 
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 
@@ -91,9 +92,13 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         assert len(last_command) == len(WHEELS)
         assert all(m.data[0] & 0x0F == 0x0F for m in last_command.values()), "not powered"
         units = DrivesConfig.default().wheel.units
-        speed_rad_s = max(
-            abs(units.to_rad(int.from_bytes(m.data[2:6], "little", signed=True)))
-            for m in last_command.values()
+        speed_rad_s = min(  # the fastest target, as the drive clamps it (0x607F, its motor)
+            max(
+                abs(units.to_rad(int.from_bytes(m.data[2:6], "little", signed=True)))
+                for m in last_command.values()
+            ),
+            DrivesConfig.default().wheel.max_velocity_rad_s,
+            DEFAULT_PARAMS.wheel_drive.max_wheel_speed_rad_s,
         )
         assert speed_rad_s > 1.0, "not driving when killed"
         pdos = WheelPdos()
@@ -144,12 +149,12 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         }
         quick_stopped = max(n for n, at in enumerate(sync_at) if at < max(emcy.values()))
         rest_after = len(sync_at) - 1 - quick_stopped
-        ramp_cycles = math.ceil(speed_rad_s / (QUICK_STOP_RAD_S2 * PERIOD_S))
+        ramp = ramp_cycles(speed_rad_s, QUICK_STOP_RAD_S2, period_s=PERIOD_S)
         print(
             f"\ncia402 pilot killed: EMCY 0x8130 {sorted(set(lost_after.values()))} SYNCs after "
             f"the pilot's last heartbeat (the consumer time is {CONSUMER_CYCLES}); every wheel "
             f"below {WHEEL_REST_RAD_S} rad/s in QUICK STOP ACTIVE {rest_after} cycles later "
-            f"(the quick stop ramp from {speed_rad_s:.2f} rad/s: {ramp_cycles}); "
+            f"(the quick stop ramp from {speed_rad_s:.2f} rad/s: {ramp}); "
             f"{len(sync_at)} SYNCs of the tap's"
         )
         # 100 ms of the drive's clock (the plant's sim time): the pilot's heartbeat is heard
@@ -158,10 +163,7 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         assert set(lost_after.values()) == {CONSUMER_CYCLES}, lost_after
         # Then the quick stop ramp from the last target velocity (cyclic synchronous: the
         # setpoint was the target), from the next cycle on; the wheel follows it.
-        assert ramp_cycles - 1 <= rest_after <= ramp_cycles + SETTLE_CYCLES, (
-            rest_after,
-            ramp_cycles,
-        )
+        assert ramp - 1 <= rest_after <= ramp + SETTLE_CYCLES, (rest_after, ramp)
 
 
 def _all_answered(tap: BusTap, pdos: WheelPdos, since: int) -> bool:

@@ -13,6 +13,7 @@ from typing import Literal
 
 import can
 
+from drivers.drive_power import WHEEL_REST_RAD_S
 from tests.support.bus_tap import BusTap
 from tests.support.waiting import HANG_GUARD_S
 from vcan_sim.harness.ground_station import GroundStation
@@ -127,3 +128,9 @@ def fly_until_moving(run: Run, *, metres: float = 0.2) -> None:
             run.recording.pilot[-1] if run.recording.pilot else None,
         )
         raise
+
+
+def ramp_cycles(from_rad_s: float, rate_rad_s2: float, *, period_s: float) -> int:
+    """The physics cycles a drive's setpoint ramp at ``rate_rad_s2`` takes from
+    ``from_rad_s`` to below ``WHEEL_REST_RAD_S`` (where a wheel reads at rest)."""
+    return max(0, math.ceil((abs(from_rad_s) - WHEEL_REST_RAD_S) / (rate_rad_s2 * period_s)))
