@@ -63,9 +63,6 @@ pytestmark = [pytest.mark.sim, pytest.mark.netns]
 PERIOD_S = 0.02
 TIMEOUT_CYCLES = math.ceil(DEFAULT_PARAMS.wheel_drive.command_timeout_s / PERIOD_S - 1e-6)
 """The drives' 200 ms in physics cycles (10 at 50 Hz; the watchdog's 1 µs tolerance)."""
-SETTLE_CYCLES = 3
-"""How far the wheel may lag its drive's hold ramp before it reads at rest (encoder
-velocity over a period, the servo following a ramp well inside its torque)."""
 REST_CHECK_CYCLES = 25
 """How long (0.5 s) the rover is watched at rest by the plant's truth."""
 REST_SPEED_M_S = 0.005
@@ -153,17 +150,19 @@ def check_pilot_killed(run: Run) -> None:
     # From now on the tap is the SYNC producer (any may be; the counter goes on from the
     # pilot's last), one SYNC at a time: each is a physics cycle of the plant.
     wire = tap.named("SYNC")[-1].frame.sequence
-    cycle_of: dict[int, int] = {}
-    """The tap's SYNCs: the plant's extended cycle of each, by its index in ``tap.heard``."""
-    rest_cycle: int | None = None
+    cycles: list[tuple[int, int, dict[str, float]]] = []
+    """The tap's SYNCs: where each starts in ``tap.heard``, the plant's extended cycle of it
+    and the wheel velocities answering it, by drive."""
+    first_rest: dict[str, int] = {}
+    """Per drive, the first cycle after its EMCY in which its wheel reads at rest."""
     end_cycle = math.inf
     cycle = last_truth.cycle + (wire - last_truth.cycle) % SYNC_MODULUS  # the pilot's last
     first_cycle = cycle
-    while rest_cycle is None or run.recording.truth[-1].cycle < end_cycle:  # truth may lag
+    while run.recording.truth[-1].cycle < end_cycle:  # the plant's truth may come later
         cycle += 1
         wire = cycle % SYNC_MODULUS
         assert cycle - first_cycle <= KILLED_CYCLES, (
-            f"{KILLED_CYCLES} SYNCs after the kill: wheels at rest at cycle {rest_cycle}, "
+            f"{KILLED_CYCLES} SYNCs after the kill: wheels at rest {first_rest}, "
             f"the plant's truth at cycle {run.recording.truth[-1].cycle}"
         )
         heard = len(tap.heard)
@@ -172,20 +171,24 @@ def check_pilot_killed(run: Run) -> None:
             partial(_all_answered, tap, heard, wire),
             what=f"the wheel statuses of SYNC {wire}",
         )
-        cycle_of[heard] = cycle
-        status = _answers(tap, heard, wire)
-        if rest_cycle is None and all(
-            abs(float(h.frame.signals["velocity"])) < WHEEL_REST_RAD_S for h in status
-        ):
-            rest_cycle = cycle
-            end_cycle = cycle + REST_CHECK_CYCLES
+        velocity = {
+            str(h.frame.node): float(h.frame.signals["velocity"])
+            for h in _answers(tap, heard, wire)
+        }
+        cycles.append((heard, cycle, velocity))
+        timed_out = {str(h.frame.node) for h in tap.named("EMCY_WD_")}
+        for node, v in velocity.items():
+            if node in timed_out and abs(v) < WHEEL_REST_RAD_S:
+                first_rest.setdefault(node, cycle)
+        if len(first_rest) == len(WHEEL_NAMES) and end_cycle == math.inf:
+            end_cycle = max(first_rest.values()) + REST_CHECK_CYCLES
     frames = list(tap.heard)
     syncs = [i for i, h in enumerate(frames) if h.frame.name == "SYNC"]
-    last_command = {
+    last_command = {  # the last per drive
         str(h.frame.node): i
         for i, h in enumerate(frames[:killed])
         if h.frame.name.startswith("WHEEL_CMD_")
-    }  # the last per drive
+    }
     assert len(last_command) == len(WHEEL_NAMES)
     assert all(abs(velocities(frames[i].frame)) > 1.0 for i in last_command.values()), "not driving"
     emcy: dict[str, tuple[int, Heard]] = {}  # the first per drive
@@ -198,32 +201,33 @@ def check_pilot_killed(run: Run) -> None:
     timeout_after = {
         node: sum(1 for j in syncs if last_command[node] < j < i) for node, (i, _) in emcy.items()
     }
-    # The cycles to the wheels at rest, from the SYNC whose cycle timed the drives out.
-    timed_out = max(i for i, _ in emcy.values())
-    timed_out_cycle = max(k for i, k in cycle_of.items() if i < timed_out)
-    rest_after = rest_cycle - timed_out_cycle
+    # Per drive: the cycles from the SYNC that timed it out to its wheel at rest, and the
+    # cycles its hold ramp takes from the speed its wheel had in that cycle.
+    rest_after: dict[str, int] = {}
+    ramp: dict[str, int] = {}
+    for node, (i, _) in emcy.items():
+        _, timed_out_cycle, velocity = max(c for c in cycles if c[0] < i)
+        rest_after[node] = first_rest[node] - timed_out_cycle
+        ramp[node] = ramp_cycles(velocity[node], ACCEL_LIMIT_RAD_S2, period_s=PERIOD_S)
+    rest_cycle = max(first_rest.values())
     truth = {row.cycle: row for row in run.recording.truth if row.cycle > last_truth.cycle}
     at_rest = [truth[k] for k in sorted(truth) if rest_cycle <= k <= end_cycle]
     crept_m = math.hypot(at_rest[-1].x_m - at_rest[0].x_m, at_rest[-1].y_m - at_rest[0].y_m)
-    fastest_rad_s = min(  # the drive clamps its target to its speed limit
-        max(abs(velocities(frames[i].frame)) for i in last_command.values()),
-        DEFAULT_PARAMS.wheel_drive.max_wheel_speed_rad_s,
-    )
-    ramp = ramp_cycles(fastest_rad_s, ACCEL_LIMIT_RAD_S2, period_s=PERIOD_S)
     print(
         f"\npilot killed: EMCY COMMAND_TIMEOUT {sorted(set(timeout_after.values()))} SYNCs after "
-        f"each drive's last WHEEL_CMD (the timeout is {TIMEOUT_CYCLES}); every wheel below "
-        f"{WHEEL_REST_RAD_S} rad/s {rest_after} cycles later (the hold ramp from "
-        f"{fastest_rad_s:.2f} rad/s: {ramp}); "
-        f"the rover crept {crept_m * 1000:.1f} mm over the next {REST_CHECK_CYCLES} cycles"
+        f"each drive's last WHEEL_CMD (the timeout is {TIMEOUT_CYCLES}); each wheel below "
+        f"{WHEEL_REST_RAD_S} rad/s {[rest_after[n] for n in sorted(emcy)]} cycles later (its "
+        f"hold ramp: {[ramp[n] for n in sorted(emcy)]}); the rover crept "
+        f"{crept_m * 1000:.1f} mm over the next {REST_CHECK_CYCLES} cycles"
     )
     # 200 ms of the drive's own clock, which is the plant's sim time: a command is stamped
     # with the sim time of the cycle it arrives in, each SYNC steps it by a period and the
     # timeout is checked after the step, so the EMCY comes with the 10th SYNC after it.
     assert set(timeout_after.values()) == {TIMEOUT_CYCLES}, timeout_after
     # Then the drive holds: its setpoint ramps to zero at ACCEL_LIMIT_RAD_S2 from the next
-    # cycle on, and the wheel, servoed to it with torque to spare on flat ground, follows.
-    assert ramp - 1 <= rest_after <= ramp + SETTLE_CYCLES, (rest_after, ramp)
+    # cycle on, and the wheel, servoed to it with torque to spare on flat ground, follows
+    # (to within a cycle: the encoder's velocity is the mean over a period, in ticks).
+    assert all(abs(rest_after[n] - ramp[n]) <= 1 for n in emcy), (rest_after, ramp)
     # And the rover itself is at rest (the plant's truth) while the drives hold.
     assert len(at_rest) >= REST_CHECK_CYCLES // 2, "the plant's truth did not come"
     assert crept_m < REST_SPEED_M_S * REST_CHECK_CYCLES * PERIOD_S

@@ -34,7 +34,8 @@ from vcan_sim.plant.params import DEFAULT_PARAMS
 pytestmark = [pytest.mark.sim, pytest.mark.netns]
 
 WHEELS = ("WD_LF", "WD_LM", "WD_LR", "WD_RF", "WD_RM", "WD_RR")
-RPDO_IDS = frozenset(0x200 + DEFAULT_NODE_IDS[name] for name in WHEELS)
+RPDO_WHEEL = {0x200 + DEFAULT_NODE_IDS[name]: name for name in WHEELS}
+"""The wheels' RPDO1 (controlword, target velocity), by COB-ID."""
 PILOT_HEARTBEAT = 0x700 + DrivesConfig.default().pilot_node_id
 PERIOD_S = 0.02
 """The run's 50 Hz: the plant's physics period, by which each SYNC steps sim time."""
@@ -42,9 +43,11 @@ CONSUMER_CYCLES = math.ceil(DrivesConfig.default().heartbeat_consumer_ms / 1000 
 """The drives' 100 ms in physics cycles (5 at 50 Hz; the consumer's 1 µs tolerance)."""
 QUICK_STOP_RAD_S2 = DrivesConfig.default().wheel.quick_stop_deceleration_rad_s2
 """0x6085 as the pilot configures it."""
-SETTLE_CYCLES = 3
-"""How far the wheel may lag its drive's quick stop ramp before it reads at rest (encoder
-velocity over a period, the servo following a ramp well inside its torque)."""
+SPEED_LIMIT_RAD_S = min(
+    DrivesConfig.default().wheel.max_velocity_rad_s,
+    DEFAULT_PARAMS.wheel_drive.max_wheel_speed_rad_s,
+)
+"""The drive clamps a target to 0x607F and to its motor's speed."""
 KILLED_CYCLES = 100
 """The tap produces at most this many SYNCs (2 s of sim time) after the kill."""
 
@@ -87,35 +90,26 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         run.heard_all_sent_before()
         killed = len(tap.raw)
         before = tap.raw[:killed]
-        commands = [m for m in before if m.arbitration_id in RPDO_IDS]
-        last_command = {m.arbitration_id: m for m in commands}  # the last per wheel
-        assert len(last_command) == len(WHEELS)
-        assert all(m.data[0] & 0x0F == 0x0F for m in last_command.values()), "not powered"
         units = DrivesConfig.default().wheel.units
-        speed_rad_s = min(  # the fastest target, as the drive clamps it (0x607F, its motor)
-            max(
-                abs(units.to_rad(int.from_bytes(m.data[2:6], "little", signed=True)))
-                for m in last_command.values()
-            ),
-            DrivesConfig.default().wheel.max_velocity_rad_s,
-            DEFAULT_PARAMS.wheel_drive.max_wheel_speed_rad_s,
-        )
-        assert speed_rad_s > 1.0, "not driving when killed"
+        last_command = {m.arbitration_id: m for m in before if m.arbitration_id in RPDO_WHEEL}
+        target: dict[str, float] = {}  # the last target per wheel, as the drive clamps it
+        for cob_id, m in last_command.items():
+            name = RPDO_WHEEL[cob_id]
+            assert m.data[0] & 0x0F == 0x0F, f"{name} was not powered when the pilot died"
+            value = int.from_bytes(m.data[2:6], "little", signed=True)
+            target[name] = min(abs(units.to_rad(value)), SPEED_LIMIT_RAD_S)
+        assert len(target) == len(WHEELS)
+        assert max(target.values()) > 1.0, "not driving when killed"
         pdos = WheelPdos()
         k = CIA301_SYNC.cycle_of_first([m for m in before if m.arbitration_id == 0x080][-1].data[0])
-        first_k = k  # the pilot's last SYNC (extended counter; the wire runs 1..240)
         sync_at: list[int] = []
         """Where each of the tap's SYNCs starts in ``tap.raw``."""
-        velocity: dict[str, float] = {}
-        state: dict[str, State] = {}
-        while not (
-            len(velocity) == len(WHEELS)
-            and all(abs(v) < WHEEL_REST_RAD_S for v in velocity.values())
-            and set(state.values()) == {State.QUICK_STOP_ACTIVE}
-        ):
-            assert k - first_k < KILLED_CYCLES, (
-                f"not at rest in QUICK STOP ACTIVE {KILLED_CYCLES} SYNCs after the kill: "
-                f"{velocity} {state}"
+        first_rest: dict[str, int] = {}
+        """Per wheel, the first of the tap's SYNCs (its number) in which it reads at rest in
+        QUICK STOP ACTIVE."""
+        while len(first_rest) < len(WHEELS):
+            assert len(sync_at) < KILLED_CYCLES, (
+                f"{KILLED_CYCLES} SYNCs after the kill: at rest in QUICK STOP ACTIVE {first_rest}"
             )
             k += 1
             since = len(tap.raw)
@@ -124,6 +118,8 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
                 arbitration_id=0x080, data=bytes([CIA301_SYNC.wire(k)]), is_extended_id=False
             )
             run.sync(message, partial(_all_answered, tap, pdos, since), what=f"SYNC {k}")
+            velocity: dict[str, float] = {}
+            state: dict[str, State] = {}
             for msg in tap.raw[since:]:
                 decoded = pdos.decode(msg)
                 if decoded is None:
@@ -133,6 +129,9 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
                     state[name] = decode_statusword(value)
                 else:
                     velocity[name] = units.to_rad(value)
+            for name, v in velocity.items():
+                if abs(v) < WHEEL_REST_RAD_S and state.get(name) is State.QUICK_STOP_ACTIVE:
+                    first_rest.setdefault(name, len(sync_at) - 1)
         frames = list(tap.raw)
         heartbeats = [
             i for i, m in enumerate(frames[:killed]) if m.arbitration_id == PILOT_HEARTBEAT
@@ -147,23 +146,27 @@ def test_pilot_killed_the_cia402_drives_quick_stop_on_their_heartbeat_consumer()
         lost_after = {
             node: sum(1 for j in syncs if heartbeats[-1] < j < i) for node, i in emcy.items()
         }
+        # The tap's SYNC whose cycle timed the consumers out (all in one: the same heartbeat).
         quick_stopped = max(n for n, at in enumerate(sync_at) if at < max(emcy.values()))
-        rest_after = len(sync_at) - 1 - quick_stopped
-        ramp = ramp_cycles(speed_rad_s, QUICK_STOP_RAD_S2, period_s=PERIOD_S)
+        rest_after = {name: first_rest[name] - quick_stopped for name in WHEELS}
+        ramp = {
+            name: ramp_cycles(target[name], QUICK_STOP_RAD_S2, period_s=PERIOD_S) for name in WHEELS
+        }
         print(
             f"\ncia402 pilot killed: EMCY 0x8130 {sorted(set(lost_after.values()))} SYNCs after "
-            f"the pilot's last heartbeat (the consumer time is {CONSUMER_CYCLES}); every wheel "
-            f"below {WHEEL_REST_RAD_S} rad/s in QUICK STOP ACTIVE {rest_after} cycles later "
-            f"(the quick stop ramp from {speed_rad_s:.2f} rad/s: {ramp}); "
-            f"{len(sync_at)} SYNCs of the tap's"
+            f"the pilot's last heartbeat (the consumer time is {CONSUMER_CYCLES}); each wheel "
+            f"below {WHEEL_REST_RAD_S} rad/s in QUICK STOP ACTIVE "
+            f"{[rest_after[n] for n in WHEELS]} cycles later (its quick stop ramp: "
+            f"{[ramp[n] for n in WHEELS]}); {len(sync_at)} SYNCs of the tap's"
         )
         # 100 ms of the drive's clock (the plant's sim time): the pilot's heartbeat is heard
         # at the sim time of the cycle it arrives in, each SYNC steps it by a period and the
         # consumer is checked after the step, so the drive gives up with the 5th SYNC.
         assert set(lost_after.values()) == {CONSUMER_CYCLES}, lost_after
-        # Then the quick stop ramp from the last target velocity (cyclic synchronous: the
-        # setpoint was the target), from the next cycle on; the wheel follows it.
-        assert ramp - 1 <= rest_after <= ramp + SETTLE_CYCLES, (rest_after, ramp)
+        # Then the quick stop ramp (0x6085) from the last target (cyclic synchronous: the
+        # setpoint was the target), from the next cycle on; the wheel follows it to within a
+        # cycle (the encoder's velocity is the mean over a period, in ticks).
+        assert all(abs(rest_after[n] - ramp[n]) <= 1 for n in WHEELS), (rest_after, ramp)
 
 
 def _all_answered(tap: BusTap, pdos: WheelPdos, since: int) -> bool:
