@@ -94,6 +94,12 @@ PASSED_GOAL = EventSpec(
     "the goal of the current command fell behind the rover within the passed-goal radius",
     trigger="passed_goal",
 )
+TRAP_DETECTED = EventSpec(
+    "trap.detected",
+    Severity.WARNING,
+    "over the last window of path driven the rover got hardly nearer its goal (boxed in)",
+    trigger="trapped",
+)
 NODE_SILENT = EventSpec(
     "node.silent",
     Severity.CRITICAL,
@@ -216,6 +222,7 @@ ALL: tuple[EventSpec, ...] = (
     MOTOR_OVERTEMP,
     MOTOR_COOLED,
     PASSED_GOAL,
+    TRAP_DETECTED,
     NODE_SILENT,
     NODE_FAULT,
     NODE_RECOVERED,

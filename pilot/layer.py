@@ -419,6 +419,13 @@ class PilotingLayer:
         raised += monitors.passed_goal.update(
             now_s, reference, planner.goal_xy if planner is not None else None
         )
+        raised += monitors.trap.update(
+            now_s,
+            reference_xy=(reference.x_m, reference.y_m),
+            goal_xy=planner.goal_xy if planner is not None else None,
+            odometer_m=ctx.odometer_m,
+            escaping=self.state not in (DRIVING, AVOIDING),
+        )
         raised += monitors.temperature.update(now_s, samples.wheels, names=WHEEL_NAMES)
         for elevation_map in self._new_maps:
             raised += self._detect_obstacle(now_s, elevation_map, ctx)

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import ClassVar
 
 from pilot.avoidance import AvoidanceParams
+from pilot.trap_monitor import TrapParams
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -36,6 +37,7 @@ class PilotParams:
     says why 0.1 s is safe).
     Perception: driving with no new elevation map for longer than ``max_map_age_s``
     holds the mission (0: not checked).
+    Traps: ``trap`` (``pilot.trap_monitor.TrapParams``), detection and escape.
     ``max_dispatch_per_cycle``: commands completed and dispatched within one cycle.
 
     ``PilotingLayer.reconfigure`` replaces them while the pilot runs, except the queue
@@ -73,6 +75,7 @@ class PilotParams:
     obey_timeout_s: float = 0.06
     silent_resume_s: float = 0.1
     max_map_age_s: float = 0.0
+    trap: TrapParams = field(default_factory=TrapParams)
     max_dispatch_per_cycle: int = 4
 
     def __post_init__(self) -> None:

@@ -39,7 +39,10 @@ REACTION_STATES: tuple[State[ReactionState], ...] = (
     State(IDLE, "armed, holding still: nothing queued, held, or a command failed"),
     State(DRIVING, "executing a planner command (MOVE_TO, FOLLOW, BORDER, REACH, CLIMB)"),
     State(AVOIDING, "executing the avoidance manoeuvre inserted in front of the command"),
-    State(RECOVERING, "executing a monitor's recovery (back down after a large tilt)"),
+    State(
+        RECOVERING,
+        "executing a monitor's recovery (back down after a large tilt, escape from a trap)",
+    ),
     State(COOLING, "paused, drives enabled at zero speed, until the motors cool"),
     State(
         SAFE_STOP,
@@ -83,6 +86,9 @@ def _transitions() -> list[Transition[ReactionState]]:
         )
         t.append(Transition(source, "large_tilt", IDLE, action="hold_after_tilt"))
     t.append(Transition(RECOVERING, "large_tilt", IDLE, action="hold_after_tilt"))
+    # Boxed in: follow the boundary of the obstacle memory out (a recovery).
+    for source in (DRIVING, AVOIDING):
+        t.append(Transition(source, "trapped", RECOVERING, action="insert_escape"))
     for source in (DRIVING, AVOIDING, RECOVERING):
         t.append(Transition(source, "overtemp", COOLING, action="insert_wait_cool"))
     t.append(Transition(DRIVING, "passed_goal", DRIVING, action="complete_goal_command"))

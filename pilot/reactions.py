@@ -12,8 +12,10 @@ from __future__ import annotations
 
 from pilot import events
 from pilot.avoidance import ObstacleAvoidance
+from pilot.avoidance.escape import BoundaryEscape, choose_side
 from pilot.command_queues import CommandQueues, is_planner
 from pilot.commands import CommandKind, QueuedCommand, SlopeBackDown, WaitCool
+from pilot.forward import Side
 from pilot.fsm import StateMachine, TableError, state_name
 from pilot.monitors.nodes import NodeMonitor
 from pilot.outputs import Mode
@@ -61,6 +63,7 @@ class Reactions:
                 "start_front": self._start_front,
                 "insert_avoidance": self._insert_avoidance,
                 "insert_back_down": self._insert_back_down,
+                "insert_escape": self._insert_escape,
                 "hold_after_tilt": self._hold_after_tilt,
                 "insert_wait_cool": self._insert_wait_cool,
                 "complete_goal_command": self._complete_goal_command,
@@ -72,6 +75,8 @@ class Reactions:
             },
         )
         self._tilt_recoveries: dict[QueuedCommand, int] = {}
+        self._escape_sides: dict[QueuedCommand, Side] = {}
+        """The side the last escape of a planner command kept the boundary on."""
         self._queue_full = False
         self._brief_silence_until_s: float | None = None
         """While a safe stop may still end by itself (caused only by silent nodes): the
@@ -145,6 +150,7 @@ class Reactions:
             )
         )
         self._tilt_recoveries.pop(item, None)
+        self._escape_sides.pop(item, None)
         manoeuvre_over = all(c.kind is not CommandKind.AVOIDANCE for c in queue)
         if item.kind is CommandKind.AVOIDANCE and manoeuvre_over:
             self._avoidance.manoeuvre_ended(situation.cycle)
@@ -155,6 +161,7 @@ class Reactions:
     def forget_recoveries(self) -> None:
         """The queues were rebuilt or emptied of directives: no recovery is counted."""
         self._tilt_recoveries.clear()
+        self._escape_sides.clear()
 
     # --- guards ---------------------------------------------------------------------------
 
@@ -214,6 +221,31 @@ class Reactions:
             cruise_speed_m_s=situation.cruise_speed_m_s,
         )
         self._insert_in_front((CommandKind.AVOIDANCE, CommandKind.RECOVERY), [item])
+
+    def _insert_escape(self, _event: Event) -> None:
+        situation = self._situation
+        planner = self._queues.current_planner()
+        goal = planner.goal_xy if planner is not None else None
+        if planner is None or goal is None:
+            return
+        memory = self._avoidance.memory
+        last = self._escape_sides.get(planner)
+        if last is None:
+            side = choose_side(memory.points(), situation.pose, goal)
+        else:  # the last escape did not get out: the other way round
+            side = Side.LEFT if last is Side.RIGHT else Side.RIGHT
+        self._escape_sides[planner] = side
+        tuning = situation.tuning
+        escape = BoundaryEscape(
+            memory=memory,
+            goal_xy=goal,
+            side=side,
+            params=situation.params.trap,
+            avoidance=situation.params.avoidance,
+            border=tuning.border,
+            geometry=tuning.geometry,
+        )
+        self._insert_in_front((CommandKind.AVOIDANCE, CommandKind.RECOVERY), [escape])
 
     def _hold_after_tilt(self, event: Event) -> None:
         queue = self._queues.active()

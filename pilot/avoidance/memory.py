@@ -48,6 +48,8 @@ class ObstacleMemory:
         self.params = params or ElevationParams()
         self.keep_distance_m = keep_distance_m
         self._maps: deque[tuple[float, FloatArray]] = deque(maxlen=maps_kept)
+        self.version = 0
+        """Counts the changes of what is remembered (a reader can tell it is unchanged)."""
 
     @property
     def maps_kept(self) -> int:
@@ -64,10 +66,12 @@ class ObstacleMemory:
         while self._maps and odometer_m - self._maps[0][0] > self.keep_distance_m:
             self._maps.popleft()
         self._maps.append((odometer_m, points))
+        self.version += 1
 
     def clear(self) -> None:
         """Forget everything (the rover was moved by hand, or its estimate reset)."""
         self._maps.clear()
+        self.version += 1
 
     def points(self) -> FloatArray:
         """Every remembered obstacle point, world frame (N × 2, m)."""

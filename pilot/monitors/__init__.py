@@ -22,6 +22,7 @@ from pilot.monitors.steering import SteeringJamMonitor
 from pilot.monitors.temperature import OverTemperatureMonitor
 from pilot.monitors.tilt import TiltMonitor
 from pilot.params import PilotParams
+from pilot.trap_monitor import TrapMonitor
 from pilot.types import EventSpec, EventValue
 
 
@@ -36,6 +37,7 @@ class Monitors:
         *SteeringJamMonitor.EMITS,
         *ObedienceMonitor.EMITS,
         *PerceptionMonitor.EMITS,
+        *TrapMonitor.EMITS,
     )
 
     def __init__(self, p: PilotParams) -> None:
@@ -55,6 +57,7 @@ class Monitors:
             timeout_s=p.obey_timeout_s,
         )
         self.perception = PerceptionMonitor(max_map_age_s=p.max_map_age_s)
+        self.trap = TrapMonitor(p.trap)
 
     def configure(self, p: PilotParams) -> None:
         """New thresholds from ``p`` (validated by ``PilotParams``); states are kept."""
@@ -69,6 +72,7 @@ class Monitors:
         self.obedience.tolerance_rad = p.steer_jam_tolerance_rad
         self.obedience.timeout_s = p.obey_timeout_s
         self.perception.max_map_age_s = p.max_map_age_s
+        self.trap.params = p.trap
 
     def telemetry(self) -> dict[str, dict[str, EventValue]]:
         return {
@@ -79,4 +83,5 @@ class Monitors:
             "steering": self.steering.telemetry(),
             "obedience": self.obedience.telemetry(),
             "perception": self.perception.telemetry(),
+            "trap": self.trap.telemetry(),
         }
