@@ -5,9 +5,11 @@ in front of the planner command (``pilot.reactions``). Each cycle it borders the
 nearest remembered obstacle point (within ``REACH_M``) with the "border a rock"
 controller (``pilot.forward.BorderRock``: a rock of radius 0 at that point, at
 ``TrapParams.clearance_m``) on its ``side``, so the rover runs along the boundary of
-what it has seen, round its ends and corners. The points come from ``ObstacleMemory``
-and are kept by the escape itself from its start on (one per ``KEEP_CELL_M`` cell): the
-memory forgets by travel, and shunting along a wall is travel. When a remembered point
+what it has seen, round its ends and corners; only points on ``side`` of the rover's
+axis (or about on it) are bordered, so a narrow passage's other wall is not. The points
+come from ``ObstacleMemory`` and are kept by the escape itself from its start on (one
+per ``KEEP_CELL_M`` cell): the memory forgets by travel, and shunting along a wall is
+travel. When a remembered point
 is close ahead of the front it backs up ``BACK_M`` on an arc of ``BACK_CURVATURE_1_M``
 that turns its heading away from ``side``, then drives as far forward turning away from
 it (a corner, or the end of a dead end: the rover turns round in a few such shunts).
@@ -46,6 +48,9 @@ STOP_M = 0.12
 rover up."""
 BACK_M = 0.30
 """How far the rover backs up from a point close ahead."""
+SIDE_SLACK_M = 0.10
+"""Points this far on the other side of the rover's axis still count as the boundary's
+(a wall straight ahead)."""
 KEEP_CELL_M = 0.05
 """The grid the escape keeps the points it has seen on (one point per cell)."""
 BACK_CURVATURE_1_M = 2.0
@@ -165,7 +170,7 @@ class BoundaryEscape(QueuedCommand):
             # The second half of the shunt: forward, turning away from the boundary.
             return BodyMotion(speed_m_s, -self.side.value * BACK_CURVATURE_1_M)
         self._turn_until_m = None
-        nearest = _nearest(points, self._reference_xy(pose))
+        nearest = _nearest(_on_side(points, pose, self.side), self._reference_xy(pose))
         if nearest is None:
             # Nothing near: turn toward the side the boundary was on to find it again.
             return BodyMotion(speed_m_s, self.side.value / (2.0 * self.params.clearance_m))
@@ -199,6 +204,19 @@ def choose_side(
     across = -math.sin(bearing) * (pts[:, 0] - x0) + math.cos(bearing) * (pts[:, 1] - y0)
     left_reach, right_reach = max(float(across.max()), 0.0), max(float(-across.min()), 0.0)
     return Side.RIGHT if left_reach < right_reach else Side.LEFT
+
+
+def _on_side(
+    points: npt.NDArray[np.float64], pose: Pose2D, side: Side
+) -> npt.NDArray[np.float64]:
+    """The points on ``side`` of the rover's axis, or within ``SIDE_SLACK_M`` of it: in a
+    passage narrower than twice the clearance the other wall is not the boundary."""
+    if not len(points):
+        return points
+    c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+    across = -s * (points[:, 0] - pose.x_m) + c * (points[:, 1] - pose.y_m)
+    kept: npt.NDArray[np.float64] = points[side.value * across >= -SIDE_SLACK_M]
+    return kept
 
 
 def _nearest(
