@@ -206,9 +206,7 @@ def choose_side(
     return Side.RIGHT if left_reach < right_reach else Side.LEFT
 
 
-def _on_side(
-    points: npt.NDArray[np.float64], pose: Pose2D, side: Side
-) -> npt.NDArray[np.float64]:
+def _on_side(points: npt.NDArray[np.float64], pose: Pose2D, side: Side) -> npt.NDArray[np.float64]:
     """The points on ``side`` of the rover's axis, or within ``SIDE_SLACK_M`` of it: in a
     passage narrower than twice the clearance the other wall is not the boundary."""
     if not len(points):
