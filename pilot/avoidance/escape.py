@@ -10,9 +10,10 @@ axis (or about on it) are bordered, so a narrow passage's other wall is not. The
 come from ``ObstacleMemory`` and are kept by the escape itself from its start on (one
 per ``KEEP_CELL_M`` cell): the memory forgets by travel, and shunting along a wall is
 travel. When a remembered point
-is close ahead of the front it backs up ``BACK_M`` on an arc of ``BACK_CURVATURE_1_M``
-that turns its heading away from ``side``, then drives as far forward turning away from
-it (a corner, or the end of a dead end: the rover turns round in a few such shunts).
+is close ahead of the front it backs up ``BACK_M`` on an arc that turns its heading away
+from ``side``, then drives as far forward turning away from it (a corner, or the end of
+a dead end: the rover turns round in a few such shunts); each half on the sharpest of
+``BACK_CURVATURE_1_M``, half of it or straight that sweeps no remembered point.
 With no point near, it turns toward ``side`` to find the boundary again.
 
 It is done (bug-style) when the goal's direction is free of remembered points for
@@ -90,6 +91,7 @@ class BoundaryEscape(QueuedCommand):
         self._points = np.zeros((0, 2))
         self._version = -1
         self._turn_until_m: float | None = None
+        self._shunt_1_m = 0.0
 
     def points(self) -> npt.NDArray[np.float64]:
         """The remembered points seen since the escape began (world, N × 2, m)."""
@@ -148,27 +150,50 @@ class BoundaryEscape(QueuedCommand):
         )
         return clearance_m >= self.avoidance.gate_clearance_m
 
-    def _back(self, speed_m_s: float) -> BodyMotion:
-        """Backwards, the heading turning away from the boundary's side (backing with a
-        left curvature turns the heading right)."""
-        return BodyMotion(-speed_m_s, self.side.value * BACK_CURVATURE_1_M)
+    def _shunt_curvature_1_m(self, pose: Pose2D, *, backwards: bool) -> float:
+        """The curvature of one half of a shunt: of those turning the heading away from
+        the boundary (``BACK_CURVATURE_1_M``, then half of it, then straight), the first
+        whose ``BACK_M`` keeps the footprint ``sweep_clearance_m`` off every remembered
+        point, else the one keeping the most. Backing with a left curvature turns the
+        heading right, so the backward half turns toward ``side``."""
+        away = self.side.value * (1.0 if backwards else -1.0)
+        candidates = [away * BACK_CURVATURE_1_M * f for f in (1.0, 0.5, 0.0)]
+        # Backing along an arc is driving the flipped body forward along the mirrored one.
+        heading = pose.heading_rad + (math.pi if backwards else 0.0)
+        pivot_x_m = -self.geometry.pivot_x_m if backwards else self.geometry.pivot_x_m
+        clearances = []
+        for curvature in candidates:
+            clearance_m = arc_clearance_m(
+                -curvature if backwards else curvature,
+                BACK_M,
+                pose_xyh=(pose.x_m, pose.y_m, heading),
+                points=self.points(),
+                params=self.avoidance,
+                pivot_x_m=pivot_x_m,
+            )
+            if clearance_m >= self.avoidance.sweep_clearance_m:
+                return curvature
+            clearances.append(clearance_m)
+        return candidates[int(np.argmax(clearances))]
 
     def _motion(self, ctx: CommandContext) -> BodyMotion:
         speed_m_s = ctx.cruise_speed_m_s
+        pose = ctx.pose
         if self._back_until_m is not None:
             if ctx.odometer_m < self._back_until_m:
-                return self._back(speed_m_s)
+                return BodyMotion(-speed_m_s, self._shunt_1_m)
             self._back_until_m = None
             self._turn_until_m = ctx.odometer_m + BACK_M
-        pose = ctx.pose
+            self._shunt_1_m = self._shunt_curvature_1_m(pose, backwards=False)
         points = self.points()
         if _blocked_ahead(points, pose, self.avoidance):
             self._back_until_m = ctx.odometer_m + BACK_M
             self._turn_until_m = None
-            return self._back(speed_m_s)
+            self._shunt_1_m = self._shunt_curvature_1_m(pose, backwards=True)
+            return BodyMotion(-speed_m_s, self._shunt_1_m)
         if self._turn_until_m is not None and ctx.odometer_m < self._turn_until_m:
             # The second half of the shunt: forward, turning away from the boundary.
-            return BodyMotion(speed_m_s, -self.side.value * BACK_CURVATURE_1_M)
+            return BodyMotion(speed_m_s, self._shunt_1_m)
         self._turn_until_m = None
         nearest = _nearest(_on_side(points, pose, self.side), self._reference_xy(pose))
         if nearest is None:
