@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from pilot import events
 from pilot.avoidance import ObstacleAvoidance
-from pilot.avoidance.escape import BoundaryEscape, choose_side
+from pilot.avoidance.escape import BoundaryEscape, TrapRetrace, choose_side, is_narrow
 from pilot.command_queues import CommandQueues, is_planner
 from pilot.commands import CommandKind, QueuedCommand, SlopeBackDown, WaitCool
 from pilot.forward import Side
@@ -245,7 +245,21 @@ class Reactions:
             border=tuning.border,
             geometry=tuning.geometry,
         )
-        self._insert_in_front((CommandKind.AVOIDANCE, CommandKind.RECOVERY), [escape])
+        items: list[QueuedCommand] = [escape]
+        ref = situation.reference_xy()
+        track_m = self._avoidance.track.length_m(ref)
+        narrow = is_narrow(memory.points(), situation.pose, situation.params.trap.clearance_m)
+        if narrow and track_m > 0.5:
+            # A dead end too narrow to turn round in: out the way it came first.
+            retrace = TrapRetrace(
+                distance_m=track_m - 0.1,
+                speed_fraction=1.0,
+                cruise_speed_m_s=situation.cruise_speed_m_s,
+                track_xy=self._avoidance.track.behind(ref),
+                pivot_x_m=tuning.geometry.pivot_x_m,
+            )
+            items = [retrace, escape]
+        self._insert_in_front((CommandKind.AVOIDANCE, CommandKind.RECOVERY), items)
 
     def _hold_after_tilt(self, event: Event) -> None:
         queue = self._queues.active()

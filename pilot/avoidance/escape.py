@@ -35,7 +35,7 @@ import numpy.typing as npt
 from pilot.avoidance.clearance import arc_clearance_m
 from pilot.avoidance.memory import ObstacleMemory
 from pilot.avoidance.params import AvoidanceParams
-from pilot.commands import CommandContext, CommandKind, QueuedCommand, Status
+from pilot.commands import BackwardDrive, CommandContext, CommandKind, QueuedCommand, Status
 from pilot.forward import BorderParams, BorderRock, Side
 from pilot.geometry import RoverGeometry
 from pilot.motion import BodyMotion
@@ -213,6 +213,29 @@ class BoundaryEscape(QueuedCommand):
         return BodyMotion(speed_m_s, rock.command(pose).curvature_1_m)
 
 
+class TrapRetrace(BackwardDrive):
+    """Back out of a passage too narrow to turn round in, along the path the rover drove
+    in (ground just covered: free), before the boundary is followed."""
+
+    kind = CommandKind.RECOVERY
+
+    def describe(self) -> str:
+        return f"RETRACE {self.distance_m:.2f} m along the track"
+
+
+def is_narrow(points: npt.NDArray[np.float64], pose: Pose2D, clearance_m: float) -> bool:
+    """Whether remembered points lie on both sides of the rover within ``clearance_m``
+    of its axis, beside its body or ahead of it (within ``REACH_M``): a passage the
+    escape cannot follow one wall of at its clearance."""
+    if not len(points):
+        return False
+    c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
+    dx, dy = points[:, 0] - pose.x_m, points[:, 1] - pose.y_m
+    along, across = c * dx + s * dy, -s * dx + c * dy
+    near = (along > -0.5) & (along < REACH_M) & (np.abs(across) <= clearance_m)
+    return bool((near & (across > 0.05)).any() and (near & (across < -0.05)).any())
+
+
 def choose_side(
     points: npt.NDArray[np.float64], pose: Pose2D, goal_xy: tuple[float, float]
 ) -> Side:
@@ -268,4 +291,12 @@ def _blocked_ahead(points: npt.NDArray[np.float64], pose: Pose2D, params: Avoida
     return bool((ahead & beside).any())
 
 
-__all__ = ["BACK_M", "REACH_M", "STOP_M", "BoundaryEscape", "choose_side"]
+__all__ = [
+    "BACK_M",
+    "REACH_M",
+    "STOP_M",
+    "BoundaryEscape",
+    "TrapRetrace",
+    "choose_side",
+    "is_narrow",
+]

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from pilot.avoidance.escape import BoundaryEscape, choose_side
+from pilot.avoidance.escape import BoundaryEscape, choose_side, is_narrow
 from pilot.commands import MoveTo, MoveToCommand
 from pilot.forward import Side
 from pilot.trap_monitor import TrapMonitor, TrapParams
@@ -75,6 +75,16 @@ def test_the_escape_goes_round_the_nearer_end_of_what_was_seen() -> None:
     assert choose_side(wall, pose, (6.0, 0.0)) is Side.RIGHT  # round the left end
     assert choose_side(wall * [1.0, -1.0], pose, (6.0, 0.0)) is Side.LEFT
     assert choose_side(np.zeros((0, 2)), pose, (6.0, 0.0)) is Side.LEFT
+
+
+def test_a_passage_narrower_than_twice_the_clearance_is_narrow() -> None:
+    xs = np.arange(0.0, 2.0, 0.05)
+    pose = Pose2D(0.0, 0.0, 0.0)
+    corridor = np.vstack([np.column_stack([xs, np.full_like(xs, y)]) for y in (0.5, -0.5)])
+    assert is_narrow(corridor, pose, 0.55)
+    assert not is_narrow(corridor * [1.0, 2.0], pose, 0.55)  # 1 m either side
+    assert not is_narrow(corridor[: len(xs)], pose, 0.55)  # one wall only
+    assert not is_narrow(np.zeros((0, 2)), pose, 0.55)
 
 
 def _wall(x0: float, y0: float, x1: float, y1: float) -> list[Rock]:
