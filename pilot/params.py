@@ -7,8 +7,7 @@ import math
 from dataclasses import dataclass, field
 from typing import ClassVar
 
-from pilot.avoidance import AvoidanceParams
-from pilot.trap_monitor import TrapParams
+from pilot.avoidance.params import AvoidanceParams, TrapParams
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -37,7 +36,7 @@ class PilotParams:
     says why 0.1 s is safe).
     Perception: driving with no new elevation map for longer than ``max_map_age_s``
     holds the mission (0: not checked).
-    Traps: ``trap`` (``pilot.trap_monitor.TrapParams``), detection and escape.
+    Traps: ``trap`` (``pilot.avoidance.params.TrapParams``), detection and escape.
     ``max_dispatch_per_cycle``: commands completed and dispatched within one cycle.
 
     ``PilotingLayer.reconfigure`` replaces them while the pilot runs, except the queue

@@ -248,7 +248,13 @@ class Reactions:
         items: list[QueuedCommand] = [escape]
         ref = situation.reference_xy()
         track_m = self._avoidance.track.length_m(ref)
-        narrow = is_narrow(memory.points(), situation.pose, situation.params.trap.clearance_m)
+        avoid = situation.params.avoidance
+        narrow = is_narrow(
+            memory.points(),
+            situation.pose,
+            situation.params.trap.clearance_m,
+            half_length_m=avoid.body_half_length_m,
+        )
         if narrow and track_m > 0.5:
             # A dead end too narrow to turn round in: out the way it came first.
             retrace = TrapRetrace(

@@ -31,7 +31,7 @@ from pilot.avoidance.grid import (
 )
 from pilot.avoidance.manoeuvre import manoeuvre, turn_angle_rad
 from pilot.avoidance.memory import ObstacleMemory
-from pilot.avoidance.params import AvoidanceParams
+from pilot.avoidance.params import AvoidanceParams, TrapParams
 from pilot.avoidance.rules import BACKUP, Action, Decision, decide
 from pilot.avoidance.track import DrivenTrack
 
@@ -48,6 +48,7 @@ __all__ = [
     "DrivenTrack",
     "ObstacleAvoidance",
     "ObstacleMemory",
+    "TrapParams",
     "arc_clearance_m",
     "arcs_are_clear",
     "check_occupancy",

@@ -34,12 +34,11 @@ import numpy.typing as npt
 
 from pilot.avoidance.clearance import arc_clearance_m
 from pilot.avoidance.memory import ObstacleMemory
-from pilot.avoidance.params import AvoidanceParams
+from pilot.avoidance.params import AvoidanceParams, TrapParams
 from pilot.commands import BackwardDrive, CommandContext, CommandKind, QueuedCommand, Status
 from pilot.forward import BorderParams, BorderRock, Side
 from pilot.geometry import RoverGeometry
 from pilot.motion import BodyMotion
-from pilot.trap_monitor import TrapParams
 from pilot.types import Pose2D
 
 REACH_M = 2.0
@@ -223,16 +222,19 @@ class TrapRetrace(BackwardDrive):
         return f"RETRACE {self.distance_m:.2f} m along the track"
 
 
-def is_narrow(points: npt.NDArray[np.float64], pose: Pose2D, clearance_m: float) -> bool:
-    """Whether remembered points lie on both sides of the rover within ``clearance_m``
-    of its axis, beside its body or ahead of it (within ``REACH_M``): a passage the
-    escape cannot follow one wall of at its clearance."""
+def is_narrow(
+    points: npt.NDArray[np.float64], pose: Pose2D, clearance_m: float, *, half_length_m: float
+) -> bool:
+    """Whether remembered points lie on both sides of the rover's body (beside it, within
+    ``half_length_m`` of its origin along its axis) within ``clearance_m`` of its axis: a
+    passage the escape cannot follow one wall of at its clearance. A wall across the way
+    ahead is not beside the body."""
     if not len(points):
         return False
     c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
     dx, dy = points[:, 0] - pose.x_m, points[:, 1] - pose.y_m
     along, across = c * dx + s * dy, -s * dx + c * dy
-    near = (along > -0.5) & (along < REACH_M) & (np.abs(across) <= clearance_m)
+    near = (np.abs(along) <= half_length_m) & (np.abs(across) <= clearance_m)
     return bool((near & (across > 0.05)).any() and (near & (across < -0.05)).any())
 
 

@@ -21,8 +21,8 @@ from pilot.monitors.perception import PerceptionMonitor
 from pilot.monitors.steering import SteeringJamMonitor
 from pilot.monitors.temperature import OverTemperatureMonitor
 from pilot.monitors.tilt import TiltMonitor
+from pilot.monitors.trap import TrapMonitor
 from pilot.params import PilotParams
-from pilot.trap_monitor import TrapMonitor
 from pilot.types import EventSpec, EventValue
 
 

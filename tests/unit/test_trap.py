@@ -8,10 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from pilot.avoidance.escape import BoundaryEscape, choose_side, is_narrow
+from pilot.avoidance.escape import BoundaryEscape, TrapRetrace, choose_side, is_narrow
+from pilot.avoidance.params import TrapParams
 from pilot.commands import MoveTo, MoveToCommand
 from pilot.forward import Side
-from pilot.trap_monitor import TrapMonitor, TrapParams
+from pilot.monitors.trap import TrapMonitor
 from pilot.types import Pose2D
 from tests.support.pilot_loop import Rock, started
 
@@ -78,13 +79,15 @@ def test_the_escape_goes_round_the_nearer_end_of_what_was_seen() -> None:
 
 
 def test_a_passage_narrower_than_twice_the_clearance_is_narrow() -> None:
-    xs = np.arange(0.0, 2.0, 0.05)
+    xs = np.arange(-0.3, 0.3, 0.05)
     pose = Pose2D(0.0, 0.0, 0.0)
     corridor = np.vstack([np.column_stack([xs, np.full_like(xs, y)]) for y in (0.5, -0.5)])
-    assert is_narrow(corridor, pose, 0.55)
-    assert not is_narrow(corridor * [1.0, 2.0], pose, 0.55)  # 1 m either side
-    assert not is_narrow(corridor[: len(xs)], pose, 0.55)  # one wall only
-    assert not is_narrow(np.zeros((0, 2)), pose, 0.55)
+    assert is_narrow(corridor, pose, 0.55, half_length_m=0.32)
+    assert not is_narrow(corridor * [1.0, 2.0], pose, 0.55, half_length_m=0.32)  # 1 m off
+    assert not is_narrow(corridor[: len(xs)], pose, 0.55, half_length_m=0.32)  # one wall
+    ahead = np.column_stack([np.full(21, 0.6), np.linspace(-1.0, 1.0, 21)])
+    assert not is_narrow(ahead, pose, 0.55, half_length_m=0.32)  # a wall across the way
+    assert not is_narrow(np.zeros((0, 2)), pose, 0.55, half_length_m=0.32)
 
 
 def _wall(x0: float, y0: float, x1: float, y1: float) -> list[Rock]:
@@ -103,7 +106,10 @@ def test_a_rover_boxed_in_a_u_detects_it_escapes_along_the_boundary_and_reaches_
     )
     loop.run_until(lambda o: any(e.kind == "trap.detected" for e in o.events), max_s=120)
     queue = list(loop.pilot.mission_queue)
-    assert isinstance(queue[0], BoundaryEscape)
+    assert [type(c) for c in queue if isinstance(c, BoundaryEscape | TrapRetrace)] in (
+        [BoundaryEscape],
+        [TrapRetrace, BoundaryEscape],  # backed out first: the U is narrow where it stands
+    )
     assert isinstance(queue[-1], MoveToCommand)
     loop.run_until(lambda o: any(e.kind == "mission.complete" for e in o.events), max_s=400)
     escapes = [

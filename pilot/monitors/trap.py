@@ -1,4 +1,4 @@
-"""``TrapMonitor``: a reactive pilot boxed in — driving without getting nearer the goal.
+"""Trap: a reactive pilot boxed in — driving without getting nearer the goal.
 
 A monitor like those of ``pilot.monitors`` (edge-triggered, ``EMITS``, ``telemetry``):
 each cycle it is given the reference point, the goal of the current planner command and
@@ -16,47 +16,11 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass
 from typing import ClassVar
 
 from pilot import events
+from pilot.avoidance.params import TrapParams
 from pilot.types import Event, EventSpec, EventValue
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class TrapParams:
-    """Tunables of trap detection and escape (m).
-
-    - ``window_m``: path driven over which progress toward the goal is measured.
-    - ``min_progress_m``: less progress than this over the window is a trap.
-    - ``near_goal_m``: within this of the goal nothing is a trap (the rover circles a goal
-      it overpassed when the final condition is off, as in Fig. 11).
-    - ``clearance_m``: how far the escape keeps the reference point from the nearest
-      remembered obstacle point.
-    - ``leave_gain_m``: the escape ends when the goal's direction is free and the rover is
-      this much nearer the goal than where the escape began (bug-style).
-    - ``free_m``: how far along the goal's direction it must be free.
-    - ``max_escape_m``: an escape longer than this is given up (the goal-seeking resumes;
-      the next detection follows the boundary the other way).
-    - ``enabled``: False: no detection.
-    """
-
-    window_m: float = 8.0
-    min_progress_m: float = 1.0
-    near_goal_m: float = 2.0
-    clearance_m: float = 0.55
-    leave_gain_m: float = 0.25
-    free_m: float = 1.5
-    max_escape_m: float = 40.0
-    enabled: bool = True
-
-    def __post_init__(self) -> None:
-        values = (self.window_m, self.min_progress_m, self.near_goal_m, self.clearance_m)
-        more = (self.leave_gain_m, self.free_m, self.max_escape_m)
-        if not all(math.isfinite(v) and v > 0 for v in (*values, *more)):
-            raise ValueError(f"trap: every distance must be finite and > 0: {self}")
-        if self.min_progress_m >= self.window_m:
-            raise ValueError(f"trap: min_progress_m must be under window_m: {self}")
 
 
 class TrapMonitor:
@@ -131,4 +95,4 @@ class TrapMonitor:
         return out
 
 
-__all__ = ["TrapMonitor", "TrapParams"]
+__all__ = ["TrapMonitor"]
