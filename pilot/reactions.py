@@ -252,8 +252,8 @@ class Reactions:
         narrow = is_narrow(
             memory.points(),
             situation.pose,
-            situation.params.trap.clearance_m,
             half_length_m=avoid.body_half_length_m,
+            half_width_m=avoid.body_half_width_m,
         )
         if narrow and track_m > 0.5:
             # A dead end too narrow to turn round in: out the way it came first.

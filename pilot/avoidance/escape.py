@@ -51,6 +51,11 @@ BACK_M = 0.30
 SIDE_SLACK_M = 0.10
 """Points this far on the other side of the rover's axis still count as the boundary's
 (a wall straight ahead)."""
+TURN_ROOM_M = 0.8
+"""Walls nearer the axis than this on both sides leave no room to turn round (the body's
+outer front corner sweeps ~0.63 m about a centre 0.21 m to the side)."""
+WALL_SPAN_M = 0.3
+"""How far along the axis a wall's points must spread to count as a wall beside."""
 KEEP_CELL_M = 0.05
 """The grid the escape keeps the points it has seen on (one point per cell)."""
 BACK_CURVATURE_1_M = 2.0
@@ -223,19 +228,25 @@ class TrapRetrace(BackwardDrive):
 
 
 def is_narrow(
-    points: npt.NDArray[np.float64], pose: Pose2D, clearance_m: float, *, half_length_m: float
+    points: npt.NDArray[np.float64], pose: Pose2D, *, half_length_m: float, half_width_m: float
 ) -> bool:
-    """Whether remembered points lie on both sides of the rover's body (beside it, within
-    ``half_length_m`` of its origin along its axis) within ``clearance_m`` of its axis: a
-    passage the escape cannot follow one wall of at its clearance. A wall across the way
-    ahead is not beside the body."""
+    """Whether walls run along both sides of the rover within ``TURN_ROOM_M`` of its axis:
+    on each side, remembered points beside the body or up to ``TURN_ROOM_M`` ahead of its
+    origin, at least ``half_width_m`` and at most ``TURN_ROOM_M`` off the axis, spread
+    over at least ``WALL_SPAN_M`` along it. A passage the rover cannot turn round in (a
+    dead end); a wall across the way ahead is not one (its points do not spread along)."""
     if not len(points):
         return False
     c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
     dx, dy = points[:, 0] - pose.x_m, points[:, 1] - pose.y_m
     along, across = c * dx + s * dy, -s * dx + c * dy
-    near = (np.abs(along) <= half_length_m) & (np.abs(across) <= clearance_m)
-    return bool((near & (across > 0.05)).any() and (near & (across < -0.05)).any())
+    band = (along >= -half_length_m) & (along <= TURN_ROOM_M)
+    for side in (1.0, -1.0):
+        off = side * across
+        wall = along[band & (off >= half_width_m) & (off <= TURN_ROOM_M)]
+        if not len(wall) or float(wall.max() - wall.min()) < WALL_SPAN_M:
+            return False
+    return True
 
 
 def choose_side(

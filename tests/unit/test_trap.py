@@ -78,16 +78,17 @@ def test_the_escape_goes_round_the_nearer_end_of_what_was_seen() -> None:
     assert choose_side(np.zeros((0, 2)), pose, (6.0, 0.0)) is Side.LEFT
 
 
-def test_a_passage_narrower_than_twice_the_clearance_is_narrow() -> None:
-    xs = np.arange(-0.3, 0.3, 0.05)
+def test_walls_along_both_sides_within_the_turning_room_are_a_narrow_passage() -> None:
+    xs = np.arange(-0.3, 0.8, 0.05)
     pose = Pose2D(0.0, 0.0, 0.0)
-    corridor = np.vstack([np.column_stack([xs, np.full_like(xs, y)]) for y in (0.5, -0.5)])
-    assert is_narrow(corridor, pose, 0.55, half_length_m=0.32)
-    assert not is_narrow(corridor * [1.0, 2.0], pose, 0.55, half_length_m=0.32)  # 1 m off
-    assert not is_narrow(corridor[: len(xs)], pose, 0.55, half_length_m=0.32)  # one wall
+    corridor = np.vstack([np.column_stack([xs, np.full_like(xs, y)]) for y in (0.6, -0.6)])
+    kw = {"half_length_m": 0.32, "half_width_m": 0.21}
+    assert is_narrow(corridor, pose, **kw)
+    assert not is_narrow(corridor * [1.0, 1.5], pose, **kw)  # 0.9 m either side
+    assert not is_narrow(corridor[: len(xs)], pose, **kw)  # one wall
     ahead = np.column_stack([np.full(21, 0.6), np.linspace(-1.0, 1.0, 21)])
-    assert not is_narrow(ahead, pose, 0.55, half_length_m=0.32)  # a wall across the way
-    assert not is_narrow(np.zeros((0, 2)), pose, 0.55, half_length_m=0.32)
+    assert not is_narrow(ahead, pose, **kw)  # a wall across the way
+    assert not is_narrow(np.zeros((0, 2)), pose, **kw)
 
 
 def _wall(x0: float, y0: float, x1: float, y1: float) -> list[Rock]:
