@@ -54,7 +54,7 @@ SIDE_SLACK_M = 0.10
 TURN_ROOM_M = 0.8
 """Walls nearer the axis than this on both sides leave no room to turn round (the body's
 outer front corner sweeps ~0.63 m about a centre 0.21 m to the side)."""
-WALL_SPAN_M = 0.3
+WALL_SPAN_M = 0.5
 """How far along the axis a wall's points must spread to count as a wall beside."""
 KEEP_CELL_M = 0.05
 """The grid the escape keeps the points it has seen on (one point per cell)."""
@@ -231,7 +231,7 @@ def is_narrow(
     points: npt.NDArray[np.float64], pose: Pose2D, *, half_length_m: float, half_width_m: float
 ) -> bool:
     """Whether walls run along both sides of the rover within ``TURN_ROOM_M`` of its axis:
-    on each side, remembered points beside the body or up to ``TURN_ROOM_M`` ahead of its
+    on each side, remembered points beside the body or up to ``REACH_M`` ahead of its
     origin, at least ``half_width_m`` and at most ``TURN_ROOM_M`` off the axis, spread
     over at least ``WALL_SPAN_M`` along it. A passage the rover cannot turn round in (a
     dead end); a wall across the way ahead is not one (its points do not spread along)."""
@@ -240,7 +240,7 @@ def is_narrow(
     c, s = math.cos(pose.heading_rad), math.sin(pose.heading_rad)
     dx, dy = points[:, 0] - pose.x_m, points[:, 1] - pose.y_m
     along, across = c * dx + s * dy, -s * dx + c * dy
-    band = (along >= -half_length_m) & (along <= TURN_ROOM_M)
+    band = (along >= -half_length_m) & (along <= REACH_M)
     for side in (1.0, -1.0):
         off = side * across
         wall = along[band & (off >= half_width_m) & (off <= TURN_ROOM_M)]
