@@ -12,7 +12,8 @@ At least two missions run, however short the time. A mission not done within 60 
 window is counted and left (on a starved machine wall mode cannot keep its 20 ms: the pilot
 stops safely, and the soak's operator re-arms). Recorded: this process's RSS, open file
 descriptors and threads every 10 s (the first sample after the first mission, once imports
-and caches are warm), cycle overruns and those no stall of the bare loop explains
+and caches are warm; the rig's own recording is cut to its last rows after each mission, so
+the growth is the service's), cycle overruns and those no stall of the bare loop explains
 (``scripts.benches.bench_load.not_machine``), telemetry cycles the subscriber missed,
 missions completed and where they ended. Targets (issue 18): RSS growth ≤ 2 MB per hour, fds
 and threads flat, 0 overruns not attributable to the machine, 0 telemetry lost, every
@@ -181,6 +182,7 @@ def run(duration_s: float, *, progress: bool = False) -> Soak:
             k = 0
             while True:
                 window = _mission(rig, CORNERS[k % len(CORNERS)], soak)
+                rig.forget_recorded()  # what is left to grow is the service's
                 k += 1
                 soak.cycles += window.cycles
                 soak.overruns += window.overruns

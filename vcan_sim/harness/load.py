@@ -263,6 +263,21 @@ class LoadRig:
             if result.ack is None or result.ack.result != mavlink.MAV_RESULT_ACCEPTED:
                 raise RigError(f"command {command} not accepted: {result}")
 
+    def forget_recorded(self, *, keep: int = 1000) -> None:
+        """Drop all but the last ``keep`` of what the rig recorded to judge runs by (truth,
+        pilot rows, events, contacts, STATUSTEXTs) and the probe's per-cycle figures, between
+        windows: a long run's memory is then the service's, not the recording's."""
+        recording = self.rig.recording
+        for rows in (recording.truth, recording.pilot, recording.events, recording.contacts):
+            del rows[:-keep]
+        texts = self.gcs.texts
+        dropped = max(0, len(texts) - keep)
+        del texts[:dropped]
+        self._texts_seen = max(0, self._texts_seen - dropped)
+        probe = self.probe
+        for figures in (probe.periods_s, probe.works_s, probe.polls_s, probe.overrun_spans):
+            figures.clear()
+
     def _resume_after_safe_stop(self) -> None:
         """An operator's answer to a safe stop that does not end by itself: re-arm."""
         texts = self.gcs.texts
