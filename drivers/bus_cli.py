@@ -22,7 +22,7 @@ from typing import TextIO
 
 import can
 
-from drivers.bus_config import BusConfig, BusConfigError, open_bus
+from drivers.bus_config import BusConfig, BusConfigError, add_can_argument, open_bus
 from drivers.bus_stats import BusStats
 from drivers.cia402.frames import describe as canopen
 from drivers.codec import Codec, Frame, Rejection
@@ -129,14 +129,7 @@ def monitor(
 
 def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     """Watch a CAN bus: decoded frames, rejections, statistics, optional recording."""
-    parser.add_argument(
-        "--can",
-        "--bus",
-        dest="bus",
-        default="socketcan:can0",
-        metavar="INTERFACE:CHANNEL",
-        help="INTERFACE:CHANNEL[,KEY=VALUE...] (default socketcan:can0; --bus: its old name)",
-    )
+    add_can_argument(parser)
     parser.add_argument("--count", type=int, help="stop after this many frames")
     parser.add_argument("--duration", type=float, help="stop after this many seconds")
     parser.add_argument("--record", type=Path, help="also write a candump -L log here")

@@ -18,6 +18,7 @@ any interface but loopback (it would leave the machine), unless the option
 
 from __future__ import annotations
 
+import argparse
 import errno
 import socket
 from collections.abc import Mapping
@@ -128,6 +129,18 @@ class BusConfig:
             "" if self.bitrate_bit_s == DEFAULT_BITRATE_BIT_S else f",bitrate={self.bitrate_bit_s}"
         )
         return f"{self.interface}:{self.channel}{rate}{extra}"
+
+
+def add_can_argument(parser: argparse.ArgumentParser, *, default: str = "socketcan:can0") -> None:
+    """The ``--can`` option of a bench command (``--bus``, its old name) into ``args.bus``."""
+    parser.add_argument(
+        "--can",
+        "--bus",
+        dest="bus",
+        default=default,
+        metavar="INTERFACE:CHANNEL",
+        help=f"INTERFACE:CHANNEL[,KEY=VALUE...] (default {default}; --bus: its old name)",
+    )
 
 
 def only_loopback_here() -> bool:

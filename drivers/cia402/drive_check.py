@@ -26,7 +26,7 @@ from pathlib import Path
 import can
 import canopen
 
-from drivers.bus_config import BusConfig, BusConfigError, open_bus
+from drivers.bus_config import BusConfig, BusConfigError, add_can_argument, open_bus
 from drivers.cia402 import objects as co
 from drivers.cia402.config import DrivesConfig, default_steer_spec, default_wheel_spec
 from drivers.cia402.drive import Cia402Drive, Cia402Steer, Cia402Wheel
@@ -145,14 +145,7 @@ class _Answers(can.Listener):
 
 def configure(parser: argparse.ArgumentParser) -> Callable[[argparse.Namespace], int]:
     """Check one CiA 402 drive on the bench with the pilot's set-up (docs/drives.md)."""
-    parser.add_argument(
-        "--can",
-        "--bus",
-        dest="bus",
-        default="socketcan:can0",
-        metavar="INTERFACE:CHANNEL",
-        help="INTERFACE:CHANNEL (default socketcan:can0; --bus: its old name)",
-    )
+    add_can_argument(parser)
     parser.add_argument("--node", type=int, required=True, help="the drive's node id")
     parser.add_argument("--kind", choices=("wheel", "steer"), required=True)
     parser.add_argument("--eds", type=Path, help="the drive's EDS (default: Morca's)")
