@@ -115,7 +115,8 @@ def test_junk_across_processes_is_reported_and_the_mission_completes() -> None:
             run.step_until(lambda: 0 in run.gcs.reached, what="the goal")
         finally:
             stop.set()
-            thread.join()
+            if thread.ident is not None:  # started: a failure before it leaves none to join
+                thread.join()
             injector.shutdown()
         assert "can.junk" in kinds(run)
         assert "recovery.safe_stop" not in kinds(run)
